@@ -1,0 +1,1 @@
+"""Benchmarks behind ``python -m app bench ...``."""

@@ -1,0 +1,93 @@
+"""``python -m app bench engine``: one engine step against a plain CSR weighted sum.
+
+For each size a seeded random network is built (``app.build.random_network``)
+and stepped under two tag loads:
+
+- ``realistic``: as in the vehicle loop, each control tick sets new input on
+  a few input groups (one every tick, like MOVEMENT; two more every tenth
+  tick, like a VMT's LENGTH and OBSTACLE), then runs ``steps_per_tick`` steps;
+- ``worst``: every input unit is set before every step, so tags are on every
+  unit they can reach, every step.
+
+Beside it, on the same links, the median time of ``csr @ outputs`` with
+scipy.sparse (when scipy is installed): the weighted sum that a step must do
+at least, with none of the functions, gating or tags.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+from app.build import random_network
+from app.engine import Engine, compile_network
+
+SIZES = ((400, 2_000), (10_000, 100_000), (100_000, 1_000_000))
+
+
+def _median_step(engine: Engine, groups: list[np.ndarray], load: str, steps: int, rng: np.random.Generator,
+                 steps_per_tick: int) -> tuple[float, float]:
+    """Median seconds of one step, and the mean share of units emitting a tag after a step."""
+    times, emitting = [], []
+    all_inputs = np.concatenate(groups)
+    for k in range(steps):
+        if load == "worst":
+            engine.set_input_array(all_inputs, rng.uniform(-1, 1, all_inputs.size))
+        elif k % steps_per_tick == 0:
+            tick = k // steps_per_tick
+            chosen = [groups[tick % len(groups)]]
+            if tick % 10 == 0:
+                chosen += [groups[(tick + 1 + j) % len(groups)] for j in range(2)]
+            idx = np.concatenate(chosen)
+            engine.set_input_array(idx, rng.uniform(-1, 1, idx.size))
+        t0 = time.perf_counter_ns()
+        engine.step()
+        times.append(time.perf_counter_ns() - t0)
+        emitting.append(engine.emitting.size)
+    return statistics.median(times) * 1e-9, float(np.mean(emitting)) / engine.compiled.n_units
+
+
+def _median_csr(compiled, outputs: np.ndarray, repeats: int) -> float | None:
+    try:
+        import scipy.sparse as sp
+    except ImportError:
+        return None
+    n = compiled.n_units
+    m = sp.csr_matrix((compiled.link_weight, (compiled.link_target, compiled.link_source)), shape=(n, n))
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter_ns()
+        m @ outputs
+        times.append(time.perf_counter_ns() - t0)
+    return statistics.median(times) * 1e-9
+
+
+def run(sizes=SIZES, seed: int = 0, steps_per_tick: int = 7, progress=None) -> dict[str, Any]:
+    rows = []
+    for n_units, n_links in sizes:
+        net = random_network(n_units, n_links, seed=seed)
+        compiled = compile_network(net)
+        engine = Engine(compiled)
+        groups = [np.array([compiled.index[u.id] for u in net.group_units(g.id)]) for g in net.groups
+                  if net.group_units(g.id)[0].is_input]
+        steps = 3000 if n_units <= 1000 else 300 if n_units <= 20_000 else 60
+        rng = np.random.default_rng(seed)
+        for load in ("realistic", "worst"):
+            step_s, share = _median_step(engine, groups, load, steps, rng, steps_per_tick)
+            csr_s = _median_csr(compiled, engine.outputs, repeats=max(steps, 100))
+            row = {"units": compiled.n_units, "links": len(net.links), "tag_load": load, "step_s": step_s,
+                   "csr_s": csr_s, "ratio": step_s / csr_s if csr_s else None, "emitting_share": round(share, 4)}
+            rows.append(row)
+            if progress:
+                progress(row)
+    return {"sizes": rows}
+
+
+def format_row(row: dict[str, Any]) -> str:
+    csr = f"{row['csr_s'] * 1e6:9.1f} us" if row["csr_s"] else "   (no scipy)"
+    ratio = f"{row['ratio']:5.2f}x" if row["ratio"] else "   -"
+    return (f"{row['units']:>7} units {row['links']:>8} links  {row['tag_load']:<9}  step {row['step_s'] * 1e6:9.1f} us"
+            f"  csr {csr}  ratio {ratio}  tags on {row['emitting_share'] * 100:5.1f}% of units")

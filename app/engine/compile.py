@@ -1,0 +1,254 @@
+"""Compile a validated network into flat numpy arrays that the engine steps.
+
+Like nengo's build step: the model stays plain data, and everything the step
+needs (gather indices, segment starts, gate masks, back links) is computed
+once here, so that a step is a fixed, short sequence of array operations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.model import Network
+
+from .segments import SegmentReduce, plan_segments
+
+# Links are laid out in one contiguous block per activation class (wta scores are sums).
+_CLASS_OF = {"sum": 0, "wta": 0, "product": 1, "max": 2, "min": 3}
+_CLASS_UFUNC = (np.add, np.multiply, np.maximum, np.minimum)
+
+
+@dataclass(frozen=True)
+class OutputOp:
+    """One output function over the units ``units``, with per-unit parameter arrays."""
+
+    fn: str
+    units: np.ndarray
+    params: dict[str, np.ndarray]
+
+
+@dataclass(frozen=True)
+class WtaGroups:
+    """The ``wta`` units of every group, group by group in index order."""
+
+    units: np.ndarray  # unit index, grouped
+    starts: np.ndarray  # first position of each group in ``units``
+    segment: np.ndarray  # for each position, the group's segment number
+    group_ids: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class CompiledNetwork:
+    """A network as arrays. Unit ``i`` is ``network.units[i]``; link ``l`` is ``network.links[l]``."""
+
+    network: Network
+    unit_ids: tuple[str, ...]
+    index: dict[str, int]
+    is_input: np.ndarray
+    compute_ungated: np.ndarray  # compute units that update every step
+    quiet_keep: np.ndarray  # units that keep their state in a step with no tag in flight
+    unlinked_compute: np.ndarray  # compute units without incoming links (activation 0)
+    disabled: np.ndarray  # units of a disabled behavior: output held at 0
+    disabled_units: np.ndarray
+    # tags: bit b of word w is tag_names[64*w + b]
+    tag_names: tuple[str, ...]
+    n_words: int
+    input_tag: np.ndarray  # per unit: index into tag_names of the tag it emits (-1 for compute)
+    gate: np.ndarray  # (n_words, n) update_on masks, 0 for ungated units
+    # links in file order
+    link_source: np.ndarray
+    link_target: np.ndarray
+    link_weight: np.ndarray
+    back_link: np.ndarray
+    # value pass: links laid out by activation class, each block as its reduction wants (segments.py)
+    value_source: np.ndarray
+    value_weight: np.ndarray
+    activation_ops: tuple[SegmentReduce, ...]
+    output_ops: tuple[OutputOp, ...]
+    wta: WtaGroups | None
+    # tag pass over forward links: by source (sparse) and by target (dense)
+    fwd_ptr: np.ndarray
+    fwd_count: np.ndarray
+    fwd_source: np.ndarray
+    fwd_target: np.ndarray
+    fwd_reduce: SegmentReduce
+    fwd_reduce_source: np.ndarray
+
+    @property
+    def n_units(self) -> int:
+        return len(self.unit_ids)
+
+    @property
+    def n_compute(self) -> int:
+        return int(self.n_units - self.is_input.sum())
+
+    def tag_bit(self, tag: str) -> tuple[int, np.uint64]:
+        t = self.tag_names.index(tag)
+        return t // 64, np.uint64(1) << np.uint64(t % 64)
+
+
+def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """The spec's depth-first search: from each unvisited input in units order, links in file order.
+
+    A link to a unit on the current search path is a back link; every other
+    link (and every link the search never takes) is a forward link.
+    Iterative, so that deep networks do not exhaust Python's stack.
+    """
+    order = np.argsort(source, kind="stable")
+    ptr = np.searchsorted(source[order], np.arange(n_units + 1)).tolist()
+    out_links = order.tolist()
+    tgt = target.tolist()
+    back = np.zeros(len(source), dtype=bool)
+    visited = bytearray(n_units)
+    on_path = bytearray(n_units)
+    pos = ptr[:-1]  # next outgoing link to take, per unit
+    for root in inputs:
+        if visited[root]:
+            continue
+        visited[root] = on_path[root] = 1
+        stack = [root]
+        while stack:
+            u = stack[-1]
+            if pos[u] == ptr[u + 1]:
+                on_path[u] = 0
+                stack.pop()
+                continue
+            link = out_links[pos[u]]
+            pos[u] += 1
+            v = tgt[link]
+            if on_path[v]:
+                back[link] = True
+            elif not visited[v]:
+                visited[v] = on_path[v] = 1
+                stack.append(v)
+    return back
+
+
+def _output_ops(net: Network) -> tuple[OutputOp, ...]:
+    by_fn: dict[str, list[int]] = {}
+    for i, u in enumerate(net.units):
+        if not u.is_input and u.output_fn.fn != "identity":
+            by_fn.setdefault(u.output_fn.fn, []).append(i)
+    ops = []
+    for fn, idx in by_fn.items():
+        outs = [net.units[i].output_fn for i in idx]
+        params: dict[str, np.ndarray] = {}
+        if fn == "linear":
+            params = {"gain": np.array([o.gain for o in outs], float), "bias": np.array([o.bias for o in outs], float)}
+        elif fn == "threshold":
+            params = {k: np.array([getattr(o, k) for o in outs], float) for k in ("theta", "high", "low")}
+        elif fn == "tanh":
+            params = {"gain": np.array([o.gain for o in outs], float)}
+        elif fn == "piecewise":
+            # Pad every unit's points to the longest list by repeating its last point.
+            width = max(len(o.points) for o in outs)
+            pad = [o.points + [o.points[-1]] * (width - len(o.points)) for o in outs]
+            xs = np.ascontiguousarray(np.array([[p[0] for p in pts] for pts in pad], float).T)
+            ys = np.ascontiguousarray(np.array([[p[1] for p in pts] for pts in pad], float).T)
+            last = np.array([len(o.points) - 2 for o in outs], dtype=np.intp)
+            params = {"xs": xs, "ys": ys, "last": last, "flat": np.arange(len(outs), dtype=np.intp)}
+        ops.append(OutputOp(fn, np.array(idx, dtype=np.intp), params))
+    return tuple(ops)
+
+
+def _wta_groups(net: Network) -> WtaGroups | None:
+    members = [(u.group, i) for i, u in enumerate(net.units) if not u.is_input and u.activation == "wta"]
+    if not members:
+        return None
+    group_order = {g: k for k, g in enumerate(dict.fromkeys(g for g, _ in members))}
+    members.sort(key=lambda m: (group_order[m[0]], m[1]))
+    seg = np.array([group_order[g] for g, _ in members], dtype=np.intp)
+    starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
+    return WtaGroups(
+        units=np.array([i for _, i in members], dtype=np.intp),
+        starts=starts,
+        segment=seg,
+        group_ids=tuple(group_order),
+    )
+
+
+def compile_network(net: Network, layout: str | None = None) -> CompiledNetwork:
+    """Turn a validated ``Network`` into the arrays one engine step runs on.
+
+    ``layout`` forces every per-target reduction to ``"reduceat"`` or
+    ``"columns"`` (see ``segments.py``); by default each picks the faster.
+    """
+    if layout not in (None, "reduceat", "columns"):
+        raise ValueError(f"layout must be None, 'reduceat' or 'columns', not {layout!r}")
+    n = len(net.units)
+    index = net.unit_index()
+    is_input = np.array([u.is_input for u in net.units], dtype=bool)
+
+    disabled_behaviors = {b.id for b in net.behaviors if not b.enabled}
+    group_behavior = {g.id: g.behavior for g in net.groups}
+    disabled = np.array([group_behavior.get(u.group) in disabled_behaviors for u in net.units], dtype=bool)
+
+    tag_names = tuple(sorted(net.input_tags()))
+    tag_of = {t: k for k, t in enumerate(tag_names)}
+    n_words = max(1, -(-len(tag_names) // 64))
+    input_tag = np.array([tag_of[u.emitted_tag] if u.is_input else -1 for u in net.units], dtype=np.intp)
+    gate = np.zeros((n_words, n), dtype=np.uint64)
+    gated = np.zeros(n, dtype=bool)
+    for i, u in enumerate(net.units):
+        if not u.is_input and u.update_on is not None:
+            gated[i] = True
+            for t in u.update_on:
+                k = tag_of[t]
+                gate[k // 64, i] |= np.uint64(1) << np.uint64(k % 64)
+
+    src = np.array([index[l.source] for l in net.links], dtype=np.intp)
+    tgt = np.array([index[l.target] for l in net.links], dtype=np.intp)
+    w = np.array([l.weight for l in net.links], dtype=np.float64)
+    back = find_back_links(n, [i for i in range(n) if is_input[i]], src, tgt)
+
+    # Value pass: one block per activation class, each laid out for its reduction.
+    unit_class = np.array([_CLASS_OF[u.activation_fn] if not u.is_input else 0 for u in net.units], dtype=np.intp)
+    link_class = unit_class[tgt]
+    ops, orders, lo = [], [], 0
+    for cls, ufunc in enumerate(_CLASS_UFUNC):
+        ids = np.flatnonzero(link_class == cls)
+        if ids.size:
+            op, order = plan_segments(ufunc, ids, tgt, lo, layout)
+            ops.append(op)
+            orders.append(order)
+            lo += order.size
+    value_order = np.concatenate(orders) if orders else np.zeros(0, dtype=np.intp)
+
+    # Tag pass: only forward links carry tags.
+    fwd = np.flatnonzero(~back)
+    by_src = fwd[np.argsort(src[fwd], kind="stable")]
+    fwd_ptr = np.searchsorted(src[by_src], np.arange(n + 1)).astype(np.intp)
+    fwd_reduce, fwd_order = plan_segments(np.bitwise_or, fwd, tgt, 0, layout)
+
+    return CompiledNetwork(
+        network=net,
+        unit_ids=tuple(u.id for u in net.units),
+        index=index,
+        is_input=is_input,
+        compute_ungated=~is_input & ~gated,
+        quiet_keep=np.flatnonzero(is_input | gated),
+        unlinked_compute=np.flatnonzero(~is_input & (np.bincount(tgt, minlength=n) == 0)),
+        disabled=disabled,
+        disabled_units=np.flatnonzero(disabled),
+        tag_names=tag_names,
+        n_words=n_words,
+        input_tag=input_tag,
+        gate=gate,
+        link_source=src,
+        link_target=tgt,
+        link_weight=w,
+        back_link=back,
+        value_source=src[value_order],
+        value_weight=w[value_order],
+        activation_ops=tuple(ops),
+        output_ops=_output_ops(net),
+        wta=_wta_groups(net),
+        fwd_ptr=fwd_ptr,
+        fwd_count=np.diff(fwd_ptr),
+        fwd_source=src[by_src],
+        fwd_target=tgt[by_src],
+        fwd_reduce=fwd_reduce,
+        fwd_reduce_source=src[fwd_order],
+    )

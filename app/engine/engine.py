@@ -1,0 +1,349 @@
+"""The engine: one synchronous step of a compiled network, vectorized.
+
+State per unit: activation ``A``, output ``O`` and the tags ``T`` it emits now
+(a bitset, one uint64 word per 64 tags). A step computes the next state from
+the current one only, as ``shared/spec/network-format.md`` defines it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.model import Network
+
+from .compile import CompiledNetwork, compile_network
+
+_ZERO = np.uint64(0)
+# Below this share of forward links carrying tags, tags are pushed from their emitters only.
+_SPARSE_TAG_SHARE = 0.25
+# Up to this many distinct tags in flight, the sparse push ORs one tag at a time (faster than ufunc.at).
+_FEW_TAGS = 4
+
+
+class EngineError(ValueError):
+    """A request the engine refuses (an unknown unit, a non-input, a value that is not finite)."""
+
+
+@dataclass(frozen=True)
+class UnitState:
+    """One unit's state by value. ``output`` is the unit's own output, before a disabled
+    behavior holds what it sends at 0, so that switching a behavior back on restores it."""
+
+    activation: float
+    output: float
+    tags: frozenset[str]
+
+
+def _finite(unit_id: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise EngineError(f"input {unit_id!r}: expected a finite number, got {value!r}")
+    v = float(value)
+    if not math.isfinite(v):
+        raise EngineError(f"input {unit_id!r}: expected a finite number, got {value!r}")
+    return v
+
+
+class Engine:
+    """Steps one behavior network.
+
+    Observes nothing by itself: inputs come through ``set_input``/``set_inputs``;
+    ``step`` and ``settle`` advance it; ``activations``, ``outputs`` and
+    ``tags`` read it out.
+    """
+
+    def __init__(self, network: Network | CompiledNetwork, state: Mapping[str, UnitState] | None = None,
+                 tag_pass: str = "auto"):
+        """``tag_pass`` forces how tags move: ``"sparse"`` (pushed from emitters), ``"dense"``
+        (gathered over every forward link), or ``"auto"`` (by how many links carry tags)."""
+        if tag_pass not in ("auto", "sparse", "dense"):
+            raise ValueError(f"tag_pass must be 'auto', 'sparse' or 'dense', not {tag_pass!r}")
+        c = network if isinstance(network, CompiledNetwork) else compile_network(network)
+        self.compiled = c
+        self._dense_share = {"auto": _SPARSE_TAG_SHARE, "sparse": np.inf, "dense": -1.0}[tag_pass]
+        n = c.n_units
+        self._holds = bool(c.disabled.any())
+        # Current state, and a spare of each array that the next step is computed into (then swapped).
+        self._A, self._spare_A = np.zeros(n), np.zeros(n)
+        self._O, self._spare_O = np.zeros(n), np.zeros(n)
+        # The unit's own output before a disabled behavior holds it at 0 (the same array when none is).
+        self._U, self._spare_U = (np.zeros(n), np.zeros(n)) if self._holds else (self._O, self._spare_O)
+        self._T = np.zeros((c.n_words, n), dtype=np.uint64)
+        self._emitting = np.zeros(0, dtype=np.intp)  # units whose T is not empty (may repeat until read)
+        self._x = np.empty(len(c.value_source))
+        tag = np.maximum(c.input_tag, 0)
+        self._tag_word = tag // 64
+        self._tag_bit = np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))
+        self.steps = 0
+        if state:
+            self._import_state(state)
+
+    # --- inputs --------------------------------------------------------------------
+
+    def input_index(self, unit_id: str) -> int:
+        i = self.compiled.index.get(unit_id)
+        if i is None:
+            raise EngineError(f"no unit has the id {unit_id!r}")
+        if not self.compiled.is_input[i]:
+            raise EngineError(f"unit {unit_id!r} is not an input unit")
+        return i
+
+    def set_input(self, unit_id: str, value: float) -> None:
+        """Set an input unit now: its links carry the new value and its tag until the next step."""
+        self.set_inputs({unit_id: value})
+
+    def set_inputs(self, values: Mapping[str, float]) -> None:
+        """Set several input units at once; all are checked before any is set."""
+        idx = np.array([self.input_index(u) for u in values], dtype=np.intp)
+        vals = np.array([_finite(u, v) for u, v in values.items()], dtype=np.float64)
+        self.set_input_array(idx, vals)
+
+    def set_input_array(self, idx: np.ndarray, values: np.ndarray) -> None:
+        """Hot-path form of ``set_inputs``: indices of input units and finite values (not checked)."""
+        if idx.size == 0:
+            return
+        a = np.clip(values, -1.0, 1.0)
+        self._A[idx] = a
+        self._U[idx] = a
+        if self._holds:
+            self._O[idx] = np.where(self.compiled.disabled[idx], 0.0, a)
+        self._T[:, idx] = _ZERO
+        self._T[self._tag_word[idx], idx] = self._tag_bit[idx]
+        self._emitting = np.concatenate((self._emitting, idx))
+
+    # --- stepping --------------------------------------------------------------------
+
+    def step(self, n: int = 1) -> None:
+        """Run ``n`` synchronous steps."""
+        for _ in range(n):
+            self._step()
+
+    def settle(self, max_steps: int | None = None) -> int:
+        """Step until no unit emits a tag (at most compute units + 1 steps); return the steps run."""
+        limit = self.compiled.n_compute + 1 if max_steps is None else max_steps
+        k = 0
+        while k < limit and self._emitting.size:
+            self._step()
+            k += 1
+        return k
+
+    def _step(self) -> None:
+        c = self.compiled
+        keep = self._tag_pass()
+        new_A, new_O, x = self._spare_A, self._spare_O, self._x
+
+        # Values: x = O_i * W_ij on every link, reduced per target by its activation class.
+        np.take(self._O, c.value_source, out=x, mode="clip")
+        np.multiply(x, c.value_weight, out=x)
+        for reduce in c.activation_ops:
+            reduce(x, new_A)
+        new_A[c.unlinked_compute] = 0.0
+        if c.wta is not None:
+            self._winner_take_all(new_A)
+        np.clip(new_A, -1.0, 1.0, out=new_A)
+        np.copyto(new_O, new_A)
+        for op in c.output_ops:
+            new_O[op.units] = _OUTPUT[op.fn](new_A[op.units], **op.params)
+        np.clip(new_O, -1.0, 1.0, out=new_O)
+
+        # Units that do not update (inputs, gated units without their tag) keep their state.
+        new_A[keep] = self._A[keep]
+        if self._holds:
+            # A disabled behavior's units compute as usual; only what they send is held at 0.
+            new_U = self._spare_U
+            np.copyto(new_U, new_O)
+            new_U[keep] = self._U[keep]
+            new_O[c.disabled_units] = 0.0
+            self._U, self._spare_U = new_U, self._U
+        new_O[keep] = self._O[keep]
+        self._A, self._spare_A = new_A, self._A
+        self._O, self._spare_O = new_O, self._O
+        if not self._holds:
+            self._U, self._spare_U = self._O, self._spare_O
+        self.steps += 1
+
+    def _tag_pass(self) -> np.ndarray:
+        """Move tags one link; return the units that keep their state in this step."""
+        c = self.compiled
+        received = self._received_tags()
+        if received is None:
+            if self._emitting.size:
+                self._T.fill(0)
+                self._emitting = self._emitting[:0]
+            return c.quiet_keep
+        hit = received[0] & c.gate[0]
+        for w in range(1, c.n_words):
+            hit |= received[w] & c.gate[w]
+        update = c.compute_ungated | hit.astype(bool)
+        if c.wta is not None:
+            self._join_wta_groups(update, received)
+        emitting = np.zeros(c.n_units, dtype=bool)
+        for w in range(c.n_words):
+            received[w] *= update  # a unit that does not update emits nothing: the tag stops there
+            emitting |= received[w].astype(bool)
+        self._T = received
+        self._emitting = np.flatnonzero(emitting)
+        return np.flatnonzero(~update)
+
+    def _winner_take_all(self, new_A: np.ndarray) -> None:
+        g = self.compiled.wta
+        score = new_A[g.units]
+        best = np.maximum.reduceat(score, g.starts)
+        # Ties go to the lowest group index: the first position holding the group's best.
+        rank = np.where(score == best[g.segment], np.arange(score.size), score.size)
+        win = np.zeros(score.size)
+        win[np.minimum.reduceat(rank, g.starts)] = 1.0
+        new_A[g.units] = win
+
+    def _join_wta_groups(self, update: np.ndarray, received: np.ndarray) -> None:
+        """A group's wta units update together and pass on the union of what they received."""
+        g = self.compiled.wta
+        update[g.units] = np.logical_or.reduceat(update[g.units], g.starts)[g.segment]
+        for row in received:
+            row[g.units] = np.bitwise_or.reduceat(row[g.units], g.starts)[g.segment]
+
+    def _received_tags(self) -> np.ndarray | None:
+        """``In_j`` for every unit as (words, n) bitsets, or None when no tag is in flight."""
+        src = self._emitting
+        if src.size == 0:
+            return None
+        c = self.compiled
+        counts = c.fwd_count[src]
+        total = int(counts.sum())
+        if total == 0:
+            return None
+        T = self._T
+        received = np.zeros_like(T)
+        if total > self._dense_share * c.fwd_source.size:
+            # Dense: OR over every forward link, grouped by target.
+            for w in range(c.n_words):
+                c.fwd_reduce(T[w].take(c.fwd_reduce_source), received[w])
+            return received
+        # Sparse: push from the emitters along their forward links only. Repeated emitters
+        # (an input set twice) only repeat an OR.
+        first = c.fwd_ptr[src]
+        offset = np.cumsum(counts) - counts
+        links = np.arange(total) + np.repeat(first - offset, counts)
+        tgt = c.fwd_target[links]
+        for w in range(c.n_words):
+            tags = T[w].take(c.fwd_source[links])
+            bits = int(np.bitwise_or.reduce(tags))
+            if bits.bit_count() > _FEW_TAGS:
+                np.bitwise_or.at(received[w], tgt, tags)
+                continue
+            row = received[w]
+            while bits:  # few tags in flight: one fancy OR per tag, repeats harmless
+                bit = bits & -bits
+                bits ^= bit
+                b = np.uint64(bit)
+                row[tgt[(tags & b).astype(bool)]] |= b
+        return received
+
+    # --- read-out ----------------------------------------------------------------------
+
+    @property
+    def activations(self) -> np.ndarray:
+        """Every unit's activation, in units order (a copy)."""
+        return self._A.copy()
+
+    @property
+    def outputs(self) -> np.ndarray:
+        """Every unit's output, in units order (a copy)."""
+        return self._O.copy()
+
+    @property
+    def emitting(self) -> np.ndarray:
+        """Indices of the units that emit at least one tag now, ascending."""
+        return np.unique(self._emitting)
+
+    def tags_of(self, i: int) -> frozenset[str]:
+        names = self.compiled.tag_names
+        out = []
+        for w in range(self.compiled.n_words):
+            word = int(self._T[w, i])
+            while word:
+                b = (word & -word).bit_length() - 1
+                out.append(names[64 * w + b])
+                word &= word - 1
+        return frozenset(out)
+
+    def tags(self) -> dict[str, list[str]]:
+        """The units emitting tags now, each with its sorted tag names."""
+        ids = self.compiled.unit_ids
+        return {ids[i]: sorted(self.tags_of(i)) for i in self.emitting.tolist()}
+
+    def activation(self, unit_id: str) -> float:
+        return float(self._A[self._index(unit_id)])
+
+    def output(self, unit_id: str) -> float:
+        return float(self._O[self._index(unit_id)])
+
+    def _index(self, unit_id: str) -> int:
+        try:
+            return self.compiled.index[unit_id]
+        except KeyError:
+            raise EngineError(f"no unit has the id {unit_id!r}") from None
+
+    # --- state carried across a recompile ------------------------------------------------
+
+    def export_state(self) -> dict[str, UnitState]:
+        ids = self.compiled.unit_ids
+        emitting = set(self._emitting.tolist())
+        return {
+            ids[i]: UnitState(float(self._A[i]), float(self._U[i]), self.tags_of(i) if i in emitting else frozenset())
+            for i in range(len(ids))
+        }
+
+    def _import_state(self, state: Mapping[str, UnitState]) -> None:
+        """Take over the state of units that still exist (by id); tags that still exist stay in flight."""
+        c = self.compiled
+        for uid, s in state.items():
+            i = c.index.get(uid)
+            if i is None:
+                continue
+            self._A[i] = s.activation
+            self._U[i] = s.output
+            self._O[i] = 0.0 if c.disabled[i] else s.output
+            for t in s.tags:
+                if t in c.tag_names:
+                    w, bit = c.tag_bit(t)
+                    self._T[w, i] |= bit
+        self._emitting = np.flatnonzero(self._T.any(axis=0))
+
+
+def _linear(a: np.ndarray, gain: np.ndarray, bias: np.ndarray) -> np.ndarray:
+    return gain * a + bias
+
+
+def _threshold(a: np.ndarray, theta: np.ndarray, high: np.ndarray, low: np.ndarray) -> np.ndarray:
+    return np.where(a >= theta, high, low)
+
+
+def _tanh(a: np.ndarray, gain: np.ndarray) -> np.ndarray:
+    return np.tanh(gain * a)
+
+
+def _relu(a: np.ndarray) -> np.ndarray:
+    return np.maximum(a, 0.0)
+
+
+def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, flat: np.ndarray) -> np.ndarray:
+    """``xs``, ``ys``: (points, units), padded by repeating each unit's last point."""
+    # Segment k with x_k <= A < x_{k+1}, clamped to the last segment; t clamped to [0, 1].
+    k = np.zeros(a.size, dtype=np.intp)
+    for row in xs[1:-1]:
+        k += a >= row
+    np.minimum(k, last, out=k)
+    at = k * a.size + flat
+    x_flat, y_flat = xs.ravel(), ys.ravel()
+    x0, x1 = x_flat[at], x_flat[at + a.size]
+    y0, y1 = y_flat[at], y_flat[at + a.size]
+    t = np.clip((a - x0) / (x1 - x0), 0.0, 1.0)
+    # (1-t)*y0 + t*y1 cannot overflow to inf - inf the way y0 + t*(y1-y0) can.
+    return (1.0 - t) * y0 + t * y1
+
+
+_OUTPUT = {"linear": _linear, "threshold": _threshold, "tanh": _tanh, "relu": _relu, "piecewise": _piecewise}

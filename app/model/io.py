@@ -1,0 +1,141 @@
+"""Reading and writing network files: strict JSON in, canonical JSON out."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from .rules import NetworkRuleViolation, Problem
+from .schema import OUTPUT_FUNCTIONS, Network
+
+
+class NetworkError(ValueError):
+    """A file, body or object that is not a valid network; ``problems`` name each fault."""
+
+    def __init__(self, problems: list[Problem], source: str | None = None):
+        self.problems = problems
+        self.source = source
+        head = f"{source}: " if source else ""
+        super().__init__(head + "; ".join(map(str, problems)))
+
+    def lines(self) -> list[str]:
+        return [str(p) for p in self.problems]
+
+
+def _path(loc: tuple[Any, ...]) -> str:
+    out = ""
+    for k, part in enumerate(loc):
+        # The discriminated union of output functions adds the fn name to the path: drop it.
+        if isinstance(part, str) and part in OUTPUT_FUNCTIONS and k and loc[k - 1] == "output":
+            continue
+        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else str(part))
+    return out
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def problems_from_validation_error(err: ValidationError) -> list[Problem]:
+    """Turn pydantic's errors into problems with file paths and the offending value."""
+    problems: list[Problem] = []
+    for e in err.errors():
+        cause = (e.get("ctx") or {}).get("error")
+        if isinstance(cause, NetworkRuleViolation):
+            problems.extend(cause.problems)
+            continue
+        kind = e["type"]
+        if kind == "extra_forbidden":
+            msg = "unknown field"
+        elif kind == "missing":
+            msg = "required field is missing"
+        else:
+            msg = f"{e['msg']} (got {_short(e.get('input'))})"
+        problems.append(Problem(_path(tuple(e["loc"])), msg))
+    return problems
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not a number in JSON")
+
+
+def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    obj: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in obj:
+            raise ValueError(f"key {key!r} appears twice in one object")
+        obj[key] = value
+    return obj
+
+
+def parse_json(text: str | bytes, what: str = "file") -> Any:
+    """Strict JSON: NaN, Infinity and repeated keys are errors, as is an empty document."""
+    if isinstance(text, bytes):
+        try:
+            text = text.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            raise NetworkError([Problem("", f"the {what} is not UTF-8 text ({exc.reason} at byte {exc.start})")])
+    if not text.strip():
+        raise NetworkError([Problem("", f"the {what} is empty")])
+    try:
+        return json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicate_keys)
+    except json.JSONDecodeError as exc:
+        raise NetworkError([Problem("", f"the {what} is not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}")])
+    except ValueError as exc:
+        raise NetworkError([Problem("", f"the {what} is not valid JSON: {exc}")])
+
+
+def validate_model(model: type[BaseModel], data: Any, what: str = "network") -> Any:
+    """Validate plain data against one of the format's models, raising ``NetworkError``."""
+    if not isinstance(data, dict):
+        raise NetworkError([Problem("", f"a {what} must be a JSON object, not {type(data).__name__}")])
+    try:
+        return model.model_validate(data)
+    except ValidationError as err:
+        raise NetworkError(problems_from_validation_error(err)) from None
+
+
+def validate_network(data: Any) -> Network:
+    return validate_model(Network, data)
+
+
+def parse_network(text: str | bytes) -> Network:
+    return validate_network(parse_json(text))
+
+
+def load_network(path: str | Path) -> Network:
+    """Read and validate a network file; errors name the file and every problem."""
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise NetworkError([Problem("", f"cannot read: {exc.strerror}")], source=str(path)) from None
+    try:
+        return parse_network(raw)
+    except NetworkError as err:
+        raise NetworkError(err.problems, source=str(path)) from None
+
+
+def network_to_data(net: Network) -> dict[str, Any]:
+    """The network as plain JSON data, with only the fields it was given."""
+    return net.model_dump(mode="json", exclude_unset=True)
+
+
+def dump_network(net: Network) -> str:
+    """Canonical text of a network file: two-space indent, a final newline."""
+    return json.dumps(network_to_data(net), indent=2, ensure_ascii=False) + "\n"
+
+
+def network_json_schema() -> dict[str, Any]:
+    schema = Network.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = "finegrain behavior network, format version 1"
+    return schema
+
+
+def dump_json_schema() -> str:
+    return json.dumps(network_json_schema(), indent=2, sort_keys=True) + "\n"

@@ -1,0 +1,211 @@
+"""Format v1 of a behavior network as strict pydantic data.
+
+The models check types and shapes; the rules that relate objects to one
+another (ids, links, tags, groups, ``wta``) live in ``rules.py`` and run as
+the network's own validator, so a ``Network`` that exists is a valid one.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, Literal, Union
+
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PlainValidator,
+    WithJsonSchema,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+FORMAT = "finegrain.network"
+VERSION = 1
+
+UNIT_ID_PATTERN = r"^[A-Za-z0-9_.:\-\[\]]{1,128}$"
+
+
+def _finite_number(value: Any) -> int | float:
+    # Booleans are ints in Python and strings coerce in lax mode: refuse both.
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise PydanticCustomError("finite_number", "expected a finite number")
+    if isinstance(value, float) and not math.isfinite(value):
+        raise PydanticCustomError("finite_number", "expected a finite number, not NaN or infinity")
+    return value
+
+
+def _format_version(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise PydanticCustomError("version", "expected the integer 1")
+    if value > VERSION:
+        raise PydanticCustomError(
+            "version_newer",
+            "version {version} is newer than this finegrain reads (it reads version 1)",
+            {"version": value},
+        )
+    if value != VERSION:
+        raise PydanticCustomError("version", "unknown format version {version}", {"version": value})
+    return value
+
+
+# Kept as given (an int stays an int) so that load then dump returns the same JSON.
+Number = Annotated[Union[int, float], PlainValidator(_finite_number), WithJsonSchema({"type": "number"})]
+Weight = Annotated[Number, Field(ge=-1, le=1)]
+Text = Annotated[str, Field(min_length=1)]
+UnitId = Annotated[str, Field(pattern=UNIT_ID_PATTERN)]
+Meta = dict[str, Any]
+Point = Annotated[list[Number], Field(min_length=2, max_length=2)]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
+
+
+# --- output functions: each maps the clipped activation A to an output ----------
+
+
+class Identity(_Strict):
+    """``A``."""
+
+    fn: Literal["identity"]
+
+
+class Linear(_Strict):
+    """``gain*A + bias``."""
+
+    fn: Literal["linear"]
+    gain: Number = 1
+    bias: Number = 0
+
+
+class Threshold(_Strict):
+    """``high`` if ``A >= theta`` else ``low``."""
+
+    fn: Literal["threshold"]
+    theta: Number = 0
+    high: Number = 1
+    low: Number = 0
+
+
+class Tanh(_Strict):
+    """``tanh(gain*A)``."""
+
+    fn: Literal["tanh"]
+    gain: Number = 1
+
+
+class Relu(_Strict):
+    """``max(0, A)``."""
+
+    fn: Literal["relu"]
+
+
+class Piecewise(_Strict):
+    """Linear interpolation through ``points``, constant beyond the first and last."""
+
+    fn: Literal["piecewise"]
+    points: Annotated[list[Point], Field(min_length=2)]
+
+
+OutputFunction = Annotated[
+    Union[Identity, Linear, Threshold, Tanh, Relu, Piecewise], Field(discriminator="fn")
+]
+OUTPUT_FUNCTIONS = ("identity", "linear", "threshold", "tanh", "relu", "piecewise")
+ACTIVATIONS = ("sum", "product", "max", "min", "wta")
+
+
+# --- the network's objects ----------------------------------------------------------
+
+
+class Behavior(_Strict):
+    """A behavior: a level of competence's named set of groups, switchable as a whole."""
+
+    id: Text
+    level: Annotated[int, Field(ge=1)]
+    label: Text | None = None
+    enabled: bool = True
+    meta: Meta | None = None
+
+
+class Group(_Strict):
+    """A place-coded group of units; its index order is the order of its units in ``units``."""
+
+    id: Text
+    label: Text | None = None
+    behavior: Text | None = None
+    meta: Meta | None = None
+
+
+class Unit(_Strict):
+    """One unit: an input set from outside, or a compute unit with an activation and output."""
+
+    id: UnitId
+    kind: Literal["input", "compute"] = "compute"
+    group: Text | None = None
+    activation: Literal["sum", "product", "max", "min", "wta"] | None = None
+    output: OutputFunction | None = None
+    update_on: Annotated[list[Text], Field(min_length=1)] | None = None
+    tag: Text | None = None
+    label: Text | None = None
+    position: Point | None = None
+    meta: Meta | None = None
+
+    @property
+    def is_input(self) -> bool:
+        return self.kind == "input"
+
+    @property
+    def activation_fn(self) -> str:
+        return self.activation or "sum"
+
+    @property
+    def output_fn(self) -> Identity | Linear | Threshold | Tanh | Relu | Piecewise:
+        return self.output or Identity(fn="identity")
+
+    @property
+    def emitted_tag(self) -> str:
+        """The tag an input unit emits: its own ``tag``, else its group's id, else its id."""
+        return self.tag or self.group or self.id
+
+
+class Link(_Strict):
+    """A weighted link; it carries ``O_source * weight`` to its target every step."""
+
+    source: UnitId
+    target: UnitId
+    weight: Weight
+    meta: Meta | None = None
+
+
+class Network(_Strict):
+    """A whole behavior network, format version 1. Constructing one validates every rule."""
+
+    format: Literal["finegrain.network"]
+    version: Annotated[int, PlainValidator(_format_version), WithJsonSchema({"const": 1, "type": "integer"})]
+    name: Text | None = None
+    description: str | None = None
+    behaviors: list[Behavior] = Field(default_factory=list)
+    groups: list[Group] = Field(default_factory=list)
+    units: list[Unit]
+    links: list[Link]
+    meta: Meta | None = None
+
+    @model_validator(mode="after")
+    def _check_rules(self) -> "Network":
+        from .rules import NetworkRuleViolation, rule_violations
+
+        problems = rule_violations(self)
+        if problems:
+            raise NetworkRuleViolation(problems)
+        return self
+
+    def unit_index(self) -> dict[str, int]:
+        return {u.id: i for i, u in enumerate(self.units)}
+
+    def group_units(self, group_id: str) -> list[Unit]:
+        """The units of a group in index order."""
+        return [u for u in self.units if u.group == group_id]
+
+    def input_tags(self) -> set[str]:
+        return {u.emitted_tag for u in self.units if u.is_input}

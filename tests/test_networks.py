@@ -1,0 +1,35 @@
+"""Every network file shipped in networks/ loads, compiles and runs (with its frames, if it has them)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from app.engine import Engine
+from app.engine.evaluate import evaluate
+from app.model import Frames, dump_network, load_network
+
+NETWORKS = Path(__file__).resolve().parent.parent / "networks"
+FILES = sorted(p for p in NETWORKS.rglob("*.json") if not p.name.endswith(".frames.json"))
+
+
+def test_there_are_networks():
+    assert FILES
+
+
+@pytest.mark.parametrize("path", FILES, ids=[str(p.relative_to(NETWORKS)) for p in FILES])
+def test_network_file_loads_compiles_and_runs(path):
+    net = load_network(path)
+    assert dump_network(net) == path.read_text(), "shipped files are in canonical form"
+    engine = Engine(net)
+    inputs = [u.id for u in net.units if u.is_input]
+    engine.set_inputs({u: 0.5 for u in inputs})
+    engine.settle()
+    assert engine.tags() == {}
+    frames_file = path.with_suffix(".frames.json")
+    if frames_file.exists():
+        frames = Frames.model_validate(json.loads(frames_file.read_text()))
+        steps = evaluate(net, frames)["steps"]
+        assert len(steps) == sum(f.steps for f in frames.frames)
