@@ -36,6 +36,7 @@ class WtaGroups:
     units: np.ndarray  # unit index, grouped
     starts: np.ndarray  # first position of each group in ``units``
     segment: np.ndarray  # for each position, the group's segment number
+    position: np.ndarray  # 0 .. len(units)-1
     group_ids: tuple[str, ...]
 
 
@@ -66,6 +67,7 @@ class CompiledNetwork:
     value_source: np.ndarray
     value_weight: np.ndarray
     activation_ops: tuple[SegmentReduce, ...]
+    affine: Affine
     output_ops: tuple[OutputOp, ...]
     wta: WtaGroups | None
     # tag pass over forward links: by source (sparse) and by target (dense)
@@ -126,22 +128,51 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
     return back
 
 
+@dataclass(frozen=True)
+class Affine:
+    """``max(gain*A + bias, floor)`` over all units at once: identity, linear and relu.
+
+    Each array is None when it changes nothing (all gains 1, biases 0, floors -inf),
+    so a network of sums and identities pays no call for them.
+    """
+
+    gain: np.ndarray | None
+    bias: np.ndarray | None
+    floor: np.ndarray | None
+
+
+def _affine(net: Network) -> Affine:
+    n = len(net.units)
+    gain, bias, floor = np.ones(n), np.zeros(n), np.full(n, -np.inf)
+    for i, u in enumerate(net.units):
+        out = u.output_fn
+        if u.is_input:
+            continue
+        if out.fn == "linear":
+            gain[i], bias[i] = out.gain, out.bias
+        elif out.fn == "relu":
+            floor[i] = 0.0
+    return Affine(
+        gain if (gain != 1).any() else None,
+        bias if (bias != 0).any() else None,
+        floor if (floor != -np.inf).any() else None,
+    )
+
+
 def _output_ops(net: Network) -> tuple[OutputOp, ...]:
+    """The output functions that the affine pass does not cover, one op per function."""
     by_fn: dict[str, list[int]] = {}
     for i, u in enumerate(net.units):
-        if not u.is_input and u.output_fn.fn != "identity":
+        if not u.is_input and u.output_fn.fn in ("threshold", "tanh", "piecewise"):
             by_fn.setdefault(u.output_fn.fn, []).append(i)
     ops = []
     for fn, idx in by_fn.items():
         outs = [net.units[i].output_fn for i in idx]
-        params: dict[str, np.ndarray] = {}
-        if fn == "linear":
-            params = {"gain": np.array([o.gain for o in outs], float), "bias": np.array([o.bias for o in outs], float)}
-        elif fn == "threshold":
+        if fn == "threshold":
             params = {k: np.array([getattr(o, k) for o in outs], float) for k in ("theta", "high", "low")}
         elif fn == "tanh":
             params = {"gain": np.array([o.gain for o in outs], float)}
-        elif fn == "piecewise":
+        else:
             # Pad every unit's points to the longest list by repeating its last point.
             width = max(len(o.points) for o in outs)
             pad = [o.points + [o.points[-1]] * (width - len(o.points)) for o in outs]
@@ -165,6 +196,7 @@ def _wta_groups(net: Network) -> WtaGroups | None:
         units=np.array([i for _, i in members], dtype=np.intp),
         starts=starts,
         segment=seg,
+        position=np.arange(seg.size, dtype=np.intp),
         group_ids=tuple(group_order),
     )
 
@@ -243,6 +275,7 @@ def compile_network(net: Network, layout: str | None = None) -> CompiledNetwork:
         value_source=src[value_order],
         value_weight=w[value_order],
         activation_ops=tuple(ops),
+        affine=_affine(net),
         output_ops=_output_ops(net),
         wta=_wta_groups(net),
         fwd_ptr=fwd_ptr,

@@ -144,7 +144,15 @@ class Engine:
         if c.wta is not None:
             self._winner_take_all(new_A)
         np.clip(new_A, -1.0, 1.0, out=new_A)
-        np.copyto(new_O, new_A)
+        f = c.affine
+        if f.gain is not None:
+            np.multiply(new_A, f.gain, out=new_O)
+        else:
+            np.copyto(new_O, new_A)
+        if f.bias is not None:
+            np.add(new_O, f.bias, out=new_O)
+        if f.floor is not None:
+            np.maximum(new_O, f.floor, out=new_O)
         for op in c.output_ops:
             new_O[op.units] = _OUTPUT[op.fn](new_A[op.units], **op.params)
         np.clip(new_O, -1.0, 1.0, out=new_O)
@@ -180,12 +188,9 @@ class Engine:
         update = c.compute_ungated | hit.astype(bool)
         if c.wta is not None:
             self._join_wta_groups(update, received)
-        emitting = np.zeros(c.n_units, dtype=bool)
-        for w in range(c.n_words):
-            received[w] *= update  # a unit that does not update emits nothing: the tag stops there
-            emitting |= received[w].astype(bool)
+        received *= update  # a unit that does not update emits nothing: the tag stops there
         self._T = received
-        self._emitting = np.flatnonzero(emitting)
+        self._emitting = np.flatnonzero(received[0] if c.n_words == 1 else received.any(axis=0))
         return np.flatnonzero(~update)
 
     def _winner_take_all(self, new_A: np.ndarray) -> None:
@@ -193,10 +198,9 @@ class Engine:
         score = new_A[g.units]
         best = np.maximum.reduceat(score, g.starts)
         # Ties go to the lowest group index: the first position holding the group's best.
-        rank = np.where(score == best[g.segment], np.arange(score.size), score.size)
-        win = np.zeros(score.size)
-        win[np.minimum.reduceat(rank, g.starts)] = 1.0
-        new_A[g.units] = win
+        first = np.minimum.reduceat(np.where(score == best[g.segment], g.position, score.size), g.starts)
+        new_A[g.units] = 0.0
+        new_A[g.units[first]] = 1.0
 
     def _join_wta_groups(self, update: np.ndarray, received: np.ndarray) -> None:
         """A group's wta units update together and pass on the union of what they received."""
@@ -216,7 +220,7 @@ class Engine:
         if total == 0:
             return None
         T = self._T
-        received = np.zeros_like(T)
+        received = np.zeros(T.shape, dtype=np.uint64)
         if total > self._dense_share * c.fwd_source.size:
             # Dense: OR over every forward link, grouped by target.
             for w in range(c.n_words):
@@ -314,20 +318,12 @@ class Engine:
         self._emitting = np.flatnonzero(self._T.any(axis=0))
 
 
-def _linear(a: np.ndarray, gain: np.ndarray, bias: np.ndarray) -> np.ndarray:
-    return gain * a + bias
-
-
 def _threshold(a: np.ndarray, theta: np.ndarray, high: np.ndarray, low: np.ndarray) -> np.ndarray:
     return np.where(a >= theta, high, low)
 
 
 def _tanh(a: np.ndarray, gain: np.ndarray) -> np.ndarray:
     return np.tanh(gain * a)
-
-
-def _relu(a: np.ndarray) -> np.ndarray:
-    return np.maximum(a, 0.0)
 
 
 def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, flat: np.ndarray) -> np.ndarray:
@@ -346,4 +342,4 @@ def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, 
     return (1.0 - t) * y0 + t * y1
 
 
-_OUTPUT = {"linear": _linear, "threshold": _threshold, "tanh": _tanh, "relu": _relu, "piecewise": _piecewise}
+_OUTPUT = {"threshold": _threshold, "tanh": _tanh, "piecewise": _piecewise}
