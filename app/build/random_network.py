@@ -1,11 +1,12 @@
 """Seeded random networks for benchmarks and stress tests.
 
 Shaped like the paper's networks, only bigger: place-coded input groups that
-emit one of ``n_tags`` sensor tags (every ``input_every``-th group), compute groups of every
-activation (``wta`` groups too) and output function, a share of gated units,
-behaviors at several levels (one of them disabled), and local links: each
-unit reads from units up to ``window`` groups before it, and a few links run
-back, so the network has cycles. As in a behavior network, a group reads
+emit one of ``n_tags`` sensor tags (every ``input_every``-th group), compute
+groups of every activation (``wta`` groups too) and output function, a share
+of gated units, behaviors at several levels (one of them disabled), ``depth``
+layers of compute groups, and local links: a unit reads mostly from the layer
+below, from about ``window`` groups near its own place, and a few lateral
+links inside a group make cycles. As in a behavior network, a group reads
 from a few groups near it, not from the whole network.
 """
 
@@ -22,7 +23,9 @@ _ACTIVATION_SHARE = (0.6, 0.1, 0.1, 0.1, 0.1)
 
 
 def _output(rng: np.random.Generator) -> dict[str, Any]:
-    fn = rng.choice(["identity", "linear", "threshold", "tanh", "relu", "piecewise"])
+    # Mostly the cheap functions, as in the paper's networks; every function present.
+    fn = rng.choice(["identity", "linear", "threshold", "tanh", "relu", "piecewise"],
+                    p=[0.35, 0.2, 0.07, 0.07, 0.25, 0.06])
     if fn == "linear":
         return {"fn": "linear", "gain": round(float(rng.uniform(0.5, 2)), 3), "bias": round(float(rng.uniform(-0.2, 0.2)), 3)}
     if fn == "threshold":
@@ -35,7 +38,8 @@ def _output(rng: np.random.Generator) -> dict[str, Any]:
 
 
 def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: int = 15, input_every: int = 20,
-                        window: int = 20, n_tags: int = 16, gated_share: float = 0.2, back_share: float = 0.02) -> dict[str, Any]:
+                        window: int = 20, depth: int = 8, n_tags: int = 16, gated_share: float = 0.2,
+                        back_share: float = 0.02) -> dict[str, Any]:
     """Format-v1 data of a random network with about ``n_units`` units and ``n_links`` links."""
     rng = np.random.default_rng(seed)
     n_groups = max(2, -(-n_units // group_size))
@@ -73,13 +77,35 @@ def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: i
             units.append(unit)
 
     n = len(units)
-    compute = np.flatnonzero([u.get("kind") != "input" for u in units])
+    # Layers as in the paper's figures: inputs, then compute groups in `depth` layers; a unit
+    # reads mostly from the layer below, near its own place in it, so tags die out in about
+    # `depth` steps after an input is set.
+    group_of = np.repeat(np.arange(n_groups), group_size)
+    is_input = np.isin(group_of, sorted(input_groups))
+    compute_groups = [g for g in range(n_groups) if g not in input_groups]
+    layer_of_group = np.zeros(n_groups, dtype=np.int64)
+    layer_of_group[compute_groups] = 1 + np.arange(len(compute_groups)) * depth // max(1, len(compute_groups))
+    layer = layer_of_group[group_of]
+    members = [np.flatnonzero(layer == k) for k in range(depth + 1)]
+    place = np.zeros(n)
+    for m in members:
+        place[m] = np.arange(m.size) / max(1, m.size)
+    is_wta = np.array([u.get("activation") == "wta" for u in units])
+    compute = np.flatnonzero(~is_input)
     pairs = np.zeros(0, dtype=np.int64)
     for _ in range(8):  # draw until there are enough distinct (source, target) pairs
         tgt = compute[rng.integers(0, compute.size, size=n_links)]
-        reach = rng.integers(1, window * group_size + 1, size=tgt.size)
-        back = rng.random(tgt.size) < back_share
-        src = np.clip(np.where(back, tgt + reach, tgt - reach), 0, n - 1)
+        below = np.where(rng.random(tgt.size) < 0.75, layer[tgt] - 1, (rng.random(tgt.size) * layer[tgt]).astype(np.int64))
+        src = np.empty_like(tgt)
+        for k in range(depth):  # per source layer: pick a unit near the target's place
+            sel = below == k
+            size = members[k].size
+            at = place[tgt[sel]] * size + rng.integers(-window * group_size // 2, window * group_size // 2 + 1, size=sel.sum())
+            src[sel] = members[k][np.clip(at.astype(np.int64), 0, size - 1)]
+        # A few lateral links inside a (non-wta) group, in either direction: cycles.
+        back = (rng.random(tgt.size) < back_share) & ~is_wta[tgt]
+        start = group_of[tgt[back]] * group_size
+        src[back] = start + rng.integers(0, group_size, size=back.sum())
         pairs = np.unique(np.r_[pairs, src * n + tgt])
         if pairs.size >= n_links:
             break

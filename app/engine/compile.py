@@ -57,7 +57,8 @@ class CompiledNetwork:
     tag_names: tuple[str, ...]
     n_words: int
     input_tag: np.ndarray  # per unit: index into tag_names of the tag it emits (-1 for compute)
-    gate: np.ndarray  # (n_words, n) update_on masks, 0 for ungated units
+    gated_units: np.ndarray  # compute units with update_on
+    gate_of_gated: np.ndarray  # (n_words, len(gated_units)) their update_on masks
     # links in file order
     link_source: np.ndarray
     link_target: np.ndarray
@@ -267,13 +268,15 @@ def compile_network(net: Network, layout: str | None = None) -> CompiledNetwork:
         tag_names=tag_names,
         n_words=n_words,
         input_tag=input_tag,
-        gate=gate,
+        gated_units=np.flatnonzero(gated),
+        gate_of_gated=gate[:, gated],
         link_source=src,
         link_target=tgt,
         link_weight=w,
         back_link=back,
         value_source=src[value_order],
-        value_weight=w[value_order],
+        # What a disabled behavior's unit sends is held at 0: its outgoing links carry nothing.
+        value_weight=np.where(disabled[src], 0.0, w)[value_order],
         activation_ops=tuple(ops),
         affine=_affine(net),
         output_ops=_output_ops(net),

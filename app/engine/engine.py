@@ -65,15 +65,13 @@ class Engine:
         self.compiled = c
         self._dense_share = {"auto": _SPARSE_TAG_SHARE, "sparse": np.inf, "dense": -1.0}[tag_pass]
         n = c.n_units
-        self._holds = bool(c.disabled.any())
         # Current state, and a spare of each array that the next step is computed into (then swapped).
         self._A, self._spare_A = np.zeros(n), np.zeros(n)
+        # ``_O`` is each unit's own output. What a disabled behavior's unit sends is held at 0
+        # by compiling the weights of its outgoing links to 0, and ``outputs`` reports 0 for it.
         self._O, self._spare_O = np.zeros(n), np.zeros(n)
-        # The unit's own output before a disabled behavior holds it at 0 (the same array when none is).
-        self._U, self._spare_U = (np.zeros(n), np.zeros(n)) if self._holds else (self._O, self._spare_O)
         self._T = np.zeros((c.n_words, n), dtype=np.uint64)
         self._emitting = np.zeros(0, dtype=np.intp)  # units whose T is not empty (may repeat until read)
-        self._x = np.empty(len(c.value_source))
         tag = np.maximum(c.input_tag, 0)
         self._tag_word = tag // 64
         self._tag_bit = np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))
@@ -107,9 +105,7 @@ class Engine:
             return
         a = np.clip(values, -1.0, 1.0)
         self._A[idx] = a
-        self._U[idx] = a
-        if self._holds:
-            self._O[idx] = np.where(self.compiled.disabled[idx], 0.0, a)
+        self._O[idx] = a
         self._T[:, idx] = _ZERO
         self._T[self._tag_word[idx], idx] = self._tag_bit[idx]
         self._emitting = np.concatenate((self._emitting, idx))
@@ -133,13 +129,11 @@ class Engine:
     def _step(self) -> None:
         c = self.compiled
         keep = self._tag_pass()
-        new_A, new_O, x = self._spare_A, self._spare_O, self._x
+        new_A, new_O = self._spare_A, self._spare_O
 
-        # Values: x = O_i * W_ij on every link, reduced per target by its activation class.
-        np.take(self._O, c.value_source, out=x, mode="clip")
-        np.multiply(x, c.value_weight, out=x)
+        # Values: O_i * W_ij on every link, reduced per target by its activation class.
         for reduce in c.activation_ops:
-            reduce(x, new_A)
+            reduce(self._O, c.value_source, c.value_weight, new_A)
         new_A[c.unlinked_compute] = 0.0
         if c.wta is not None:
             self._winner_take_all(new_A)
@@ -159,18 +153,9 @@ class Engine:
 
         # Units that do not update (inputs, gated units without their tag) keep their state.
         new_A[keep] = self._A[keep]
-        if self._holds:
-            # A disabled behavior's units compute as usual; only what they send is held at 0.
-            new_U = self._spare_U
-            np.copyto(new_U, new_O)
-            new_U[keep] = self._U[keep]
-            new_O[c.disabled_units] = 0.0
-            self._U, self._spare_U = new_U, self._U
         new_O[keep] = self._O[keep]
         self._A, self._spare_A = new_A, self._A
         self._O, self._spare_O = new_O, self._O
-        if not self._holds:
-            self._U, self._spare_U = self._O, self._spare_O
         self.steps += 1
 
     def _tag_pass(self) -> np.ndarray:
@@ -182,16 +167,20 @@ class Engine:
                 self._T.fill(0)
                 self._emitting = self._emitting[:0]
             return c.quiet_keep
-        hit = received[0] & c.gate[0]
+        # Only gated units can differ from "ungated compute units update".
+        g = c.gated_units
+        hit = received[0].take(g) & c.gate_of_gated[0]
         for w in range(1, c.n_words):
-            hit |= received[w] & c.gate[w]
-        update = c.compute_ungated | hit.astype(bool)
+            hit |= received[w].take(g) & c.gate_of_gated[w]
+        update = c.compute_ungated.copy()
+        update[g] = hit.astype(bool)
         if c.wta is not None:
             self._join_wta_groups(update, received)
-        received *= update  # a unit that does not update emits nothing: the tag stops there
+        keep = np.flatnonzero(~update)
+        received[:, keep] = _ZERO  # a unit that does not update emits nothing: the tag stops there
         self._T = received
         self._emitting = np.flatnonzero(received[0] if c.n_words == 1 else received.any(axis=0))
-        return np.flatnonzero(~update)
+        return keep
 
     def _winner_take_all(self, new_A: np.ndarray) -> None:
         g = self.compiled.wta
@@ -224,7 +213,7 @@ class Engine:
         if total > self._dense_share * c.fwd_source.size:
             # Dense: OR over every forward link, grouped by target.
             for w in range(c.n_words):
-                c.fwd_reduce(T[w].take(c.fwd_reduce_source), received[w])
+                c.fwd_reduce(T[w], c.fwd_reduce_source, None, received[w])
             return received
         # Sparse: push from the emitters along their forward links only. Repeated emitters
         # (an input set twice) only repeat an OR.
@@ -233,7 +222,7 @@ class Engine:
         links = np.arange(total) + np.repeat(first - offset, counts)
         tgt = c.fwd_target[links]
         for w in range(c.n_words):
-            tags = T[w].take(c.fwd_source[links])
+            tags = np.repeat(T[w].take(src), counts)
             bits = int(np.bitwise_or.reduce(tags))
             if bits.bit_count() > _FEW_TAGS:
                 np.bitwise_or.at(received[w], tgt, tags)
@@ -255,8 +244,9 @@ class Engine:
 
     @property
     def outputs(self) -> np.ndarray:
-        """Every unit's output, in units order (a copy)."""
-        return self._O.copy()
+        """Every unit's output, in units order (a copy); 0 for units of a disabled behavior."""
+        c = self.compiled
+        return np.where(c.disabled, 0.0, self._O) if c.disabled_units.size else self._O.copy()
 
     @property
     def emitting(self) -> np.ndarray:
@@ -283,7 +273,8 @@ class Engine:
         return float(self._A[self._index(unit_id)])
 
     def output(self, unit_id: str) -> float:
-        return float(self._O[self._index(unit_id)])
+        i = self._index(unit_id)
+        return 0.0 if self.compiled.disabled[i] else float(self._O[i])
 
     def _index(self, unit_id: str) -> int:
         try:
@@ -297,7 +288,7 @@ class Engine:
         ids = self.compiled.unit_ids
         emitting = set(self._emitting.tolist())
         return {
-            ids[i]: UnitState(float(self._A[i]), float(self._U[i]), self.tags_of(i) if i in emitting else frozenset())
+            ids[i]: UnitState(float(self._A[i]), float(self._O[i]), self.tags_of(i) if i in emitting else frozenset())
             for i in range(len(ids))
         }
 
@@ -309,8 +300,7 @@ class Engine:
             if i is None:
                 continue
             self._A[i] = s.activation
-            self._U[i] = s.output
-            self._O[i] = 0.0 if c.disabled[i] else s.output
+            self._O[i] = s.output
             for t in s.tags:
                 if t in c.tag_names:
                     w, bit = c.tag_bit(t)

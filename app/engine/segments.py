@@ -28,7 +28,7 @@ _SEGMENTS_PER_COLUMN = 100
 
 @dataclass(frozen=True)
 class SegmentReduce:
-    """Reduce ``x[lo:hi]`` (laid out by this plan) into ``out[targets]``."""
+    """Reduce, per target, values gathered along the links laid out in ``lo:hi``."""
 
     ufunc: np.ufunc
     lo: int
@@ -37,15 +37,31 @@ class SegmentReduce:
     starts: np.ndarray | None  # reduceat layout: segment starts relative to lo
     columns: tuple[tuple[int, int], ...]  # columns layout: absolute (start, length) of each column
 
-    def __call__(self, x: np.ndarray, out: np.ndarray) -> None:
+    def __call__(self, source: np.ndarray, index: np.ndarray, weight: np.ndarray | None, out: np.ndarray) -> None:
+        """``out[target] = reduce over the target's links of source[index] (* weight)``.
+
+        ``index`` and ``weight`` are laid out by this plan (the plan reads its
+        slice ``lo:hi``). In the columns layout each column is gathered,
+        weighted and folded in while it is still in cache.
+        """
         if self.starts is not None:
-            out[self.targets] = self.ufunc.reduceat(x[self.lo : self.hi], self.starts)
+            x = source.take(index[self.lo : self.hi], mode="clip")
+            if weight is not None:
+                x *= weight[self.lo : self.hi]
+            out[self.targets] = self.ufunc.reduceat(x, self.starts)
             return
         (start, length), *rest = self.columns
-        acc = x[start : start + length].copy()
+        acc = source.take(index[start : start + length], mode="clip")
+        if weight is not None:
+            acc *= weight[start : start + length]
+        buf = np.empty_like(acc)
         for start, length in rest:
+            col = buf[:length]
+            np.take(source, index[start : start + length], out=col, mode="clip")
+            if weight is not None:
+                np.multiply(col, weight[start : start + length], out=col)
             head = acc[:length]
-            self.ufunc(head, x[start : start + length], out=head)
+            self.ufunc(head, col, out=head)
         out[self.targets] = acc
 
 
