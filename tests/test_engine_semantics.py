@@ -207,9 +207,11 @@ def test_state_carries_over_a_recompile_by_unit_id():
 
 
 def test_layouts_and_tag_passes_agree_on_a_large_random_network():
-    net = random_network(3000, 30000, seed=5)
+    net = random_network(6000, 60000, seed=5)
     engines = [Engine(compile_network(net, layout=lay), tag_pass=tp)
-               for lay in ("reduceat", "columns") for tp in ("sparse", "dense")]
+               for lay in ("reduceat", "columns", None) for tp in ("sparse", "dense", "auto")]
+    modes = {op.starts is None for op in engines[-1].compiled.activation_ops}
+    assert modes == {True, False}, "the automatic layout mixes reduceat and columns here"
     rng = np.random.default_rng(2)
     inputs = np.flatnonzero(engines[0].compiled.is_input)
     for k in range(30):
@@ -221,3 +223,42 @@ def test_layouts_and_tag_passes_agree_on_a_large_random_network():
         for e in engines[1:]:
             np.testing.assert_allclose(e.outputs, engines[0].outputs, atol=1e-9)
             assert e.tags() == engines[0].tags()
+
+
+@pytest.mark.parametrize("scale", [1.0, 1e200])
+def test_piecewise_with_many_distinct_curves_matches_reference(scale):
+    """More distinct curves than np.interp is used for (or y too large for its slopes):
+    the padded vectorized path, against the reference."""
+    from .reference import Reference
+
+    b = NetworkBuilder()
+    b.input("x")
+    for k in range(12):
+        pts = [[-1, -scale], [-0.5 + k / 40, 0.1 * k * scale], [0.25, -0.2 * scale], [0.75 - k / 50, scale]][: 2 + k % 3]
+        pts.sort(key=lambda p: p[0])
+        b.unit(f"p{k}", output={"fn": "piecewise", "points": pts})
+        b.link("x", f"p{k}", 1.0)
+    net = b.build()
+    e = Engine(net)
+    assert {op.fn for op in e.compiled.output_ops} == {"piecewise"}
+    ref = Reference(b.data())
+    for v in (-1.0, -0.6, -0.3, 0.0, 0.2, 0.5, 0.7, 0.9, 1.0):
+        e.set_input("x", v)
+        ref.set_input("x", v)
+        e.step()
+        ref.step()
+        for i, uid in enumerate(e.compiled.unit_ids):
+            assert e.outputs[i] == pytest.approx(ref.O[uid], abs=1e-9), (v, uid)
+
+
+def test_piecewise_units_sharing_a_curve_use_one_interp():
+    b = NetworkBuilder()
+    b.input("x")
+    curve = {"fn": "piecewise", "points": [[-1, 0], [0, 0.2], [1, 1]]}
+    units = b.place_coded("follow", 5, output=curve)
+    b.one_to_all("x", units, 1.0)
+    e = Engine(b.build())
+    assert [op.fn for op in e.compiled.output_ops] == ["interp"]
+    e.set_input("x", 0.5)
+    e.step()
+    assert e.output("follow.3") == pytest.approx(0.6)

@@ -68,6 +68,7 @@ class CompiledNetwork:
     value_source: np.ndarray
     value_weight: np.ndarray
     activation_ops: tuple[SegmentReduce, ...]
+    gather_once: bool  # every op uses the reduceat layout: gather all links in one call
     affine: Affine
     output_ops: tuple[OutputOp, ...]
     wta: WtaGroups | None
@@ -160,8 +161,14 @@ def _affine(net: Network) -> Affine:
     )
 
 
+# Piecewise units that share one curve run as one np.interp call; beyond this many distinct
+# curves (or with y so large that a slope could overflow) they run padded, all at once.
+_MAX_SHARED_CURVES = 8
+_INTERP_SAFE_Y = 1e150
+
+
 def _output_ops(net: Network) -> tuple[OutputOp, ...]:
-    """The output functions that the affine pass does not cover, one op per function."""
+    """The output functions that the affine pass does not cover."""
     by_fn: dict[str, list[int]] = {}
     for i, u in enumerate(net.units):
         if not u.is_input and u.output_fn.fn in ("threshold", "tanh", "piecewise"):
@@ -170,19 +177,32 @@ def _output_ops(net: Network) -> tuple[OutputOp, ...]:
     for fn, idx in by_fn.items():
         outs = [net.units[i].output_fn for i in idx]
         if fn == "threshold":
-            params = {k: np.array([getattr(o, k) for o in outs], float) for k in ("theta", "high", "low")}
+            ops.append(OutputOp(fn, np.array(idx, dtype=np.intp),
+                                {k: np.array([getattr(o, k) for o in outs], float) for k in ("theta", "high", "low")}))
         elif fn == "tanh":
-            params = {"gain": np.array([o.gain for o in outs], float)}
+            ops.append(OutputOp(fn, np.array(idx, dtype=np.intp), {"gain": np.array([o.gain for o in outs], float)}))
         else:
-            # Pad every unit's points to the longest list by repeating its last point.
-            width = max(len(o.points) for o in outs)
-            pad = [o.points + [o.points[-1]] * (width - len(o.points)) for o in outs]
-            xs = np.ascontiguousarray(np.array([[p[0] for p in pts] for pts in pad], float).T)
-            ys = np.ascontiguousarray(np.array([[p[1] for p in pts] for pts in pad], float).T)
-            last = np.array([len(o.points) - 2 for o in outs], dtype=np.intp)
-            params = {"xs": xs, "ys": ys, "last": last, "flat": np.arange(len(outs), dtype=np.intp)}
-        ops.append(OutputOp(fn, np.array(idx, dtype=np.intp), params))
+            ops.extend(_piecewise_ops(idx, outs))
     return tuple(ops)
+
+
+def _piecewise_ops(idx: list[int], outs: list) -> list[OutputOp]:
+    curves: dict[tuple, list[int]] = {}
+    for i, o in zip(idx, outs):
+        curves.setdefault(tuple(map(tuple, o.points)), []).append(i)
+    safe = all(abs(y) < _INTERP_SAFE_Y for pts in curves for _, y in pts)
+    if safe and len(curves) <= _MAX_SHARED_CURVES:
+        return [OutputOp("interp", np.array(units, dtype=np.intp),
+                         {"xp": np.array([p[0] for p in pts], float), "fp": np.array([p[1] for p in pts], float)})
+                for pts, units in curves.items()]
+    # Pad every unit's points to the longest list by repeating its last point.
+    width = max(len(o.points) for o in outs)
+    pad = [o.points + [o.points[-1]] * (width - len(o.points)) for o in outs]
+    xs = np.ascontiguousarray(np.array([[p[0] for p in pts] for pts in pad], float).T)
+    ys = np.ascontiguousarray(np.array([[p[1] for p in pts] for pts in pad], float).T)
+    last = np.array([len(o.points) - 2 for o in outs], dtype=np.intp)
+    params = {"xs": xs, "ys": ys, "last": last, "flat": np.arange(len(outs), dtype=np.intp)}
+    return [OutputOp("piecewise", np.array(idx, dtype=np.intp), params)]
 
 
 def _wta_groups(net: Network) -> WtaGroups | None:
@@ -278,6 +298,7 @@ def compile_network(net: Network, layout: str | None = None) -> CompiledNetwork:
         # What a disabled behavior's unit sends is held at 0: its outgoing links carry nothing.
         value_weight=np.where(disabled[src], 0.0, w)[value_order],
         activation_ops=tuple(ops),
+        gather_once=all(op.starts is not None for op in ops),
         affine=_affine(net),
         output_ops=_output_ops(net),
         wta=_wta_groups(net),

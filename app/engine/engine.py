@@ -18,6 +18,10 @@ from app.model import Network
 from .compile import CompiledNetwork, compile_network
 
 _ZERO = np.uint64(0)
+# Hot-path calls go to ufuncs and array methods directly: numpy's Python wrappers
+# (np.clip, np.flatnonzero, np.repeat, ...) cost a few microseconds each, which is most
+# of a step at a few hundred units.
+_clip = np._core.umath.clip
 # Below this share of forward links carrying tags, tags are pushed from their emitters only.
 _SPARSE_TAG_SHARE = 0.25
 # Up to this many distinct tags in flight, the sparse push ORs one tag at a time (faster than ufunc.at).
@@ -132,12 +136,18 @@ class Engine:
         new_A, new_O = self._spare_A, self._spare_O
 
         # Values: O_i * W_ij on every link, reduced per target by its activation class.
-        for reduce in c.activation_ops:
-            reduce(self._O, c.value_source, c.value_weight, new_A)
+        if c.gather_once:  # small networks: one gather for all classes saves calls
+            x = self._O.take(c.value_source, mode="clip")
+            x *= c.value_weight
+            for reduce in c.activation_ops:
+                reduce.reduce_gathered(x, new_A)
+        else:
+            for reduce in c.activation_ops:
+                reduce(self._O, c.value_source, c.value_weight, new_A)
         new_A[c.unlinked_compute] = 0.0
         if c.wta is not None:
             self._winner_take_all(new_A)
-        np.clip(new_A, -1.0, 1.0, out=new_A)
+        _clip(new_A, -1.0, 1.0, out=new_A)
         f = c.affine
         if f.gain is not None:
             np.multiply(new_A, f.gain, out=new_O)
@@ -149,7 +159,7 @@ class Engine:
             np.maximum(new_O, f.floor, out=new_O)
         for op in c.output_ops:
             new_O[op.units] = _OUTPUT[op.fn](new_A[op.units], **op.params)
-        np.clip(new_O, -1.0, 1.0, out=new_O)
+        _clip(new_O, -1.0, 1.0, out=new_O)
 
         # Units that do not update (inputs, gated units without their tag) keep their state.
         new_A[keep] = self._A[keep]
@@ -176,10 +186,10 @@ class Engine:
         update[g] = hit.astype(bool)
         if c.wta is not None:
             self._join_wta_groups(update, received)
-        keep = np.flatnonzero(~update)
+        keep = (~update).nonzero()[0]
         received[:, keep] = _ZERO  # a unit that does not update emits nothing: the tag stops there
         self._T = received
-        self._emitting = np.flatnonzero(received[0] if c.n_words == 1 else received.any(axis=0))
+        self._emitting = (received[0] != 0 if c.n_words == 1 else received.any(axis=0)).nonzero()[0]
         return keep
 
     def _winner_take_all(self, new_A: np.ndarray) -> None:
@@ -205,7 +215,7 @@ class Engine:
             return None
         c = self.compiled
         counts = c.fwd_count[src]
-        total = int(counts.sum())
+        total = int(np.add.reduce(counts))
         if total == 0:
             return None
         T = self._T
@@ -218,11 +228,11 @@ class Engine:
         # Sparse: push from the emitters along their forward links only. Repeated emitters
         # (an input set twice) only repeat an OR.
         first = c.fwd_ptr[src]
-        offset = np.cumsum(counts) - counts
-        links = np.arange(total) + np.repeat(first - offset, counts)
+        offset = counts.cumsum() - counts
+        links = np.arange(total) + (first - offset).repeat(counts)
         tgt = c.fwd_target[links]
         for w in range(c.n_words):
-            tags = np.repeat(T[w].take(src), counts)
+            tags = T[w].take(src).repeat(counts)
             bits = int(np.bitwise_or.reduce(tags))
             if bits.bit_count() > _FEW_TAGS:
                 np.bitwise_or.at(received[w], tgt, tags)
@@ -316,6 +326,11 @@ def _tanh(a: np.ndarray, gain: np.ndarray) -> np.ndarray:
     return np.tanh(gain * a)
 
 
+def _interp(a: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
+    """One piecewise curve shared by all these units (np.interp: constant beyond the ends)."""
+    return np.interp(a, xp, fp)
+
+
 def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, flat: np.ndarray) -> np.ndarray:
     """``xs``, ``ys``: (points, units), padded by repeating each unit's last point."""
     # Segment k with x_k <= A < x_{k+1}, clamped to the last segment; t clamped to [0, 1].
@@ -327,9 +342,9 @@ def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, 
     x_flat, y_flat = xs.ravel(), ys.ravel()
     x0, x1 = x_flat[at], x_flat[at + a.size]
     y0, y1 = y_flat[at], y_flat[at + a.size]
-    t = np.clip((a - x0) / (x1 - x0), 0.0, 1.0)
+    t = _clip((a - x0) / (x1 - x0), 0.0, 1.0)
     # (1-t)*y0 + t*y1 cannot overflow to inf - inf the way y0 + t*(y1-y0) can.
     return (1.0 - t) * y0 + t * y1
 
 
-_OUTPUT = {"threshold": _threshold, "tanh": _tanh, "piecewise": _piecewise}
+_OUTPUT = {"threshold": _threshold, "tanh": _tanh, "piecewise": _piecewise, "interp": _interp}

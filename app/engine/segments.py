@@ -64,6 +64,10 @@ class SegmentReduce:
             self.ufunc(head, col, out=head)
         out[self.targets] = acc
 
+    def reduce_gathered(self, x: np.ndarray, out: np.ndarray) -> None:
+        """The reduceat layout on values already gathered for the whole shared array."""
+        out[self.targets] = self.ufunc.reduceat(x[self.lo : self.hi], self.starts)
+
 
 def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray, lo: int,
                   force: str | None = None) -> tuple[SegmentReduce, np.ndarray]:
