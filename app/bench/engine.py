@@ -9,9 +9,13 @@ and stepped under two tag loads:
 - ``worst``: every input unit is set before every step, so tags are on every
   unit they can reach, every step.
 
-Beside it, on the same links, the median time of ``csr @ outputs`` with
-scipy.sparse (when scipy is installed): the weighted sum that a step must do
-at least, with none of the functions, gating or tags.
+Beside it, on the same links and timed right after each step (so that both
+see the same load on a shared machine), the median time of ``csr @ outputs``
+with scipy.sparse (when scipy is installed): the weighted sum that a step
+must do at least, with none of the functions, gating or tags. ``ratio`` is
+step / that. Also reported: the CSR product repeated back to back
+(``csr_hot_s``, ``ratio_hot``), whose 12 MB of data then stay in cache, which
+a step's larger working set cannot.
 """
 
 from __future__ import annotations
@@ -28,10 +32,23 @@ from app.engine import Engine, compile_network
 SIZES = ((400, 2_000), (10_000, 100_000), (100_000, 1_000_000))
 
 
-def _median_step(engine: Engine, groups: list[np.ndarray], load: str, steps: int, rng: np.random.Generator,
-                 steps_per_tick: int) -> tuple[float, float]:
-    """Median seconds of one step, and the mean share of units emitting a tag after a step."""
-    times, emitting = [], []
+def _csr_matvec(compiled):
+    """``csr @ outputs`` on the network's links with scipy.sparse, or None without scipy."""
+    try:
+        import scipy.sparse as sp
+    except ImportError:
+        return None
+    n = compiled.n_units
+    m = sp.csr_matrix((compiled.link_weight, (compiled.link_target, compiled.link_source)), shape=(n, n))
+    return lambda outputs: m @ outputs
+
+
+def _measure(engine: Engine, groups: list[np.ndarray], load: str, steps: int, rng: np.random.Generator,
+             steps_per_tick: int) -> tuple[float, float | None, float]:
+    """Median seconds of one step and of the CSR product timed right after it (so both see
+    the same machine), and the mean share of units emitting a tag after a step."""
+    csr = _csr_matvec(engine.compiled)
+    step_times, csr_times, emitting = [], [], []
     all_inputs = np.concatenate(groups)
     for k in range(steps):
         if load == "worst":
@@ -45,22 +62,26 @@ def _median_step(engine: Engine, groups: list[np.ndarray], load: str, steps: int
             engine.set_input_array(idx, rng.uniform(-1, 1, idx.size))
         t0 = time.perf_counter_ns()
         engine.step()
-        times.append(time.perf_counter_ns() - t0)
+        step_times.append(time.perf_counter_ns() - t0)
+        if csr is not None:
+            outputs = engine.outputs
+            t0 = time.perf_counter_ns()
+            csr(outputs)
+            csr_times.append(time.perf_counter_ns() - t0)
         emitting.append(engine.emitting.size)
-    return statistics.median(times) * 1e-9, float(np.mean(emitting)) / engine.compiled.n_units
+    csr_s = statistics.median(csr_times) * 1e-9 if csr_times else None
+    return statistics.median(step_times) * 1e-9, csr_s, float(np.mean(emitting)) / engine.compiled.n_units
 
 
-def _median_csr(compiled, outputs: np.ndarray, repeats: int) -> float | None:
-    try:
-        import scipy.sparse as sp
-    except ImportError:
+def _hot_csr(engine: Engine, repeats: int) -> float | None:
+    """Median of the CSR product repeated back to back: its data stays in cache."""
+    csr = _csr_matvec(engine.compiled)
+    if csr is None:
         return None
-    n = compiled.n_units
-    m = sp.csr_matrix((compiled.link_weight, (compiled.link_target, compiled.link_source)), shape=(n, n))
-    times = []
+    outputs, times = engine.outputs, []
     for _ in range(repeats):
         t0 = time.perf_counter_ns()
-        m @ outputs
+        csr(outputs)
         times.append(time.perf_counter_ns() - t0)
     return statistics.median(times) * 1e-9
 
@@ -73,13 +94,14 @@ def run(sizes=SIZES, seed: int = 0, steps_per_tick: int = 7, progress=None) -> d
         engine = Engine(compiled)
         groups = [np.array([compiled.index[u.id] for u in net.group_units(g.id)]) for g in net.groups
                   if net.group_units(g.id)[0].is_input]
-        steps = 3000 if n_units <= 1000 else 300 if n_units <= 20_000 else 60
+        steps = 3000 if n_units <= 1000 else 500 if n_units <= 20_000 else 200
         rng = np.random.default_rng(seed)
         for load in ("realistic", "worst"):
-            step_s, share = _median_step(engine, groups, load, steps, rng, steps_per_tick)
-            csr_s = _median_csr(compiled, engine.outputs, repeats=max(steps, 100))
+            step_s, csr_s, share = _measure(engine, groups, load, steps, rng, steps_per_tick)
+            hot = _hot_csr(engine, steps)
             row = {"units": compiled.n_units, "links": len(net.links), "tag_load": load, "step_s": step_s,
-                   "csr_s": csr_s, "ratio": step_s / csr_s if csr_s else None, "emitting_share": round(share, 4)}
+                   "csr_s": csr_s, "ratio": step_s / csr_s if csr_s else None, "emitting_share": round(share, 4),
+                   "csr_hot_s": hot, "ratio_hot": step_s / hot if hot else None}
             rows.append(row)
             if progress:
                 progress(row)
@@ -87,7 +109,10 @@ def run(sizes=SIZES, seed: int = 0, steps_per_tick: int = 7, progress=None) -> d
 
 
 def format_row(row: dict[str, Any]) -> str:
-    csr = f"{row['csr_s'] * 1e6:9.1f} us" if row["csr_s"] else "   (no scipy)"
-    ratio = f"{row['ratio']:5.2f}x" if row["ratio"] else "   -"
-    return (f"{row['units']:>7} units {row['links']:>8} links  {row['tag_load']:<9}  step {row['step_s'] * 1e6:9.1f} us"
-            f"  csr {csr}  ratio {ratio}  tags on {row['emitting_share'] * 100:5.1f}% of units")
+    if not row["csr_s"]:
+        csr = "csr: (no scipy)"
+    else:
+        csr = (f"csr {row['csr_s'] * 1e6:8.1f} us  ratio {row['ratio']:5.2f}x"
+               f"  (csr in a hot loop {row['csr_hot_s'] * 1e6:8.1f} us, ratio {row['ratio_hot']:5.2f}x)")
+    return (f"{row['units']:>7} units {row['links']:>8} links  {row['tag_load']:<9}  step {row['step_s'] * 1e6:8.1f} us"
+            f"  {csr}  tags on {row['emitting_share'] * 100:5.1f}% of units")

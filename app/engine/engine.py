@@ -76,6 +76,7 @@ class Engine:
         self._O, self._spare_O = np.zeros(n), np.zeros(n)
         self._T = np.zeros((c.n_words, n), dtype=np.uint64)
         self._emitting = np.zeros(0, dtype=np.intp)  # units whose T is not empty (may repeat until read)
+        self._scratch = np.empty(max([op.scratch_size for op in c.activation_ops], default=0))
         tag = np.maximum(c.input_tag, 0)
         self._tag_word = tag // 64
         self._tag_bit = np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))
@@ -143,7 +144,7 @@ class Engine:
                 reduce.reduce_gathered(x, new_A)
         else:
             for reduce in c.activation_ops:
-                reduce(self._O, c.value_source, c.value_weight, new_A)
+                reduce(self._O, c.value_source, c.value_weight, new_A, self._scratch)
         new_A[c.unlinked_compute] = 0.0
         if c.wta is not None:
             self._winner_take_all(new_A)

@@ -37,12 +37,18 @@ class SegmentReduce:
     starts: np.ndarray | None  # reduceat layout: segment starts relative to lo
     columns: tuple[tuple[int, int], ...]  # columns layout: absolute (start, length) of each column
 
-    def __call__(self, source: np.ndarray, index: np.ndarray, weight: np.ndarray | None, out: np.ndarray) -> None:
+    @property
+    def scratch_size(self) -> int:
+        return 2 * self.columns[0][1] if self.columns else 0
+
+    def __call__(self, source: np.ndarray, index: np.ndarray, weight: np.ndarray | None, out: np.ndarray,
+                 scratch: np.ndarray | None = None) -> None:
         """``out[target] = reduce over the target's links of source[index] (* weight)``.
 
         ``index`` and ``weight`` are laid out by this plan (the plan reads its
         slice ``lo:hi``). In the columns layout each column is gathered,
-        weighted and folded in while it is still in cache.
+        weighted and folded in while it is still in cache; ``scratch`` (twice
+        the longest column, of the source's dtype) saves allocating per call.
         """
         if self.starts is not None:
             x = source.take(index[self.lo : self.hi], mode="clip")
@@ -51,10 +57,12 @@ class SegmentReduce:
             out[self.targets] = self.ufunc.reduceat(x, self.starts)
             return
         (start, length), *rest = self.columns
-        acc = source.take(index[start : start + length], mode="clip")
+        if scratch is None or scratch.size < 2 * length or scratch.dtype != source.dtype:
+            scratch = np.empty(2 * length, dtype=source.dtype)
+        acc, buf = scratch[:length], scratch[length : 2 * length]
+        np.take(source, index[start : start + length], out=acc, mode="clip")
         if weight is not None:
             acc *= weight[start : start + length]
-        buf = np.empty_like(acc)
         for start, length in rest:
             col = buf[:length]
             np.take(source, index[start : start + length], out=col, mode="clip")
