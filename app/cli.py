@@ -40,6 +40,15 @@ class _Problems(Exception):
         self.lines = lines
 
 
+def _compile(net, arbitration: str, path: str):
+    from app.engine import CompileError, compile_network
+
+    try:
+        return compile_network(net, arbitration=arbitration)
+    except CompileError as exc:
+        raise _Problems([f"{path}: {exc}"]) from None
+
+
 # --- commands ----------------------------------------------------------------------------
 
 
@@ -62,6 +71,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from app.engine.evaluate import evaluate
 
     net = _load(args.network)
+    compiled = _compile(net, args.arbitration, args.network)
     try:
         raw = Path(args.frames).read_bytes()
     except OSError as exc:
@@ -71,7 +81,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     except NetworkError as err:
         raise _Problems([f"{args.frames}: {line}" for line in err.lines()]) from None
     try:
-        result = evaluate(net, frames)
+        result = evaluate(compiled, frames)
     except ValueError as exc:
         raise _Problems([f"{args.frames}: {exc}"]) from None
     json.dump(result, sys.stdout, separators=(",", ":"))
@@ -91,6 +101,21 @@ def cmd_schema(args: argparse.Namespace) -> int:
         print(f"wrote {SCHEMA_PATH}")
     else:
         sys.stdout.write(text)
+    return 0
+
+
+def cmd_networks(args: argparse.Namespace) -> int:
+    from app.build.shipped import NETWORKS_DIR, stale_files, write_files
+
+    if args.check:
+        stale = stale_files()
+        if stale:
+            raise _Problems([f"networks/{rel} differs from what the code generates: run `python -m app networks build`"
+                             for rel in stale])
+        print(f"{NETWORKS_DIR}: every shipped network matches the code")
+    else:
+        written = write_files()
+        print(f"wrote {', '.join(written)}" if written else "networks/ is up to date")
     return 0
 
 
@@ -139,6 +164,8 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("eval", help="run frames of inputs through a network offline; print every step as JSON")
     e.add_argument("network")
     e.add_argument("--frames", required=True, help="JSON file {\"frames\": [{\"inputs\": {...}, \"steps\": N}]}")
+    e.add_argument("--arbitration", choices=["fusion", "priority"], default="fusion",
+                   help="fusion (as the network is written) or priority (the subsumption baseline)")
     e.set_defaults(run=cmd_eval)
 
     s = sub.add_parser("schema", help="print the JSON Schema of format v1 (or --write / --check the static copy)")
@@ -146,6 +173,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--write", action="store_true", help=f"write it to {SCHEMA_PATH.relative_to(SCHEMA_PATH.parent.parent)}")
     g.add_argument("--check", action="store_true", help="fail if the static copy differs from the models")
     s.set_defaults(run=cmd_schema)
+
+    n = sub.add_parser("networks", help="regenerate the shipped networks in networks/ from code (or --check them)")
+    n.add_argument("action", choices=["build"])
+    n.add_argument("--check", action="store_true", help="fail if a shipped file differs from what the code generates")
+    n.set_defaults(run=cmd_networks)
 
     b = sub.add_parser("bench", help="benchmarks: engine")
     b.add_argument("target", choices=["engine"])

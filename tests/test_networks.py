@@ -9,10 +9,12 @@ import pytest
 
 from app.engine import Engine
 from app.engine.evaluate import evaluate
-from app.model import Frames, dump_network, load_network
+from app.model import Frames, dump_fragment, dump_network, load_fragment, load_network, merge_fragment
 
 NETWORKS = Path(__file__).resolve().parent.parent / "networks"
-FILES = sorted(p for p in NETWORKS.rglob("*.json") if not p.name.endswith(".frames.json"))
+FILES = sorted(p for p in NETWORKS.rglob("*.json")
+               if not p.name.endswith(".frames.json") and p.parent.name != "behaviors")
+FRAGMENTS = sorted((NETWORKS / "behaviors").glob("*.json"))
 
 
 def test_there_are_networks():
@@ -33,3 +35,14 @@ def test_network_file_loads_compiles_and_runs(path):
         frames = Frames.model_validate(json.loads(frames_file.read_text()))
         steps = evaluate(net, frames)["steps"]
         assert len(steps) == sum(f.steps for f in frames.frames)
+
+
+@pytest.mark.parametrize("path", FRAGMENTS, ids=[p.name for p in FRAGMENTS])
+def test_behavior_fragment_merges_into_level1_and_runs(path):
+    frag = load_fragment(path)
+    assert dump_fragment(frag) == path.read_text()
+    net = merge_fragment(load_network(NETWORKS / "paper_level1.json"), frag)
+    engine = Engine(net)
+    engine.set_inputs({u.id: 0.5 for u in net.units if u.is_input})
+    engine.settle()
+    assert engine.tags() == {}

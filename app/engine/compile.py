@@ -40,6 +40,88 @@ class WtaGroups:
     group_ids: tuple[str, ...]
 
 
+ARBITRATIONS = ("fusion", "priority")
+
+
+class CompileError(ValueError):
+    """The network cannot be compiled as asked (for example, priority arbitration without a fusion group)."""
+
+
+@dataclass(frozen=True)
+class PriorityArbitration:
+    """Subsumption-style arbitration over the fusion group (the paper's Figure 5).
+
+    Each behavior's preference for choice k is the sum of what its units send
+    to fusion unit k. Each behavior reduces that to its single best choice
+    (ties: lowest index). The highest-ranked *active* behavior's best choice
+    is the command: that fusion unit gets 1, the others 0 (when none is
+    active, the lowest-ranked behavior's, as an uninhibited line passes).
+    """
+
+    fusion_units: np.ndarray  # the fusion group's units in index order
+    link_source: np.ndarray  # links into the fusion group: source unit
+    link_weight: np.ndarray
+    link_row: np.ndarray  # the source's behavior (row) and the target's place (column)
+    link_col: np.ndarray
+    behaviors: tuple[str, ...]  # by rank, highest first
+    best_above: np.ndarray  # per behavior: active when its best preference > this (nan: rule unused)
+    center_below: np.ndarray  # per behavior: active when its preference at the center choice < this
+    enabled: np.ndarray  # per behavior: a disabled behavior is never active and never commands
+    center: int
+
+
+def _priority(net: Network, disabled: np.ndarray) -> PriorityArbitration:
+    arb = (net.meta or {}).get("arbitration") or {}
+    gid = arb.get("fusion_group")
+    if not isinstance(gid, str) or not net.group_units(gid):
+        raise CompileError("priority arbitration needs meta.arbitration.fusion_group naming a group of units "
+                           f"(got {gid!r})")
+    index = net.unit_index()
+    fusion = [index[u.id] for u in net.group_units(gid)]
+    col_of = {u: k for k, u in enumerate(fusion)}
+    group_behavior = {g.id: g.behavior for g in net.groups}
+    by_id = {b.id: b for b in net.behaviors}
+    links = [(index[l.source], col_of[index[l.target]], l.weight) for l in net.links if index[l.target] in col_of]
+    names = sorted({group_behavior.get(net.units[s].group) or "(no behavior)" for s, _, _ in links})
+
+    def rank(name: str) -> float:
+        b = by_id.get(name)
+        if b is None:
+            return -1.0
+        return float(((b.meta or {}).get("priority") or {}).get("rank", b.level))
+
+    names.sort(key=lambda n: (-rank(n), n))
+    best_above, center_below = np.full(len(names), np.nan), np.full(len(names), np.nan)
+    for r, name in enumerate(names):
+        rule = (((by_id[name].meta or {}).get("priority") or {}).get("active") if name in by_id else None) or {}
+        when, threshold = rule.get("when", "best_above"), float(rule.get("threshold", 0.0))
+        if when == "center_below":
+            center_below[r] = threshold
+        elif when == "best_above":
+            best_above[r] = threshold
+        else:
+            raise CompileError(f"behavior {name!r}: meta.priority.active.when must be 'best_above' or "
+                               f"'center_below', not {when!r}")
+    heads = (net.meta or {}).get("headings_deg")
+    center = (min(range(len(fusion)), key=lambda k: abs(heads[k]))
+              if isinstance(heads, list) and len(heads) == len(fusion) else len(fusion) // 2)
+    row_of = {n: r for r, n in enumerate(names)}
+    return PriorityArbitration(
+        fusion_units=np.array(fusion, dtype=np.intp),
+        link_source=np.array([s for s, _, _ in links], dtype=np.intp),
+        # What a disabled behavior's unit sends is 0, as in the value pass.
+        link_weight=np.array([0.0 if disabled[s] else w for s, _, w in links], dtype=float),
+        link_row=np.array([row_of[group_behavior.get(net.units[s].group) or "(no behavior)"] for s, _, _ in links],
+                          dtype=np.intp),
+        link_col=np.array([c for _, c, _ in links], dtype=np.intp),
+        behaviors=tuple(names),
+        best_above=best_above,
+        center_below=center_below,
+        enabled=np.array([name not in by_id or by_id[name].enabled for name in names], dtype=bool),
+        center=center,
+    )
+
+
 @dataclass(frozen=True)
 class CompiledNetwork:
     """A network as arrays. Unit ``i`` is ``network.units[i]``; link ``l`` is ``network.links[l]``."""
@@ -72,6 +154,8 @@ class CompiledNetwork:
     affine: Affine
     output_ops: tuple[OutputOp, ...]
     wta: WtaGroups | None
+    arbitration: str
+    priority: PriorityArbitration | None
     # tag pass over forward links: by source (sparse) and by target (dense)
     fwd_ptr: np.ndarray
     fwd_count: np.ndarray
@@ -222,14 +306,19 @@ def _wta_groups(net: Network) -> WtaGroups | None:
     )
 
 
-def compile_network(net: Network, layout: str | None = None) -> CompiledNetwork:
+def compile_network(net: Network, layout: str | None = None, arbitration: str = "fusion") -> CompiledNetwork:
     """Turn a validated ``Network`` into the arrays one engine step runs on.
 
-    ``layout`` forces every per-target reduction to ``"reduceat"`` or
-    ``"columns"`` (see ``segments.py``); by default each picks the faster.
+    ``arbitration``: ``"fusion"`` (the network as written: TURN CHOICES sums
+    every behavior's votes) or ``"priority"`` (the subsumption baseline, see
+    ``PriorityArbitration``; the file is not changed). ``layout`` forces every
+    per-target reduction to ``"reduceat"`` or ``"columns"`` (see
+    ``segments.py``); by default each picks the faster.
     """
+    if arbitration not in ARBITRATIONS:
+        raise CompileError(f"arbitration must be 'fusion' or 'priority', not {arbitration!r}")
     if layout not in (None, "reduceat", "columns"):
-        raise ValueError(f"layout must be None, 'reduceat' or 'columns', not {layout!r}")
+        raise CompileError(f"layout must be None, 'reduceat' or 'columns', not {layout!r}")
     n = len(net.units)
     index = net.unit_index()
     is_input = np.array([u.is_input for u in net.units], dtype=bool)
@@ -302,6 +391,8 @@ def compile_network(net: Network, layout: str | None = None) -> CompiledNetwork:
         affine=_affine(net),
         output_ops=_output_ops(net),
         wta=_wta_groups(net),
+        arbitration=arbitration,
+        priority=_priority(net, disabled) if arbitration == "priority" else None,
         fwd_ptr=fwd_ptr,
         fwd_count=np.diff(fwd_ptr),
         fwd_source=src[by_src],

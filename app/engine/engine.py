@@ -60,12 +60,14 @@ class Engine:
     """
 
     def __init__(self, network: Network | CompiledNetwork, state: Mapping[str, UnitState] | None = None,
-                 tag_pass: str = "auto"):
-        """``tag_pass`` forces how tags move: ``"sparse"`` (pushed from emitters), ``"dense"``
-        (gathered over every forward link), or ``"auto"`` (by how many links carry tags)."""
+                 tag_pass: str = "auto", arbitration: str = "fusion"):
+        """``arbitration``: ``"fusion"`` or ``"priority"`` (when given a ``Network``; a
+        ``CompiledNetwork`` carries its own). ``tag_pass`` forces how tags move:
+        ``"sparse"`` (pushed from emitters), ``"dense"`` (gathered over every forward
+        link), or ``"auto"`` (by how many links carry tags)."""
         if tag_pass not in ("auto", "sparse", "dense"):
             raise ValueError(f"tag_pass must be 'auto', 'sparse' or 'dense', not {tag_pass!r}")
-        c = network if isinstance(network, CompiledNetwork) else compile_network(network)
+        c = network if isinstance(network, CompiledNetwork) else compile_network(network, arbitration=arbitration)
         self.compiled = c
         self._dense_share = {"auto": _SPARSE_TAG_SHARE, "sparse": np.inf, "dense": -1.0}[tag_pass]
         n = c.n_units
@@ -146,6 +148,8 @@ class Engine:
             for reduce in c.activation_ops:
                 reduce(self._O, c.value_source, c.value_weight, new_A, self._scratch)
         new_A[c.unlinked_compute] = 0.0
+        if c.priority is not None:
+            self._priority(new_A)
         if c.wta is not None:
             self._winner_take_all(new_A)
         _clip(new_A, -1.0, 1.0, out=new_A)
@@ -201,6 +205,26 @@ class Engine:
         first = np.minimum.reduceat(np.where(score == best[g.segment], g.position, score.size), g.starts)
         new_A[g.units] = 0.0
         new_A[g.units[first]] = 1.0
+
+    def _priority(self, new_A: np.ndarray) -> None:
+        """Replace the fusion group's sums by the command of the highest-ranked active behavior."""
+        p = self.compiled.priority
+        prefs, _, winner = _priority_command(p, self._O)
+        new_A[p.fusion_units] = 0.0
+        if winner is not None:
+            new_A[p.fusion_units[prefs[winner].argmax()]] = 1.0
+
+    def arbitration_state(self) -> dict[str, object]:
+        """Under priority arbitration: each behavior's best choice, whether it is active, and
+        which one commands, from the current outputs."""
+        p = self.compiled.priority
+        if p is None:
+            return {"arbitration": "fusion"}
+        prefs, active, winner = _priority_command(p, self._O)
+        ids = self.compiled.unit_ids
+        return {"arbitration": "priority", "commanding": None if winner is None else p.behaviors[winner],
+                "behaviors": {b: {"best": ids[p.fusion_units[int(prefs[r].argmax())]], "active": bool(active[r])}
+                              for r, b in enumerate(p.behaviors)}}
 
     def _join_wta_groups(self, update: np.ndarray, received: np.ndarray) -> None:
         """A group's wta units update together and pass on the union of what they received."""
@@ -317,6 +341,19 @@ class Engine:
                     w, bit = c.tag_bit(t)
                     self._T[w, i] |= bit
         self._emitting = np.flatnonzero(self._T.any(axis=0))
+
+
+def _priority_command(p, own_outputs: np.ndarray) -> tuple[np.ndarray, np.ndarray, int | None]:
+    """Preferences per behavior (rows, by rank) and choice, who is active, and who commands."""
+    prefs = np.zeros((len(p.behaviors), p.fusion_units.size))
+    np.add.at(prefs, (p.link_row, p.link_col), own_outputs.take(p.link_source) * p.link_weight)
+    with np.errstate(invalid="ignore"):  # a nan threshold: that rule is not the behavior's
+        active = ((prefs.max(axis=1) > p.best_above) | (prefs[:, p.center] < p.center_below)) & p.enabled
+    if active.any():
+        return prefs, active, int(active.argmax())
+    # Nobody inhibits: the lowest-ranked enabled behavior's line passes.
+    enabled = np.flatnonzero(p.enabled)
+    return prefs, active, int(enabled[-1]) if enabled.size else None
 
 
 def _threshold(a: np.ndarray, theta: np.ndarray, high: np.ndarray, low: np.ndarray) -> np.ndarray:

@@ -6,10 +6,11 @@ from typing import Any
 
 from app.model import Frames, Network
 
+from .compile import CompiledNetwork
 from .engine import Engine
 
 
-def evaluate(net: Network, frames: Frames) -> dict[str, Any]:
+def evaluate(net: Network | CompiledNetwork, frames: Frames) -> dict[str, Any]:
     """Set each frame's inputs, run its steps, and record the state after every step.
 
     Every frame is checked against the network before the first step, so a

@@ -3,6 +3,10 @@
 from .frames import Frame, Frames
 from .io import (
     NetworkError,
+    dump_fragment,
+    load_fragment,
+    merge_fragment,
+    merge_fragment_data,
     dump_json_schema,
     dump_network,
     load_network,
@@ -20,6 +24,7 @@ from .schema import (
     OUTPUT_FUNCTIONS,
     VERSION,
     Behavior,
+    Fragment,
     Group,
     Identity,
     Linear,
@@ -33,8 +38,8 @@ from .schema import (
 )
 
 __all__ = [
-    "ACTIVATIONS", "FORMAT", "Frame", "Frames", "OUTPUT_FUNCTIONS", "VERSION", "Behavior", "Group", "Identity", "Linear",
+    "ACTIVATIONS", "FORMAT", "Frame", "Frames", "OUTPUT_FUNCTIONS", "VERSION", "Behavior", "Fragment", "Group", "Identity", "Linear",
     "Link", "Network", "NetworkError", "Piecewise", "Problem", "Relu", "Tanh", "Threshold", "Unit",
-    "dump_json_schema", "dump_network", "load_network", "network_json_schema", "network_to_data",
+    "dump_fragment", "dump_json_schema", "load_fragment", "merge_fragment", "merge_fragment_data", "dump_network", "load_network", "network_json_schema", "network_to_data",
     "parse_json", "parse_network", "validate_model", "validate_network",
 ]

@@ -9,7 +9,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from .rules import NetworkRuleViolation, Problem
-from .schema import OUTPUT_FUNCTIONS, Network
+from .schema import OUTPUT_FUNCTIONS, Fragment, Network
 
 
 class NetworkError(ValueError):
@@ -107,17 +107,21 @@ def parse_network(text: str | bytes) -> Network:
     return validate_network(parse_json(text))
 
 
-def load_network(path: str | Path) -> Network:
-    """Read and validate a network file; errors name the file and every problem."""
+def _load(path: str | Path, parse: Any) -> Any:
     path = Path(path)
     try:
         raw = path.read_bytes()
     except OSError as exc:
         raise NetworkError([Problem("", f"cannot read: {exc.strerror}")], source=str(path)) from None
     try:
-        return parse_network(raw)
+        return parse(raw)
     except NetworkError as err:
         raise NetworkError(err.problems, source=str(path)) from None
+
+
+def load_network(path: str | Path) -> Network:
+    """Read and validate a network file; errors name the file and every problem."""
+    return _load(path, parse_network)
 
 
 def network_to_data(net: Network) -> dict[str, Any]:
@@ -139,3 +143,32 @@ def network_json_schema() -> dict[str, Any]:
 
 def dump_json_schema() -> str:
     return json.dumps(network_json_schema(), indent=2, sort_keys=True) + "\n"
+
+
+_MERGED = ("behaviors", "groups", "units", "links")
+
+
+def merge_fragment_data(base: dict[str, Any], fragment: dict[str, Any]) -> dict[str, Any]:
+    """Plain data of ``base`` with the fragment's behaviors, groups, units and links appended."""
+    out = dict(base)
+    for key in _MERGED:
+        out[key] = list(base.get(key, [])) + list(fragment.get(key, []))
+    return out
+
+
+def merge_fragment(net: Network, fragment: Fragment | dict[str, Any]) -> Network:
+    """A new network: ``net`` with the fragment merged in, validated as a whole.
+
+    Raises ``NetworkError`` (paths name the merged network) and leaves ``net`` as it was.
+    """
+    frag = fragment if isinstance(fragment, Fragment) else validate_model(Fragment, fragment, what="fragment")
+    return validate_network(merge_fragment_data(network_to_data(net), frag.model_dump(mode="json", exclude_unset=True)))
+
+
+def load_fragment(path: str | Path) -> Fragment:
+    """Read and check a fragment file (its links are checked once it is merged)."""
+    return _load(path, lambda raw: validate_model(Fragment, parse_json(raw), what="fragment"))
+
+
+def dump_fragment(frag: Fragment) -> str:
+    return json.dumps(frag.model_dump(mode="json", exclude_unset=True), indent=2, ensure_ascii=False) + "\n"

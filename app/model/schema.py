@@ -178,18 +178,29 @@ class Link(_Strict):
     meta: Meta | None = None
 
 
-class Network(_Strict):
-    """A whole behavior network, format version 1. Constructing one validates every rule."""
+Version = Annotated[int, PlainValidator(_format_version), WithJsonSchema({"const": 1, "type": "integer"})]
 
-    format: Literal["finegrain.network"]
-    version: Annotated[int, PlainValidator(_format_version), WithJsonSchema({"const": 1, "type": "integer"})]
+
+class _Document(_Strict):
+    """The fields that a network file and a fragment file share, in file order."""
+
+    format: str
+    version: Version
     name: Text | None = None
     description: str | None = None
     behaviors: list[Behavior] = Field(default_factory=list)
     groups: list[Group] = Field(default_factory=list)
+    units: list[Unit] = Field(default_factory=list)
+    links: list[Link] = Field(default_factory=list)
+    meta: Meta | None = None
+
+
+class Network(_Document):
+    """A whole behavior network, format version 1. Constructing one validates every rule."""
+
+    format: Literal["finegrain.network"]
     units: list[Unit]
     links: list[Link]
-    meta: Meta | None = None
 
     @model_validator(mode="after")
     def _check_rules(self) -> "Network":
@@ -209,3 +220,13 @@ class Network(_Strict):
 
     def input_tags(self) -> set[str]:
         return {u.emitted_tag for u in self.units if u.is_input}
+
+
+class Fragment(_Document):
+    """Objects to merge into a network (a behavior and what it needs), format version 1.
+
+    Its links may name units of the network it is merged into, so a fragment
+    is checked as a whole only once merged (``merge_fragment``).
+    """
+
+    format: Literal["finegrain.fragment"]
