@@ -1,0 +1,1 @@
+"""The vehicle simulation: terrain, pymunk world, VMT sensing, gradient field, control loop."""

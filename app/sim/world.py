@@ -1,0 +1,184 @@
+"""The pymunk world: terrain as static shapes, the vehicle, collisions and VMT sensing.
+
+The vehicle is driven as in pymunk's ``examples/tank.py``: a kinematic
+control body pulls the dynamic body through a pivot joint (no bias, a
+maximum force) and a gear joint, so it stops at an obstacle instead of
+passing through it. Collisions are counted by a collision handler, never
+hidden. One thread owns a world: pymunk objects are not thread-safe.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+
+from .terrain import Terrain
+
+VEHICLE, OBSTACLE = 1, 2  # collision types and shape-filter categories
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    length: float = 2.5
+    width: float = 1.5
+    mass: float = 800.0
+    max_speed: float = 4.0  # m/s
+    max_turn_rate: float = math.radians(60)  # rad/s
+    max_accel: float = 2.0  # m/s^2
+    turn_gain: float = 2.5  # turn rate per radian of heading error
+
+
+@dataclass(frozen=True)
+class VmtReading:
+    """One Vehicle Model Trajectory: per heading, the safe distance and whether it ends at an obstacle."""
+
+    headings_deg: tuple[float, ...]
+    distance: np.ndarray  # metres the vehicle's front can travel, up to the range
+    blocked: np.ndarray  # bool: the trajectory ends at an obstacle within the range
+    range_m: float
+    pose: tuple[float, float, float]
+
+
+class World:
+    """A terrain and a vehicle in a pymunk space, stepped at a fixed time step."""
+
+    def __init__(self, terrain: Terrain, vehicle: VehicleSpec = VehicleSpec(), dt: float = 0.05, substeps: int = 4):
+        self.terrain = terrain
+        self.spec = vehicle
+        self.dt = dt
+        self.substeps = substeps
+        space = pymunk.Space()
+        space.gravity = (0, 0)
+        space.collision_slop = 0.01  # metres: pymunk's default (0.1) is large at this scale
+        space.iterations = 15
+        self.space = space
+        self._obstacle_filter = pymunk.ShapeFilter(categories=OBSTACLE, mask=OBSTACLE)
+        self._build_terrain()
+        self._build_vehicle()
+        self.collisions = 0
+        self.in_contact = 0
+        space.on_collision(VEHICLE, OBSTACLE, begin=self._on_begin, separate=self._on_separate)
+        self.speed_cmd = 0.0
+
+    # --- building ---------------------------------------------------------------------------
+
+    def _add_static(self, shape: pymunk.Shape) -> None:
+        shape.collision_type = OBSTACLE
+        shape.filter = pymunk.ShapeFilter(categories=OBSTACLE)
+        shape.friction = 0.8
+        self.space.add(shape)
+
+    def _build_terrain(self) -> None:
+        body = self.space.static_body
+        w, h = self.terrain.size
+        for a, b in (((0, 0), (w, 0)), ((w, 0), (w, h)), ((w, h), (0, h)), ((0, h), (0, 0))):
+            self._add_static(pymunk.Segment(body, a, b, 0.5))
+        for rock in self.terrain.rocks:
+            if rock.vertices:
+                self._add_static(pymunk.Poly(body, rock.vertices))
+            else:
+                self._add_static(pymunk.Circle(body, rock.radius, rock.center))
+        for wall in self.terrain.walls:
+            self._add_static(pymunk.Segment(body, wall.a, wall.b, wall.thickness / 2))
+
+    def _build_vehicle(self) -> None:
+        s = self.spec
+        x, y, heading = self.terrain.start
+        body = pymunk.Body(s.mass, pymunk.moment_for_box(s.mass, (s.length, s.width)))
+        body.position, body.angle = (x, y), heading
+        shape = pymunk.Poly.create_box(body, (s.length, s.width), radius=0.02)
+        shape.collision_type = VEHICLE
+        shape.filter = pymunk.ShapeFilter(categories=VEHICLE, mask=OBSTACLE)
+        shape.friction = 0.8
+        control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        control.position, control.angle = body.position, body.angle
+        pivot = pymunk.PivotJoint(control, body, (0, 0), (0, 0))
+        pivot.max_bias = 0
+        pivot.max_force = 20 * s.mass * 9.81
+        gear = pymunk.GearJoint(control, body, 0.0, 1.0)
+        gear.error_bias = 0
+        gear.max_bias = 1.2
+        gear.max_force = 20 * s.mass * 9.81 * s.length
+        self.space.add(body, shape, control, pivot, gear)
+        self.body, self.shape, self.control = body, shape, control
+
+    def _on_begin(self, arbiter, space, data) -> None:
+        self.collisions += 1
+        self.in_contact += 1
+
+    def _on_separate(self, arbiter, space, data) -> None:
+        self.in_contact = max(0, self.in_contact - 1)
+
+    # --- state ----------------------------------------------------------------------------------
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        p = self.body.position
+        return float(p.x), float(p.y), float(self.body.angle)
+
+    @property
+    def speed(self) -> float:
+        v = self.body.velocity
+        return float(v.x * math.cos(self.body.angle) + v.y * math.sin(self.body.angle))
+
+    # --- driving --------------------------------------------------------------------------------
+
+    def drive(self, target_heading: float, speed: float) -> None:
+        """Turn toward ``target_heading`` (rad) at a limited rate and drive at ``speed`` (m/s,
+        limited by max speed and acceleration) for one control period."""
+        s = self.spec
+        err = math.atan2(math.sin(target_heading - self.body.angle), math.cos(target_heading - self.body.angle))
+        omega = max(-s.max_turn_rate, min(s.max_turn_rate, s.turn_gain * err))
+        want = max(0.0, min(s.max_speed, speed))
+        dv = max(-s.max_accel * self.dt, min(s.max_accel * self.dt, want - self.speed_cmd))
+        self.speed_cmd += dv
+        # Re-sync the control body to the vehicle so that error from a contact does not build up.
+        self.control.angle = self.body.angle
+        self.control.angular_velocity = omega
+        a = self.body.angle
+        self.control.velocity = (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a))
+        h = self.dt / self.substeps
+        for _ in range(self.substeps):
+            self.space.step(h)
+
+    # --- sensing --------------------------------------------------------------------------------
+
+    def vmt(self, headings_deg, range_m: float = 20.0) -> VmtReading:
+        """Safe distance along a straight trajectory at each heading, as a swept circle of the
+        vehicle's half-width from its front. pymunk's space-level queries ignore the radius in
+        their broadphase, so candidates come from a box query and each is tested on its own."""
+        x, y, a = self.pose
+        half_w, half_l = self.spec.width / 2, self.spec.length / 2
+        dist = np.empty(len(headings_deg))
+        blocked = np.zeros(len(headings_deg), dtype=bool)
+        for k, hd in enumerate(headings_deg):
+            h = a + math.radians(hd)
+            c, s = math.cos(h), math.sin(h)
+            start = (x, y)
+            end = (x + (range_m + half_l) * c, y + (range_m + half_l) * s)
+            bb = pymunk.BB(min(start[0], end[0]) - half_w, min(start[1], end[1]) - half_w,
+                           max(start[0], end[0]) + half_w, max(start[1], end[1]) + half_w)
+            best = 1.0
+            for shape in self.space.bb_query(bb, self._obstacle_filter):
+                hit = shape.segment_query(start, end, half_w)
+                if hit is not None and hit.shape is not None and hit.alpha < best:
+                    best = hit.alpha
+            travel = best * (range_m + half_l) - half_l
+            dist[k] = max(0.0, min(range_m, travel))
+            blocked[k] = best < 1.0
+        return VmtReading(tuple(headings_deg), dist, blocked, range_m, (x, y, a))
+
+    def clearance(self) -> float:
+        """Distance from the vehicle's body to the nearest obstacle (0 in contact)."""
+        x, y, a = self.pose
+        q = self.space.point_query_nearest((x, y), 30.0, self._obstacle_filter)
+        if q is None:
+            return 30.0
+        # The nearest obstacle point, in the body frame, against the rectangle.
+        dx, dy = q.point.x - x, q.point.y - y
+        lx = abs(dx * math.cos(a) + dy * math.sin(a)) - self.spec.length / 2
+        ly = abs(-dx * math.sin(a) + dy * math.cos(a)) - self.spec.width / 2
+        return float(math.hypot(max(lx, 0.0), max(ly, 0.0))) if (lx > 0 or ly > 0) else 0.0
