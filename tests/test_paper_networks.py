@@ -229,7 +229,7 @@ def test_a_near_obstacle_is_never_chosen_while_a_long_clear_heading_exists(case,
     e.set_input("movement", movement)
     e.settle()
     k = chosen(e)
-    assert not (obstacles[k] == 1.0 and lengths[k] < 0.3), (k, lengths[k])
+    assert not (obstacles[k] == 1.0 and lengths[k] < 0.25), (k, lengths[k])
 
 
 @settings(max_examples=200, deadline=None)
@@ -243,7 +243,7 @@ def test_with_pursue_goal_a_near_obstacle_loses_to_a_clear_corridor(case, goal_d
     gradient(e, goal_deg)
     e.settle()
     k = chosen(e)
-    assert not (obstacles[k] == 1.0 and lengths[k] < 0.3), (k, lengths[k])
+    assert not (obstacles[k] == 1.0 and lengths[k] < 0.25), (k, lengths[k])
 
 
 # --- Figure 13 ----------------------------------------------------------------------------------

@@ -32,7 +32,7 @@ LEVEL1_BEHAVIORS = ("trajectory_selection", "trajectory_speed", "adjust_speed")
 @dataclass(frozen=True)
 class PaperWeights:
     length: float = 1.0  # LENGTH -> SAFE TRAJECTORY: the safe share of the sensor range
-    obstacle: float = -0.6  # OBSTACLE -> SAFE TRAJECTORY: a trajectory ending at an obstacle costs 0.6 of the range
+    obstacle: float = -0.3  # OBSTACLE -> SAFE TRAJECTORY: a trajectory ending at an obstacle costs 0.3 of the range
     movement: float = -1.0  # MOVEMENT -> SAFE TRAJECTORY: distance travelled is no longer ahead
     neighbor_self: float = 1.0  # SAFE TRAJECTORY k -> UNSAFE ... NEIGHBOR k
     neighbor_other: float = -1.0  # SAFE TRAJECTORY of the neighbor -> UNSAFE ... NEIGHBOR k
@@ -42,7 +42,7 @@ class PaperWeights:
     fuse_goal: float = 0.4  # FOLLOW GRADIENT -> TURN CHOICES (the two sum to 1: TURN CHOICES never clips)
     # SAFE TRAJECTORY's output: as its activation when safe, and -1 (a veto) for a trajectory
     # blocked close by (activation -0.3 or less: an obstacle within 30 % of the range).
-    safe_points: tuple[tuple[float, float], ...] = ((-1.0, -1.0), (-0.3, -1.0), (0.0, 0.0), (1.0, 1.0))
+    safe_points: tuple[tuple[float, float], ...] = ((-1.0, -1.0), (-0.05, -1.0), (0.05, 0.05), (1.0, 1.0))
     # SPEED as a function of CHOSEN SAFE PATH VALUE: stop below 0.05, full speed from 0.6.
     speed_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.05, 0.0), (0.6, 1.0), (1.0, 1.0))
     # FOLLOW GRADIENT as a function of the agreement cos(divergence): flat near agreement,
