@@ -119,7 +119,116 @@ def cmd_networks(args: argparse.Namespace) -> int:
     return 0
 
 
+def _parse_seeds(text: str) -> list[int]:
+    seeds: list[int] = []
+    try:
+        for part in text.split(","):
+            if "-" in part.strip()[1:]:
+                lo, hi = part.split("-", 1)
+                seeds += list(range(int(lo), int(hi) + 1))
+            else:
+                seeds.append(int(part))
+    except ValueError:
+        raise UsageError(f"--seeds: {text!r} is not a list of seeds such as 0-99 or 1,5,9") from None
+    if not seeds:
+        raise UsageError("--seeds: no seed given")
+    return seeds
+
+
+def _episode_settings(args: argparse.Namespace, arbitration: str):
+    from app.sim.episode import EpisodeSettings
+    from app.sim.scenarios import SCENARIOS
+    from app.sim.terrain import DIFFICULTIES
+
+    if args.scenario not in SCENARIOS:
+        raise UsageError(f"--scenario: unknown scenario {args.scenario!r} (choose from {', '.join(SCENARIOS)})")
+    if args.difficulty not in DIFFICULTIES:
+        raise UsageError(f"--difficulty: unknown difficulty {args.difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
+    if not args.max_time > 0:
+        raise UsageError("--max-time must be a positive number of seconds")
+    return EpisodeSettings(scenario=args.scenario, difficulty=args.difficulty, arbitration=arbitration,
+                           max_time=args.max_time, steps_per_tick=args.steps_per_tick, gradient=args.gradient)
+
+
+def _episode(args: argparse.Namespace, arbitration: str):
+    from app.sim.episode import Episode, NetworkMismatch
+
+    settings = _episode_settings(args, arbitration)
+    net = _load(args.network)
+    try:
+        return Episode(net, settings)
+    except NetworkMismatch as exc:
+        raise UsageError(f"{args.network}: {exc}") from None
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    episode = _episode(args, args.arbitration)
+    trace: list | None = [] if args.trace else None
+    m = episode.run(args.seed, trace)
+    result = m.as_dict()
+    if args.trace:
+        path = Path(args.trace)
+        ids = list(episode.compiled.unit_ids)
+        table = np.array([[t, x, y, a, *out] for t, x, y, a, out in trace])
+        if path.suffix == ".csv":
+            header = ",".join(["time_s", "x", "y", "heading_rad", *ids])
+            np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.6g")
+        else:
+            np.savez_compressed(path, time_s=table[:, 0], x=table[:, 1], y=table[:, 2], heading_rad=table[:, 3],
+                                outputs=table[:, 4:], unit_ids=np.array(ids))
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"seed {args.seed} on {episode.terrain.name} ({args.arbitration}): {result['end']} after "
+              f"{result['time_s']} s, path {result['path_length_m']} m, collisions {result['collisions']}, "
+              f"min clearance {result['min_clearance_m']} m, mean speed {result['mean_speed_mps']} m/s, "
+              f"{result['vmt_count']} VMTs")
+    return 0
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from app.sim import sweep as sw
+
+    seeds = _parse_seeds(args.seeds)
+    arbitrations = [a.strip() for a in args.arbitration.split(",")]
+    for a in arbitrations:
+        if a not in ("fusion", "priority"):
+            raise UsageError(f"--arbitration: {a!r} is neither fusion nor priority")
+        _episode(args, a)  # fails fast on a network the vehicle cannot drive
+    if args.workers < 1:
+        raise UsageError("--workers must be at least 1")
+    settings = _episode_settings(args, arbitrations[0])
+    out = Path(args.out)
+    total = len(seeds) * len(arbitrations)
+    from tqdm import tqdm
+
+    with tqdm(total=total, desc="episodes", unit="ep", disable=args.quiet) as bar:
+        rows = sw.sweep(args.network, settings, seeds, arbitrations, workers=args.workers, backend=args.backend,
+                        ray_address=args.ray_address, progress=lambda row: bar.update(1))
+    sw.write_csv(rows, out)
+    print(f"wrote {len(rows)} rows to {out}")
+    print(f"{'network':<20} {'arbitration':<11} {'episodes':>8} {'success':>8} {'w/ coll.':>8} {'median t':>9} "
+          f"{'median path':>11}  ends")
+    for s_ in sw.summarize(rows):
+        print(f"{s_['network']:<20} {s_['arbitration']:<11} {s_['episodes']:>8} {s_['success_rate'] * 100:>7.1f}% "
+              f"{s_['with_collisions']:>8} {s_['median_time_s']:>8.1f}s {s_['median_path_m']:>10.1f}m  {s_['ends']}")
+    for row in rows:
+        if row["error"]:
+            print(f"error: seed {row['seed']} ({row['arbitration']}): {row['error']}", file=sys.stderr)
+    png = out.with_suffix(".png")
+    print(f"plot: {png}" if sw.plot(rows, png) else "plot: skipped (pip install -e '.[plot]' for matplotlib)")
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
+    if args.target == "sim":
+        from app.bench import sim as bench_sim
+
+        result = bench_sim.run(_parse_seeds(args.seeds or "0-4"))
+        print(json.dumps(result, indent=2) if args.json else bench_sim.format(result))
+        return 0
     if args.target == "engine":
         from app.bench import engine as bench
 
@@ -179,8 +288,39 @@ def build_parser() -> argparse.ArgumentParser:
     n.add_argument("--check", action="store_true", help="fail if a shipped file differs from what the code generates")
     n.set_defaults(run=cmd_networks)
 
-    b = sub.add_parser("bench", help="benchmarks: engine")
-    b.add_argument("target", choices=["engine"])
+    def episode_flags(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--network", default="networks/paper.json")
+        p.add_argument("--scenario", default="random", help="a named scenario (default: random terrain)")
+        p.add_argument("--difficulty", default="default", help="easy, default or hard")
+        p.add_argument("--max-time", type=float, default=300.0, help="seconds of simulated time")
+        p.add_argument("--steps-per-tick", type=int, default=None,
+                       help="network steps per control tick (default: settle every tick)")
+        p.add_argument("--gradient", choices=["direction", "per_heading"], default="direction",
+                       help="GRADIENT FIELD inputs: agreement with the field's direction, or each heading's "
+                            "own decrease of cost-to-go (the paper's planned improvement)")
+
+    r = sub.add_parser("run", help="one headless episode of the vehicle; prints its metrics")
+    episode_flags(r)
+    r.add_argument("--seed", type=int, default=0)
+    r.add_argument("--arbitration", choices=["fusion", "priority"], default="fusion")
+    r.add_argument("--json", action="store_true")
+    r.add_argument("--trace", help="write the trajectory and every unit's output per tick (.npz, or .csv)")
+    r.set_defaults(run=cmd_run)
+
+    w = sub.add_parser("sweep", help="many episodes in parallel; CSV, summary table and plot")
+    episode_flags(w)
+    w.add_argument("--seeds", default="0-99", help="for example 0-99 or 1,5,9")
+    w.add_argument("--arbitration", default="fusion", help="fusion, priority or fusion,priority")
+    w.add_argument("--workers", type=int, default=2)
+    w.add_argument("--backend", choices=["process", "ray"], default="process")
+    w.add_argument("--ray-address", default=None, help="join this Ray cluster (default: a local Ray)")
+    w.add_argument("--out", default="results.csv")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.set_defaults(run=cmd_sweep)
+
+    b = sub.add_parser("bench", help="benchmarks: engine, sim")
+    b.add_argument("target", choices=["engine", "sim"])
+    b.add_argument("--seeds", help="bench sim: episodes to run (default 0-4)")
     b.add_argument("--json", action="store_true", help="print the results as JSON")
     b.add_argument("--sizes", help="comma-separated UNITS/LINKS (default 400/2000,10000/100000,100000/1000000)")
     b.add_argument("--seed", type=int, default=0)

@@ -83,7 +83,7 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # Under priority arbitration, obstacle avoidance inhibits the others when the trajectory
     # straight ahead is unsafe (the subsumption design of the paper's earlier system).
     b.behavior("trajectory_selection", 1, label="TRAJECTORY SELECTION",
-               meta={"priority": {"rank": 2, "active": {"when": "center_below", "threshold": 0.25}}})
+               meta={"priority": {"rank": 2, "active": {"when": "center_below", "threshold": 0.1}}})
     b.behavior("trajectory_speed", 1, label="TRAJECTORY SPEED")
     b.behavior("adjust_speed", 1, label="ADJUST SPEED")
 

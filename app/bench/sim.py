@@ -1,0 +1,59 @@
+"""``python -m app bench sim``: headless speed of the paper network's episodes.
+
+Runs ``networks/paper.json`` with fusion on the default difficulty, one
+episode per seed, and reports simulated seconds per wall-clock second (the
+target is at least 100), with the share of time spent in the network, the
+VMT and the physics.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from app.model import load_network
+from app.sim.episode import Episode, EpisodeSettings
+
+PAPER = Path(__file__).resolve().parent.parent.parent / "networks" / "paper.json"
+
+
+def run(seeds: list[int], network: Path = PAPER) -> dict[str, Any]:
+    episode = Episode(load_network(network), EpisodeSettings())
+    world_time = {"vmt": 0.0, "drive": 0.0}
+    rows = []
+    for seed in seeds:
+        episode.reset(seed)
+        w = episode.world
+        vmt, drive = w.vmt, w.drive
+
+        def timed(fn, key):
+            def inner(*a, **k):
+                t0 = time.perf_counter()
+                try:
+                    return fn(*a, **k)
+                finally:
+                    world_time[key] += time.perf_counter() - t0
+            return inner
+
+        w.vmt, w.drive = timed(vmt, "vmt"), timed(drive, "drive")
+        t0 = time.perf_counter()
+        while not episode.step():
+            pass
+        wall = time.perf_counter() - t0
+        m = episode.metrics
+        rows.append({"seed": seed, "sim_s": m.time_s, "wall_s": wall, "speedup": m.time_s / wall, "end": m.end})
+    sim = sum(r["sim_s"] for r in rows)
+    wall = sum(r["wall_s"] for r in rows)
+    return {"episodes": rows, "sim_s": sim, "wall_s": wall, "speedup": sim / wall,
+            "share_vmt": world_time["vmt"] / wall, "share_physics": world_time["drive"] / wall,
+            "share_network_and_loop": 1 - (world_time["vmt"] + world_time["drive"]) / wall}
+
+
+def format(result: dict[str, Any]) -> str:
+    lines = [f"seed {r['seed']:>3}: {r['sim_s']:7.1f} s simulated in {r['wall_s']:6.2f} s wall = {r['speedup']:6.0f}x "
+             f"({r['end']})" for r in result["episodes"]]
+    lines.append(f"total: {result['sim_s']:.1f} s simulated in {result['wall_s']:.2f} s = {result['speedup']:.0f}x "
+                 f"real time (target >= 100x); time in VMT {result['share_vmt'] * 100:.0f}%, physics "
+                 f"{result['share_physics'] * 100:.0f}%, network and loop {result['share_network_and_loop'] * 100:.0f}%")
+    return "\n".join(lines)

@@ -1,0 +1,164 @@
+"""Many episodes: seeds x arbitrations, run one by one, in processes, or on a Ray cluster.
+
+Every episode is a pure function of (network file, settings, seed), so the
+rows do not depend on the backend, the number of workers or their order;
+a test checks that a parallel sweep gives the same rows as a serial one.
+A worker that fails is reported with its seed, and the other rows are kept.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import statistics
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import asdict, replace
+from pathlib import Path
+from typing import Any
+
+from app.model import load_network
+
+from .episode import Episode, EpisodeSettings
+
+METRIC_KEYS = ("reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m", "mean_speed_mps",
+               "vmt_count", "end")
+COLUMNS = ("network", "arbitration", "scenario", "difficulty", "seed", *METRIC_KEYS, "error")
+
+
+def run_one(network_path: str, settings: dict[str, Any], seed: int) -> dict[str, Any]:
+    """One episode as a row; never raises (a failure becomes the row's ``error``)."""
+    s = EpisodeSettings(**settings)
+    row: dict[str, Any] = {"network": Path(network_path).name, "arbitration": s.arbitration, "scenario": s.scenario,
+                           "difficulty": s.difficulty, "seed": seed}
+    try:
+        metrics = Episode(load_network(network_path), s).run(seed).as_dict()
+        row.update({k: metrics[k] for k in METRIC_KEYS}, error="")
+    except Exception as exc:  # reported per seed, the sweep goes on
+        row.update({k: None for k in METRIC_KEYS}, error=f"{type(exc).__name__}: {exc}".strip() or
+                   traceback.format_exc(limit=1))
+    return row
+
+
+def jobs(network_path: str, settings: EpisodeSettings, seeds: Iterable[int], arbitrations: Iterable[str]):
+    for arb in arbitrations:
+        for seed in seeds:
+            yield network_path, asdict(replace(settings, arbitration=arb)), seed
+
+
+def sweep(network_path: str, settings: EpisodeSettings, seeds: list[int], arbitrations: list[str],
+          workers: int = 1, backend: str = "process", ray_address: str | None = None,
+          progress: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
+    """All rows, sorted by (arbitration order, seed)."""
+    todo = list(jobs(network_path, settings, seeds, arbitrations))
+    rows: list[dict[str, Any]] = []
+    if backend == "ray":
+        rows = _ray_sweep(todo, ray_address, progress)
+    elif workers <= 1:
+        for job in todo:
+            rows.append(run_one(*job))
+            if progress:
+                progress(rows[-1])
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(run_one, *job): job for job in todo}
+            for fut in as_completed(futures):
+                try:
+                    row = fut.result()
+                except Exception as exc:  # the worker process itself died
+                    path, s, seed = futures[fut]
+                    row = {"network": Path(path).name, "arbitration": s["arbitration"], "scenario": s["scenario"],
+                           "difficulty": s["difficulty"], "seed": seed, **{k: None for k in METRIC_KEYS},
+                           "error": f"worker crashed: {type(exc).__name__}: {exc}"}
+                rows.append(row)
+                if progress:
+                    progress(row)
+    order = {a: i for i, a in enumerate(arbitrations)}
+    rows.sort(key=lambda r: (order[r["arbitration"]], r["seed"]))
+    return rows
+
+
+def _ray_sweep(todo: list, address: str | None, progress) -> list[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("the ray backend needs Ray: pip install -e '.[cluster]'") from None
+    started = not ray.is_initialized()
+    if started:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        remote = ray.remote(run_one)
+        pending = [remote.remote(*job) for job in todo]
+        rows = []
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            for ref in done:
+                try:
+                    row = ray.get(ref)
+                except Exception as exc:  # a worker died
+                    row = {"error": f"worker crashed: {exc}"}
+                rows.append(row)
+                if progress:
+                    progress(row)
+        return rows
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: row.get(k) for k in COLUMNS})
+
+
+def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per network and arbitration: success rate, episodes with collisions, medians."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["network"], r["arbitration"]), []).append(r)
+    out = []
+    for (net, arb), rs in groups.items():
+        ok = [r for r in rs if not r["error"]]
+        reached = [r for r in ok if r["reached_goal"]]
+        out.append({
+            "network": net, "arbitration": arb, "episodes": len(rs), "failed_runs": len(rs) - len(ok),
+            "success_rate": len(reached) / len(ok) if ok else math.nan,
+            "with_collisions": sum(1 for r in ok if r["collisions"]),
+            "collisions": sum(r["collisions"] for r in ok),
+            "median_time_s": statistics.median(r["time_s"] for r in reached) if reached else math.nan,
+            "median_path_m": statistics.median(r["path_length_m"] for r in reached) if reached else math.nan,
+            "ends": {e: sum(1 for r in ok if r["end"] == e) for e in sorted({r["end"] for r in ok})},
+        })
+    return out
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> bool:
+    """A PNG of time to goal per seed, one series per arbitration; False without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    for arb in sorted({r["arbitration"] for r in rows}):
+        rs = [r for r in rows if r["arbitration"] == arb and not r["error"]]
+        ax1.scatter([r["seed"] for r in rs], [r["time_s"] if r["reached_goal"] else math.nan for r in rs], s=12,
+                    label=arb)
+        ends = [r["end"] for r in rs]
+        labels = sorted(set(ends))
+        ax2.bar([f"{arb}\n{e}" for e in labels], [ends.count(e) for e in labels])
+    ax1.set_xlabel("seed")
+    ax1.set_ylabel("time to goal (s)")
+    ax1.legend()
+    ax2.set_ylabel("episodes")
+    ax2.set_title("how episodes ended")
+    fig.tight_layout()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return True
