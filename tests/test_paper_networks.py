@@ -204,7 +204,8 @@ def test_figure_10_unsafe_neighbor_moves_the_preference_away():
     assert sp[y] > sp[x]
     # With positive headings to the left, 0 deg is x's right neighbor: that unit fires.
     assert e.output(f"unsafe_right_neighbor.{x}") > 0
-    assert e.output(f"unsafe_left_neighbor.{y}") == 0 and e.output(f"unsafe_right_neighbor.{y}") == 0
+    # y's neighbors are about as long as y (only the mild preference for turning less differs).
+    assert e.output(f"unsafe_left_neighbor.{y}") < 0.01 and e.output(f"unsafe_right_neighbor.{y}") == 0
 
 
 # --- obstacles ----------------------------------------------------------------------------------

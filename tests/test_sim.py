@@ -168,6 +168,17 @@ def test_parallel_sweep_gives_the_same_rows_as_one_by_one():
     assert parallel == serial
 
 
+def test_ray_backend_gives_the_same_rows_on_a_small_local_ray():
+    ray = pytest.importorskip("ray")
+    settings = EpisodeSettings(max_time=30)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        on_ray = sweep(str(PAPER), settings, [0, 1], ["fusion"], backend="ray")
+    finally:
+        ray.shutdown()
+    assert on_ray == sweep(str(PAPER), settings, [0, 1], ["fusion"], workers=1)
+
+
 def test_a_failing_episode_is_reported_with_its_seed_and_the_rest_kept():
     settings = EpisodeSettings(max_time=20)
     rows = sweep(str(PAPER), settings, [0, 1], ["fusion"], workers=1)

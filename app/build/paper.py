@@ -31,7 +31,8 @@ LEVEL1_BEHAVIORS = ("trajectory_selection", "trajectory_speed", "adjust_speed")
 
 @dataclass(frozen=True)
 class PaperWeights:
-    length: float = 1.0  # LENGTH -> SAFE TRAJECTORY: the safe share of the sensor range
+    length: float = 1.0  # LENGTH -> SAFE TRAJECTORY straight ahead: the safe share of the sensor range
+    length_edge: float = 0.95  # ... and at the edge of the fan: equally clear headings favor turning less
     obstacle: float = -0.3  # OBSTACLE -> SAFE TRAJECTORY: a trajectory ending at an obstacle costs 0.3 of the range
     movement: float = -1.0  # MOVEMENT -> SAFE TRAJECTORY: distance travelled is no longer ahead
     neighbor_self: float = 1.0  # SAFE TRAJECTORY k -> UNSAFE ... NEIGHBOR k
@@ -44,7 +45,7 @@ class PaperWeights:
     # blocked close by (activation -0.3 or less: an obstacle within 30 % of the range).
     safe_points: tuple[tuple[float, float], ...] = ((-1.0, -1.0), (-0.05, -1.0), (0.05, 0.05), (1.0, 1.0))
     # SPEED as a function of CHOSEN SAFE PATH VALUE: stop below 0.05, full speed from 0.6.
-    speed_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.05, 0.0), (0.6, 1.0), (1.0, 1.0))
+    speed_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.0, 0.0), (0.02, 0.15), (0.6, 1.0), (1.0, 1.0))
     # FOLLOW GRADIENT as a function of the agreement cos(divergence): flat near agreement,
     # steeper as the divergence grows (see networks/README.md).
     follow_points: tuple[tuple[float, float], ...] = ((-1.0, -1.0), (0.0, -0.5), (0.5, 0.2), (0.866, 0.8), (1.0, 1.0))
@@ -114,7 +115,9 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                      output={"fn": "piecewise", "points": [list(p) for p in w.speed_points]}, position=[0.0, 11.0])
 
     # Figure 9: SAFE TRAJECTORY rises with LENGTH and falls with OBSTACLE.
-    b.one_to_one(length, safe_traj, w.length)
+    span = max(abs(h) for h in hs) or 1.0
+    for k, h in enumerate(hs):
+        b.link(length[k], safe_traj[k], round(w.length - (w.length - w.length_edge) * abs(h) / span, 6))
     b.one_to_one(obstacle, safe_traj, w.obstacle)
     # Figure 13: MOVEMENT lowers every SAFE TRAJECTORY.
     b.one_to_all(movement, safe_traj, w.movement)

@@ -50,7 +50,7 @@ class EpisodeSettings:
     vmt_noise: float = 0.0  # standard deviation of range noise, m
     vmt_dropout: float = 0.0  # chance that a VMT is lost
     goal_radius: float = 2.5  # m
-    stuck_time: float = 40.0  # s without 1 m of progress ends the episode
+    stuck_time: float = 40.0  # s without 1 m of progress toward the goal ends an episode that has one
     slow_turn_deg: float = 45.0  # speed falls to 0 at this heading error
 
 
@@ -129,7 +129,6 @@ class Episode:
         self._since_vmt = 0.0
         self._best_goal = math.dist(self.world.pose[:2], self.terrain.goal)
         self._best_at = 0.0
-        self._anchor = self.world.pose[:2]
         self.last_vmt = None
         self.chosen_deg = 0.0
         self.speed_out = 0.0
@@ -202,10 +201,10 @@ class Episode:
         if m.time_s >= s.max_time:
             m.end = "time"
             return True
-        progress = (self._best_goal - math.dist(pos, self.terrain.goal)) if has_goal else math.dist(pos, self._anchor)
-        if progress >= 1.0:
-            self._best_goal = min(self._best_goal, math.dist(pos, self.terrain.goal))
-            self._anchor = pos
+        if not has_goal:  # wandering (level 1 alone) runs to the time limit
+            return False
+        if self._best_goal - math.dist(pos, self.terrain.goal) >= 1.0:
+            self._best_goal = math.dist(pos, self.terrain.goal)
             self._best_at = m.time_s
         elif m.time_s - self._best_at >= s.stuck_time:
             m.end = "stuck"

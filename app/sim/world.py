@@ -28,6 +28,7 @@ class VehicleSpec:
     max_speed: float = 4.0  # m/s
     max_turn_rate: float = math.radians(60)  # rad/s
     max_accel: float = 2.0  # m/s^2
+    max_brake: float = 4.0  # m/s^2
     turn_gain: float = 2.5  # turn rate per radian of heading error
 
 
@@ -133,7 +134,7 @@ class World:
         err = math.atan2(math.sin(target_heading - self.body.angle), math.cos(target_heading - self.body.angle))
         omega = max(-s.max_turn_rate, min(s.max_turn_rate, s.turn_gain * err))
         want = max(0.0, min(s.max_speed, speed))
-        dv = max(-s.max_accel * self.dt, min(s.max_accel * self.dt, want - self.speed_cmd))
+        dv = max(-s.max_brake * self.dt, min(s.max_accel * self.dt, want - self.speed_cmd))
         self.speed_cmd += dv
         # Re-sync the control body to the vehicle so that error from a contact does not build up.
         self.control.angle = self.body.angle
