@@ -6,7 +6,6 @@ hand-made layouts (the seed only varies the unknown clutter where noted).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 from .terrain import DIFFICULTIES, FIELD, Rock, Terrain, Wall, generate
@@ -74,6 +73,3 @@ def make_terrain(scenario: str, seed: int, difficulty: str = "default") -> Terra
         raise ValueError(f"unknown difficulty {difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
     return SCENARIOS[scenario](seed, difficulty)
 
-
-def distance_start_goal(t: Terrain) -> float:
-    return math.dist(t.start[:2], t.goal)

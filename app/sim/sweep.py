@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import math
 import statistics
-import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, replace
@@ -36,8 +35,7 @@ def run_one(network_path: str, settings: dict[str, Any], seed: int) -> dict[str,
         metrics = Episode(load_network(network_path), s).run(seed).as_dict()
         row.update({k: metrics[k] for k in METRIC_KEYS}, error="")
     except Exception as exc:  # reported per seed, the sweep goes on
-        row.update({k: None for k in METRIC_KEYS}, error=f"{type(exc).__name__}: {exc}".strip() or
-                   traceback.format_exc(limit=1))
+        row.update({k: None for k in METRIC_KEYS}, error=f"{type(exc).__name__}: {exc}")
     return row
 
 
@@ -67,10 +65,7 @@ def sweep(network_path: str, settings: EpisodeSettings, seeds: list[int], arbitr
                 try:
                     row = fut.result()
                 except Exception as exc:  # the worker process itself died
-                    path, s, seed = futures[fut]
-                    row = {"network": Path(path).name, "arbitration": s["arbitration"], "scenario": s["scenario"],
-                           "difficulty": s["difficulty"], "seed": seed, **{k: None for k in METRIC_KEYS},
-                           "error": f"worker crashed: {type(exc).__name__}: {exc}"}
+                    row = _crashed(futures[fut], exc)
                 rows.append(row)
                 if progress:
                     progress(row)
@@ -89,15 +84,15 @@ def _ray_sweep(todo: list, address: str | None, progress) -> list[dict[str, Any]
         ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
     try:
         remote = ray.remote(run_one)
-        pending = [remote.remote(*job) for job in todo]
-        rows = []
+        job_of = {remote.remote(*job): job for job in todo}
+        pending, rows = list(job_of), []
         while pending:
             done, pending = ray.wait(pending, num_returns=1)
             for ref in done:
                 try:
                     row = ray.get(ref)
                 except Exception as exc:  # a worker died
-                    row = {"error": f"worker crashed: {exc}"}
+                    row = _crashed(job_of[ref], exc)
                 rows.append(row)
                 if progress:
                     progress(row)
@@ -105,6 +100,13 @@ def _ray_sweep(todo: list, address: str | None, progress) -> list[dict[str, Any]
     finally:
         if started:
             ray.shutdown()
+
+
+def _crashed(job: tuple, exc: BaseException) -> dict[str, Any]:
+    path, s, seed = job
+    return {"network": Path(path).name, "arbitration": s["arbitration"], "scenario": s["scenario"],
+            "difficulty": s["difficulty"], "seed": seed, **{k: None for k in METRIC_KEYS},
+            "error": f"worker crashed: {type(exc).__name__}: {exc}"}
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:

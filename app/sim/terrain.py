@@ -128,8 +128,10 @@ def _draw(rng: np.random.Generator, d: Difficulty, size: tuple[float, float]) ->
             break
     rocks: list[Rock] = []
     while len(rocks) < d.rocks:
-        r = float(rng.uniform(*d.rock_radius) / 2 if rng.random() < 0.5 else rng.uniform(*d.rock_radius))
-        r = max(d.rock_radius[0], r)
+        # Half the rocks are drawn at half size: a field has more stones than boulders.
+        small = rng.random() < 0.5
+        r = float(rng.uniform(*d.rock_radius))
+        r = max(d.rock_radius[0], r / 2 if small else r)
         c = rng.uniform([r + 1, r + 1], [w - r - 1, h - r - 1])
         if not _far_from_ends(c, r, start, goal):
             continue

@@ -60,8 +60,7 @@ class World:
         self._build_terrain()
         self._build_vehicle()
         self.collisions = 0
-        self.in_contact = 0
-        space.on_collision(VEHICLE, OBSTACLE, begin=self._on_begin, separate=self._on_separate)
+        space.on_collision(VEHICLE, OBSTACLE, begin=self._on_begin)
         self.speed_cmd = 0.0
 
     # --- building ---------------------------------------------------------------------------
@@ -108,10 +107,6 @@ class World:
 
     def _on_begin(self, arbiter, space, data) -> None:
         self.collisions += 1
-        self.in_contact += 1
-
-    def _on_separate(self, arbiter, space, data) -> None:
-        self.in_contact = max(0, self.in_contact - 1)
 
     # --- state ----------------------------------------------------------------------------------
 
