@@ -17,7 +17,7 @@ a generator seeded by the episode's seed.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 
@@ -82,35 +82,63 @@ class Episode:
     gradient field; acts through the chosen turn and the speed."""
 
     def __init__(self, network: Network, settings: EpisodeSettings = EpisodeSettings(),
-                 vehicle: VehicleSpec = VehicleSpec()):
+                 vehicle: VehicleSpec = VehicleSpec(), strict: bool = True):
+        """``strict``: refuse a network the vehicle cannot drive (``NetworkMismatch``). Otherwise
+        (the live server, where a network is built while it runs) such a network still steps
+        with the inputs it has, and the vehicle stands still until it can be driven."""
+        self.settings, self.vehicle, self.strict = settings, vehicle, strict
+        self.engine: Engine | None = None
+        self._bind(network)
+
+    def _bind(self, network: Network) -> None:
         missing = [g for g in REQUIRED_GROUPS if not network.group_units(g)]
         ids = {u.id for u in network.units}
         if "speed" not in ids:
             missing.append("speed (unit)")
-        if missing:
-            raise NetworkMismatch(f"network {network.name or ''!r} lacks what the vehicle needs: {', '.join(missing)}")
         heads = (network.meta or {}).get("headings_deg")
         k = len(network.group_units("length"))
-        if not isinstance(heads, list) or len(heads) != k:
-            raise NetworkMismatch(f"network meta.headings_deg must list one heading per LENGTH unit ({k})")
+        problems = [f"lacks what the vehicle needs: {', '.join(missing)}"] if missing else []
+        if k and (not isinstance(heads, list) or len(heads) != k):
+            problems.append(f"meta.headings_deg must list one heading per LENGTH unit ({k})")
         for gid in ("obstacle", "chosen_turn", "gradient_field"):
             n = len(network.group_units(gid))
-            if n and n != k:
-                raise NetworkMismatch(f"group {gid!r} has {n} units, LENGTH has {k}")
+            if n and k and n != k:
+                problems.append(f"group {gid!r} has {n} units, LENGTH has {k}")
+        if problems and self.strict:
+            raise NetworkMismatch(f"network {network.name or ''!r} " + "; ".join(problems))
         try:
-            self.compiled = compile_network(network, arbitration=settings.arbitration)
+            compiled = compile_network(network, arbitration=self.settings.arbitration)
         except CompileError as exc:
             raise NetworkMismatch(str(exc)) from None
-        self.network, self.settings, self.vehicle = network, settings, vehicle
-        self.headings_deg = [float(h) for h in heads]
-        c = self.compiled
+        self.network, self.compiled, self.problems = network, compiled, problems
+        self.headings_deg = [float(h) for h in heads] if not problems else []
+        c = compiled
         self._length = _group_index(network, c, "length")
         self._obstacle = _group_index(network, c, "obstacle")
         self._chosen = _group_index(network, c, "chosen_turn")
         self._gradient = _group_index(network, c, "gradient_field")
         self._movement = np.array([c.index["movement"]], dtype=np.intp) if "movement" in ids else None
-        self._speed = c.index["speed"]
-        self.engine: Engine | None = None
+        self._speed = c.index.get("speed")
+
+    @property
+    def drivable(self) -> bool:
+        return not self.problems
+
+    def replace_network(self, network: Network, arbitration: str | None = None) -> None:
+        """Recompile for an edited network (or another arbitration) without restarting the world:
+        every unit that still exists keeps its state."""
+        old_settings, old_engine = self.settings, self.engine
+        if arbitration is not None:
+            self.settings = replace(self.settings, arbitration=arbitration)
+        try:
+            self._bind(network)
+        except NetworkMismatch:
+            self.settings = old_settings
+            raise
+        if old_engine is not None:
+            self.engine = Engine(self.compiled, state=old_engine.export_state())
+            if self._gradient.size and self.field is None:
+                self.field = GradientField(self.terrain)
 
     # --- gymnasium-style ----------------------------------------------------------------------
 
@@ -158,6 +186,9 @@ class Episode:
     def _think(self) -> tuple[float, float]:
         s, w, e = self.settings, self.world, self.engine
         x, y, a = w.pose
+        if not self.drivable:  # keep the network stepping; the vehicle waits
+            e.settle() if s.steps_per_tick is None else e.step(s.steps_per_tick)
+            return a, 0.0
         new_vmt = self.tick % s.vmt_every == 0 and not (s.vmt_dropout and self.rng.random() < s.vmt_dropout)
         if new_vmt:
             r = w.vmt(self.headings_deg, s.sensor_range)
@@ -172,7 +203,7 @@ class Episode:
             self._since_vmt = 0.0
         if self._movement is not None:
             e.set_input_array(self._movement, np.array([min(1.0, self._since_vmt / s.sensor_range)]))
-        if self.field is not None:
+        if self.field is not None and self._gradient.size:
             g = (self.field.desirability((x, y), a, self.headings_deg) if s.gradient == "per_heading"
                  else self.field.agreement((x, y), a, self.headings_deg))
             e.set_input_array(self._gradient, g)
@@ -194,7 +225,7 @@ class Episode:
     def _check_end(self) -> bool:
         s, m = self.settings, self.metrics
         pos = self.world.pose[:2]
-        has_goal = self.field is not None
+        has_goal = self.field is not None and self._gradient.size > 0
         if has_goal and math.dist(pos, self.terrain.goal) <= s.goal_radius:
             m.reached_goal, m.end = True, "goal"
             return True

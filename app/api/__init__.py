@@ -1,0 +1,1 @@
+"""FastAPI app: the REST API over the runtime, and the static landing page."""

@@ -1,0 +1,328 @@
+"""The runtime: one thread that owns the engine and the pymunk world.
+
+Nothing else touches them. The REST API and the UI call the public methods
+of ``Runtime``; each becomes a command on one queue, run by the runtime's
+thread between control ticks, and its result (or the error it raised) is
+handed back. What they read is ``snapshot()``: an immutable ``Snapshot``
+published after every tick and every command.
+
+Edits recompile the engine with the state of every unit that still exists
+and never restart the world; each accepted change of the network (an edit,
+an import, an undo or a redo) increments ``revision``. A failed edit changes
+nothing. Undo and redo walk a log of earlier networks.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from collections.abc import Callable
+from concurrent.futures import Future
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from app.model import Network, network_to_data
+from app.sim.episode import Episode, EpisodeSettings
+from app.sim.scenarios import SCENARIOS
+from app.sim.terrain import DIFFICULTIES
+
+from . import edits
+
+SPEED_FACTORS = (0.1, 10.0)
+_MAX_CATCH_UP = 10  # ticks run at once when the loop falls behind; beyond that, time is dropped
+_UNDO_DEPTH = 200
+
+
+class PreconditionFailed(Exception):
+    """``If-Match`` named a revision that is not the current one."""
+
+
+class SettingsError(ValueError):
+    """A run setting out of range or unknown (speed factor, scenario, ...)."""
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """What the runtime shows the world, by value. Arrays are read-only copies."""
+
+    revision: int
+    time_s: float
+    tick: int
+    step: int  # network steps since reset
+    playing: bool
+    speed_factor: float
+    arbitration: str
+    seed: int
+    scenario: str
+    difficulty: str
+    unit_ids: tuple[str, ...]
+    activations: np.ndarray
+    outputs: np.ndarray
+    tags: dict[str, list[str]]
+    pose: tuple[float, float, float]
+    velocity: tuple[float, float]
+    vmt: dict[str, Any] | None
+    metrics: dict[str, Any]
+    chosen_deg: float
+    speed_command: float
+    drivable: bool
+    problems: tuple[str, ...]
+    overruns: int
+    wall_time: float = field(default_factory=time.time)
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "revision": self.revision, "time_s": round(self.time_s, 6), "tick": self.tick, "step": self.step,
+            "playing": self.playing, "speed_factor": self.speed_factor, "arbitration": self.arbitration,
+            "seed": self.seed, "scenario": self.scenario, "difficulty": self.difficulty,
+            "units": {uid: {"activation": float(a), "output": float(o), "tags": self.tags.get(uid, [])}
+                      for uid, a, o in zip(self.unit_ids, self.activations, self.outputs)},
+            "vehicle": {"x": self.pose[0], "y": self.pose[1], "heading_rad": self.pose[2],
+                        "vx": self.velocity[0], "vy": self.velocity[1]},
+            "vmt": self.vmt, "metrics": self.metrics, "chosen_turn_deg": self.chosen_deg,
+            "speed_command": self.speed_command, "drivable": self.drivable, "problems": list(self.problems),
+            "overruns": self.overruns,
+        }
+
+
+class Runtime:
+    """Runs one network on one vehicle in real time, in its own thread."""
+
+    def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
+                 arbitration: str = "fusion", speed_factor: float = 1.0, playing: bool = True):
+        _check_settings(scenario=scenario, difficulty=difficulty, speed_factor=speed_factor)
+        self._network = network
+        self._settings = EpisodeSettings(scenario=scenario, difficulty=difficulty, arbitration=arbitration,
+                                         max_time=math.inf)
+        self._seed = seed
+        self._speed = speed_factor
+        self._playing = playing
+        self._revision = 0
+        self._undo: list[Network] = []
+        self._redo: list[Network] = []
+        self._episode = Episode(network, self._settings, strict=False)
+        self._episode.reset(seed)
+        self._queue: queue.Queue = queue.Queue()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="finegrain-runtime", daemon=True)
+        self.overruns = 0
+        self.ticks_run = 0
+        self._snapshot = self._make_snapshot()
+
+    # --- lifecycle --------------------------------------------------------------------------
+
+    def start(self) -> "Runtime":
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 5.0) -> None:
+        self._stop.set()
+        self._queue.put(None)
+        if self._thread.is_alive():
+            self._thread.join(timeout)
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    # --- reading ----------------------------------------------------------------------------
+
+    def snapshot(self) -> Snapshot:
+        return self._snapshot
+
+    def network(self) -> tuple[Network, int]:
+        """The running network and its revision (read together, in the runtime's thread)."""
+        return self._call(lambda: (self._network, self._revision))
+
+    # --- commands ---------------------------------------------------------------------------
+
+    def _call(self, fn: Callable[[], Any], timeout: float = 30.0) -> Any:
+        if threading.current_thread() is self._thread or not self._thread.is_alive():
+            return fn()  # not started (tests, start-up) or re-entrant: run here
+        fut: Future = Future()
+        self._queue.put((fn, fut))
+        return fut.result(timeout)
+
+    def edit(self, change: Callable[[Network], Network], expected_revision: int | None = None) -> int:
+        """Apply ``change`` (one of ``edits``) to the running network; return the new revision."""
+        def run() -> int:
+            if expected_revision is not None and expected_revision != self._revision:
+                raise PreconditionFailed(f"the network is at revision {self._revision}, not {expected_revision}")
+            new = change(self._network)  # raises: nothing changed
+            self._undo.append(self._install(new))
+            del self._undo[:-_UNDO_DEPTH]
+            self._redo.clear()
+            return self._revision
+        return self._call(run)
+
+    def _install(self, new: Network) -> Network:
+        """Run ``new`` from now on (state carried over); return the network it replaced."""
+        self._episode.replace_network(new)  # raises before anything changed
+        previous, self._network = self._network, new
+        self._revision += 1
+        self._publish()
+        return previous
+
+    def undo(self) -> int:
+        def run() -> int:
+            if not self._undo:
+                raise edits.EditError("nothing to undo")
+            self._redo.append(self._install(self._undo.pop()))
+            return self._revision
+        return self._call(run)
+
+    def redo(self) -> int:
+        def run() -> int:
+            if not self._redo:
+                raise edits.EditError("nothing to redo")
+            self._undo.append(self._install(self._redo.pop()))
+            return self._revision
+        return self._call(run)
+
+    def play(self) -> None:
+        self._call(lambda: self._set_playing(True))
+
+    def pause(self) -> None:
+        self._call(lambda: self._set_playing(False))
+
+    def _set_playing(self, on: bool) -> None:
+        self._playing = on
+        self._next_tick = time.monotonic()
+        self._publish()
+
+    def single_step(self, ticks: int = 1) -> Snapshot:
+        """Pause and run ``ticks`` control ticks."""
+        def run() -> Snapshot:
+            self._playing = False
+            for _ in range(ticks):
+                self._tick()
+            self._publish()
+            return self._snapshot
+        return self._call(run)
+
+    def reset(self, seed: int | None = None, scenario: str | None = None, difficulty: str | None = None) -> None:
+        _check_settings(scenario=scenario, difficulty=difficulty)
+
+        def run() -> None:
+            if seed is not None:
+                self._seed = seed
+            changes = {k: v for k, v in (("scenario", scenario), ("difficulty", difficulty)) if v is not None}
+            if changes:
+                self._settings = replace(self._settings, **changes)
+                self._episode.settings = self._settings
+            self._episode.reset(self._seed)
+            self._publish()
+        self._call(run)
+
+    def settings(self, speed_factor: float | None = None, arbitration: str | None = None, seed: int | None = None,
+                 scenario: str | None = None, difficulty: str | None = None) -> dict[str, Any]:
+        """Change run settings; a new seed, scenario or difficulty resets the episode."""
+        _check_settings(speed_factor=speed_factor, arbitration=arbitration, scenario=scenario, difficulty=difficulty)
+
+        def run() -> dict[str, Any]:
+            if speed_factor is not None:
+                self._speed = float(speed_factor)
+            if arbitration is not None and arbitration != self._settings.arbitration:
+                self._episode.replace_network(self._network, arbitration=arbitration)
+                self._settings = self._episode.settings
+            self._publish()
+            return self._settings_dict()
+        out = self._call(run)
+        if seed is not None or scenario is not None or difficulty is not None:
+            self.reset(seed, scenario, difficulty)
+            out = self._call(self._settings_dict)
+        return out
+
+    def _settings_dict(self) -> dict[str, Any]:
+        return {"speed_factor": self._speed, "arbitration": self._settings.arbitration, "seed": self._seed,
+                "scenario": self._settings.scenario, "difficulty": self._settings.difficulty,
+                "playing": self._playing}
+
+    # --- the thread -------------------------------------------------------------------------
+
+    def _loop(self) -> None:
+        self._next_tick = time.monotonic()
+        while not self._stop.is_set():
+            interval = self._settings.dt / self._speed
+            wait = max(0.0, self._next_tick - time.monotonic()) if self._playing else 0.25
+            try:
+                item = self._queue.get(timeout=wait)
+            except queue.Empty:
+                item = False
+            while item:
+                fn, fut = item
+                if fut.set_running_or_notify_cancel():
+                    try:
+                        fut.set_result(fn())
+                    except BaseException as exc:  # handed to the caller; the loop goes on
+                        fut.set_exception(exc)
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    item = False
+            if item is None or self._stop.is_set():
+                break
+            if self._playing and time.monotonic() >= self._next_tick:
+                due = int((time.monotonic() - self._next_tick) / interval) + 1
+                for _ in range(min(due, _MAX_CATCH_UP)):
+                    self._tick()
+                self._next_tick += due * interval
+                if due > _MAX_CATCH_UP:
+                    self.overruns += 1
+                self._publish()
+
+    def _tick(self) -> None:
+        if self._episode.metrics.end != "running":
+            self._playing = False  # the episode is over (goal); reset to go again
+            return
+        done = self._episode.step()
+        self.ticks_run += 1
+        if done:
+            self._playing = False
+
+    def _publish(self) -> None:
+        self._snapshot = self._make_snapshot()
+
+    def _make_snapshot(self) -> Snapshot:
+        ep = self._episode
+        e = ep.engine
+        v = ep.world.body.velocity
+        vmt = ep.last_vmt
+        acts, outs = e.activations, e.outputs
+        acts.setflags(write=False)
+        outs.setflags(write=False)
+        return Snapshot(
+            revision=self._revision, time_s=ep.metrics.time_s, tick=ep.tick, step=e.steps, playing=self._playing,
+            speed_factor=self._speed, arbitration=self._settings.arbitration, seed=self._seed,
+            scenario=self._settings.scenario, difficulty=self._settings.difficulty,
+            unit_ids=ep.compiled.unit_ids, activations=acts, outputs=outs, tags=e.tags(), pose=ep.world.pose,
+            velocity=(float(v.x), float(v.y)),
+            vmt=None if vmt is None else {"headings_deg": list(vmt.headings_deg), "distance_m": vmt.distance.tolist(),
+                                          "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m},
+            metrics=ep.metrics.as_dict(), chosen_deg=ep.chosen_deg, speed_command=ep.speed_out,
+            drivable=ep.drivable, problems=tuple(ep.problems), overruns=self.overruns,
+        )
+
+    # --- export -----------------------------------------------------------------------------
+
+    def export(self) -> tuple[dict[str, Any], int]:
+        net, rev = self.network()
+        return network_to_data(net), rev
+
+
+def _check_settings(speed_factor=None, arbitration=None, scenario=None, difficulty=None) -> None:
+    if speed_factor is not None:
+        if isinstance(speed_factor, bool) or not isinstance(speed_factor, (int, float)) or not math.isfinite(speed_factor) \
+                or not SPEED_FACTORS[0] <= speed_factor <= SPEED_FACTORS[1]:
+            raise SettingsError(f"speed_factor: expected a number from {SPEED_FACTORS[0]} to {SPEED_FACTORS[1]}, "
+                                f"got {speed_factor!r}")
+    if arbitration is not None and arbitration not in ("fusion", "priority"):
+        raise SettingsError(f"arbitration: expected 'fusion' or 'priority', got {arbitration!r}")
+    if scenario is not None and scenario not in SCENARIOS:
+        raise SettingsError(f"scenario: unknown scenario {scenario!r} (choose from {', '.join(SCENARIOS)})")
+    if difficulty is not None and difficulty not in DIFFICULTIES:
+        raise SettingsError(f"difficulty: unknown difficulty {difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
