@@ -222,6 +222,23 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    from app.server import serve
+    from app.sim.scenarios import SCENARIOS
+    from app.sim.terrain import DIFFICULTIES
+
+    if args.scenario not in SCENARIOS:
+        raise UsageError(f"--scenario: unknown scenario {args.scenario!r} (choose from {', '.join(SCENARIOS)})")
+    if args.difficulty not in DIFFICULTIES:
+        raise UsageError(f"--difficulty: unknown difficulty {args.difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
+    for flag, port in (("--port", args.port), ("--viser-port", args.viser_port)):
+        if not 0 < port < 65536:
+            raise UsageError(f"{flag}: {port} is not a port number")
+    serve(_load(args.network), seed=args.seed, scenario=args.scenario, difficulty=args.difficulty,
+          host=args.host, port=args.port, viser_port=args.viser_port)
+    return 0
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     if args.target == "sim":
         from app.bench import sim as bench_sim
@@ -317,6 +334,16 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--out", default="results.csv")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.set_defaults(run=cmd_sweep)
+
+    sv = sub.add_parser("serve", help="the live server: runtime, viser UI and REST API")
+    sv.add_argument("--network", default="networks/paper.json")
+    sv.add_argument("--seed", type=int, default=0)
+    sv.add_argument("--scenario", default="random")
+    sv.add_argument("--difficulty", default="default")
+    sv.add_argument("--host", default="127.0.0.1", help="both servers listen here (default: this machine only)")
+    sv.add_argument("--port", type=int, default=8000, help="REST API and landing page")
+    sv.add_argument("--viser-port", type=int, default=8080, help="the viser UI")
+    sv.set_defaults(run=cmd_serve)
 
     b = sub.add_parser("bench", help="benchmarks: engine, sim")
     b.add_argument("target", choices=["engine", "sim"])

@@ -28,7 +28,7 @@ import numpy as np
 from app.model import Network, network_to_data
 from app.sim.episode import Episode, EpisodeSettings
 from app.sim.scenarios import SCENARIOS
-from app.sim.terrain import DIFFICULTIES
+from app.sim.terrain import DIFFICULTIES, Terrain
 
 from . import edits
 
@@ -72,6 +72,7 @@ class Snapshot:
     drivable: bool
     problems: tuple[str, ...]
     overruns: int
+    terrain: Terrain  # immutable: drawn once per episode by the UI
     wall_time: float = field(default_factory=time.time)
 
     def as_dict(self) -> dict[str, Any]:
@@ -304,7 +305,7 @@ class Runtime:
             vmt=None if vmt is None else {"headings_deg": list(vmt.headings_deg), "distance_m": vmt.distance.tolist(),
                                           "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m},
             metrics=ep.metrics.as_dict(), chosen_deg=ep.chosen_deg, speed_command=ep.speed_out,
-            drivable=ep.drivable, problems=tuple(ep.problems), overruns=self.overruns,
+            drivable=ep.drivable, problems=tuple(ep.problems), overruns=self.overruns, terrain=ep.terrain,
         )
 
     # --- export -----------------------------------------------------------------------------
