@@ -243,3 +243,12 @@ def test_snapshot_arrays_are_read_only(runtime):
     with pytest.raises(ValueError):
         s.outputs[0] = 1.0
     assert isinstance(s.outputs, np.ndarray)
+
+
+def test_bench_serve_runs_and_reports():
+    r = subprocess.run([sys.executable, "-m", "app", "bench", "serve", "--seconds", "2", "--json"],
+                       capture_output=True, text=True, cwd=Path(__file__).resolve().parent.parent)
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["errors"] == 0 and out["ticks_run"] > 0
+    assert set(out) >= {"overruns_per_minute", "state_ms_median", "edit_ms_median", "tick_rate_share"}
