@@ -62,7 +62,19 @@ class LiveView:
             reset.on_click(lambda _: self.runtime.reset())
             speed = gui.add_slider("Speed factor", min=0.1, max=10.0, step=0.1, initial_value=1.0)
             speed.on_update(lambda _: self.runtime.settings(speed_factor=float(speed.value)))
+        with gui.add_folder("Edits"):
+            undo, redo = gui.add_button("Undo"), gui.add_button("Redo")
+            undo.on_click(lambda event: self._command(event, self.runtime.undo))
+            redo.on_click(lambda event: self._command(event, self.runtime.redo))
         self._status = gui.add_markdown("")
+
+    def _command(self, event, fn) -> None:
+        """Run a command; tell the user who clicked when it is refused (nothing changed)."""
+        try:
+            fn()
+        except LookupError as exc:
+            if event.client is not None:
+                event.client.add_notification(title="Nothing done", body=str(exc), auto_close_seconds=4.0)
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
         w, h = self.runtime.snapshot().terrain.size
