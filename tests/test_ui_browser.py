@@ -1,0 +1,97 @@
+"""The viser UI in a real headless browser (Debian chromium driven by Playwright) against a real `serve`."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+ARTIFACTS = ROOT / "test-artifacts"
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+
+pytestmark = pytest.mark.skipif(not Path(CHROMIUM).exists() and os.environ.get("CI") != "true",
+                                reason="Debian chromium is not installed (.ci/run installs it)")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _state(api: int) -> dict:
+    return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=5))
+
+
+@pytest.fixture(scope="module")
+def server():
+    api, ui = _free_port(), _free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        try:
+            _state(api)
+            urllib.request.urlopen(f"http://127.0.0.1:{ui}/", timeout=2)
+            break
+        except OSError:
+            time.sleep(0.3)
+    yield api, ui
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(10)
+
+
+@pytest.fixture(scope="module")
+def page(server):
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        pg = browser.new_page(viewport={"width": 1400, "height": 800})
+        pg.goto(f"http://127.0.0.1:{server[1]}/")
+        pg.get_by_role("button", name="Pause").wait_for(timeout=30000)
+        yield pg
+        browser.close()
+
+
+def test_page_loads_and_the_canvas_is_not_blank(page):
+    from PIL import Image
+
+    page.wait_for_timeout(3000)
+    shot = ARTIFACTS / "ui-loaded.png"
+    page.screenshot(path=str(shot))
+    img = Image.open(shot).convert("L").crop((320, 20, 1060, 780))  # the 3D view, left of the panel
+    lo, hi = img.getextrema()
+    assert hi - lo > 100, "the scene shows obstacles against the ground"
+    colors = len(set(img.getdata()))
+    assert colors > 20
+
+
+def test_pause_and_play_buttons_drive_the_runtime(page, server):
+    api = server[0]
+    page.get_by_role("button", name="Pause").click()
+    deadline = time.monotonic() + 10
+    while _state(api)["playing"] and time.monotonic() < deadline:
+        time.sleep(0.1)
+    paused = _state(api)
+    assert not paused["playing"]
+    time.sleep(0.5)
+    assert _state(api)["time_s"] == paused["time_s"]
+    page.get_by_role("button", name="Play").click()
+    time.sleep(1.5)
+    later = _state(api)
+    assert later["playing"] and later["time_s"] > paused["time_s"]
+    page.screenshot(path=str(ARTIFACTS / "ui-playing.png"))
