@@ -73,6 +73,9 @@ class Snapshot:
     problems: tuple[str, ...]
     overruns: int
     terrain: Terrain  # immutable: drawn once per episode by the UI
+    network: Network  # immutable: the network of this revision
+    back_links: np.ndarray  # per link of ``network``, in file order: a back link (tags do not pass)
+    gated: np.ndarray  # per unit: has update_on
     wall_time: float = field(default_factory=time.time)
 
     def as_dict(self) -> dict[str, Any]:
@@ -107,6 +110,7 @@ class Runtime:
         self._redo: list[Network] = []
         self._episode = Episode(network, self._settings, strict=False)
         self._episode.reset(seed)
+        self._refresh_structure()
         self._queue: queue.Queue = queue.Queue()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="finegrain-runtime", daemon=True)
@@ -163,6 +167,7 @@ class Runtime:
     def _install(self, new: Network) -> Network:
         """Run ``new`` from now on (state carried over); return the network it replaced."""
         self._episode.replace_network(new)  # raises before anything changed
+        self._refresh_structure()
         previous, self._network = self._network, new
         self._revision += 1
         self._publish()
@@ -288,6 +293,14 @@ class Runtime:
     def _publish(self) -> None:
         self._snapshot = self._make_snapshot()
 
+    def _refresh_structure(self) -> None:
+        """Back links and gated units of the compiled network, for the UI (read-only copies)."""
+        c = self._episode.compiled
+        self._back_links = c.back_link.copy()
+        self._gated = np.array([u.update_on is not None for u in c.network.units], dtype=bool)
+        self._back_links.setflags(write=False)
+        self._gated.setflags(write=False)
+
     def _make_snapshot(self) -> Snapshot:
         ep = self._episode
         e = ep.engine
@@ -306,6 +319,7 @@ class Runtime:
                                           "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m},
             metrics=ep.metrics.as_dict(), chosen_deg=ep.chosen_deg, speed_command=ep.speed_out,
             drivable=ep.drivable, problems=tuple(ep.problems), overruns=self.overruns, terrain=ep.terrain,
+            network=self._network, back_links=self._back_links, gated=self._gated,
         )
 
     # --- export -----------------------------------------------------------------------------

@@ -15,7 +15,10 @@ import time
 import numpy as np
 import viser
 
-from app.runtime import Runtime, Snapshot
+from app.model import NetworkError, dump_network, parse_network
+from app.runtime import Runtime, Snapshot, edits
+
+from .network_view import NetworkView
 
 KNOWN, UNKNOWN, VEHICLE, GOAL = (70, 70, 70), (235, 140, 30), (30, 90, 200), (210, 30, 30)
 
@@ -34,11 +37,17 @@ class LiveView:
         self._obstacles: list = []
         server.scene.set_up_direction("+z")
         server.on_client_connect(self._on_connect)
+        server.on_client_disconnect(self._on_disconnect)
         self._build_gui()
         self._vehicle = server.scene.add_box("/vehicle", color=VEHICLE, dimensions=(2.5, 1.5, 0.6), material="toon3",
                                              cast_shadow=False, receive_shadow=False)
         self._goal = server.scene.add_icosphere("/goal", radius=1.2, color=GOAL, material="toon3",
                                                 cast_shadow=False, receive_shadow=False)
+        self.network = NetworkView(server, on_unit_click=self._select)
+        self._selected: dict[int, str] = {}  # client id -> selected unit id (per-user state)
+        self._inspectors: dict[int, viser.GuiMarkdownHandle] = {}
+        self._behavior_boxes: dict[str, viser.GuiCheckboxHandle] = {}
+        self._behaviors_key: tuple | None = None
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="finegrain-ui", daemon=True)
 
@@ -62,11 +71,82 @@ class LiveView:
             reset.on_click(lambda _: self.runtime.reset())
             speed = gui.add_slider("Speed factor", min=0.1, max=10.0, step=0.1, initial_value=1.0)
             speed.on_update(lambda _: self.runtime.settings(speed_factor=float(speed.value)))
+            arb = gui.add_dropdown("Arbitration", ("fusion", "priority"), initial_value="fusion")
+            arb.on_update(lambda event: self._command(event, lambda: self.runtime.settings(arbitration=arb.value)))
+        self._behaviors_folder = gui.add_folder("Behaviors (levels of competence)")
         with gui.add_folder("Edits"):
             undo, redo = gui.add_button("Undo"), gui.add_button("Redo")
             undo.on_click(lambda event: self._command(event, self.runtime.undo))
             redo.on_click(lambda event: self._command(event, self.runtime.redo))
+            add_goal = gui.add_button("Add PURSUE GOAL")
+            add_goal.on_click(lambda event: self._command(
+                event, lambda: self.runtime.edit(lambda net: edits.add_template(net, "pursue_goal", {}))))
+            export = gui.add_button("Export network JSON")
+            export.on_click(self._export)
+            upload = gui.add_upload_button("Import network JSON", mime_type="application/json")
+            upload.on_upload(self._import)
         self._status = gui.add_markdown("")
+        self._legend = gui.add_markdown("")
+
+    def _export(self, event) -> None:
+        net, _ = self.runtime.network()
+        if event.client is not None:
+            event.client.send_file_download("network.json", dump_network(net).encode())
+
+    def _import(self, event) -> None:
+        upload = event.target.value
+        try:
+            net = parse_network(upload.content)
+            self.runtime.edit(lambda _: net)
+        except NetworkError as exc:
+            if event.client is not None:
+                event.client.add_notification(title=f"{upload.name} was not imported",
+                                              body="\n".join(exc.lines()[:8]), color="red", auto_close_seconds=None)
+
+    def _sync_behaviors(self, snap: Snapshot) -> None:
+        """One checkbox per behavior; rebuilt when the set of behaviors changes."""
+        key = tuple((b.id, b.enabled) for b in snap.network.behaviors)
+        if key == self._behaviors_key:
+            return
+        self._behaviors_key = key
+        for box in self._behavior_boxes.values():
+            box.remove()
+        self._behavior_boxes = {}
+        with self._behaviors_folder:
+            for b in snap.network.behaviors:
+                box = self.server.gui.add_checkbox(f"{b.label or b.id} (level {b.level})", initial_value=b.enabled)
+                box.on_update(lambda event, bid=b.id, box=box: self._command(event, lambda: self.runtime.edit(
+                    lambda net: edits.patch_behavior(net, bid, {"enabled": bool(box.value)}))))
+                self._behavior_boxes[b.id] = box
+
+    def _select(self, client, index: int | None) -> None:
+        snap = self.runtime.snapshot()
+        if client is None or index is None or index >= len(snap.unit_ids):
+            return
+        self._selected[client.client_id] = snap.unit_ids[index]
+
+    def _inspect(self, snap: Snapshot, uid: str) -> str:
+        net = snap.network
+        units = {u.id: (i, u) for i, u in enumerate(net.units)}
+        if uid not in units:
+            return f"*unit {uid!r} is gone*"
+        i, u = units[uid]
+        groups = {g.id: g for g in net.groups}
+        behavior = groups[u.group].behavior if u.group in groups else None
+        o = np.asarray(snap.outputs)
+        lines = [f"**{uid}** ({u.kind})", f"group {u.group or '-'}, behavior {behavior or '-'}"]
+        if u.is_input:
+            lines.append(f"emits tag `{u.emitted_tag}`")
+        else:
+            out = u.output_fn.model_dump(exclude_unset=True)
+            lines.append(f"activation `{u.activation_fn}`, output `{out}`")
+            lines.append(f"update_on {u.update_on or 'always'}")
+        lines.append(f"A = {snap.activations[i]:+.3f}, O = {o[i]:+.3f}, tags {snap.tags.get(uid, [])}")
+        incoming = [(l.source, l.weight) for l in net.links if l.target == uid]
+        if incoming:
+            lines.append("| from | weight | O*W now |\n| --- | --- | --- |")
+            lines[-1] += "".join(f"\n| {s} | {w:+.3f} | {o[units[s][0]] * w:+.3f} |" for s, w in incoming[:20])
+        return "  \n".join(lines)
 
     def _command(self, event, fn) -> None:
         """Run a command; tell the user who clicked when it is refused (nothing changed)."""
@@ -76,12 +156,21 @@ class LiveView:
             if event.client is not None:
                 event.client.add_notification(title="Nothing done", body=str(exc), auto_close_seconds=4.0)
 
+    def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        self._inspectors.pop(client.client_id, None)
+        self._selected.pop(client.client_id, None)
+
     def _on_connect(self, client: viser.ClientHandle) -> None:
         w, h = self.runtime.snapshot().terrain.size
+        # The field on the left, the network on its right: frame both from above.
+        cx, cy = 127.0, h / 2  # the field (0-100 m) and the network (108-195 m), left of the panel
         client.camera.fov = math.radians(30)
-        client.camera.position = (w / 2, h / 2, 1.9 * max(w, h))
-        client.camera.look_at = (w / 2, h / 2, 0.0)
+        client.camera.position = (cx, cy, 2.8 * max(w, h))
+        client.camera.look_at = (cx, cy, 0.0)
         client.camera.up_direction = (0.0, 1.0, 0.0)
+        with client.gui.add_folder("Selected unit"):
+            self._inspectors[client.client_id] = client.gui.add_markdown("*click a unit to inspect it*")
+
 
     # --- drawing --------------------------------------------------------------------------------
 
@@ -118,6 +207,15 @@ class LiveView:
             x, y, a = snap.pose
             self._vehicle.position = (x, y, 0.3)
             self._vehicle.wxyz = _yaw(a)
+            rebuilt = snap.network is not self.network._network
+            self.network.update(snap)
+            if rebuilt:
+                self._legend.content = self.network.legend()
+            self._sync_behaviors(snap)
+            for cid, uid in list(self._selected.items()):
+                md = self._inspectors.get(cid)
+                if md is not None:
+                    md.content = self._inspect(snap, uid)
             m = snap.metrics
             self._status.content = (
                 f"**t = {snap.time_s:.1f} s** ({'playing' if snap.playing else 'paused'}, x{snap.speed_factor:g})  \n"
