@@ -35,10 +35,9 @@ def _state(api: int) -> dict:
     return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=5))
 
 
-@pytest.fixture(scope="module")
-def server():
+def _serve(*extra: str):
     api, ui = _free_port(), _free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui)],
+    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui), *extra],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
@@ -48,25 +47,87 @@ def server():
             break
         except OSError:
             time.sleep(0.3)
+    return proc, api, ui
+
+
+@pytest.fixture(scope="module")
+def server():
+    proc, api, ui = _serve()
     yield api, ui
     proc.send_signal(signal.SIGTERM)
     proc.wait(10)
 
 
+def _open(p, ui: int):
+    browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+    pg = browser.new_page(viewport={"width": 1400, "height": 800}, accept_downloads=True)
+    pg.goto(f"http://127.0.0.1:{ui}/")
+    pg.get_by_role("button", name="Pause").wait_for(timeout=30000)
+    return browser, pg
+
+
 @pytest.fixture(scope="module")
-def page(server):
+def pw():
     from playwright.sync_api import sync_playwright
 
     ARTIFACTS.mkdir(exist_ok=True)
     with sync_playwright() as p:
-        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        pg = browser.new_page(viewport={"width": 1400, "height": 800})
-        pg.goto(f"http://127.0.0.1:{server[1]}/")
-        pg.get_by_role("button", name="Pause").wait_for(timeout=30000)
-        yield pg
+        yield p
+
+
+@pytest.fixture(scope="module")
+def page(pw, server):
+    browser, pg = _open(pw, server[1])
+    yield pg
+    browser.close()
+
+
+def _network(api: int) -> dict:
+    return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/network", timeout=5))
+
+
+def test_export_downloads_the_running_network(page, server):
+    with page.expect_download(timeout=20000) as info:
+        page.get_by_role("button", name="Export network JSON").click()
+    path = info.value.path()
+    assert json.loads(Path(path).read_text()) == _network(server[0])
+
+
+def test_an_invalid_upload_shows_an_error_and_changes_nothing(page, server, tmp_path):
+    before = _network(server[0])
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**before, "version": 7}))
+    page.locator("input[type=file]").first.set_input_files(str(bad))
+    page.get_by_text("bad.json was not imported").wait_for(timeout=20000)
+    assert page.get_by_text("version 7 is newer").count() >= 1
+    page.screenshot(path=str(ARTIFACTS / "ui-invalid-upload.png"))
+    assert _network(server[0]) == before
+
+
+def test_adding_pursue_goal_to_level_1_makes_the_vehicle_reach_the_goal(pw):
+    proc, api, ui = _serve("--network", "networks/paper_level1.json", "--scenario", "open")
+    browser, pg = _open(pw, ui)
+    try:
+        assert _state(api)["metrics"]["end"] == "running"
+        pg.get_by_role("button", name="Add PURSUE GOAL").click()
+        deadline = time.monotonic() + 15
+        while _state(api)["revision"] < 1 and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert any(b["id"] == "pursue_goal" for b in _network(api)["behaviors"])
+        req = urllib.request.Request(f"http://127.0.0.1:{api}/api/sim/settings", method="PUT",
+                                     data=json.dumps({"speed_factor": 10}).encode(),
+                                     headers={"Content-Type": "application/json"})
+        urllib.request.urlopen(req, timeout=5)
+        deadline = time.monotonic() + 60
+        while _state(api)["metrics"]["end"] == "running" and time.monotonic() < deadline:
+            time.sleep(0.25)
+        m = _state(api)["metrics"]
+        pg.screenshot(path=str(ARTIFACTS / "ui-pursue-goal-reached.png"))
+        assert m["reached_goal"] and m["collisions"] == 0, m
+    finally:
         browser.close()
-
-
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
 def test_page_loads_and_the_canvas_is_not_blank(page):
     from PIL import Image
 

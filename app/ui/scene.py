@@ -91,7 +91,7 @@ class LiveView:
     def _export(self, event) -> None:
         net, _ = self.runtime.network()
         if event.client is not None:
-            event.client.send_file_download("network.json", dump_network(net).encode())
+            event.client.send_file_download("network.json", dump_network(net).encode(), save_immediately=True)
 
     def _import(self, event) -> None:
         upload = event.target.value
