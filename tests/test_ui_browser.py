@@ -86,6 +86,44 @@ def _network(api: int) -> dict:
     return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/network", timeout=5))
 
 
+def _field(page, label: str):
+    """viser's text input next to its label."""
+    return page.locator("label", has_text=label).locator(
+        "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]//input").first
+
+
+def _type(page, label: str, text: str) -> None:
+    f = _field(page, label)
+    f.fill(text)
+    f.press("Enter")
+
+
+def test_adding_a_unit_and_a_link_through_the_forms_changes_the_network(page, server):
+    api = server[0]
+    page.get_by_text("Add unit", exact=True).first.click()
+    _type(page, "Unit id", "probe")
+    page.get_by_role("button", name="Add unit").click()
+    deadline = time.monotonic() + 10
+    while "probe" not in [u["id"] for u in _network(api)["units"]] and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert "probe" in [u["id"] for u in _network(api)["units"]]
+    page.get_by_text("Add link", exact=True).first.click()
+    _type(page, "Source", "speed")
+    _type(page, "Target", "probe")
+    page.get_by_role("button", name="Add link").click()
+    deadline = time.monotonic() + 10
+    while _network(api)["links"][-1]["target"] != "probe" and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _network(api)["links"][-1] == {"source": "speed", "target": "probe", "weight": 0.5}
+    # A refused link (into an input unit) is shown and changes nothing.
+    before = _network(api)
+    _type(page, "Target", "length.0")
+    page.get_by_role("button", name="Add link").click()
+    page.get_by_text("refused, nothing changed").first.wait_for(timeout=10000)
+    assert _network(api) == before
+    page.screenshot(path=str(ARTIFACTS / "ui-forms.png"))
+
+
 def test_export_downloads_the_running_network(page, server):
     with page.expect_download(timeout=20000) as info:
         page.get_by_role("button", name="Export network JSON").click()
@@ -141,8 +179,16 @@ def test_page_loads_and_the_canvas_is_not_blank(page):
     assert colors > 20
 
 
-def test_pause_and_play_buttons_drive_the_runtime(page, server):
+def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):
     api = server[0]
+    page.get_by_role("button", name="Reset").click()
+    deadline = time.monotonic() + 10
+    while _state(api)["tick"] > 40 and time.monotonic() < deadline:  # back to the start
+        time.sleep(0.1)
+    page.get_by_role("button", name="Play").click()
+    time.sleep(1.5)
+    running = _state(api)
+    assert running["playing"] and running["time_s"] > 0
     page.get_by_role("button", name="Pause").click()
     deadline = time.monotonic() + 10
     while _state(api)["playing"] and time.monotonic() < deadline:
@@ -152,7 +198,7 @@ def test_pause_and_play_buttons_drive_the_runtime(page, server):
     time.sleep(0.5)
     assert _state(api)["time_s"] == paused["time_s"]
     page.get_by_role("button", name="Play").click()
-    time.sleep(1.5)
+    time.sleep(1.0)
     later = _state(api)
     assert later["playing"] and later["time_s"] > paused["time_s"]
     page.screenshot(path=str(ARTIFACTS / "ui-playing.png"))

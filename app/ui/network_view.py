@@ -182,5 +182,5 @@ class NetworkView:
         tags = " ".join(f"{swatch(TAG_COLORS[k % len(TAG_COLORS)])} {t}" for k, t in enumerate(self.tag_names))
         return (f"{swatch(POSITIVE)} output > 0 (filled) &nbsp; {swatch(NEGATIVE)} output < 0 (ring) &nbsp; "
                 f"{swatch(GATED)} gated &nbsp; {swatch(WINNER)} wta winner  \ntags in flight: {tags or 'none'}  \n"
-                f"links: {swatch(tuple(LINK_POS))} positive {swatch(tuple(LINK_NEG))} negative "
-                f"{swatch(tuple(LINK_BACK))} back")
+                f"links: {swatch(tuple(map(int, LINK_POS)))} positive {swatch(tuple(map(int, LINK_NEG)))} negative "
+                f"{swatch(tuple(map(int, LINK_BACK)))} back")

@@ -18,6 +18,7 @@ import viser
 from app.model import NetworkError, dump_network, parse_network
 from app.runtime import Runtime, Snapshot, edits
 
+from .editor import ClientEditor, notify_refused
 from .network_view import NetworkView
 
 KNOWN, UNKNOWN, VEHICLE, GOAL = (70, 70, 70), (235, 140, 30), (30, 90, 200), (210, 30, 30)
@@ -46,6 +47,8 @@ class LiveView:
         self.network = NetworkView(server, on_unit_click=self._select)
         self._selected: dict[int, str] = {}  # client id -> selected unit id (per-user state)
         self._inspectors: dict[int, viser.GuiMarkdownHandle] = {}
+        self._editors: dict[int, ClientEditor] = {}
+        server.scene.on_click()(self._canvas_click)
         self._behavior_boxes: dict[str, viser.GuiCheckboxHandle] = {}
         self._behaviors_key: tuple | None = None
         self._stop = threading.Event()
@@ -99,9 +102,7 @@ class LiveView:
             net = parse_network(upload.content)
             self.runtime.edit(lambda _: net)
         except NetworkError as exc:
-            if event.client is not None:
-                event.client.add_notification(title=f"{upload.name} was not imported",
-                                              body="\n".join(exc.lines()[:8]), color="red", auto_close_seconds=None)
+            notify_refused(event.client, f"{upload.name} was not imported", exc)
 
     def _sync_behaviors(self, snap: Snapshot) -> None:
         """One checkbox per behavior; rebuilt when the set of behaviors changes."""
@@ -124,6 +125,9 @@ class LiveView:
         if client is None or index is None or index >= len(snap.unit_ids):
             return
         self._selected[client.client_id] = snap.unit_ids[index]
+        editor = self._editors.get(client.client_id)
+        if editor is not None:
+            editor.unit_clicked(snap.unit_ids[index])
 
     def _inspect(self, snap: Snapshot, uid: str) -> str:
         net = snap.network
@@ -152,13 +156,18 @@ class LiveView:
         """Run a command; tell the user who clicked when it is refused (nothing changed)."""
         try:
             fn()
-        except LookupError as exc:
-            if event.client is not None:
-                event.client.add_notification(title="Nothing done", body=str(exc), auto_close_seconds=4.0)
+        except (LookupError, ValueError) as exc:  # includes NetworkError: nothing changed
+            notify_refused(event.client, "command", exc)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         self._inspectors.pop(client.client_id, None)
         self._selected.pop(client.client_id, None)
+        self._editors.pop(client.client_id, None)
+
+    def _canvas_click(self, event) -> None:
+        editor = self._editors.get(event.client_id)
+        if editor is not None:
+            editor.canvas_click(event.ray_origin, event.ray_direction)
 
     def _on_connect(self, client: viser.ClientHandle) -> None:
         w, h = self.runtime.snapshot().terrain.size
@@ -170,6 +179,7 @@ class LiveView:
         client.camera.up_direction = (0.0, 1.0, 0.0)
         with client.gui.add_folder("Selected unit"):
             self._inspectors[client.client_id] = client.gui.add_markdown("*click a unit to inspect it*")
+        self._editors[client.client_id] = ClientEditor(client, self.runtime)
 
 
     # --- drawing --------------------------------------------------------------------------------

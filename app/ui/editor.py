@@ -1,0 +1,90 @@
+"""Per-browser editing forms: add a unit where the user clicked, add a link by clicking two units.
+
+Each browser has its own forms and its own picks (viser's ``client.gui``);
+every change goes to the runtime as an edit, and a refused edit is shown to
+that browser with the paths of what is wrong. Nothing here touches the engine.
+"""
+
+from __future__ import annotations
+
+import viser
+
+from app.model import ACTIVATIONS, NetworkError, OUTPUT_FUNCTIONS
+from app.runtime import Runtime, edits
+
+from .network_view import ORIGIN, SCALE
+
+
+def notify_refused(client: viser.ClientHandle | None, what: str, exc: Exception) -> None:
+    if client is None:
+        return
+    body = "\n".join(exc.lines()[:8]) if isinstance(exc, NetworkError) else str(exc)
+    client.add_notification(title=f"{what}: refused, nothing changed", body=body, color="red", auto_close_seconds=8.0)
+
+
+class ClientEditor:
+    """The forms of one connected browser."""
+
+    def __init__(self, client: viser.ClientHandle, runtime: Runtime):
+        self.client, self.runtime = client, runtime
+        self.position: list[float] | None = None  # layout position of the last click on the canvas
+        self._next_end = "source"
+        gui = client.gui
+        with gui.add_folder("Add unit", expand_by_default=False):
+            self.unit_id = gui.add_text("Unit id", initial_value="")
+            self.kind = gui.add_dropdown("Kind", ("compute", "input"), initial_value="compute")
+            self.group = gui.add_text("Group", initial_value="", hint="an existing group id, or empty")
+            self.activation = gui.add_dropdown("Activation", ACTIVATIONS, initial_value="sum")
+            self.output = gui.add_dropdown("Output", OUTPUT_FUNCTIONS, initial_value="identity")
+            self.where = gui.add_markdown("*placed where you last clicked in the scene*")
+            gui.add_button("Add unit").on_click(lambda _: self.add_unit())
+        with gui.add_folder("Add link", expand_by_default=False):
+            self.source = gui.add_text("Source", initial_value="", hint="click a unit, then another")
+            self.target = gui.add_text("Target", initial_value="")
+            self.weight = gui.add_number("Weight", initial_value=0.5, min=-1.0, max=1.0, step=0.05)
+            gui.add_button("Add link").on_click(lambda _: self.add_link())
+            gui.add_button("Delete link").on_click(lambda _: self.delete_link())
+
+    def canvas_click(self, ray_origin, ray_direction) -> None:
+        """Remember where on the ground (z = 0) the user clicked, in layout units."""
+        if ray_origin is None or ray_direction is None or abs(ray_direction[2]) < 1e-9:
+            return
+        t = -ray_origin[2] / ray_direction[2]
+        x, y = ray_origin[0] + t * ray_direction[0], ray_origin[1] + t * ray_direction[1]
+        self.position = [round((x - ORIGIN[0]) / SCALE, 2), round((y - ORIGIN[1]) / SCALE, 2)]
+        self.where.content = f"*at layout position {self.position}*"
+
+    def unit_clicked(self, unit_id: str) -> None:
+        """Clicks on units fill the link's source, then its target, then the source again."""
+        (self.source if self._next_end == "source" else self.target).value = unit_id
+        self._next_end = "target" if self._next_end == "source" else "source"
+
+    def add_unit(self) -> None:
+        unit: dict = {"id": self.unit_id.value.strip(), "kind": self.kind.value}
+        if self.group.value.strip():
+            unit["group"] = self.group.value.strip()
+        if unit["kind"] == "compute":
+            unit["activation"] = self.activation.value
+            unit["output"] = {"fn": self.output.value} if self.output.value != "piecewise" else \
+                {"fn": "piecewise", "points": [[-1, -1], [1, 1]]}
+        if self.position is not None:
+            unit["position"] = self.position
+        try:
+            self.runtime.edit(lambda net: edits.add(net, "units", unit))
+        except (NetworkError, LookupError, ValueError) as exc:
+            notify_refused(self.client, f"unit {unit['id']!r}", exc)
+
+    def add_link(self) -> None:
+        link = {"source": self.source.value.strip(), "target": self.target.value.strip(),
+                "weight": float(self.weight.value)}
+        try:
+            self.runtime.edit(lambda net: edits.add(net, "links", link))
+        except (NetworkError, LookupError, ValueError) as exc:
+            notify_refused(self.client, f"link {link['source']} -> {link['target']}", exc)
+
+    def delete_link(self) -> None:
+        s, t = self.source.value.strip(), self.target.value.strip()
+        try:
+            self.runtime.edit(lambda net: edits.delete_link(net, s, t))
+        except (NetworkError, LookupError, ValueError) as exc:
+            notify_refused(self.client, f"link {s} -> {t}", exc)
