@@ -124,6 +124,28 @@ def test_adding_a_unit_and_a_link_through_the_forms_changes_the_network(page, se
     page.screenshot(path=str(ARTIFACTS / "ui-forms.png"))
 
 
+def test_add_group_and_behavior_fragment_from_the_page(page, server, tmp_path):
+    api = server[0]
+    page.get_by_text("Add group", exact=True).first.click()
+    _type(page, "Group id", "scratch")
+    page.get_by_role("button", name="Add group").click()
+    deadline = time.monotonic() + 10
+    while "scratch" not in [g["id"] for g in _network(api)["groups"]] and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert "scratch" in [g["id"] for g in _network(api)["groups"]]
+    frag = tmp_path / "watch_speed.json"
+    frag.write_text(json.dumps({
+        "format": "finegrain.fragment", "version": 1, "behaviors": [{"id": "watch_speed", "level": 3}],
+        "groups": [{"id": "watch", "behavior": "watch_speed"}], "units": [{"id": "watch", "group": "watch"}],
+        "links": [{"source": "speed", "target": "watch", "weight": 1}]}))
+    page.locator("input[type=file]").nth(1).set_input_files(str(frag))
+    deadline = time.monotonic() + 10
+    while "watch_speed" not in [b["id"] for b in _network(api)["behaviors"]] and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert "watch_speed" in [b["id"] for b in _network(api)["behaviors"]]
+    page.get_by_text("WATCH_SPEED", exact=False).first.wait_for(timeout=10000)  # its switch appears
+
+
 def test_export_downloads_the_running_network(page, server):
     with page.expect_download(timeout=20000) as info:
         page.get_by_role("button", name="Export network JSON").click()

@@ -28,6 +28,7 @@ class ClientEditor:
     def __init__(self, client: viser.ClientHandle, runtime: Runtime):
         self.client, self.runtime = client, runtime
         self.position: list[float] | None = None  # layout position of the last click on the canvas
+        self.selected_id: str | None = None
         self._next_end = "source"
         gui = client.gui
         with gui.add_folder("Add unit", expand_by_default=False):
@@ -38,6 +39,16 @@ class ClientEditor:
             self.output = gui.add_dropdown("Output", OUTPUT_FUNCTIONS, initial_value="identity")
             self.where = gui.add_markdown("*placed where you last clicked in the scene*")
             gui.add_button("Add unit").on_click(lambda _: self.add_unit())
+        with gui.add_folder("Edit selected unit", expand_by_default=False):
+            self.selected = gui.add_markdown("*click a unit first*")
+            self.new_output = gui.add_dropdown("New output", OUTPUT_FUNCTIONS, initial_value="identity")
+            self.gain = gui.add_number("gain / theta", initial_value=1.0, step=0.05)
+            gui.add_button("Set output function").on_click(lambda _: self.set_output())
+            gui.add_button("Delete unit").on_click(lambda _: self.delete_unit())
+        with gui.add_folder("Add group", expand_by_default=False):
+            self.group_id = gui.add_text("Group id", initial_value="")
+            self.group_label = gui.add_text("Group label", initial_value="")
+            gui.add_button("Add group").on_click(lambda _: self.add_group())
         with gui.add_folder("Add link", expand_by_default=False):
             self.source = gui.add_text("Source", initial_value="", hint="click a unit, then another")
             self.target = gui.add_text("Target", initial_value="")
@@ -55,7 +66,9 @@ class ClientEditor:
         self.where.content = f"*at layout position {self.position}*"
 
     def unit_clicked(self, unit_id: str) -> None:
-        """Clicks on units fill the link's source, then its target, then the source again."""
+        """Clicks on units select one for editing and fill the link's source, then its target."""
+        self.selected_id = unit_id
+        self.selected.content = f"**{unit_id}**"
         (self.source if self._next_end == "source" else self.target).value = unit_id
         self._next_end = "target" if self._next_end == "source" else "source"
 
@@ -69,22 +82,44 @@ class ClientEditor:
                 {"fn": "piecewise", "points": [[-1, -1], [1, 1]]}
         if self.position is not None:
             unit["position"] = self.position
-        try:
-            self.runtime.edit(lambda net: edits.add(net, "units", unit))
-        except (NetworkError, LookupError, ValueError) as exc:
-            notify_refused(self.client, f"unit {unit['id']!r}", exc)
+        self._edit(f"unit {unit['id']!r}", lambda net: edits.add(net, "units", unit))
 
     def add_link(self) -> None:
         link = {"source": self.source.value.strip(), "target": self.target.value.strip(),
                 "weight": float(self.weight.value)}
-        try:
-            self.runtime.edit(lambda net: edits.add(net, "links", link))
-        except (NetworkError, LookupError, ValueError) as exc:
-            notify_refused(self.client, f"link {link['source']} -> {link['target']}", exc)
+        self._edit(f"link {link['source']} -> {link['target']}", lambda net: edits.add(net, "links", link))
 
     def delete_link(self) -> None:
         s, t = self.source.value.strip(), self.target.value.strip()
+        self._edit(f"link {s} -> {t}", lambda net: edits.delete_link(net, s, t))
+
+    def _edit(self, what: str, change) -> None:
         try:
-            self.runtime.edit(lambda net: edits.delete_link(net, s, t))
+            self.runtime.edit(change)
         except (NetworkError, LookupError, ValueError) as exc:
-            notify_refused(self.client, f"link {s} -> {t}", exc)
+            notify_refused(self.client, what, exc)
+
+    def set_output(self) -> None:
+        """Replace the selected unit's output function (its main parameter from the number field)."""
+        uid, fn, x = self.selected_id, self.new_output.value, float(self.gain.value)
+        if uid is None:
+            return
+        out = {"fn": fn}
+        if fn in ("linear", "tanh"):
+            out["gain"] = x
+        elif fn == "threshold":
+            out["theta"] = max(-1.0, min(1.0, x))
+        elif fn == "piecewise":
+            out["points"] = [[-1, -1], [1, 1]]
+        self._edit(f"unit {uid!r}", lambda net: edits.patch_unit(net, uid, {"output": out}))
+
+    def delete_unit(self) -> None:
+        uid = self.selected_id
+        if uid is not None:
+            self._edit(f"unit {uid!r}", lambda net: edits.delete_unit(net, uid))
+
+    def add_group(self) -> None:
+        group = {"id": self.group_id.value.strip()}
+        if self.group_label.value.strip():
+            group["label"] = self.group_label.value.strip()
+        self._edit(f"group {group['id']!r}", lambda net: edits.add(net, "groups", group))

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import viser
 
-from app.model import NetworkError, dump_network, parse_network
+from app.model import NetworkError, Problem, dump_network, parse_json, parse_network
 from app.runtime import Runtime, Snapshot, edits
 
 from .editor import ClientEditor, notify_refused
@@ -88,6 +88,9 @@ class LiveView:
             export.on_click(self._export)
             upload = gui.add_upload_button("Import network JSON", mime_type="application/json")
             upload.on_upload(self._import)
+            fragment = gui.add_upload_button("Add behavior from JSON", mime_type="application/json",
+                                             hint="a finegrain.fragment file, e.g. networks/behaviors/pursue_goal.json")
+            fragment.on_upload(self._add_fragment)
         self._status = gui.add_markdown("")
         self._legend = gui.add_markdown("")
 
@@ -103,6 +106,17 @@ class LiveView:
             self.runtime.edit(lambda _: net)
         except NetworkError as exc:
             notify_refused(event.client, f"{upload.name} was not imported", exc)
+
+    def _add_fragment(self, event) -> None:
+        upload = event.target.value
+        try:
+            data = parse_json(upload.content, what="fragment")
+            if not isinstance(data, dict):
+                raise NetworkError([Problem("", "a fragment must be a JSON object")])
+            data = {k: v for k, v in data.items() if k not in ("format", "version")}
+            self.runtime.edit(lambda net: edits.add_fragment(net, data))
+        except (NetworkError, ValueError) as exc:
+            notify_refused(event.client, f"{upload.name} was not added", exc)
 
     def _sync_behaviors(self, snap: Snapshot) -> None:
         """One checkbox per behavior; rebuilt when the set of behaviors changes."""
