@@ -86,6 +86,13 @@ def _network(api: int) -> dict:
     return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/network", timeout=5))
 
 
+def _until(condition, timeout: float = 10.0) -> None:
+    """Poll ``condition`` until it holds or ``timeout`` seconds pass (the assert after it decides)."""
+    deadline = time.monotonic() + timeout
+    while not condition() and time.monotonic() < deadline:
+        time.sleep(0.2)
+
+
 def _field(page, label: str):
     """viser's text input next to its label."""
     return page.locator("label", has_text=label).locator(
@@ -103,17 +110,13 @@ def test_adding_a_unit_and_a_link_through_the_forms_changes_the_network(page, se
     page.get_by_text("Add unit", exact=True).first.click()
     _type(page, "Unit id", "probe")
     page.get_by_role("button", name="Add unit").click()
-    deadline = time.monotonic() + 10
-    while "probe" not in [u["id"] for u in _network(api)["units"]] and time.monotonic() < deadline:
-        time.sleep(0.2)
+    _until(lambda: "probe" in [u["id"] for u in _network(api)["units"]])
     assert "probe" in [u["id"] for u in _network(api)["units"]]
     page.get_by_text("Add link", exact=True).first.click()
     _type(page, "Source", "speed")
     _type(page, "Target", "probe")
     page.get_by_role("button", name="Add link").click()
-    deadline = time.monotonic() + 10
-    while _network(api)["links"][-1]["target"] != "probe" and time.monotonic() < deadline:
-        time.sleep(0.2)
+    _until(lambda: _network(api)["links"][-1]["target"] == "probe")
     assert _network(api)["links"][-1] == {"source": "speed", "target": "probe", "weight": 0.5}
     # A refused link (into an input unit) is shown and changes nothing.
     before = _network(api)
@@ -129,9 +132,7 @@ def test_add_group_and_behavior_fragment_from_the_page(page, server, tmp_path):
     page.get_by_text("Add group", exact=True).first.click()
     _type(page, "Group id", "scratch")
     page.get_by_role("button", name="Add group").click()
-    deadline = time.monotonic() + 10
-    while "scratch" not in [g["id"] for g in _network(api)["groups"]] and time.monotonic() < deadline:
-        time.sleep(0.2)
+    _until(lambda: "scratch" in [g["id"] for g in _network(api)["groups"]])
     assert "scratch" in [g["id"] for g in _network(api)["groups"]]
     frag = tmp_path / "watch_speed.json"
     frag.write_text(json.dumps({
@@ -139,9 +140,7 @@ def test_add_group_and_behavior_fragment_from_the_page(page, server, tmp_path):
         "groups": [{"id": "watch", "behavior": "watch_speed"}], "units": [{"id": "watch", "group": "watch"}],
         "links": [{"source": "speed", "target": "watch", "weight": 1}]}))
     page.locator("input[type=file]").nth(1).set_input_files(str(frag))
-    deadline = time.monotonic() + 10
-    while "watch_speed" not in [b["id"] for b in _network(api)["behaviors"]] and time.monotonic() < deadline:
-        time.sleep(0.2)
+    _until(lambda: "watch_speed" in [b["id"] for b in _network(api)["behaviors"]])
     assert "watch_speed" in [b["id"] for b in _network(api)["behaviors"]]
     page.get_by_text("WATCH_SPEED", exact=False).first.wait_for(timeout=10000)  # its switch appears
 
@@ -170,17 +169,13 @@ def test_adding_pursue_goal_to_level_1_makes_the_vehicle_reach_the_goal(pw):
     try:
         assert _state(api)["metrics"]["end"] == "running"
         pg.get_by_role("button", name="Add PURSUE GOAL").click()
-        deadline = time.monotonic() + 15
-        while _state(api)["revision"] < 1 and time.monotonic() < deadline:
-            time.sleep(0.1)
+        _until(lambda: _state(api)["revision"] >= 1, 15)
         assert any(b["id"] == "pursue_goal" for b in _network(api)["behaviors"])
         req = urllib.request.Request(f"http://127.0.0.1:{api}/api/sim/settings", method="PUT",
                                      data=json.dumps({"speed_factor": 10}).encode(),
                                      headers={"Content-Type": "application/json"})
         urllib.request.urlopen(req, timeout=5)
-        deadline = time.monotonic() + 60
-        while _state(api)["metrics"]["end"] == "running" and time.monotonic() < deadline:
-            time.sleep(0.25)
+        _until(lambda: _state(api)["metrics"]["end"] != "running", 60)
         m = _state(api)["metrics"]
         pg.screenshot(path=str(ARTIFACTS / "ui-pursue-goal-reached.png"))
         assert m["reached_goal"] and m["collisions"] == 0, m
@@ -204,17 +199,13 @@ def test_page_loads_and_the_canvas_is_not_blank(page):
 def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):
     api = server[0]
     page.get_by_role("button", name="Reset").click()
-    deadline = time.monotonic() + 10
-    while _state(api)["tick"] > 40 and time.monotonic() < deadline:  # back to the start
-        time.sleep(0.1)
+    _until(lambda: _state(api)["tick"] <= 40)  # back to the start
     page.get_by_role("button", name="Play").click()
     time.sleep(1.5)
     running = _state(api)
     assert running["playing"] and running["time_s"] > 0
     page.get_by_role("button", name="Pause").click()
-    deadline = time.monotonic() + 10
-    while _state(api)["playing"] and time.monotonic() < deadline:
-        time.sleep(0.1)
+    _until(lambda: not _state(api)["playing"])
     paused = _state(api)
     assert not paused["playing"]
     time.sleep(0.5)
