@@ -18,8 +18,7 @@ from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
-from app.model import Behavior, Group, Link, NetworkError, Unit, network_json_schema, validate_network
-from app.model.io import _path
+from app.model import Group, Link, NetworkError, Problem, Unit, error_path, network_json_schema, validate_network
 from app.runtime import EditError, PreconditionFailed, Runtime, SettingsError, edits
 
 STATIC = Path(__file__).resolve().parent.parent.parent / "static"
@@ -85,7 +84,7 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     @app.exception_handler(RequestValidationError)
     async def _invalid_body(request: Request, exc: RequestValidationError):
         return JSONResponse(status_code=422, content={"detail": [
-            {"path": _path(tuple(e["loc"])), "message": e["msg"]} for e in exc.errors()]})
+            {"path": error_path(tuple(e["loc"])), "message": e["msg"]} for e in exc.errors()]})
 
     @app.exception_handler(EditError)
     async def _missing(request: Request, exc: EditError):
@@ -150,10 +149,10 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
         if "template" in body:
             extra = sorted(set(body) - {"template", "params"})
             if extra:
-                raise NetworkError([edits.Problem(extra[0], "unknown field (a template takes template, params)")])
+                raise NetworkError([Problem(extra[0], "unknown field (a template takes template, params)")])
             template, params = body["template"], body.get("params", {})
             if not isinstance(template, str) or not isinstance(params, dict):
-                raise NetworkError([edits.Problem("template", "expected a template name and a params object")])
+                raise NetworkError([Problem("template", "expected a template name and a params object")])
             return edit(lambda net: edits.add_template(net, template, params), if_match)
         return edit(lambda net: edits.add_fragment(net, body), if_match)
 

@@ -36,6 +36,7 @@ def run(seeds: list[int], network: Path = PAPER) -> dict[str, Any]:
                     world_time[key] += time.perf_counter() - t0
             return inner
 
+        # Wrap this episode's world (not the class) to time sensing and physics apart from the network.
         w.vmt, w.drive = timed(vmt, "vmt"), timed(drive, "drive")
         t0 = time.perf_counter()
         while not episode.step():

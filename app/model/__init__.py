@@ -9,6 +9,7 @@ from .io import (
     merge_fragment_data,
     dump_json_schema,
     dump_network,
+    error_path,
     load_network,
     network_json_schema,
     network_to_data,
@@ -40,6 +41,6 @@ from .schema import (
 __all__ = [
     "ACTIVATIONS", "FORMAT", "Frame", "Frames", "OUTPUT_FUNCTIONS", "VERSION", "Behavior", "Fragment", "Group", "Identity", "Linear",
     "Link", "Network", "NetworkError", "Piecewise", "Problem", "Relu", "Tanh", "Threshold", "Unit",
-    "dump_fragment", "dump_json_schema", "load_fragment", "merge_fragment", "merge_fragment_data", "dump_network", "load_network", "network_json_schema", "network_to_data",
+    "dump_fragment", "dump_json_schema", "load_fragment", "merge_fragment", "merge_fragment_data", "dump_network", "error_path", "load_network", "network_json_schema", "network_to_data",
     "parse_json", "parse_network", "validate_model", "validate_network",
 ]

@@ -25,7 +25,8 @@ class NetworkError(ValueError):
         return [str(p) for p in self.problems]
 
 
-def _path(loc: tuple[Any, ...]) -> str:
+def error_path(loc: tuple[Any, ...]) -> str:
+    """A pydantic error location as a file path: ``('units', 3, 'output', 'gain')`` -> ``units[3].output.gain``."""
     out = ""
     for k, part in enumerate(loc):
         # The discriminated union of output functions adds the fn name to the path: drop it.
@@ -55,7 +56,7 @@ def problems_from_validation_error(err: ValidationError) -> list[Problem]:
             msg = "required field is missing"
         else:
             msg = f"{e['msg']} (got {_short(e.get('input'))})"
-        problems.append(Problem(_path(tuple(e["loc"])), msg))
+        problems.append(Problem(error_path(tuple(e["loc"])), msg))
     return problems
 
 
