@@ -194,6 +194,12 @@ def test_page_loads_and_the_canvas_is_not_blank(page):
     assert hi - lo > 100, "the scene shows obstacles against the ground"
     colors = len(set(img.getdata()))
     assert colors > 20
+    # The plot of chosen turn and speed (viser's uPlot) is drawn, and fills as time goes on.
+    plot = page.locator(".uplot").first
+    plot.scroll_into_view_if_needed()
+    page.wait_for_timeout(1500)
+    assert plot.is_visible()
+    plot.screenshot(path=str(ARTIFACTS / "ui-plot.png"))
 
 
 def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):

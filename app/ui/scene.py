@@ -51,6 +51,8 @@ class LiveView:
         server.scene.on_click()(self._canvas_click)
         self._behavior_boxes: dict[str, viser.GuiCheckboxHandle] = {}
         self._behaviors_key: tuple | None = None
+        self._history: list[tuple[float, float, float]] = []  # (time, chosen turn, speed) for the plot
+        self._frame = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="finegrain-ui", daemon=True)
 
@@ -92,6 +94,13 @@ class LiveView:
                                              hint="a finegrain.fragment file, e.g. networks/behaviors/pursue_goal.json")
             fragment.on_upload(self._add_fragment)
         self._status = gui.add_markdown("")
+        with gui.add_folder("Plot: chosen turn and speed"):
+            self._plot = gui.add_uplot(
+                data=(np.zeros(1), np.zeros(1), np.zeros(1)),
+                series=({"label": "time (s)"}, {"label": "chosen turn (deg)", "stroke": "#1f6fd0", "scale": "deg"},
+                        {"label": "speed", "stroke": "#d04020", "scale": "speed"}),
+                scales={"x": {"time": False, "auto": True}, "deg": {"range": [-90, 90]}, "speed": {"range": [0, 1]}},
+                aspect=1.6)
         self._legend = gui.add_markdown("")
 
     def _export(self, event) -> None:
@@ -240,6 +249,19 @@ class LiveView:
                 md = self._inspectors.get(cid)
                 if md is not None:
                     md.content = self._inspect(snap, uid)
+            self._frame += 1
+            if self._frame % 5 == 0:  # the plot at 4 Hz: enough to read, light on the wire
+                self._plot_sample(snap)
+
+    def _plot_sample(self, snap: Snapshot) -> None:
+        if self._history and snap.time_s < self._history[-1][0]:  # a reset: start over
+            self._history = []
+        if self._history and snap.time_s == self._history[-1][0]:  # paused: nothing new
+            return
+        self._history = (self._history + [(snap.time_s, snap.chosen_deg, snap.speed_command)])[-600:]
+        if len(self._history) >= 2:
+            h = np.array(self._history)
+            self._plot.data = (h[:, 0], h[:, 1], h[:, 2])
             m = snap.metrics
             self._status.content = (
                 f"**t = {snap.time_s:.1f} s** ({'playing' if snap.playing else 'paused'}, x{snap.speed_factor:g})  \n"
