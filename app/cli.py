@@ -135,15 +135,17 @@ def _parse_seeds(text: str) -> list[int]:
     return seeds
 
 
+def _check_world_flags(args: argparse.Namespace) -> None:
+    from app.sim.scenarios import world_problems
+
+    if problems := world_problems(args.scenario, args.difficulty):
+        raise UsageError("--{}: {}".format(*problems[0]))
+
+
 def _episode_settings(args: argparse.Namespace, arbitration: str):
     from app.sim.episode import EpisodeSettings
-    from app.sim.scenarios import SCENARIOS
-    from app.sim.terrain import DIFFICULTIES
 
-    if args.scenario not in SCENARIOS:
-        raise UsageError(f"--scenario: unknown scenario {args.scenario!r} (choose from {', '.join(SCENARIOS)})")
-    if args.difficulty not in DIFFICULTIES:
-        raise UsageError(f"--difficulty: unknown difficulty {args.difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
+    _check_world_flags(args)
     if not args.max_time > 0:
         raise UsageError("--max-time must be a positive number of seconds")
     return EpisodeSettings(scenario=args.scenario, difficulty=args.difficulty, arbitration=arbitration,
@@ -224,13 +226,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def cmd_serve(args: argparse.Namespace) -> int:
     from app.server import serve
-    from app.sim.scenarios import SCENARIOS
-    from app.sim.terrain import DIFFICULTIES
 
-    if args.scenario not in SCENARIOS:
-        raise UsageError(f"--scenario: unknown scenario {args.scenario!r} (choose from {', '.join(SCENARIOS)})")
-    if args.difficulty not in DIFFICULTIES:
-        raise UsageError(f"--difficulty: unknown difficulty {args.difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
+    _check_world_flags(args)
     for flag, port in (("--port", args.port), ("--viser-port", args.viser_port)):
         if not 0 < port < 65536:
             raise UsageError(f"{flag}: {port} is not a port number")

@@ -38,6 +38,12 @@ def _object(value: Any, what: str) -> dict[str, Any]:
     return value
 
 
+def _patched(item: dict[str, Any], fields: Any, what: str) -> dict[str, Any]:
+    """``item`` with ``fields`` over it; a field set to None is removed."""
+    merged = {**item, **_object(fields, what)}
+    return {k: v for k, v in merged.items() if v is not None}
+
+
 def add(net: Network, kind: str, obj: dict[str, Any]) -> Network:
     """Append a unit, link, group or behavior (``kind`` is the list's name)."""
     data = _data(net)
@@ -49,9 +55,7 @@ def patch_unit(net: Network, unit_id: str, fields: dict[str, Any]) -> Network:
     """Change fields of a unit; a field set to None is removed. Renaming (``id``) renames its links."""
     data = _data(net)
     i = _find(data["units"], "unit", id=unit_id)
-    unit = {**data["units"][i], **_object(fields, "unit patch")}
-    unit = {k: v for k, v in unit.items() if v is not None}
-    data["units"][i] = unit
+    unit = data["units"][i] = _patched(data["units"][i], fields, "unit patch")
     if unit.get("id") != unit_id:
         for link in data["links"]:
             for end in ("source", "target"):
@@ -72,8 +76,7 @@ def delete_unit(net: Network, unit_id: str) -> Network:
 def patch_link(net: Network, source: str, target: str, fields: dict[str, Any]) -> Network:
     data = _data(net)
     i = _find(data["links"], "link", source=source, target=target)
-    link = {**data["links"][i], **_object(fields, "link patch")}
-    data["links"][i] = {k: v for k, v in link.items() if v is not None}
+    data["links"][i] = _patched(data["links"][i], fields, "link patch")
     return validate_network(data)
 
 
@@ -87,8 +90,7 @@ def patch_behavior(net: Network, behavior_id: str, fields: dict[str, Any]) -> Ne
     """Change a behavior's fields, e.g. ``{"enabled": false}`` to switch a level of competence off."""
     data = _data(net)
     i = _find(data["behaviors"], "behavior", id=behavior_id)
-    behavior = {**data["behaviors"][i], **_object(fields, "behavior patch")}
-    data["behaviors"][i] = {k: v for k, v in behavior.items() if v is not None}
+    data["behaviors"][i] = _patched(data["behaviors"][i], fields, "behavior patch")
     return validate_network(data)
 
 

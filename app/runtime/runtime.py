@@ -27,8 +27,8 @@ import numpy as np
 
 from app.model import Network, network_to_data
 from app.sim.episode import Episode, EpisodeSettings
-from app.sim.scenarios import SCENARIOS
-from app.sim.terrain import DIFFICULTIES, Terrain
+from app.sim.scenarios import world_problems
+from app.sim.terrain import Terrain
 
 from . import edits
 
@@ -174,20 +174,17 @@ class Runtime:
         return previous
 
     def undo(self) -> int:
-        def run() -> int:
-            if not self._undo:
-                raise edits.EditError("nothing to undo")
-            self._redo.append(self._install(self._undo.pop()))
-            return self._revision
-        return self._call(run)
+        return self._call(lambda: self._move(self._undo, self._redo, "undo"))
 
     def redo(self) -> int:
-        def run() -> int:
-            if not self._redo:
-                raise edits.EditError("nothing to redo")
-            self._undo.append(self._install(self._redo.pop()))
-            return self._revision
-        return self._call(run)
+        return self._call(lambda: self._move(self._redo, self._undo, "redo"))
+
+    def _move(self, source: list[Network], dest: list[Network], what: str) -> int:
+        """Install the last network of ``source``; the one it replaces goes onto ``dest``."""
+        if not source:
+            raise edits.EditError(f"nothing to {what}")
+        dest.append(self._install(source.pop()))
+        return self._revision
 
     def play(self) -> None:
         self._call(lambda: self._set_playing(True))
@@ -337,7 +334,5 @@ def _check_settings(speed_factor=None, arbitration=None, scenario=None, difficul
                                 f"got {speed_factor!r}")
     if arbitration is not None and arbitration not in ("fusion", "priority"):
         raise SettingsError(f"arbitration: expected 'fusion' or 'priority', got {arbitration!r}")
-    if scenario is not None and scenario not in SCENARIOS:
-        raise SettingsError(f"scenario: unknown scenario {scenario!r} (choose from {', '.join(SCENARIOS)})")
-    if difficulty is not None and difficulty not in DIFFICULTIES:
-        raise SettingsError(f"difficulty: unknown difficulty {difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
+    if problems := world_problems(scenario, difficulty):
+        raise SettingsError("{}: {}".format(*problems[0]))

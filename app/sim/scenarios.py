@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from .terrain import DIFFICULTIES, FIELD, Rock, Terrain, Wall, generate
+from .terrain import FIELD, Rock, Terrain, Wall, difficulty_problem, generate
 
 
 def _random(seed: int, difficulty: str) -> Terrain:
@@ -65,11 +65,22 @@ SCENARIOS: dict[str, Callable[[int, str], Terrain]] = {
 }
 
 
+def scenario_problem(scenario: str) -> str | None:
+    """What is wrong with ``scenario`` (None when it is known)."""
+    if scenario in SCENARIOS:
+        return None
+    return f"unknown scenario {scenario!r} (choose from {', '.join(SCENARIOS)})"
+
+
+def world_problems(scenario: str | None, difficulty: str | None) -> list[tuple[str, str]]:
+    """(field, message) for each unknown scenario or difficulty; None skips a field."""
+    checks = (("scenario", scenario, scenario_problem), ("difficulty", difficulty, difficulty_problem))
+    return [(name, msg) for name, value, check in checks if value is not None and (msg := check(value))]
+
+
 def make_terrain(scenario: str, seed: int, difficulty: str = "default") -> Terrain:
     """The terrain of a named scenario; a ValueError names what is unknown."""
-    if scenario not in SCENARIOS:
-        raise ValueError(f"unknown scenario {scenario!r} (choose from {', '.join(SCENARIOS)})")
-    if difficulty not in DIFFICULTIES:
-        raise ValueError(f"unknown difficulty {difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
+    if problems := world_problems(scenario, difficulty):
+        raise ValueError(problems[0][1])
     return SCENARIOS[scenario](seed, difficulty)
 

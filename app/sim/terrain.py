@@ -141,12 +141,19 @@ def _draw(rng: np.random.Generator, d: Difficulty, size: tuple[float, float]) ->
     return Terrain(size=size, rocks=tuple(rocks), walls=tuple(walls), start=start, goal=goal)
 
 
+def difficulty_problem(difficulty: str) -> str | None:
+    """What is wrong with ``difficulty`` (None when it is known)."""
+    if difficulty in DIFFICULTIES:
+        return None
+    return f"unknown difficulty {difficulty!r} (choose from {', '.join(DIFFICULTIES)})"
+
+
 def generate(seed: int, difficulty: str = "default", size: tuple[float, float] = FIELD) -> Terrain:
     """A terrain for ``seed``; redrawn (deterministically) until start and goal are connected."""
     from .planner import Grid
 
-    if difficulty not in DIFFICULTIES:
-        raise ValueError(f"unknown difficulty {difficulty!r} (choose from {', '.join(DIFFICULTIES)})")
+    if problem := difficulty_problem(difficulty):
+        raise ValueError(problem)
     rng = np.random.default_rng([seed, 1989])
     for attempt in range(100):
         terrain = _draw(rng, DIFFICULTIES[difficulty], size)
