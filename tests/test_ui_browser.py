@@ -105,13 +105,19 @@ def _type(page, label: str, text: str) -> None:
     f.press("Enter")
 
 
+def _submit_and_find(page, api: int, folder: str, label: str, value: str, kind: str) -> None:
+    """Open a form folder, type ``value`` into ``label``, press its button, and expect the
+    network's ``kind`` list to gain an object with that id."""
+    page.get_by_text(folder, exact=True).first.click()
+    _type(page, label, value)
+    page.get_by_role("button", name=folder).click()
+    _until(lambda: value in [o["id"] for o in _network(api)[kind]])
+    assert value in [o["id"] for o in _network(api)[kind]]
+
+
 def test_adding_a_unit_and_a_link_through_the_forms_changes_the_network(page, server):
     api = server[0]
-    page.get_by_text("Add unit", exact=True).first.click()
-    _type(page, "Unit id", "probe")
-    page.get_by_role("button", name="Add unit").click()
-    _until(lambda: "probe" in [u["id"] for u in _network(api)["units"]])
-    assert "probe" in [u["id"] for u in _network(api)["units"]]
+    _submit_and_find(page, api, "Add unit", "Unit id", "probe", "units")
     page.get_by_text("Add link", exact=True).first.click()
     _type(page, "Source", "speed")
     _type(page, "Target", "probe")
@@ -129,11 +135,7 @@ def test_adding_a_unit_and_a_link_through_the_forms_changes_the_network(page, se
 
 def test_add_group_and_behavior_fragment_from_the_page(page, server, tmp_path):
     api = server[0]
-    page.get_by_text("Add group", exact=True).first.click()
-    _type(page, "Group id", "scratch")
-    page.get_by_role("button", name="Add group").click()
-    _until(lambda: "scratch" in [g["id"] for g in _network(api)["groups"]])
-    assert "scratch" in [g["id"] for g in _network(api)["groups"]]
+    _submit_and_find(page, api, "Add group", "Group id", "scratch", "groups")
     frag = tmp_path / "watch_speed.json"
     frag.write_text(json.dumps({
         "format": "finegrain.fragment", "version": 1, "behaviors": [{"id": "watch_speed", "level": 3}],

@@ -96,7 +96,7 @@ class ClientEditor:
     def _edit(self, what: str, change) -> None:
         try:
             self.runtime.edit(change)
-        except (NetworkError, LookupError, ValueError) as exc:
+        except (LookupError, ValueError) as exc:  # NetworkError is a ValueError: nothing changed
             notify_refused(self.client, what, exc)
 
     def set_output(self) -> None:

@@ -87,6 +87,7 @@ class NetworkView:
         self._network = net
         scene = self.server.scene
         self.positions = layout(net)
+        self._index = net.unit_index()
         n = len(net.units)
         self._wta_groups = {}
         for i, u in enumerate(net.units):
@@ -161,10 +162,9 @@ class NetworkView:
             top = members[int(np.argmax(np.asarray(snap.activations)[members]))]
             win[top] = SCALE * RADIUS * 1.15
         self._winner.batched_scales = win
-        index = {uid: i for i, uid in enumerate(snap.unit_ids)}
         pts, cols = [], []
         for uid, tags in snap.tags.items():
-            i = index.get(uid)
+            i = self._index.get(uid)
             if i is None or not tags:
                 continue
             k = self.tag_names.index(tags[0]) if tags[0] in self.tag_names else 0
