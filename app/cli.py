@@ -237,13 +237,15 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    if args.target == "serve":
-        from app.bench import serve as bench_serve
+    if args.target in ("serve", "ui"):
+        import importlib
 
-        if not args.seconds > 0:
+        bench_timed = importlib.import_module(f"app.bench.{args.target}")
+        seconds = {"serve": 20.0, "ui": 10.0}[args.target] if args.seconds is None else args.seconds
+        if not seconds > 0:
             raise UsageError("--seconds must be positive")
-        result = bench_serve.run(seconds=args.seconds)
-        print(json.dumps(result, indent=2) if args.json else bench_serve.format(result))
+        result = bench_timed.run(seconds=seconds)
+        print(json.dumps(result, indent=2) if args.json else bench_timed.format(result))
         return 0
     if args.target == "sim":
         from app.bench import sim as bench_sim
@@ -350,9 +352,10 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--viser-port", type=int, default=8080, help="the viser UI")
     sv.set_defaults(run=cmd_serve)
 
-    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve")
-    b.add_argument("target", choices=["engine", "sim", "serve"])
-    b.add_argument("--seconds", type=float, default=20.0, help="bench serve: how long to load the API")
+    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui")
+    b.add_argument("target", choices=["engine", "sim", "serve", "ui"])
+    b.add_argument("--seconds", type=float, default=None,
+                   help="bench serve: how long to load the API (default 20); bench ui: per case (default 10)")
     b.add_argument("--seeds", help="bench sim: episodes to run (default 0-4)")
     b.add_argument("--json", action="store_true", help="print the results as JSON")
     b.add_argument("--sizes", help="comma-separated UNITS/LINKS (default 400/2000,10000/100000,100000/1000000)")

@@ -76,6 +76,7 @@ class Snapshot:
     network: Network  # immutable: the network of this revision
     back_links: np.ndarray  # per link of ``network``, in file order: a back link (tags do not pass)
     gated: np.ndarray  # per unit: has update_on
+    field_arrows: np.ndarray | None  # (x, y, dx, dy) samples of the gradient field; None without PURSUE GOAL
     wall_time: float = field(default_factory=time.time)
 
     def as_dict(self) -> dict[str, Any]:
@@ -313,11 +314,22 @@ class Runtime:
             unit_ids=ep.compiled.unit_ids, activations=acts, outputs=outs, tags=e.tags(), pose=ep.world.pose,
             velocity=(float(v.x), float(v.y)),
             vmt=None if vmt is None else {"headings_deg": list(vmt.headings_deg), "distance_m": vmt.distance.tolist(),
-                                          "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m},
+                                          "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m,
+                                          "pose": list(vmt.pose)},
             metrics=ep.metrics.as_dict(), chosen_deg=ep.chosen_deg, speed_command=ep.speed_out,
             drivable=ep.drivable, problems=tuple(ep.problems), overruns=self.overruns, terrain=ep.terrain,
             network=self._network, back_links=self._back_links, gated=self._gated,
+            field_arrows=self._arrows_of(ep.field),
         )
+
+    def _arrows_of(self, field) -> np.ndarray | None:
+        """The field's arrows, computed once per field (a reset or a new PURSUE GOAL makes a new one)."""
+        if field is None:
+            return None
+        if getattr(self, "_arrows_field", None) is not field:
+            self._arrows_field, self._arrows = field, field.arrows()
+            self._arrows.setflags(write=False)
+        return self._arrows
 
     # --- export -----------------------------------------------------------------------------
 

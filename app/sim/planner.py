@@ -127,6 +127,17 @@ class GradientField:
     def cost(self, p) -> float:
         return self._bilinear(self._padded, p)
 
+    def arrows(self, spacing: float = 5.0) -> np.ndarray:
+        """A sparse sample of the field for drawing: rows of (x, y, dx, dy) at reachable cells."""
+        r = self.grid.resolution
+        step = max(1, round(spacing / r))
+        ny, nx = self.cost_field.shape
+        i, j = np.meshgrid(np.arange(step // 2, ny, step), np.arange(step // 2, nx, step), indexing="ij")
+        i, j = i.ravel(), j.ravel()
+        ok = np.isfinite(self.cost_field[i, j])
+        i, j = i[ok], j[ok]
+        return np.c_[(j + 0.5) * r, (i + 0.5) * r, self._dx[i, j], self._dy[i, j]]
+
     def agreement(self, p, vehicle_heading: float, headings_deg) -> np.ndarray:
         """GRADIENT FIELD inputs: cos of each heading's divergence from the field's direction."""
         d = self.direction(p)

@@ -12,7 +12,7 @@ import viser
 from app.model import ACTIVATIONS, NetworkError, OUTPUT_FUNCTIONS
 from app.runtime import Runtime, edits
 
-from .network_view import ORIGIN, SCALE
+from .network_view import to_layout
 
 
 def notify_refused(client: viser.ClientHandle | None, what: str, exc: Exception) -> None:
@@ -44,6 +44,8 @@ class ClientEditor:
             self.new_output = gui.add_dropdown("New output", OUTPUT_FUNCTIONS, initial_value="identity")
             self.gain = gui.add_number("gain / theta", initial_value=1.0, step=0.05)
             gui.add_button("Set output function").on_click(lambda _: self.set_output())
+            self.new_activation = gui.add_dropdown("New activation", ACTIVATIONS, initial_value="sum")
+            gui.add_button("Set activation function").on_click(lambda _: self.set_activation())
             gui.add_button("Delete unit").on_click(lambda _: self.delete_unit())
         with gui.add_folder("Add group", expand_by_default=False):
             self.group_id = gui.add_text("Group id", initial_value="")
@@ -54,6 +56,7 @@ class ClientEditor:
             self.target = gui.add_text("Target", initial_value="")
             self.weight = gui.add_number("Weight", initial_value=0.5, min=-1.0, max=1.0, step=0.05)
             gui.add_button("Add link").on_click(lambda _: self.add_link())
+            gui.add_button("Set link weight").on_click(lambda _: self.set_link_weight())
             gui.add_button("Delete link").on_click(lambda _: self.delete_link())
 
     def canvas_click(self, ray_origin, ray_direction) -> None:
@@ -62,7 +65,7 @@ class ClientEditor:
             return
         t = -ray_origin[2] / ray_direction[2]
         x, y = ray_origin[0] + t * ray_direction[0], ray_origin[1] + t * ray_direction[1]
-        self.position = [round((x - ORIGIN[0]) / SCALE, 2), round((y - ORIGIN[1]) / SCALE, 2)]
+        self.position = to_layout((x, y))
         self.where.content = f"*at layout position {self.position}*"
 
     def unit_clicked(self, unit_id: str) -> None:
@@ -89,6 +92,10 @@ class ClientEditor:
                 "weight": float(self.weight.value)}
         self._edit(f"link {link['source']} -> {link['target']}", lambda net: edits.add(net, "links", link))
 
+    def set_link_weight(self) -> None:
+        s, t, w = self.source.value.strip(), self.target.value.strip(), float(self.weight.value)
+        self._edit(f"link {s} -> {t}", lambda net: edits.patch_link(net, s, t, {"weight": w}))
+
     def delete_link(self) -> None:
         s, t = self.source.value.strip(), self.target.value.strip()
         self._edit(f"link {s} -> {t}", lambda net: edits.delete_link(net, s, t))
@@ -112,6 +119,11 @@ class ClientEditor:
         elif fn == "piecewise":
             out["points"] = [[-1, -1], [1, 1]]
         self._edit(f"unit {uid!r}", lambda net: edits.patch_unit(net, uid, {"output": out}))
+
+    def set_activation(self) -> None:
+        uid, fn = self.selected_id, self.new_activation.value
+        if uid is not None:
+            self._edit(f"unit {uid!r}", lambda net: edits.patch_unit(net, uid, {"activation": fn}))
 
     def delete_unit(self) -> None:
         uid = self.selected_id

@@ -46,6 +46,11 @@ def _ring(inner: float = 0.78, segments: int = 32) -> tuple[np.ndarray, np.ndarr
     return v, np.array(f, dtype=np.uint32)
 
 
+def to_layout(world_xy) -> list[float]:
+    """A world position in the scene as a unit's ``position`` (layout units)."""
+    return [round((world_xy[0] - ORIGIN[0]) / SCALE, 2), round((world_xy[1] - ORIGIN[1]) / SCALE, 2)]
+
+
 def layout(net: Network) -> np.ndarray:
     """World (x, y) of every unit: its ``position``, else a row per group in order."""
     pos = np.zeros((len(net.units), 2))
@@ -67,9 +72,10 @@ def layout(net: Network) -> np.ndarray:
 class NetworkView:
     """Draws the network part of each snapshot. Called from the UI's one writer thread."""
 
-    def __init__(self, server: viser.ViserServer, on_unit_click=None):
+    def __init__(self, server: viser.ViserServer, on_unit_click=None, on_unit_drag=None):
         self.server = server
-        self.on_unit_click = on_unit_click
+        self.on_unit_click, self.on_unit_drag = on_unit_click, on_unit_drag
+        self._moves: dict[int, tuple[float, float]] = {}  # unit index -> world (x, y) while being dragged
         self._network: Network | None = None
         self._handles: list = []
         self.positions = np.zeros((0, 2))
@@ -122,6 +128,12 @@ class NetworkView:
         if self.on_unit_click is not None:
             for h in (pad, outline):
                 h.on_click(lambda event: self.on_unit_click(event.client, event.instance_index))
+        if self.on_unit_drag is not None:
+            for h in (pad, outline):
+                h.on_drag(lambda event: self.on_unit_drag(event.client, event.instance_index, event.phase,
+                                                          event.end_position))
+        self._meshes = (outline, pad, self._disc, self._ring, self._winner)
+        self._moves = {}
         index = net.unit_index()
         if net.links:
             src = np.array([index[l.source] for l in net.links])
@@ -134,7 +146,7 @@ class NetworkView:
             # Shade by the size of the weight: faint for small, full for |w| = 1.
             shade = (255 - (255 - base) * (0.35 + 0.65 * np.abs(w))[:, None]).astype(np.uint8)
             colors = np.repeat(shade[:, None, :], 2, axis=1)
-            self._handles.append(scene.add_line_segments("/network/links", pts, colors, line_width=1.5))
+            self._handles.append(scene.add_line_segments("/network/links", pts, colors, thickness=1.5, thickness_units="screen"))
         for g in net.groups:
             members = [i for i, u in enumerate(net.units) if u.group == g.id]
             if members:
@@ -147,12 +159,23 @@ class NetworkView:
                                            point_shape="circle")
         self._handles.append(self._tags)
 
+    def preview_move(self, index: int, world_xy: tuple[float, float]) -> None:
+        """Show a unit being dragged at ``world_xy`` until the edit that moves it arrives."""
+        self._moves[index] = world_xy
+
     def update(self, snap: Snapshot) -> None:
-        """Per frame: circle sizes, wta winners, tags in flight."""
+        """Per frame: circle sizes, wta winners, tags in flight; a dragged unit's circles."""
         if snap.network is not self._network:
             self.rebuild(snap)
         if not len(self.positions):
             return
+        if self._moves:
+            moves, self._moves = self._moves, {}
+            for i, xy in moves.items():
+                if i < len(self.positions):
+                    self.positions[i] = xy
+            for h, z in zip(self._meshes, (0.05, 0.03, 0.07, 0.07, 0.09)):
+                h.batched_positions = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
         o = np.asarray(snap.outputs)
         size = (SCALE * RADIUS * np.abs(o)).astype(np.float32)
         self._disc.batched_scales = np.where(o > 0, size, 0).astype(np.float32)
