@@ -223,3 +223,85 @@ def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):
     later = _state(api)
     assert later["playing"] and later["time_s"] > paused["time_s"]
     page.screenshot(path=str(ARTIFACTS / "ui-playing.png"))
+
+
+def _screen(page, api: int, unit_id: str) -> tuple[float, float]:
+    """Where a unit's circle is on the page, from the camera the UI sets on connect (top-down, 30 degrees)."""
+    import math
+
+    from app.model import parse_network
+    from app.ui.network_view import layout
+
+    net = parse_network(json.dumps(_network(api)))
+    x, y = layout(net)[net.unit_index()[unit_id]]
+    box = page.locator("canvas").first.bounding_box()
+    h = 100.0  # the terrain's size: the camera is at (127, h / 2, 2.8 h) looking down
+    half = 2.8 * h * math.tan(math.radians(15))
+    return (box["x"] + box["width"] / 2 + (x - 127.0) / (half * box["width"] / box["height"]) * box["width"] / 2,
+            box["y"] + box["height"] / 2 - (y - h / 2) / half * box["height"] / 2)
+
+
+def test_each_browser_has_its_own_selection_and_unit_history(pw, page, server):
+    api = server[0]
+    other_browser, other = _open(pw, server[1])
+    try:
+        for pg, uid in ((page, "speed"), (other, "chosen_safe_path_value")):
+            pg.mouse.click(*_screen(pg, api, uid))
+        page.get_by_text("speed (compute)").wait_for(timeout=10000)
+        other.get_by_text("chosen_safe_path_value (compute)").wait_for(timeout=10000)
+        assert page.get_by_text("chosen_safe_path_value (compute)").count() == 0
+        assert other.get_by_text("speed (compute)").count() == 0
+        # Each browser's history plot of its unit: a second uPlot, in its own "Selected unit" folder.
+        plots = other.locator(".uplot")
+        _until(lambda: plots.count() >= 2)
+        plots.nth(1).scroll_into_view_if_needed()
+        other.wait_for_timeout(1500)
+        assert plots.nth(1).is_visible()
+        plots.nth(1).screenshot(path=str(ARTIFACTS / "ui-unit-history.png"))
+        other.screenshot(path=str(ARTIFACTS / "ui-second-browser.png"))
+    finally:
+        other_browser.close()
+
+
+def test_run_fields_follow_a_change_made_through_the_api(page, server):
+    api = server[0]
+    req = urllib.request.Request(f"http://127.0.0.1:{api}/api/sim/settings", method="PUT",
+                                 data=json.dumps({"speed_factor": 2.5, "arbitration": "priority"}).encode(),
+                                 headers={"Content-Type": "application/json"})
+    urllib.request.urlopen(req, timeout=5)
+    speed = page.locator("label", has_text="Speed factor").locator(
+        "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]//input[not(@type='hidden')]").last
+    _until(lambda: speed.input_value() == "2.5")
+    assert speed.input_value() == "2.5"
+    assert page.get_by_text("priority").count() >= 1
+    assert _state(api)["speed_factor"] == 2.5  # the page's own field update did not echo back a change
+    urllib.request.urlopen(urllib.request.Request(
+        f"http://127.0.0.1:{api}/api/sim/settings", method="PUT", data=b'{"speed_factor": 1, "arbitration": "fusion"}',
+        headers={"Content-Type": "application/json"}), timeout=5)
+
+
+def test_dragging_a_unit_moves_it_and_setting_a_link_weight(page, server):
+    api = server[0]
+    before = {u["id"]: u for u in _network(api)["units"]}["speed"]["position"]
+    x, y = _screen(page, api, "speed")
+    page.mouse.move(x, y)
+    page.mouse.down()
+    for k in range(1, 11):
+        page.mouse.move(x - 4 * k, y + 3 * k)
+        page.wait_for_timeout(40)
+    page.mouse.up()
+    _until(lambda: {u["id"]: u for u in _network(api)["units"]}["speed"]["position"] != before)
+    after = {u["id"]: u for u in _network(api)["units"]}["speed"]["position"]
+    assert after[0] < before[0] and after[1] < before[1], (before, after)  # left and down on the page
+    page.get_by_text("Add link", exact=True).first.click()
+    link = next(lk for lk in _network(api)["links"] if lk["target"] == "speed")
+    _type(page, "Source", link["source"])
+    _type(page, "Target", "speed")
+    weight = _field(page, "Weight")
+    weight.fill("-0.35")
+    weight.press("Enter")
+    page.get_by_role("button", name="Set link weight").click()
+    _until(lambda: next(lk for lk in _network(api)["links"]
+                        if lk["source"] == link["source"] and lk["target"] == "speed")["weight"] == -0.35)
+    assert next(lk for lk in _network(api)["links"]
+                if lk["source"] == link["source"] and lk["target"] == "speed")["weight"] == -0.35
