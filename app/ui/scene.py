@@ -397,7 +397,7 @@ class LiveView:
             m = snap.metrics
             self._status.content = (
                 f"**t = {snap.time_s:.1f} s** ({'playing' if snap.playing else 'paused'}, x{snap.speed_factor:g})  \n"
-                f"revision {snap.revision}, {snap.arbitration}, seed {snap.seed}, {snap.scenario}  \n"
+                f"step {snap.step}, revision {snap.revision}, {snap.arbitration}, seed {snap.seed}, {snap.scenario}  \n"
                 f"chosen turn {snap.chosen_deg:+.0f} deg, speed {snap.speed_command:.2f}  \n"
                 f"collisions {m['collisions']}, VMTs {m['vmt_count']}, {m['end']}"
                 + ("" if snap.drivable else "  \n*not drivable:* " + "; ".join(snap.problems)))
