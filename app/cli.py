@@ -231,8 +231,25 @@ def cmd_serve(args: argparse.Namespace) -> int:
     for flag, port in (("--port", args.port), ("--viser-port", args.viser_port)):
         if not 0 < port < 65536:
             raise UsageError(f"{flag}: {port} is not a port number")
-    serve(_load(args.network), seed=args.seed, scenario=args.scenario, difficulty=args.difficulty,
-          host=args.host, port=args.port, viser_port=args.viser_port)
+    if not 0 < args.max_body_mb <= 1024:
+        raise UsageError(f"--max-body-mb: expected a size from 0 to 1024 MB, got {args.max_body_mb}")
+    if args.autosave_every < 0:
+        raise UsageError(f"--autosave-every: expected 0 (off) or a number of changes, got {args.autosave_every}")
+    from app.api.security import Access
+    from app.model import NetworkStore, StoreError, load_or_recover
+
+    autosave = f"autosave/{Path(args.network).stem}.json"
+    try:
+        NetworkStore(args.networks_dir).resolve(autosave)
+    except StoreError as exc:
+        raise UsageError(f"--network: cannot autosave it: {exc}") from None
+    network, notes = load_or_recover(args.network)
+    for line in notes:  # the server starts anyway: on the backup, or an empty network
+        print(f"finegrain: {line}", file=sys.stderr, flush=True)
+    access = Access.for_host(args.host, tuple(args.allowed_host), int(args.max_body_mb * 1024 * 1024))
+    serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
+          port=args.port, viser_port=args.viser_port, networks_dir=args.networks_dir, autosave_name=autosave,
+          autosave_every=args.autosave_every, access=access)
     return 0
 
 
@@ -350,6 +367,12 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--host", default="127.0.0.1", help="both servers listen here (default: this machine only)")
     sv.add_argument("--port", type=int, default=8000, help="REST API and landing page")
     sv.add_argument("--viser-port", type=int, default=8080, help="the viser UI")
+    sv.add_argument("--networks-dir", default="networks",
+                    help="the folder saves go to (POST /api/network/save, the UI's Save); autosaves go to its autosave/")
+    sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
+    sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
+    sv.add_argument("--allowed-host", action="append", default=[],
+                    help="another Host name the servers answer to (repeatable; loopback names always are)")
     sv.set_defaults(run=cmd_serve)
 
     b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui")

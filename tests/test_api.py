@@ -34,7 +34,7 @@ def runtime():
 
 @pytest.fixture()
 def client(runtime):
-    with TestClient(create_app(runtime)) as c:
+    with TestClient(create_app(runtime), base_url="http://127.0.0.1") as c:
         yield c
 
 
@@ -90,7 +90,7 @@ def test_every_endpoint(client, runtime):
 def test_adding_pursue_goal_from_the_template_to_level_1():
     rt = Runtime(load_network(NETWORKS / "paper_level1.json"), seed=1, playing=False).start()
     try:
-        with TestClient(create_app(rt)) as c:
+        with TestClient(create_app(rt), base_url="http://127.0.0.1") as c:
             r = c.post("/api/behaviors", json={"template": "pursue_goal", "params": {}})
             assert r.status_code == 200, r.json()
             data, _ = export(c)

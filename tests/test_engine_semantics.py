@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
@@ -163,10 +166,32 @@ def test_bad_inputs_are_refused_and_change_nothing(uid, value, message):
     assert before[2] == e.tags()
 
 
-def test_inputs_are_clipped():
+def test_inputs_are_clipped_and_counted():
     e = Engine(selective_update_network())
     e.set_input("length", 7.0)
     assert e.activation("length") == 1.0
+    idx = np.array([e.input_index("length"), e.input_index("movement")])
+    e.set_input_array(idx, np.array([0.5, -3.0]))
+    assert e.activation("movement") == -1.0 and e.clipped_inputs == 2
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_the_hot_path_refuses_values_that_are_not_finite_and_sets_nothing(bad):
+    e = Engine(selective_update_network())
+    e.set_input("length", 0.25)
+    idx = np.array([e.input_index("movement"), e.input_index("length")])
+    with pytest.raises(EngineError, match="input 'length': expected a finite number"):
+        e.set_input_array(idx, np.array([0.5, bad]))
+    assert e.activation("length") == 0.25 and e.activation("movement") == 0.0
+
+
+def test_a_carried_state_that_is_not_finite_is_refused():
+    net = selective_update_network()
+    state = Engine(net).export_state()
+    uid = next(iter(state))
+    state[uid] = dataclasses.replace(state[uid], output=math.nan)
+    with pytest.raises(EngineError, match="state of"):
+        Engine(net, state=state)
 
 
 def test_same_frames_give_identical_runs():

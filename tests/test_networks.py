@@ -13,7 +13,7 @@ from app.model import Frames, dump_fragment, dump_network, load_fragment, load_n
 
 NETWORKS = Path(__file__).resolve().parent.parent / "networks"
 FILES = sorted(p for p in NETWORKS.rglob("*.json")
-               if not p.name.endswith(".frames.json") and p.parent.name != "behaviors")
+               if not p.name.endswith(".frames.json") and p.parent.name not in ("behaviors", "autosave"))
 FRAGMENTS = sorted((NETWORKS / "behaviors").glob("*.json"))
 
 

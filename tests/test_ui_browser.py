@@ -105,10 +105,17 @@ def _type(page, label: str, text: str) -> None:
     f.press("Enter")
 
 
+def _expand(page, folder: str, label: str) -> None:
+    """Open a form folder unless it is open already (the page is shared by the tests of this module)."""
+    if not _field(page, label).is_visible():
+        page.get_by_text(folder, exact=True).first.click()
+        _field(page, label).wait_for(state="visible", timeout=10000)
+
+
 def _submit_and_find(page, api: int, folder: str, label: str, value: str, kind: str) -> None:
     """Open a form folder, type ``value`` into ``label``, press its button, and expect the
     network's ``kind`` list to gain an object with that id."""
-    page.get_by_text(folder, exact=True).first.click()
+    _expand(page, folder, label)
     _type(page, label, value)
     page.get_by_role("button", name=folder).click()
     _until(lambda: value in [o["id"] for o in _network(api)[kind]])
@@ -118,7 +125,7 @@ def _submit_and_find(page, api: int, folder: str, label: str, value: str, kind: 
 def test_adding_a_unit_and_a_link_through_the_forms_changes_the_network(page, server):
     api = server[0]
     _submit_and_find(page, api, "Add unit", "Unit id", "probe", "units")
-    page.get_by_text("Add link", exact=True).first.click()
+    _expand(page, "Add link", "Source")
     _type(page, "Source", "speed")
     _type(page, "Target", "probe")
     page.get_by_role("button", name="Add link").click()
@@ -293,7 +300,7 @@ def test_dragging_a_unit_moves_it_and_setting_a_link_weight(page, server):
     _until(lambda: {u["id"]: u for u in _network(api)["units"]}["speed"]["position"] != before)
     after = {u["id"]: u for u in _network(api)["units"]}["speed"]["position"]
     assert after[0] < before[0] and after[1] < before[1], (before, after)  # left and down on the page
-    page.get_by_text("Add link", exact=True).first.click()
+    _expand(page, "Add link", "Source")
     link = next(lk for lk in _network(api)["links"] if lk["target"] == "speed")
     _type(page, "Source", link["source"])
     _type(page, "Target", "speed")

@@ -14,18 +14,41 @@ from typing import Any, Callable
 
 from fastapi import Body, FastAPI, Header, Request
 from fastapi.exceptions import RequestValidationError
+from fastapi.routing import APIRoute
+from starlette.exceptions import HTTPException as StarletteHTTPException
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
 
-from app.model import Group, Link, NetworkError, Problem, Unit, error_path, network_json_schema, validate_network
+from app.model import (Group, Link, NetworkError, Problem, StoreError, Unit, error_path, network_json_schema,
+                       validate_network)
 from app.runtime import EditError, PreconditionFailed, Runtime, SettingsError, edits
+
+from .security import Access, BodyLimit, Guard
 
 STATIC = Path(__file__).resolve().parent.parent.parent / "static"
 
 
 class Revision(BaseModel):
     revision: int
+
+
+class ProblemOut(BaseModel):
+    path: str
+    message: str
+
+
+class Problems(BaseModel):
+    """Every error response: what is wrong, each with the path of the field (or header) it is about."""
+
+    detail: list[ProblemOut]
+
+
+_ERRORS = {code: {"model": Problems, "description": text} for code, text in (
+    (400, "a Host header this server does not answer to"), (401, "the token is missing or wrong (off loopback)"),
+    (403, "a request from another origin"), (404, "no such unit, link or behavior"),
+    (412, "If-Match names a revision that is not the current one"), (413, "the body is over the size limit"),
+    (422, "invalid: each problem with its path"), (507, "the save failed; the old file is as it was"))}
 
 
 class SimSettings(BaseModel):
@@ -44,6 +67,31 @@ class ResetBody(BaseModel):
     seed: int | None = None
     scenario: str | None = None
     difficulty: str | None = None
+
+
+class SaveBody(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+    path: str = Field(min_length=1, max_length=255, description="a .json file name under the networks folder")
+
+
+class Saved(BaseModel):
+    path: str
+    revision: int
+
+
+class SimResult(BaseModel):
+    revision: int
+    playing: bool
+    time_s: float
+    tick: int
+
+
+class SimSettingsResult(SimResult):
+    speed_factor: float
+    arbitration: str
+    seed: int
+    scenario: str
+    difficulty: str
 
 
 class StepBody(BaseModel):
@@ -65,7 +113,11 @@ def _if_match(value: str | None) -> int | None:
         return -1  # matches no revision: 412
 
 
-def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callable[[], None] | None = None) -> FastAPI:
+def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callable[[], None] | None = None,
+               access: Access | None = None) -> FastAPI:
+    """The REST app. ``access`` says who may call it (default: loopback only, no token, 5 MB bodies)."""
+    access = access or Access.for_host("127.0.0.1")
+
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         yield
@@ -74,8 +126,19 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
         if on_shutdown:
             on_shutdown()
 
-    app = FastAPI(title="finegrain", version="0.1.0", lifespan=lifespan,
+    app = FastAPI(title="finegrain", version="0.1.0", lifespan=lifespan, responses=_ERRORS,
                   description="The running behavior network (format v1) and its vehicle simulation.")
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http(request: Request, exc: StarletteHTTPException):
+        """Starlette answers 405 from the first route of a path: list every method the path has."""
+        headers = dict(exc.headers or {})
+        if exc.status_code == 405:
+            allowed = {m for r in app.routes if isinstance(r, APIRoute) and r.path_regex.match(request.url.path)
+                       for m in r.methods}
+            headers["Allow"] = ", ".join(sorted(allowed | ({"HEAD"} if "GET" in allowed else set())))
+        return JSONResponse(status_code=exc.status_code, headers=headers,
+                            content={"detail": [{"path": request.url.path, "message": str(exc.detail)}]})
 
     @app.exception_handler(NetworkError)
     async def _invalid(request: Request, exc: NetworkError):
@@ -93,6 +156,14 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     @app.exception_handler(PreconditionFailed)
     async def _stale(request: Request, exc: PreconditionFailed):
         return JSONResponse(status_code=412, content={"detail": [{"path": "If-Match", "message": str(exc)}]})
+
+    @app.exception_handler(StoreError)
+    async def _bad_path(request: Request, exc: StoreError):
+        return JSONResponse(status_code=422, content={"detail": [{"path": f"body.{exc.path}", "message": str(exc)}]})
+
+    @app.exception_handler(OSError)
+    async def _disk(request: Request, exc: OSError):  # the save failed; the old file is as it was
+        return JSONResponse(status_code=507, content={"detail": [{"path": "", "message": f"not saved: {exc}"}]})
 
     @app.exception_handler(ValueError)
     async def _bad_value(request: Request, exc: ValueError):  # SettingsError, NetworkMismatch
@@ -112,6 +183,11 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     def put_network(body: dict[str, Any] = Body(...), if_match: str | None = Header(default=None)):
         new = validate_network(body)
         return edit(lambda net: new, if_match)
+
+    @app.post("/api/network/save", response_model=Saved,
+              summary="Save the running network under the networks folder (atomic; the old file kept as .bak)")
+    def save_network(body: SaveBody):
+        return runtime.save(body.path)
 
     @app.post("/api/units", response_model=Revision, summary="Add a unit")
     def add_unit(unit: Unit, if_match: str | None = Header(default=None)):
@@ -188,34 +264,36 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
         s = runtime.snapshot()
         return {"revision": s.revision, "playing": s.playing, "time_s": s.time_s, "tick": s.tick}
 
-    @app.post("/api/sim/play")
+    @app.post("/api/sim/play", response_model=SimResult)
     def play():
         runtime.play()
         return sim_result()
 
-    @app.post("/api/sim/pause")
+    @app.post("/api/sim/pause", response_model=SimResult)
     def pause():
         runtime.pause()
         return sim_result()
 
-    @app.post("/api/sim/step", summary="Pause and run control ticks (default 1)")
+    @app.post("/api/sim/step", response_model=SimResult, summary="Pause and run control ticks (default 1)")
     def step(body: StepBody | None = None):
         runtime.single_step((body or StepBody()).ticks)
         return sim_result()
 
-    @app.post("/api/sim/reset", summary="Reset the episode (optionally another seed, scenario, difficulty)")
+    @app.post("/api/sim/reset", response_model=SimResult, summary="Reset the episode (optionally another seed, scenario, difficulty)")
     def reset(body: ResetBody | None = None):
         b = body or ResetBody()
         runtime.reset(b.seed, b.scenario, b.difficulty)
         return sim_result()
 
-    @app.put("/api/sim/settings", summary="Speed factor (0.1-10), arbitration, seed, scenario, difficulty")
+    @app.put("/api/sim/settings", response_model=SimSettingsResult, summary="Speed factor (0.1-10), arbitration, seed, scenario, difficulty")
     def settings(body: SimSettings):
         out = runtime.settings(**body.model_dump(exclude_none=True))
         return {**sim_result(), **out}
 
     if STATIC.is_dir():
         app.mount("/", StaticFiles(directory=STATIC, html=True), name="static")
+    app.add_middleware(BodyLimit, max_bytes=access.max_body_bytes)
+    app.add_middleware(Guard, access=access)  # outermost: nothing runs for a refused request
     return app
 
 

@@ -42,12 +42,11 @@ class UnitState:
     tags: frozenset[str]
 
 
-def _finite(unit_id: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise EngineError(f"input {unit_id!r}: expected a finite number, got {value!r}")
-    v = float(value)
+def _finite(what: str, value: object) -> float:
+    v = float(value) if isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool) \
+        else math.nan
     if not math.isfinite(v):
-        raise EngineError(f"input {unit_id!r}: expected a finite number, got {value!r}")
+        raise EngineError(f"{what}: expected a finite number, got {value!r}")
     return v
 
 
@@ -83,6 +82,7 @@ class Engine:
         self._tag_word = tag // 64
         self._tag_bit = np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))
         self.steps = 0
+        self.clipped_inputs = 0  # input values outside [-1, 1] that were clipped
         if state:
             self._import_state(state)
 
@@ -103,14 +103,22 @@ class Engine:
     def set_inputs(self, values: Mapping[str, float]) -> None:
         """Set several input units at once; all are checked before any is set."""
         idx = np.array([self.input_index(u) for u in values], dtype=np.intp)
-        vals = np.array([_finite(u, v) for u, v in values.items()], dtype=np.float64)
+        vals = np.array([_finite(f"input {u!r}", v) for u, v in values.items()], dtype=np.float64)
         self.set_input_array(idx, vals)
 
     def set_input_array(self, idx: np.ndarray, values: np.ndarray) -> None:
-        """Hot-path form of ``set_inputs``: indices of input units and finite values (not checked)."""
+        """Hot-path form of ``set_inputs``: indices of input units and their values.
+
+        A value that is not finite is refused (``EngineError`` naming the unit; nothing is set); one
+        outside [-1, 1] is clipped and counted in ``clipped_inputs``."""
         if idx.size == 0:
             return
+        if not np.isfinite(values).all():
+            k = int(np.flatnonzero(~np.isfinite(values))[0])
+            raise EngineError(f"input {self.compiled.unit_ids[idx[k]]!r}: expected a finite number, "
+                              f"got {values[k]!r}")
         a = np.clip(values, -1.0, 1.0)
+        self.clipped_inputs += int(np.count_nonzero(a != values))
         self._A[idx] = a
         self._O[idx] = a
         self._T[:, idx] = _ZERO
@@ -334,8 +342,8 @@ class Engine:
             i = c.index.get(uid)
             if i is None:
                 continue
-            self._A[i] = s.activation
-            self._O[i] = s.output
+            self._A[i] = _finite(f"state of {uid!r}", s.activation)
+            self._O[i] = _finite(f"state of {uid!r}", s.output)
             for t in s.tags:
                 if t in c.tag_names:
                     w, bit = c.tag_bit(t)

@@ -19,6 +19,7 @@ from .io import (
     validate_network,
 )
 from .rules import Problem
+from .store import NetworkStore, StoreError, atomic_write, backup_of, load_or_recover
 from .schema import (
     ACTIVATIONS,
     FORMAT,
@@ -43,4 +44,5 @@ __all__ = [
     "Link", "Network", "NetworkError", "Piecewise", "Problem", "Relu", "Tanh", "Threshold", "Unit",
     "dump_fragment", "dump_json_schema", "load_fragment", "merge_fragment", "merge_fragment_data", "dump_network", "error_path", "load_network", "network_json_schema", "network_to_data",
     "parse_json", "parse_network", "validate_model", "validate_network",
+    "NetworkStore", "StoreError", "atomic_write", "backup_of", "load_or_recover",
 ]

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 from pydantic import BaseModel, ValidationError
 
 from .rules import NetworkRuleViolation, Problem
-from .schema import OUTPUT_FUNCTIONS, Fragment, Network
+from .schema import OUTPUT_FUNCTIONS, VERSION, Fragment, Network
 
 
 class NetworkError(ValueError):
@@ -90,10 +90,35 @@ def parse_json(text: str | bytes, what: str = "file") -> Any:
         raise NetworkError([Problem("", f"the {what} is not valid JSON: {exc}")])
 
 
+# Upgrades of older format versions, each to the next one: {from_version: function of the data}.
+# Version 1 is the first version of the format, so there is none yet. A version 2 would add
+# {1: _version_1_to_2}, raise VERSION, and keep every older file loading.
+UPGRADES: dict[int, Callable[[dict[str, Any]], dict[str, Any]]] = {}
+
+
+def upgrade(data: dict[str, Any]) -> dict[str, Any]:
+    """Data of an older format version brought to the current one, one version at a time.
+
+    A newer version, or an older one without an upgrade, is left for the model to refuse by name."""
+    version = data.get("version")
+    if not isinstance(version, int) or isinstance(version, bool) or version >= VERSION or version not in UPGRADES:
+        return data
+    while version < VERSION:
+        if version not in UPGRADES:
+            raise NetworkError([Problem("version", f"no upgrade from version {version} (this finegrain reads "
+                                                   f"version {VERSION})")])
+        data = UPGRADES[version](dict(data))
+        version += 1
+        if data.get("version") != version:
+            raise NetworkError([Problem("version", f"the upgrade to version {version} did not produce it")])
+    return data
+
+
 def validate_model(model: type[BaseModel], data: Any, what: str = "network") -> Any:
-    """Validate plain data against one of the format's models, raising ``NetworkError``."""
+    """Validate plain data against one of the format's models (upgraded first), raising ``NetworkError``."""
     if not isinstance(data, dict):
         raise NetworkError([Problem("", f"a {what} must be a JSON object, not {type(data).__name__}")])
+    data = upgrade(data)
     try:
         return model.model_validate(data)
     except ValidationError as err:

@@ -25,6 +25,16 @@ VERSION = 1
 
 UNIT_ID_PATTERN = r"^[A-Za-z0-9_.:\-\[\]]{1,128}$"
 
+# Limits of this implementation (not of the format): far above any behavior network, low enough that a
+# file or a request body cannot make the server build millions of objects it will refuse anyway.
+MAX_TEXT = 256  # a label, a group or behavior id, a tag
+MAX_DESCRIPTION = 10_000
+MAX_UNITS = 200_000
+MAX_LINKS = 2_000_000
+MAX_GROUPS = 20_000  # also behaviors
+MAX_UPDATE_ON = 64
+MAX_POINTS = 256  # of a piecewise output function
+
 
 def _finite_number(value: Any) -> int | float:
     # Booleans are ints in Python and strings coerce in lax mode: refuse both.
@@ -52,7 +62,7 @@ def _format_version(value: Any) -> int:
 # Kept as given (an int stays an int) so that load then dump returns the same JSON.
 Number = Annotated[Union[int, float], PlainValidator(_finite_number), WithJsonSchema({"type": "number"})]
 Weight = Annotated[Number, Field(ge=-1, le=1)]
-Text = Annotated[str, Field(min_length=1)]
+Text = Annotated[str, Field(min_length=1, max_length=MAX_TEXT)]
 UnitId = Annotated[str, Field(pattern=UNIT_ID_PATTERN)]
 Meta = dict[str, Any]
 Point = Annotated[list[Number], Field(min_length=2, max_length=2)]
@@ -105,7 +115,7 @@ class Piecewise(_Strict):
     """Linear interpolation through ``points``, constant beyond the first and last."""
 
     fn: Literal["piecewise"]
-    points: Annotated[list[Point], Field(min_length=2)]
+    points: Annotated[list[Point], Field(min_length=2, max_length=MAX_POINTS)]
 
 
 OutputFunction = Annotated[
@@ -145,7 +155,7 @@ class Unit(_Strict):
     group: Text | None = None
     activation: Literal["sum", "product", "max", "min", "wta"] | None = None
     output: OutputFunction | None = None
-    update_on: Annotated[list[Text], Field(min_length=1)] | None = None
+    update_on: Annotated[list[Text], Field(min_length=1, max_length=MAX_UPDATE_ON)] | None = None
     tag: Text | None = None
     label: Text | None = None
     position: Point | None = None
@@ -187,11 +197,11 @@ class _Document(_Strict):
     format: str
     version: Version
     name: Text | None = None
-    description: str | None = None
-    behaviors: list[Behavior] = Field(default_factory=list)
-    groups: list[Group] = Field(default_factory=list)
-    units: list[Unit] = Field(default_factory=list)
-    links: list[Link] = Field(default_factory=list)
+    description: Annotated[str, Field(max_length=MAX_DESCRIPTION)] | None = None
+    behaviors: list[Behavior] = Field(default_factory=list, max_length=MAX_GROUPS)
+    groups: list[Group] = Field(default_factory=list, max_length=MAX_GROUPS)
+    units: list[Unit] = Field(default_factory=list, max_length=MAX_UNITS)
+    links: list[Link] = Field(default_factory=list, max_length=MAX_LINKS)
     meta: Meta | None = None
 
 
@@ -199,8 +209,8 @@ class Network(_Document):
     """A whole behavior network, format version 1. Constructing one validates every rule."""
 
     format: Literal["finegrain.network"]
-    units: list[Unit]
-    links: list[Link]
+    units: list[Unit] = Field(max_length=MAX_UNITS)
+    links: list[Link] = Field(max_length=MAX_LINKS)
 
     @model_validator(mode="after")
     def _check_rules(self) -> "Network":

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from app.model import Network, network_to_data
+from app.model import Network, NetworkStore, network_to_data
 from app.sim.episode import Episode, EpisodeSettings
 from app.sim.scenarios import world_problems
 from app.sim.terrain import Terrain
@@ -72,6 +72,8 @@ class Snapshot:
     drivable: bool
     problems: tuple[str, ...]
     overruns: int
+    faults: int  # control ticks that raised (the run paused; see last_fault)
+    last_fault: str | None
     terrain: Terrain  # immutable: drawn once per episode by the UI
     network: Network  # immutable: the network of this revision
     back_links: np.ndarray  # per link of ``network``, in file order: a back link (tags do not pass)
@@ -90,7 +92,7 @@ class Snapshot:
                         "vx": self.velocity[0], "vy": self.velocity[1]},
             "vmt": self.vmt, "metrics": self.metrics, "chosen_turn_deg": self.chosen_deg,
             "speed_command": self.speed_command, "drivable": self.drivable, "problems": list(self.problems),
-            "overruns": self.overruns,
+            "overruns": self.overruns, "faults": self.faults, "last_fault": self.last_fault,
         }
 
 
@@ -98,9 +100,11 @@ class Runtime:
     """Runs one network on one vehicle in real time, in its own thread."""
 
     def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
-                 arbitration: str = "fusion", speed_factor: float = 1.0, playing: bool = True):
+                 arbitration: str = "fusion", speed_factor: float = 1.0, playing: bool = True,
+                 store: NetworkStore | None = None):
         _check_settings(scenario=scenario, difficulty=difficulty, speed_factor=speed_factor)
         self._network = network
+        self.store = store  # where save() writes; None: saving is off
         self._settings = EpisodeSettings(scenario=scenario, difficulty=difficulty, arbitration=arbitration,
                                          max_time=math.inf)
         self._seed = seed
@@ -116,6 +120,8 @@ class Runtime:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="finegrain-runtime", daemon=True)
         self.overruns = 0
+        self.faults = 0
+        self.last_fault: str | None = None
         self.ticks_run = 0
         self._snapshot = self._make_snapshot()
 
@@ -283,7 +289,13 @@ class Runtime:
         if self._episode.metrics.end != "running":
             self._playing = False  # the episode is over (goal); reset to go again
             return
-        done = self._episode.step()
+        try:
+            done = self._episode.step()
+        except Exception as exc:  # a fault in the network or the world: report it, pause, keep serving
+            self.faults += 1
+            self.last_fault = f"tick {self._episode.tick}: {type(exc).__name__}: {exc}"
+            self._playing = False
+            return
         self.ticks_run += 1
         if done:
             self._playing = False
@@ -317,7 +329,8 @@ class Runtime:
                                           "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m,
                                           "pose": list(vmt.pose)},
             metrics=ep.metrics.as_dict(), chosen_deg=ep.chosen_deg, speed_command=ep.speed_out,
-            drivable=ep.drivable, problems=tuple(ep.problems), overruns=self.overruns, terrain=ep.terrain,
+            drivable=ep.drivable, problems=tuple(ep.problems), overruns=self.overruns, faults=self.faults,
+            last_fault=self.last_fault, terrain=ep.terrain,
             network=self._network, back_links=self._back_links, gated=self._gated,
             field_arrows=self._arrows_of(ep.field),
         )
@@ -336,6 +349,17 @@ class Runtime:
     def export(self) -> tuple[dict[str, Any], int]:
         net, rev = self.network()
         return network_to_data(net), rev
+
+    def save(self, name: str) -> dict[str, Any]:
+        """Write the running network to ``name`` under the store's folder (atomically, with a backup).
+
+        The file is written by the caller's thread, so a slow disk never holds up the control loop."""
+        if self.store is None:
+            raise SettingsError("saving is off: this server has no networks folder")
+        path = self.store.resolve(name)  # StoreError before anything is read or written
+        net, rev = self.network()
+        self.store.save(name, net)
+        return {"path": path.relative_to(self.store.root).as_posix(), "revision": rev}
 
 
 def _check_settings(speed_factor=None, arbitration=None, scenario=None, difficulty=None) -> None:

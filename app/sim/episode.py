@@ -63,6 +63,7 @@ class Metrics:
     min_clearance_m: float = math.inf
     mean_speed_mps: float = 0.0
     vmt_count: int = 0
+    clipped_inputs: int = 0  # sensor values outside [-1, 1] clipped by the engine
     end: str = "running"
 
     def as_dict(self) -> dict:
@@ -171,6 +172,8 @@ class Episode:
         else:
             target, speed = self._think()
         w.drive(target, speed)
+        self.metrics.clipped_inputs += e.clipped_inputs
+        e.clipped_inputs = 0
         x1, y1, _ = w.pose
         moved = math.hypot(x1 - x0, y1 - y0)
         self.tick += 1

@@ -22,7 +22,7 @@ from app.model import load_network
 from .episode import Episode, EpisodeSettings
 
 METRIC_KEYS = ("reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m", "mean_speed_mps",
-               "vmt_count", "end")
+               "vmt_count", "clipped_inputs", "end")
 COLUMNS = ("network", "arbitration", "scenario", "difficulty", "seed", *METRIC_KEYS, "error")
 
 

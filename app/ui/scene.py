@@ -52,8 +52,10 @@ def _yaw(angle: float) -> tuple[float, float, float, float]:
 class LiveView:
     """The vehicle scene and run controls of one viser server, fed by one runtime."""
 
-    def __init__(self, server: viser.ViserServer, runtime: Runtime, fps: float = 20.0):
+    def __init__(self, server: viser.ViserServer, runtime: Runtime, fps: float = 20.0,
+                 max_upload_bytes: int = 5 * 1024 * 1024):
         self.server, self.runtime, self.period = server, runtime, 1.0 / fps
+        self.max_upload_bytes = max_upload_bytes
         self._lock = threading.Lock()  # one writer of the scene at a time
         self._terrain_key = None
         self._obstacles: list = []
@@ -134,6 +136,9 @@ class LiveView:
                 event.client, lambda: self.runtime.edit(lambda net: edits.add_template(net, "pursue_goal", {}))))
             export = gui.add_button("Export network JSON")
             export.on_click(self._export)
+            save_name = gui.add_text("Save as", initial_value=f"{self.runtime.snapshot().network.name or 'mine'}.json",
+                                     hint="a .json file name under the server's networks folder")
+            gui.add_button("Save").on_click(lambda event: self._save(event.client, save_name.value.strip()))
             upload = gui.add_upload_button("Import network JSON", mime_type="application/json")
             upload.on_upload(self._import)
             fragment = gui.add_upload_button("Add behavior from JSON", mime_type="application/json",
@@ -154,8 +159,28 @@ class LiveView:
         if event.client is not None:
             event.client.send_file_download("network.json", dump_network(net).encode(), save_immediately=True)
 
+    def _save(self, client, name: str) -> None:
+        try:
+            saved = self.runtime.save(name)
+        except (ValueError, OSError) as exc:  # a bad name, saving off, a full disk: the old file is intact
+            notify_refused(client, f"save to {name!r}", exc)
+            return
+        if client is not None:
+            client.add_notification(title=f"saved {saved['path']}", body=f"revision {saved['revision']}",
+                                    color="green", auto_close_seconds=4.0)
+
+    def _too_big(self, event) -> bool:
+        upload = event.target.value
+        if len(upload.content) <= self.max_upload_bytes:
+            return False
+        notify_refused(event.client, f"{upload.name} was not read",
+                       ValueError(f"it has {len(upload.content)} bytes; the limit is {self.max_upload_bytes}"))
+        return True
+
     def _import(self, event) -> None:
         upload = event.target.value
+        if self._too_big(event):
+            return
         try:
             net = parse_network(upload.content)
             self.runtime.edit(lambda _: net)
@@ -164,6 +189,8 @@ class LiveView:
 
     def _add_fragment(self, event) -> None:
         upload = event.target.value
+        if self._too_big(event):
+            return
         try:
             data = parse_json(upload.content, what="fragment")
             if not isinstance(data, dict):
@@ -400,7 +427,8 @@ class LiveView:
                 f"step {snap.step}, revision {snap.revision}, {snap.arbitration}, seed {snap.seed}, {snap.scenario}  \n"
                 f"chosen turn {snap.chosen_deg:+.0f} deg, speed {snap.speed_command:.2f}  \n"
                 f"collisions {m['collisions']}, VMTs {m['vmt_count']}, {m['end']}"
-                + ("" if snap.drivable else "  \n*not drivable:* " + "; ".join(snap.problems)))
+                + ("" if snap.drivable else "  \n*not drivable:* " + "; ".join(snap.problems))
+                + (f"  \n*{snap.faults} fault(s), the run paused:* {snap.last_fault}" if snap.faults else ""))
 
     def _run(self) -> None:
         while not self._stop.is_set():
