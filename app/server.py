@@ -41,7 +41,8 @@ def serve(network: Network, seed: int = 0, scenario: str = "random", difficulty:
         ui_server = viser.ViserServer(host="127.0.0.1", port=0, label="finegrain", verbose=False)
     view = LiveView(ui_server, runtime, max_upload_bytes=access.max_body_bytes).start()
     gate = uvicorn.Server(uvicorn.Config(viser_gate(ui_server.get_port(), access), host=host, port=viser_port,
-                                         log_level="warning", lifespan="off", ws="websockets-sansio"))
+                                         log_level="warning", lifespan="off", ws="websockets-sansio",
+                                         timeout_graceful_shutdown=1))  # open browsers do not hold up a stop
     gate_thread = threading.Thread(target=gate.run, name="finegrain-ui-gate", daemon=True)
     gate_thread.start()
     shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host

@@ -129,14 +129,17 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     app = FastAPI(title="finegrain", version="0.1.0", lifespan=lifespan, responses=_ERRORS,
                   description="The running behavior network (format v1) and its vehicle simulation.")
 
+    def _allowed_methods(path: str) -> list[str]:
+        allowed = {m for r in app.routes if isinstance(r, APIRoute) and r.include_in_schema
+                   and r.path_regex.match(path) for m in r.methods}
+        return sorted(allowed | ({"HEAD"} if "GET" in allowed else set()))
+
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
         """Starlette answers 405 from the first route of a path: list every method the path has."""
         headers = dict(exc.headers or {})
         if exc.status_code == 405:
-            allowed = {m for r in app.routes if isinstance(r, APIRoute) and r.path_regex.match(request.url.path)
-                       for m in r.methods}
-            headers["Allow"] = ", ".join(sorted(allowed | ({"HEAD"} if "GET" in allowed else set())))
+            headers["Allow"] = ", ".join(_allowed_methods(request.url.path))
         return JSONResponse(status_code=exc.status_code, headers=headers,
                             content={"detail": [{"path": request.url.path, "message": str(exc.detail)}]})
 
@@ -289,6 +292,14 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     def settings(body: SimSettings):
         out = runtime.settings(**body.model_dump(exclude_none=True))
         return {**sim_result(), **out}
+
+    @app.api_route("/api/{rest:path}", methods=["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"],
+                   include_in_schema=False)
+    def no_such_operation(request: Request, rest: str):
+        """Below /api/, an unknown path is 404 and a known path with another method 405 (not a static file)."""
+        if _allowed_methods(request.url.path):
+            raise StarletteHTTPException(status_code=405)
+        raise StarletteHTTPException(status_code=404)
 
     if STATIC.is_dir():
         app.mount("/", StaticFiles(directory=STATIC, html=True), name="static")

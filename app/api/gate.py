@@ -25,7 +25,9 @@ class _Proxy:
     def __init__(self, upstream_port: int, access: Access):
         self.base = f"127.0.0.1:{upstream_port}"
         self.access = access
-        self.client = httpx.AsyncClient(base_url=f"http://{self.base}", timeout=30.0)
+        # No kept-alive connections to viser: an idle one would hold up viser's stop for its close timeout.
+        self.client = httpx.AsyncClient(base_url=f"http://{self.base}", timeout=30.0,
+                                        limits=httpx.Limits(max_keepalive_connections=0))
 
     async def __call__(self, scope, receive, send):
         if scope["type"] == "http":
