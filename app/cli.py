@@ -254,11 +254,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    if args.target in ("serve", "ui"):
+    if args.target in ("serve", "ui", "soak"):
         import importlib
 
         bench_timed = importlib.import_module(f"app.bench.{args.target}")
-        seconds = {"serve": 20.0, "ui": 10.0}[args.target] if args.seconds is None else args.seconds
+        seconds = {"serve": 20.0, "ui": 10.0, "soak": 120.0}[args.target] if args.seconds is None else args.seconds
         if not seconds > 0:
             raise UsageError("--seconds must be positive")
         result = bench_timed.run(seconds=seconds)
@@ -375,10 +375,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="another Host name the servers answer to (repeatable; loopback names always are)")
     sv.set_defaults(run=cmd_serve)
 
-    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui")
-    b.add_argument("target", choices=["engine", "sim", "serve", "ui"])
+    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui, soak")
+    b.add_argument("target", choices=["engine", "sim", "serve", "ui", "soak"])
     b.add_argument("--seconds", type=float, default=None,
-                   help="bench serve: how long to load the API (default 20); bench ui: per case (default 10)")
+                   help="bench serve: how long to load the API (default 20); bench ui: per case (default 10); "
+                        "bench soak: how long (default 120)")
     b.add_argument("--seeds", help="bench sim: episodes to run (default 0-4)")
     b.add_argument("--json", action="store_true", help="print the results as JSON")
     b.add_argument("--sizes", help="comma-separated UNITS/LINKS (default 400/2000,10000/100000,100000/1000000)")

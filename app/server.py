@@ -26,44 +26,59 @@ from app.runtime import Runtime
 from app.runtime.autosave import Autosaver
 
 
-def serve(network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
-          host: str = "127.0.0.1", port: int = 8000, viser_port: int = 8080, networks_dir: str = "networks",
-          autosave_name: str | None = None, autosave_every: int = 5, access: Access | None = None) -> None:
-    import viser
+class LiveServer:
+    """Everything ``serve`` runs, built and wired once: runtime, autosave, viser and the UI, the gate, the
+    REST app. ``start()`` starts the UI's gate; the REST app runs where the caller wants it (``rest``)."""
 
-    from app.ui.scene import LiveView
+    def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
+                 host: str = "127.0.0.1", port: int = 8000, viser_port: int = 8080, networks_dir: str = "networks",
+                 autosave_name: str | None = None, autosave_every: int = 5, access: Access | None = None):
+        import viser
 
-    access = access or Access.for_host(host)
-    runtime = Runtime(network, seed=seed, scenario=scenario, difficulty=difficulty,
-                      store=NetworkStore(networks_dir)).start()
-    autosaver = Autosaver(runtime, autosave_name, autosave_every).start() if autosave_name and autosave_every else None
-    with contextlib.redirect_stdout(io.StringIO()):  # viser's banner names its private port: not for users
-        ui_server = viser.ViserServer(host="127.0.0.1", port=0, label="finegrain", verbose=False)
-    view = LiveView(ui_server, runtime, max_upload_bytes=access.max_body_bytes).start()
-    gate = uvicorn.Server(uvicorn.Config(viser_gate(ui_server.get_port(), access), host=host, port=viser_port,
-                                         log_level="warning", lifespan="off", ws="websockets-sansio",
-                                         timeout_graceful_shutdown=1))  # open browsers do not hold up a stop
-    gate_thread = threading.Thread(target=gate.run, name="finegrain-ui-gate", daemon=True)
-    gate_thread.start()
-    shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
-    query = f"?token={access.token}" if access.token else ""
-    ui_url = f"http://{shown}:{viser_port}/"
+        from app.ui.scene import LiveView
 
-    def shutdown() -> None:
-        if autosaver is not None:
-            autosaver.stop()
-        view.stop()
-        gate.should_exit = True
-        gate_thread.join(5.0)
-        ui_server.stop()
+        self.access = access or Access.for_host(host)
+        self.runtime = Runtime(network, seed=seed, scenario=scenario, difficulty=difficulty,
+                               store=NetworkStore(networks_dir)).start()
+        self.autosaver = (Autosaver(self.runtime, autosave_name, autosave_every).start()
+                          if autosave_name and autosave_every else None)
+        with contextlib.redirect_stdout(io.StringIO()):  # viser's banner names its private port: not for users
+            self.viser = viser.ViserServer(host="127.0.0.1", port=0, label="finegrain", verbose=False)
+        self.view = LiveView(self.viser, self.runtime, max_upload_bytes=self.access.max_body_bytes).start()
+        self.gate = uvicorn.Server(uvicorn.Config(
+            viser_gate(self.viser.get_port(), self.access), host=host, port=viser_port, log_level="warning",
+            lifespan="off", ws="websockets-sansio", timeout_graceful_shutdown=1))  # open browsers do not hold a stop
+        self._gate_thread = threading.Thread(target=self.gate.run, name="finegrain-ui-gate", daemon=True)
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+        query = f"?token={self.access.token}" if self.access.token else ""
+        self.ui_url, self.api_url = f"http://{shown}:{viser_port}/{query}", f"http://{shown}:{port}/{query}"
+        self.app = create_app(self.runtime, ui_url=f"http://{shown}:{viser_port}/", on_shutdown=self._shutdown,
+                              access=self.access)
+        self.rest = uvicorn.Server(uvicorn.Config(self.app, host=host, port=port, log_level="warning", lifespan="on"))
 
-    app = create_app(runtime, ui_url=ui_url, on_shutdown=shutdown, access=access)
-    print(f"finegrain UI:  {ui_url}{query}", flush=True)
-    print(f"finegrain API: http://{shown}:{port}/{query}  (docs at /docs)", flush=True)
-    if access.token:
+    def start(self) -> "LiveServer":
+        self._gate_thread.start()
+        return self
+
+    def _shutdown(self) -> None:
+        if self.autosaver is not None:
+            self.autosaver.stop()
+        self.view.stop()
+        self.gate.should_exit = True
+        self._gate_thread.join(5.0)
+        with contextlib.redirect_stdout(io.StringIO()):  # "(viser) Server stopped": not ours to print
+            self.viser.stop()
+
+
+def serve(network: Network, autosave_every: int = 5, **kw) -> None:
+    live = LiveServer(network, autosave_every=autosave_every, **kw).start()
+    print(f"finegrain UI:  {live.ui_url}", flush=True)
+    print(f"finegrain API: {live.api_url}  (docs at /docs)", flush=True)
+    if live.access.token:
         print("  off loopback: mutating API calls and the UI need this token "
               "(?token=... or Authorization: Bearer ...)", flush=True)
-    if autosaver is not None:
-        print(f"  autosave: every {autosave_every} changes to {runtime.store.resolve(autosave_name)}", flush=True)
+    if live.autosaver is not None:
+        print(f"  autosave: every {autosave_every} changes to {live.runtime.store.resolve(live.autosaver.name)}",
+              flush=True)
     sys.stdout.flush()
-    uvicorn.Server(uvicorn.Config(app, host=host, port=port, log_level="warning", lifespan="on")).run()
+    live.rest.run()

@@ -19,7 +19,9 @@ client received per frame, and the frames per second it actually received
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import dataclasses
+import io
 import socket
 import statistics
 import threading
@@ -78,7 +80,8 @@ async def _receive(port: int, start: threading.Event, stop: threading.Event, out
 def measure(network: Network, case: str, seconds: float, fps: float = 20.0, seed: int = 0) -> dict[str, Any]:
     runtime = Runtime(network, seed=seed).start()
     port = _free_port()
-    server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: not this benchmark's output
+        server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     view = LiveView(server, runtime, fps=fps)  # drawn below, by this benchmark's clock
     start, stop = threading.Event(), threading.Event()
     got: dict[str, Any] = {"bytes": 0, "frames": 0, "connected": False}
@@ -112,7 +115,8 @@ def measure(network: Network, case: str, seconds: float, fps: float = 20.0, seed
     finally:
         stop.set()
         client.join(5.0)
-        server.stop()
+        with contextlib.redirect_stdout(io.StringIO()):  # viser's "Server stopped"
+            server.stop()
         runtime.stop()
     ms = sorted(t * 1000 for t in times)
     return {

@@ -290,6 +290,10 @@ class LiveView:
         except (LookupError, ValueError) as exc:  # includes NetworkError: nothing changed
             notify_refused(client, "command", exc)
 
+    def client_state_count(self) -> int:
+        """Per-browser state held (selections, inspectors, plots, forms): 0 once every browser left."""
+        return len(self._selected) + len(self._inspectors) + len(self._unit_plots) + len(self._editors)
+
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
         self._inspectors.pop(client.client_id, None)
         self._unit_plots.pop(client.client_id, None)
