@@ -9,6 +9,7 @@ import signal
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 import urllib.request
 from pathlib import Path
@@ -35,9 +36,13 @@ def _state(api: int) -> dict:
     return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=5))
 
 
+SAVES = Path(tempfile.mkdtemp(prefix="finegrain-ui-saves-"))  # saves and autosaves of these tests go here
+
+
 def _serve(*extra: str):
     api, ui = _free_port(), _free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui), *extra],
+    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui),
+                             "--networks-dir", str(SAVES), "--max-body-mb", "1", *extra],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
@@ -312,3 +317,26 @@ def test_dragging_a_unit_moves_it_and_setting_a_link_weight(page, server):
                         if lk["source"] == link["source"] and lk["target"] == "speed")["weight"] == -0.35)
     assert next(lk for lk in _network(api)["links"]
                 if lk["source"] == link["source"] and lk["target"] == "speed")["weight"] == -0.35
+
+
+def test_save_from_the_page_writes_the_running_network_and_refuses_a_path_out(page, server):
+    api = server[0]
+    _type(page, "Save as", "from-ui.json")
+    page.get_by_role("button", name="Save", exact=True).click()
+    page.get_by_text("saved from-ui.json").wait_for(timeout=10000)
+    assert json.loads((SAVES / "from-ui.json").read_text()) == _network(api)
+    _type(page, "Save as", "../outside.json")
+    page.get_by_role("button", name="Save", exact=True).click()
+    page.get_by_text("refused, nothing changed").first.wait_for(timeout=10000)
+    assert not (SAVES.parent / "outside.json").exists()
+
+
+def test_an_upload_over_the_limit_is_refused_with_a_message(page, server, tmp_path):
+    before = _network(server[0])
+    big = tmp_path / "big.json"
+    big.write_text(json.dumps({**before, "description": "x" * 9000, "meta": {"pad": "y" * 1_100_000}}))
+    page.locator("input[type=file]").first.set_input_files(str(big))
+    page.get_by_text("big.json was not read").wait_for(timeout=30000)
+    assert page.get_by_text("the limit is 1048576").count() >= 1
+    page.screenshot(path=str(ARTIFACTS / "ui-upload-too-big.png"))
+    assert _network(server[0]) == before
