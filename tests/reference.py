@@ -35,9 +35,10 @@ def apply_output(out: dict | None, a: float) -> float:
             y = pts[-1][1]
         else:
             for (x0, y0), (x1, y1) in zip(pts, pts[1:]):
-                if x0 <= a <= x1:
-                    t = (a - x0) / (x1 - x0)
-                    y = (1 - t) * y0 + t * y1
+                if x0 <= a < x1:
+                    # Linear between the two points, in np.interp's arithmetic (the spec leaves the last bit
+                    # open; the engine and this reference agree on it so thresholds downstream agree too).
+                    y = y0 if a == x0 else (y1 - y0) / (x1 - x0) * (a - x0) + y0
                     break
     else:
         raise ValueError(fn)

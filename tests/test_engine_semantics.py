@@ -10,6 +10,9 @@ import pytest
 
 from app.build import NetworkBuilder, random_network
 from app.engine import Engine, EngineError, compile_network
+from app.model import validate_network
+
+from .reference import Reference
 
 
 def selective_update_network():
@@ -287,3 +290,17 @@ def test_piecewise_units_sharing_a_curve_use_one_interp():
     e.set_input("x", 0.5)
     e.step()
     assert e.output("follow.3") == pytest.approx(0.6)
+
+
+def test_a_piecewise_value_of_zero_feeding_a_threshold_matches_the_reference():
+    """Found by hypothesis: np.interp gave exactly 0 at A = 0 on this curve where (1-t)*y0 + t*y1 gives
+    -2.8e-17, and the threshold after it flipped. Every path now uses the second form, as the reference."""
+    data = {"format": "finegrain.network", "version": 1, "units": [
+        {"id": "curve", "output": {"fn": "piecewise", "points": [[-1, -2], [-0.25, -0.25], [0.5, 0.5], [0.75, -2]]}},
+        {"id": "gate", "output": {"fn": "threshold"}}],
+        "links": [{"source": "curve", "target": "gate", "weight": 0.125}]}
+    e, ref = Engine(validate_network(data)), Reference(data)
+    for _ in range(3):
+        e.step()
+        ref.step()
+        assert e.output("gate") == ref.O["gate"] and e.output("curve") == ref.O["curve"]

@@ -285,7 +285,7 @@ def _piecewise_ops(idx: list[int], outs: list) -> list[OutputOp]:
     xs = np.ascontiguousarray(np.array([[p[0] for p in pts] for pts in pad], float).T)
     ys = np.ascontiguousarray(np.array([[p[1] for p in pts] for pts in pad], float).T)
     last = np.array([len(o.points) - 2 for o in outs], dtype=np.intp)
-    params = {"xs": xs, "ys": ys, "last": last, "flat": np.arange(len(outs), dtype=np.intp)}
+    params = {"xs": xs, "ys": ys, "last": last, "flat": np.arange(len(outs), dtype=np.intp), "safe": safe}
     return [OutputOp("piecewise", np.array(idx, dtype=np.intp), params)]
 
 

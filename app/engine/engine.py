@@ -377,9 +377,14 @@ def _interp(a: np.ndarray, xp: np.ndarray, fp: np.ndarray) -> np.ndarray:
     return np.interp(a, xp, fp)
 
 
-def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, flat: np.ndarray) -> np.ndarray:
-    """``xs``, ``ys``: (points, units), padded by repeating each unit's last point."""
-    # Segment k with x_k <= A < x_{k+1}, clamped to the last segment; t clamped to [0, 1].
+def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, flat: np.ndarray,
+               safe: bool) -> np.ndarray:
+    """``xs``, ``ys``: (points, units), padded by repeating each unit's last point.
+
+    When ``safe`` (no slope can overflow), np.interp's own arithmetic, ``slope*(A - x0) + y0``, so that a
+    unit gives the same value whichever path its curve takes (a threshold after it must not flip on the
+    last bit); otherwise ``(1-t)*y0 + t*y1``, which cannot overflow to inf - inf."""
+    # Segment k with x_k <= A < x_{k+1}, clamped to the last segment.
     k = np.zeros(a.size, dtype=np.intp)
     for row in xs[1:-1]:
         k += a >= row
@@ -388,8 +393,12 @@ def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, 
     x_flat, y_flat = xs.ravel(), ys.ravel()
     x0, x1 = x_flat[at], x_flat[at + a.size]
     y0, y1 = y_flat[at], y_flat[at + a.size]
+    if safe:
+        y = (y1 - y0) / (x1 - x0) * (a - x0) + y0
+        y = np.where(a == x0, y0, y)
+        # Constant beyond the ends, as np.interp.
+        return np.where(a <= xs[0], ys[0], np.where(a >= x_flat[(last + 1) * a.size + flat], y1, y))
     t = _clip((a - x0) / (x1 - x0), 0.0, 1.0)
-    # (1-t)*y0 + t*y1 cannot overflow to inf - inf the way y0 + t*(y1-y0) can.
     return (1.0 - t) * y0 + t * y1
 
 

@@ -22,6 +22,19 @@ def notify_refused(client: viser.ClientHandle | None, what: str, exc: Exception)
     client.add_notification(title=f"{what}: refused, nothing changed", body=body, color="red", auto_close_seconds=8.0)
 
 
+def _output_fn(fn: str, x: float) -> dict:
+    """An output function from the form: ``x`` is its gain (linear, tanh) or threshold; piecewise starts as
+    the identity's two points."""
+    out: dict = {"fn": fn}
+    if fn in ("linear", "tanh"):
+        out["gain"] = x
+    elif fn == "threshold":
+        out["theta"] = max(-1.0, min(1.0, x))
+    elif fn == "piecewise":
+        out["points"] = [[-1, -1], [1, 1]]
+    return out
+
+
 class ClientEditor:
     """The forms of one connected browser."""
 
@@ -37,6 +50,7 @@ class ClientEditor:
             self.group = gui.add_text("Group", initial_value="", hint="an existing group id, or empty")
             self.activation = gui.add_dropdown("Activation", ACTIVATIONS, initial_value="sum")
             self.output = gui.add_dropdown("Output", OUTPUT_FUNCTIONS, initial_value="identity")
+            self.param = gui.add_number("Output gain / theta", initial_value=1.0, step=0.05)
             self.where = gui.add_markdown("*placed where you last clicked in the scene*")
             gui.add_button("Add unit").on_click(lambda _: self.add_unit())
         with gui.add_folder("Edit selected unit", expand_by_default=False):
@@ -81,8 +95,7 @@ class ClientEditor:
             unit["group"] = self.group.value.strip()
         if unit["kind"] == "compute":
             unit["activation"] = self.activation.value
-            unit["output"] = {"fn": self.output.value} if self.output.value != "piecewise" else \
-                {"fn": "piecewise", "points": [[-1, -1], [1, 1]]}
+            unit["output"] = _output_fn(self.output.value, float(self.param.value))
         if self.position is not None:
             unit["position"] = self.position
         self._edit(f"unit {unit['id']!r}", lambda net: edits.add(net, "units", unit))
@@ -108,16 +121,9 @@ class ClientEditor:
 
     def set_output(self) -> None:
         """Replace the selected unit's output function (its main parameter from the number field)."""
-        uid, fn, x = self.selected_id, self.new_output.value, float(self.gain.value)
+        uid, out = self.selected_id, _output_fn(self.new_output.value, float(self.gain.value))
         if uid is None:
             return
-        out = {"fn": fn}
-        if fn in ("linear", "tanh"):
-            out["gain"] = x
-        elif fn == "threshold":
-            out["theta"] = max(-1.0, min(1.0, x))
-        elif fn == "piecewise":
-            out["points"] = [[-1, -1], [1, 1]]
         self._edit(f"unit {uid!r}", lambda net: edits.patch_unit(net, uid, {"output": out}))
 
     def set_activation(self) -> None:
