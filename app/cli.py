@@ -247,9 +247,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     for line in notes:  # the server starts anyway: on the backup, or an empty network
         print(f"finegrain: {line}", file=sys.stderr, flush=True)
     access = Access.for_host(args.host, tuple(args.allowed_host), int(args.max_body_mb * 1024 * 1024))
-    serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
-          port=args.port, viser_port=args.viser_port, networks_dir=args.networks_dir, autosave_name=autosave,
-          autosave_every=args.autosave_every, access=access)
+    try:
+        serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
+              port=args.port, viser_port=args.viser_port, networks_dir=args.networks_dir, autosave_name=autosave,
+              autosave_every=args.autosave_every, access=access)
+    except OSError as exc:  # a port in use, an address not of this machine
+        return _fail([str(exc)])
     return 0
 
 

@@ -15,6 +15,7 @@ import contextlib
 import io
 import sys
 import threading
+import time
 
 import uvicorn
 
@@ -49,15 +50,23 @@ class LiveServer:
             viser_gate(self.viser.get_port(), self.access), host=host, port=viser_port, log_level="warning",
             lifespan="off", ws="websockets-sansio", timeout_graceful_shutdown=1))  # open browsers do not hold a stop
         self._gate_thread = threading.Thread(target=self.gate.run, name="finegrain-ui-gate", daemon=True)
-        shown = "127.0.0.1" if host in ("0.0.0.0", "::") else host
+        shown = "127.0.0.1" if host in ("0.0.0.0", "::") else (f"[{host}]" if ":" in host else host)
         query = f"?token={self.access.token}" if self.access.token else ""
         self.ui_url, self.api_url = f"http://{shown}:{viser_port}/{query}", f"http://{shown}:{port}/{query}"
         self.app = create_app(self.runtime, ui_url=f"http://{shown}:{viser_port}/", on_shutdown=self._shutdown,
                               access=self.access)
         self.rest = uvicorn.Server(uvicorn.Config(self.app, host=host, port=port, log_level="warning", lifespan="on"))
 
-    def start(self) -> "LiveServer":
+    def start(self, timeout: float = 15.0) -> "LiveServer":
+        """Start the UI's gate; raise (and stop everything) if it cannot listen, e.g. its port is taken."""
         self._gate_thread.start()
+        deadline = time.monotonic() + timeout
+        while not self.gate.started:
+            if not self._gate_thread.is_alive() or time.monotonic() > deadline:
+                self._shutdown()
+                self.runtime.stop()
+                raise OSError(f"the UI could not listen on port {self.gate.config.port} (in use?)")
+            time.sleep(0.02)
         return self
 
     def _shutdown(self) -> None:

@@ -71,6 +71,28 @@ def test_a_foreign_host_or_origin_is_refused(runtime):
         ).headers  # no CORS
 
 
+def test_malformed_host_origin_and_cookies_are_refused_or_ignored_not_500(runtime):
+    with _client(runtime, token="tok") as c:
+        assert c.get("/api/state", headers={"Host": "[abc"}).status_code == 400
+        assert c.post("/api/sim/pause", headers={"Origin": "http://[::1", "Authorization": "Bearer tok"}).status_code == 403
+        # Another site's cookie on this host (which http.cookies cannot parse) does not hide ours.
+        r = c.post("/api/sim/pause", headers={"Cookie": 'x={"a":1}; finegrain_token=tok'})
+        assert r.status_code == 200
+
+
+def test_serve_exits_with_a_message_when_the_ui_port_is_taken():
+    import subprocess
+    import sys
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        r = subprocess.run([sys.executable, "-m", "app", "serve", "--port", str(_free_port()), "--viser-port",
+                            str(taken.getsockname()[1]), "--autosave-every", "0"], cwd=ROOT, capture_output=True,
+                           text=True, timeout=60)
+    assert r.returncode == 1 and "could not listen" in r.stderr and "Traceback" not in r.stderr, r.stderr
+
+
 def test_off_loopback_mutating_calls_need_the_token(runtime):
     with _client(runtime, token="s3cret-token") as c:
         assert c.get("/api/state").status_code == 200  # reading needs no token

@@ -79,7 +79,8 @@ def test_concurrent_saves_are_serialised_and_each_file_is_whole(tmp_path):
 
 
 @pytest.mark.parametrize("name", ["../escape.json", "/etc/passwd.json", "a/../../b.json", "~/x.json", ".hidden.json",
-                                  "x.txt", "", "a\\..\\b.json", "nul\x00.json", 7, "a" * 300 + ".json"])
+                                  "x.txt", "", "a\\..\\b.json", "nul\x00.json", 7, "a" * 300 + ".json",
+                                  "é" * 130 + ".json", "a" * 240 + ".json"])
 def test_names_that_leave_the_folder_or_are_not_network_files_are_refused(tmp_path, name):
     with pytest.raises(StoreError):
         NetworkStore(tmp_path / "nets").resolve(name)

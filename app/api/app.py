@@ -132,7 +132,7 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     def _allowed_methods(path: str) -> list[str]:
         allowed = {m for r in app.routes if isinstance(r, APIRoute) and r.include_in_schema
                    and r.path_regex.match(path) for m in r.methods}
-        return sorted(allowed | ({"HEAD"} if "GET" in allowed else set()))
+        return sorted(allowed)
 
     @app.exception_handler(StarletteHTTPException)
     async def _http(request: Request, exc: StarletteHTTPException):
@@ -164,10 +164,6 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     async def _bad_path(request: Request, exc: StoreError):
         return JSONResponse(status_code=422, content={"detail": [{"path": f"body.{exc.path}", "message": str(exc)}]})
 
-    @app.exception_handler(OSError)
-    async def _disk(request: Request, exc: OSError):  # the save failed; the old file is as it was
-        return JSONResponse(status_code=507, content={"detail": [{"path": "", "message": f"not saved: {exc}"}]})
-
     @app.exception_handler(ValueError)
     async def _bad_value(request: Request, exc: ValueError):  # SettingsError, NetworkMismatch
         return JSONResponse(status_code=422, content={"detail": [{"path": "", "message": str(exc)}]})
@@ -190,7 +186,10 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     @app.post("/api/network/save", response_model=Saved,
               summary="Save the running network under the networks folder (atomic; the old file kept as .bak)")
     def save_network(body: SaveBody):
-        return runtime.save(body.path)
+        try:
+            return runtime.save(body.path)
+        except OSError as exc:  # the disk refused (full, read-only): the old file is as it was
+            return JSONResponse(status_code=507, content={"detail": [{"path": "", "message": f"not saved: {exc}"}]})
 
     @app.post("/api/units", response_model=Revision, summary="Add a unit")
     def add_unit(unit: Unit, if_match: str | None = Header(default=None)):

@@ -38,16 +38,24 @@ class _Proxy:
     async def _http(self, scope, receive, send):
         if scope["method"] not in ("GET", "HEAD"):
             return await reply(send, 405, f"{scope['method']} is not served here", "method")
-        path = scope["path"] + (f"?{scope['query_string'].decode('latin-1')}" if scope["query_string"] else "")
+        # The path exactly as the browser sent it (percent-escapes kept), and its query.
+        raw = scope.get("raw_path") or scope["path"].encode("latin-1")
+        url = httpx.URL(self.client.base_url, raw_path=raw + (b"?" + scope["query_string"] if scope["query_string"]
+                                                              else b""))
         headers = [(k, v) for k, v in scope["headers"] if k.decode("latin-1").lower() not in _HOP]
         try:  # the body as viser sent it (gzip stays gzip): raw bytes, not decoded
-            r = await self.client.send(self.client.build_request(scope["method"], path, headers=headers), stream=True)
+            r = await self.client.send(self.client.build_request(scope["method"], url, headers=headers), stream=True)
             body = b"".join([chunk async for chunk in r.aiter_raw()])
             await r.aclose()
         except httpx.HTTPError as exc:
             return await reply(send, 502, f"the UI server did not answer: {exc}")
-        out = [(k.encode("latin-1"), v.encode("latin-1")) for k, v in r.headers.items() if k.lower() not in _HOP]
-        out.append((b"content-length", str(len(body)).encode()))
+        out = [(k.encode("latin-1"), v.encode("latin-1")) for k, v in r.headers.multi_items()
+               if k.lower() not in _HOP]
+        if scope["method"] == "HEAD" or r.status_code in (204, 304) or r.status_code < 200:
+            if "content-length" in r.headers:  # no body here: the length is the upstream's
+                out.append((b"content-length", r.headers["content-length"].encode("latin-1")))
+        else:
+            out.append((b"content-length", str(len(body)).encode()))
         token = presented_token(scope)
         if self.access.token is not None and token is not None:
             out.append((b"set-cookie", f"{COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict".encode()))

@@ -21,7 +21,6 @@ import json
 import secrets
 import socket
 from dataclasses import dataclass
-from http.cookies import SimpleCookie
 from urllib.parse import parse_qs, urlsplit
 
 LOOPBACK = ("127.0.0.1", "localhost", "::1")
@@ -53,7 +52,10 @@ class Access:
     def host_ok(self, host_header: str | None) -> bool:
         if not host_header:
             return False
-        name = urlsplit(f"//{host_header}").hostname or ""
+        try:
+            name = urlsplit(f"//{host_header}").hostname or ""
+        except ValueError:  # e.g. "[abc": not a host at all
+            return False
         return name in self.hosts
 
     def token_ok(self, presented: str | None) -> bool:
@@ -84,10 +86,11 @@ def presented_token(scope) -> str | None:
     query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
     if "token" in query:
         return query["token"][0]
-    if "cookie" in h:
-        morsel = SimpleCookie(h["cookie"]).get(COOKIE)
-        if morsel is not None:
-            return morsel.value
+    # By hand: http.cookies drops every cookie once it meets one it cannot parse (another site's, same host).
+    for part in h.get("cookie", "").split(";"):
+        name, _, value = part.strip().partition("=")
+        if name == COOKIE:
+            return value.strip().strip('"')
     return None
 
 
@@ -97,7 +100,10 @@ def same_origin(scope) -> bool:
     origin = h.get("origin")
     if origin is None:
         return True
-    parts = urlsplit(origin)
+    try:
+        parts = urlsplit(origin)
+    except ValueError:
+        return False
     return parts.scheme in ("http", "https", "ws", "wss") and parts.netloc == h.get("host")
 
 

@@ -22,7 +22,8 @@ from .schema import Network
 
 BACKUP_SUFFIX = ".bak"
 _LOCK_NAME = ".finegrain-save.lock"
-_MAX_NAME = 255
+_MAX_NAME = 1024  # the whole relative name
+_MAX_PART_BYTES = 200  # each folder or file name, in UTF-8 (file systems allow 255; room for ".bak")
 
 
 class StoreError(ValueError):
@@ -52,7 +53,7 @@ def atomic_write(path: Path, text: str, keep_backup: bool = True) -> None:
     """Replace ``path`` by ``text`` all at once; the previous version becomes ``path.bak``."""
     folder = path.parent
     tag = f"{os.getpid()}.{uuid.uuid4().hex[:8]}"
-    tmp, bak_tmp = folder / f".{path.name}.{tag}.tmp", folder / f".{path.name}.{tag}.bak.tmp"
+    tmp, bak_tmp = folder / f".fg-{tag}.tmp", folder / f".fg-{tag}.bak.tmp"  # short: any valid name fits
     with _process_lock, open(folder / _LOCK_NAME, "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
@@ -92,6 +93,8 @@ class NetworkStore:
             raise StoreError(f"{name!r}: absolute paths are refused; name a file under the networks folder")
         if any(part in ("..", ".") or part.startswith(".") for part in pure.parts):
             raise StoreError(f"{name!r}: '..', '.' and hidden names are refused")
+        if any(len(part.encode("utf-8")) > _MAX_PART_BYTES for part in pure.parts):
+            raise StoreError(f"{name[:60]!r}: a folder or file name longer than {_MAX_PART_BYTES} bytes")
         if pure.suffix != ".json":
             raise StoreError(f"{name!r}: a network file name ends in .json")
         path = (self.root / pure).resolve()

@@ -25,6 +25,7 @@ class Autosaver:
         self.saved_revision = runtime.snapshot().revision
         self.saves = 0
         self.last_error: str | None = None
+        self._failed_revision: int | None = None  # retried only once the network changes again
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name="finegrain-autosave", daemon=True)
 
@@ -40,16 +41,17 @@ class Autosaver:
 
     def save_if_changed(self, at_least: int) -> bool:
         rev = self.runtime.snapshot().revision
-        if rev - self.saved_revision < at_least:
+        if rev - self.saved_revision < at_least or rev == self._failed_revision:
             return False
         try:
             self.saved_revision = self.runtime.save(self.name)["revision"]
         except Exception as exc:  # a full disk, a folder gone: report, retry at the next change  # noqa: BLE001
+            self._failed_revision = rev
             self.last_error = f"{type(exc).__name__}: {exc}"
             print(f"finegrain: autosave to {self.name} failed: {self.last_error}", file=sys.stderr, flush=True)
             return False
         self.saves += 1
-        self.last_error = None
+        self.last_error, self._failed_revision = None, None
         return True
 
     def _run(self) -> None:

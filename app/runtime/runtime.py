@@ -105,6 +105,7 @@ class Runtime:
         _check_settings(scenario=scenario, difficulty=difficulty, speed_factor=speed_factor)
         self._network = network
         self.store = store  # where save() writes; None: saving is off
+        self._save_lock = threading.Lock()
         self._settings = EpisodeSettings(scenario=scenario, difficulty=difficulty, arbitration=arbitration,
                                          max_time=math.inf)
         self._seed = seed
@@ -357,8 +358,9 @@ class Runtime:
         if self.store is None:
             raise SettingsError("saving is off: this server has no networks folder")
         path = self.store.resolve(name)  # StoreError before anything is read or written
-        net, rev = self.network()
-        self.store.save(name, net)
+        with self._save_lock:  # read and write together: a slower save cannot put an older network last
+            net, rev = self.network()
+            self.store.save(name, net)
         return {"path": path.relative_to(self.store.root).as_posix(), "revision": rev}
 
 
