@@ -20,6 +20,7 @@ from fastapi.testclient import TestClient
 from app.api.app import create_app
 from app.api.gate import viser_gate
 from app.api.security import Access
+from app.bench.clients import free_port, viser_browser
 from app.model import NetworkStore, backup_of, load_network
 from app.runtime import Runtime
 from app.runtime.autosave import Autosaver
@@ -27,12 +28,6 @@ from app.runtime.autosave import Autosaver
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "networks" / "paper.json"
 LOCAL = "http://127.0.0.1"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture()
@@ -87,7 +82,7 @@ def test_serve_exits_with_a_message_when_the_ui_port_is_taken():
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
-        r = subprocess.run([sys.executable, "-m", "app", "serve", "--port", str(_free_port()), "--viser-port",
+        r = subprocess.run([sys.executable, "-m", "app", "serve", "--port", str(free_port()), "--viser-port",
                             str(taken.getsockname()[1]), "--autosave-every", "0"], cwd=ROOT, capture_output=True,
                            text=True, timeout=60)
     assert r.returncode == 1 and "could not listen" in r.stderr and "Traceback" not in r.stderr, r.stderr
@@ -144,7 +139,7 @@ def gate():
     def start(access: Access):
         ui = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
         ui.scene.add_icosphere("/probe", radius=1.0)
-        port = _free_port()
+        port = free_port()
         server = uvicorn.Server(uvicorn.Config(viser_gate(ui.get_port(), access), host="127.0.0.1", port=port,
                                                log_level="warning", lifespan="off", ws="websockets-sansio"))
         threading.Thread(target=server.run, daemon=True).start()
@@ -162,9 +157,7 @@ def gate():
 
 async def _ws(port: int, origin: str | None, cookie: str | None = None) -> int:
     """Open the UI's websocket as a browser would; return the bytes viser sent in the first second."""
-    headers = {"Cookie": cookie} if cookie else {}
-    async with websockets.connect(f"ws://127.0.0.1:{port}", origin=origin, additional_headers=headers,
-                                  subprotocols=[f"viser-v{viser.__version__}"], max_size=None) as ws:
+    async with viser_browser(port, origin=origin, cookie=cookie, camera=False) as ws:
         got = 0
         try:
             while True:

@@ -77,9 +77,9 @@ def _headers(scope) -> dict[str, str]:
     return {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope.get("headers", [])}
 
 
-def presented_token(scope) -> str | None:
-    """The token a request carries: bearer header, ``?token=``, or the cookie."""
-    h = _headers(scope)
+def presented_token(scope, h: dict[str, str] | None = None) -> str | None:
+    """The token a request carries: bearer header, ``?token=``, or the cookie (``h``: its headers, if read)."""
+    h = _headers(scope) if h is None else h
     auth = h.get("authorization", "")
     if auth.lower().startswith("bearer "):
         return auth[7:].strip()
@@ -94,9 +94,8 @@ def presented_token(scope) -> str | None:
     return None
 
 
-def same_origin(scope) -> bool:
-    """No ``Origin`` (not a browser's cross-site request), or one naming this very host."""
-    h = _headers(scope)
+def same_origin(h: dict[str, str]) -> bool:
+    """No ``Origin`` header (not a browser's cross-site request), or one naming this very host."""
     origin = h.get("origin")
     if origin is None:
         return True
@@ -179,9 +178,9 @@ class Guard:
         h = _headers(scope)
         if not self.access.host_ok(h.get("host")):
             return 400, f"Host {h.get('host')!r} is not one this server answers to"
-        if not same_origin(scope):
+        if not same_origin(h):
             return 403, f"cross-origin request from {h.get('origin')!r} refused"
         guarded = self.all_methods or scope["type"] == "websocket" or scope.get("method") in MUTATING
-        if guarded and not self.access.token_ok(presented_token(scope)):
+        if guarded and not self.access.token_ok(presented_token(scope, h)):
             return 401, "this server needs its token (printed at start-up): ?token=... or Authorization: Bearer"
         return None

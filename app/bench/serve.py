@@ -10,7 +10,6 @@ due, overruns per minute, and the median and 95th percentile latency of
 
 from __future__ import annotations
 
-import socket
 import statistics
 import threading
 import time
@@ -21,16 +20,11 @@ import httpx
 import uvicorn
 
 from app.api.app import create_app
+from app.bench.clients import free_port
 from app.model import load_network
 from app.runtime import Runtime
 
 PAPER = Path(__file__).resolve().parent.parent.parent / "networks" / "paper.json"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _pct(values: list[float], q: float) -> float:
@@ -39,7 +33,7 @@ def _pct(values: list[float], q: float) -> float:
 
 def run(seconds: float = 20.0, rate: float = 50.0, network: Path = PAPER) -> dict[str, Any]:
     runtime = Runtime(load_network(network), seed=0, scenario="random").start()
-    port = _free_port()
+    port = free_port()
     server = uvicorn.Server(uvicorn.Config(create_app(runtime), host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()

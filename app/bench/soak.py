@@ -25,7 +25,6 @@ from __future__ import annotations
 import asyncio
 import json
 import random
-import socket
 import tempfile
 import threading
 import time
@@ -34,20 +33,13 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-import msgspec
-import viser
 import websockets
 
+from app.bench.clients import free_port, viser_browser
 from app.model import load_network, validate_network
 
 PAPER = Path(__file__).resolve().parent.parent.parent / "networks" / "paper.json"
 CHANGES = {"add_unit", "patch_unit", "add_link", "delete_unit", "undo", "redo", "import", "toggle"}
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def rss_mb() -> float:
@@ -159,20 +151,12 @@ def _invalid(c: httpx.Client, rng: random.Random, max_body: int) -> tuple[str, h
     return kind, c.post("/api/network/save", json={"path": "../../escape.json"})
 
 
-_CAMERA = msgspec.msgpack.encode({
-    "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (127.0, 50.0, 280.0), "fov": 0.52,
-    "near": 0.01, "far": 1000.0, "image_height": 800, "image_width": 1400, "look_at": (127.0, 50.0, 0.0),
-    "up_direction": (0.0, 1.0, 0.0)})
-
-
 async def _ui_clients(port: int, seed: int, stop: threading.Event, out: Counter) -> None:
     rng = random.Random(seed)
     origin = f"http://127.0.0.1:{port}"
     while not stop.is_set():
         try:
-            async with websockets.connect(f"ws://127.0.0.1:{port}", origin=origin, max_size=None,
-                                          subprotocols=[f"viser-v{viser.__version__}"]) as ws:
-                await ws.send(_CAMERA)
+            async with viser_browser(port, origin=origin) as ws:
                 out["ui_connects"] += 1
                 until = time.monotonic() + rng.uniform(0.2, 1.5)
                 while time.monotonic() < until:
@@ -189,7 +173,7 @@ def run(seconds: float = 120.0, http_clients: int = 3, seed: int = 0, max_body: 
     from app.server import LiveServer
 
     folder = tempfile.mkdtemp(prefix="finegrain-soak-")
-    api_port, ui_port = _free_port(), _free_port()
+    api_port, ui_port = free_port(), free_port()
     access = Access(frozenset({"127.0.0.1", "localhost"}), max_body_bytes=max_body)
     live = LiveServer(load_network(PAPER), seed=seed, port=api_port, viser_port=ui_port, networks_dir=folder,
                       access=access).start()

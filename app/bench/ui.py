@@ -22,7 +22,6 @@ import asyncio
 import contextlib
 import dataclasses
 import io
-import socket
 import statistics
 import threading
 import time
@@ -32,9 +31,9 @@ from typing import Any
 import msgspec
 import numpy as np
 import viser
-import websockets
 import zstandard
 
+from app.bench.clients import free_port, viser_browser
 from app.build.random_network import random_network
 from app.model import Network, load_network
 from app.runtime import Runtime
@@ -42,12 +41,6 @@ from app.ui.scene import LiveView
 
 PAPER = Path(__file__).resolve().parent.parent.parent / "networks" / "paper.json"
 FRAME_NODE = "/network/positive"  # one update of it per frame drawn
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _frames_in(data: bytes, dctx: zstandard.ZstdDecompressor) -> int:
@@ -58,13 +51,7 @@ def _frames_in(data: bytes, dctx: zstandard.ZstdDecompressor) -> int:
 
 
 async def _receive(port: int, start: threading.Event, stop: threading.Event, out: dict) -> None:
-    async with websockets.connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"],
-                                  max_size=None) as ws:
-        # viser counts a client as connected (and runs the UI's per-browser setup) after its first camera.
-        await ws.send(msgspec.msgpack.encode({
-            "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (127.0, 50.0, 280.0),
-            "fov": 0.52, "near": 0.01, "far": 1000.0, "image_height": 800, "image_width": 1400,
-            "look_at": (127.0, 50.0, 0.0), "up_direction": (0.0, 1.0, 0.0)}))
+    async with viser_browser(port) as ws:
         out["connected"] = True
         dctx = zstandard.ZstdDecompressor()
         while not stop.is_set():
@@ -79,7 +66,7 @@ async def _receive(port: int, start: threading.Event, stop: threading.Event, out
 
 def measure(network: Network, case: str, seconds: float, fps: float = 20.0, seed: int = 0) -> dict[str, Any]:
     runtime = Runtime(network, seed=seed).start()
-    port = _free_port()
+    port = free_port()
     with contextlib.redirect_stdout(io.StringIO()):  # viser's banner: not this benchmark's output
         server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
     view = LiveView(server, runtime, fps=fps)  # drawn below, by this benchmark's clock

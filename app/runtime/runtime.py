@@ -117,6 +117,7 @@ class Runtime:
         self._episode = Episode(network, self._settings, strict=False)
         self._episode.reset(seed)
         self._refresh_structure()
+        self._arrows_field, self._arrows = None, None  # the gradient field last sampled as arrows, and its arrows
         self._queue: queue.Queue = queue.Queue()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="finegrain-runtime", daemon=True)
@@ -340,7 +341,7 @@ class Runtime:
         """The field's arrows, computed once per field (a reset or a new PURSUE GOAL makes a new one)."""
         if field is None:
             return None
-        if getattr(self, "_arrows_field", None) is not field:
+        if self._arrows_field is not field:
             self._arrows_field, self._arrows = field, field.arrows()
             self._arrows.setflags(write=False)
         return self._arrows

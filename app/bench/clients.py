@@ -1,0 +1,35 @@
+"""What the benchmarks (and tests) use to reach a server as its users do: a free local port, and a
+websocket that speaks viser's protocol as a browser does."""
+
+from __future__ import annotations
+
+import contextlib
+import socket
+
+import msgspec
+import viser
+import websockets
+
+# viser counts a client as connected (and runs the UI's per-browser setup) after its first camera message.
+CAMERA = msgspec.msgpack.encode({
+    "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (127.0, 50.0, 280.0), "fov": 0.52,
+    "near": 0.01, "far": 1000.0, "image_height": 800, "image_width": 1400, "look_at": (127.0, 50.0, 0.0),
+    "up_direction": (0.0, 1.0, 0.0)})
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextlib.asynccontextmanager
+async def viser_browser(port: int, origin: str | None = None, cookie: str | None = None, camera: bool = True):
+    """A websocket to the viser page at ``port`` with viser's subprotocol (and, with ``camera``, its first
+    camera message sent), as the page's own script opens it."""
+    async with websockets.connect(f"ws://127.0.0.1:{port}", origin=origin, max_size=None,
+                                  additional_headers={"Cookie": cookie} if cookie else {},
+                                  subprotocols=[f"viser-v{viser.__version__}"]) as ws:
+        if camera:
+            await ws.send(CAMERA)
+        yield ws
