@@ -14,8 +14,10 @@ from pathlib import Path
 from typing import Sequence
 
 from app.model import Frames, NetworkError, dump_json_schema, load_network, parse_json, validate_model
+from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION
+from app.resources import static_dir
 
-SCHEMA_PATH = Path(__file__).resolve().parent.parent / "static" / "network.schema.json"
+SCHEMA_PATH = static_dir() / "network.schema.json"
 
 
 class UsageError(Exception):
@@ -196,8 +198,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     seeds = _parse_seeds(args.seeds)
     arbitrations = [a.strip() for a in args.arbitration.split(",")]
     for a in arbitrations:
-        if a not in ("fusion", "priority"):
-            raise UsageError(f"--arbitration: {a!r} is neither fusion nor priority")
+        if a not in ARBITRATIONS:
+            raise UsageError(f"--arbitration: {a!r} is not one of {', '.join(ARBITRATIONS)}")
         _episode(args, a)  # fails fast on a network the vehicle cannot drive
     if args.workers < 1:
         raise UsageError("--workers must be at least 1")
@@ -317,7 +319,7 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("eval", help="run frames of inputs through a network offline; print every step as JSON")
     e.add_argument("network")
     e.add_argument("--frames", required=True, help="JSON file {\"frames\": [{\"inputs\": {...}, \"steps\": N}]}")
-    e.add_argument("--arbitration", choices=["fusion", "priority"], default="fusion",
+    e.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION,
                    help="fusion (as the network is written) or priority (the subsumption baseline)")
     e.set_defaults(run=cmd_eval)
 
@@ -346,7 +348,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="one headless episode of the vehicle; prints its metrics")
     episode_flags(r)
     r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--arbitration", choices=["fusion", "priority"], default="fusion")
+    r.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION)
     r.add_argument("--json", action="store_true")
     r.add_argument("--trace", help="write the trajectory and every unit's output per tick (.npz, or .csv)")
     r.set_defaults(run=cmd_run)
@@ -354,7 +356,7 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("sweep", help="many episodes in parallel; CSV, summary table and plot")
     episode_flags(w)
     w.add_argument("--seeds", default="0-99", help="for example 0-99 or 1,5,9")
-    w.add_argument("--arbitration", default="fusion", help="fusion, priority or fusion,priority")
+    w.add_argument("--arbitration", default=DEFAULT_ARBITRATION, help="fusion, priority or fusion,priority")
     w.add_argument("--workers", type=int, default=2)
     w.add_argument("--backend", choices=["process", "ray"], default="process")
     w.add_argument("--ray-address", default=None, help="join this Ray cluster (default: a local Ray)")

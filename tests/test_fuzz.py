@@ -11,17 +11,25 @@ from pathlib import Path
 
 import pytest
 import schemathesis
-from schemathesis.specs.openapi.checks import positive_data_acceptance
 from fastapi.testclient import TestClient
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis_jsonschema import from_schema
+from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from app import cli
 from app.api.app import create_app
 from app.api.security import Access
-from app.model import Network, NetworkError, NetworkStore, load_network, network_json_schema, parse_json, \
-    parse_network, validate_network
+from app.model import (
+    Network,
+    NetworkError,
+    NetworkStore,
+    load_network,
+    network_json_schema,
+    parse_json,
+    parse_network,
+    validate_network,
+)
 from app.runtime import Runtime
 
 ROOT = Path(__file__).resolve().parent.parent

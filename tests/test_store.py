@@ -11,8 +11,16 @@ from pathlib import Path
 
 import pytest
 
-from app.model import (NetworkError, NetworkStore, StoreError, backup_of, dump_network, load_network,
-                       load_or_recover, validate_network)
+from app.model import (
+    NetworkError,
+    NetworkStore,
+    StoreError,
+    backup_of,
+    dump_network,
+    load_network,
+    load_or_recover,
+    validate_network,
+)
 from app.model import io as model_io
 from app.model.schema import MAX_TEXT, MAX_UNITS
 

@@ -9,24 +9,34 @@ with the path of what is wrong (422 invalid, 404 unknown, 412 stale
 from __future__ import annotations
 
 from contextlib import asynccontextmanager
-from pathlib import Path
 from typing import Any, Callable
 
 from fastapi import Body, FastAPI, Header, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.routing import APIRoute
-from starlette.exceptions import HTTPException as StarletteHTTPException
 from fastapi.responses import JSONResponse
+from fastapi.routing import APIRoute
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel, ConfigDict, Field
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.model import (Group, Link, NetworkError, Problem, StoreError, Unit, error_path, network_json_schema,
-                       validate_network)
+from app.model import (
+    Group,
+    Link,
+    NetworkError,
+    Problem,
+    StoreError,
+    Unit,
+    error_path,
+    network_json_schema,
+    validate_network,
+)
+from app.model.constants import SPEED_FACTOR_RANGE
+from app.resources import static_dir
 from app.runtime import EditError, PreconditionFailed, Runtime, SettingsError, edits
 
 from .security import Access, BodyLimit, Guard
 
-STATIC = Path(__file__).resolve().parent.parent.parent / "static"
+STATIC = static_dir()
 
 
 class Revision(BaseModel):
@@ -55,7 +65,7 @@ class SimSettings(BaseModel):
     """Run settings; every field is optional. A new seed, scenario or difficulty resets the episode."""
 
     model_config = ConfigDict(extra="forbid", strict=True)
-    speed_factor: float | None = Field(default=None, ge=0.1, le=10.0)
+    speed_factor: float | None = Field(default=None, ge=SPEED_FACTOR_RANGE[0], le=SPEED_FACTOR_RANGE[1])
     arbitration: str | None = None
     seed: int | None = None
     scenario: str | None = None

@@ -22,9 +22,10 @@ import uvicorn
 from app.api.app import create_app
 from app.bench.clients import free_port
 from app.model import load_network
+from app.resources import default_network
 from app.runtime import Runtime
 
-PAPER = Path(__file__).resolve().parent.parent.parent / "networks" / "paper.json"
+PAPER = default_network()
 
 
 def _pct(values: list[float], q: float) -> float:

@@ -13,9 +13,10 @@ from pathlib import Path
 from typing import Any
 
 from app.model import load_network
+from app.resources import default_network
 from app.sim.episode import Episode, EpisodeSettings
 
-PAPER = Path(__file__).resolve().parent.parent.parent / "networks" / "paper.json"
+PAPER = default_network()
 
 
 def run(seeds: list[int], network: Path = PAPER) -> dict[str, Any]:

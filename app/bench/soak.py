@@ -37,8 +37,9 @@ import websockets
 
 from app.bench.clients import free_port, viser_browser
 from app.model import load_network, validate_network
+from app.resources import default_network
 
-PAPER = Path(__file__).resolve().parent.parent.parent / "networks" / "paper.json"
+PAPER = default_network()
 CHANGES = {"add_unit", "patch_unit", "add_link", "delete_unit", "undo", "redo", "import", "toggle"}
 
 

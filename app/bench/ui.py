@@ -25,7 +25,6 @@ import io
 import statistics
 import threading
 import time
-from pathlib import Path
 from typing import Any
 
 import msgspec
@@ -36,10 +35,11 @@ import zstandard
 from app.bench.clients import free_port, viser_browser
 from app.build.random_network import random_network
 from app.model import Network, load_network
+from app.resources import default_network
 from app.runtime import Runtime
 from app.ui.scene import LiveView
 
-PAPER = Path(__file__).resolve().parent.parent.parent / "networks" / "paper.json"
+PAPER = default_network()
 FRAME_NODE = "/network/positive"  # one update of it per frame drawn
 
 

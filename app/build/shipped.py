@@ -6,10 +6,11 @@ from pathlib import Path
 
 from app.model import dump_fragment, dump_network, validate_model
 from app.model.schema import Fragment
+from app.resources import networks_dir
 
 from .paper import compromise, paper, paper_level1, pursue_goal_fragment
 
-NETWORKS_DIR = Path(__file__).resolve().parent.parent.parent / "networks"
+NETWORKS_DIR = networks_dir()
 
 
 def shipped_files() -> dict[str, str]:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from app.model import Network
+from app.model.constants import ARBITRATIONS
 
 from .segments import SegmentReduce, plan_segments
 
@@ -40,7 +41,6 @@ class WtaGroups:
     group_ids: tuple[str, ...]
 
 
-ARBITRATIONS = ("fusion", "priority")
 
 
 class CompileError(ValueError):
@@ -316,7 +316,7 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
     ``segments.py``); by default each picks the faster.
     """
     if arbitration not in ARBITRATIONS:
-        raise CompileError(f"arbitration must be 'fusion' or 'priority', not {arbitration!r}")
+        raise CompileError(f"arbitration must be one of {', '.join(ARBITRATIONS)}, not {arbitration!r}")
     if layout not in (None, "reduceat", "columns"):
         raise CompileError(f"layout must be None, 'reduceat' or 'columns', not {layout!r}")
     n = len(net.units)

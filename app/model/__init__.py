@@ -4,13 +4,13 @@ from .frames import Frame, Frames
 from .io import (
     NetworkError,
     dump_fragment,
-    load_fragment,
-    merge_fragment,
-    merge_fragment_data,
     dump_json_schema,
     dump_network,
     error_path,
+    load_fragment,
     load_network,
+    merge_fragment,
+    merge_fragment_data,
     network_json_schema,
     network_to_data,
     parse_json,
@@ -19,7 +19,6 @@ from .io import (
     validate_network,
 )
 from .rules import Problem
-from .store import NetworkStore, StoreError, atomic_write, backup_of, load_or_recover
 from .schema import (
     ACTIVATIONS,
     FORMAT,
@@ -38,6 +37,7 @@ from .schema import (
     Threshold,
     Unit,
 )
+from .store import NetworkStore, StoreError, atomic_write, backup_of, load_or_recover
 
 __all__ = [
     "ACTIVATIONS", "FORMAT", "Frame", "Frames", "OUTPUT_FUNCTIONS", "VERSION", "Behavior", "Fragment", "Group", "Identity", "Linear",

@@ -26,13 +26,14 @@ from typing import Any
 import numpy as np
 
 from app.model import Network, NetworkStore, network_to_data
+from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, SPEED_FACTOR_RANGE
 from app.sim.episode import Episode, EpisodeSettings
 from app.sim.scenarios import world_problems
 from app.sim.terrain import Terrain
 
 from . import edits
 
-SPEED_FACTORS = (0.1, 10.0)
+SPEED_FACTORS = SPEED_FACTOR_RANGE
 _MAX_CATCH_UP = 10  # ticks run at once when the loop falls behind; beyond that, time is dropped
 _UNDO_DEPTH = 200
 
@@ -100,7 +101,7 @@ class Runtime:
     """Runs one network on one vehicle in real time, in its own thread."""
 
     def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
-                 arbitration: str = "fusion", speed_factor: float = 1.0, playing: bool = True,
+                 arbitration: str = DEFAULT_ARBITRATION, speed_factor: float = 1.0, playing: bool = True,
                  store: NetworkStore | None = None):
         _check_settings(scenario=scenario, difficulty=difficulty, speed_factor=speed_factor)
         self._network = network
@@ -371,7 +372,7 @@ def _check_settings(speed_factor=None, arbitration=None, scenario=None, difficul
                 or not SPEED_FACTORS[0] <= speed_factor <= SPEED_FACTORS[1]:
             raise SettingsError(f"speed_factor: expected a number from {SPEED_FACTORS[0]} to {SPEED_FACTORS[1]}, "
                                 f"got {speed_factor!r}")
-    if arbitration is not None and arbitration not in ("fusion", "priority"):
-        raise SettingsError(f"arbitration: expected 'fusion' or 'priority', got {arbitration!r}")
+    if arbitration is not None and arbitration not in ARBITRATIONS:
+        raise SettingsError(f"arbitration: expected one of {', '.join(ARBITRATIONS)}, got {arbitration!r}")
     if problems := world_problems(scenario, difficulty):
         raise SettingsError("{}: {}".format(*problems[0]))

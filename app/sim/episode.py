@@ -23,6 +23,7 @@ import numpy as np
 
 from app.engine import CompileError, Engine, compile_network
 from app.model import Network
+from app.model.constants import DEFAULT_ARBITRATION
 
 from .planner import GradientField
 from .scenarios import make_terrain
@@ -39,7 +40,7 @@ class NetworkMismatch(ValueError):
 class EpisodeSettings:
     scenario: str = "random"
     difficulty: str = "default"
-    arbitration: str = "fusion"
+    arbitration: str = DEFAULT_ARBITRATION
     max_time: float = 300.0  # s
     dt: float = 0.05  # control period, s
     substeps: int = 4  # physics steps per control period

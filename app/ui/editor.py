@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import viser
 
-from app.model import ACTIVATIONS, NetworkError, OUTPUT_FUNCTIONS
+from app.model import ACTIVATIONS, OUTPUT_FUNCTIONS, NetworkError
 from app.runtime import Runtime, edits
 
 from .network_view import to_layout

@@ -17,6 +17,7 @@ import numpy as np
 import viser
 
 from app.model import NetworkError, Problem, dump_network, parse_json, parse_network
+from app.model.constants import ARBITRATIONS, SPEED_FACTOR_RANGE
 from app.runtime import Runtime, Snapshot, edits
 from app.sim.scenarios import SCENARIOS
 from app.sim.terrain import DIFFICULTIES
@@ -116,10 +117,10 @@ class LiveView:
             difficulty = gui.add_dropdown("Difficulty", tuple(DIFFICULTIES), initial_value=snap.difficulty)
             gui.add_button("Reset").on_click(lambda event: self._command(event.client, lambda: self.runtime.reset(
                 seed=int(seed.value), scenario=scenario.value, difficulty=difficulty.value)))
-            speed = gui.add_slider("Speed factor", min=0.1, max=10.0, step=0.1, initial_value=snap.speed_factor)
+            speed = gui.add_slider("Speed factor", min=SPEED_FACTOR_RANGE[0], max=SPEED_FACTOR_RANGE[1], step=0.1, initial_value=snap.speed_factor)
             speed.on_update(lambda event: self._command(
                 event.client, lambda: self.runtime.settings(speed_factor=float(speed.value))))
-            arb = gui.add_dropdown("Arbitration", ("fusion", "priority"), initial_value=snap.arbitration)
+            arb = gui.add_dropdown("Arbitration", ARBITRATIONS, initial_value=snap.arbitration)
             arb.on_update(lambda event: self._command(
                 event.client, lambda: self.runtime.settings(arbitration=arb.value)))
         # Shown values follow the runtime (a REST call may change them too).
