@@ -19,8 +19,8 @@ import pytest
 from fastapi.testclient import TestClient
 
 from app.api.app import create_app
-from app.model import load_network
-from app.runtime import Runtime
+from app.model import Unit, load_network
+from app.runtime import Runtime, edits
 
 NETWORKS = Path(__file__).resolve().parent.parent / "networks"
 
@@ -66,7 +66,7 @@ def test_every_endpoint(client, runtime):
     assert "extra" not in [u["id"] for u in export(client)[0]["units"]]
     frag = {"behaviors": [{"id": "b9", "level": 3}], "groups": [{"id": "g9", "behavior": "b9"}],
             "units": [{"id": "g9.0", "group": "g9"}], "links": [{"source": "speed", "target": "g9.0", "weight": 1}]}
-    assert rev(client.post("/api/behaviors", json=frag)) == (200, 11)
+    assert rev(client.post("/api/behaviors", json={"fragment": frag})) == (200, 11)
     data, etag = export(client)
     assert rev(client.put("/api/network", json=data, headers={"If-Match": etag})) == (200, 12)
     assert client.get("/api/schema").json()["title"].startswith("finegrain")
@@ -109,7 +109,7 @@ def test_adding_pursue_goal_from_the_template_to_level_1():
     ("post", "/api/units", {"id": "x", "update_on": ["nope"]}, "units[*].update_on[0]"),
     ("post", "/api/links", {"source": "speed", "target": "length.0", "weight": 1}, "links[*].target"),
     ("post", "/api/links", {"source": "speed", "target": "movement", "weight": "1"}, "body.weight"),
-    ("patch", "/api/units/speed", {"output": {"fn": "linear", "gian": 1}}, "units[*].output.gian"),
+    ("patch", "/api/units/speed", {"output": {"fn": "linear", "gian": 1}}, "body.output.gian"),
     ("patch", "/api/links/speed/nope", {"weight": 1}, None),
     ("put", "/api/network", {"format": "finegrain.network", "version": 2, "units": [], "links": []}, "version"),
     ("put", "/api/sim/settings", {"speed_factor": 50}, "body.speed_factor"),
@@ -157,7 +157,7 @@ def test_an_edit_while_running_keeps_other_units_state_and_the_world(runtime):
     runtime.pause()
     s1 = runtime.snapshot()
     assert s1.tick > 0
-    runtime.edit(lambda net: __import__("app.runtime.edits", fromlist=["add"]).add(net, "units", {"id": "probe"}))
+    runtime.apply(edits.AddUnit(unit=Unit(id="probe")))
     s2 = runtime.snapshot()
     assert s2.revision == s1.revision + 1 and s2.tick == s1.tick and s2.pose == s1.pose
     i1 = {u: k for k, u in enumerate(s1.unit_ids)}

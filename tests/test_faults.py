@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from app.engine import Engine
-from app.model import load_network, validate_network
-from app.runtime import Runtime, edits
+from app.model import load_network, merge_fragment, validate_network
+from app.runtime import Runtime
 
 from .strategies import networks
 
@@ -45,7 +45,7 @@ FEEDING_ITSELF = {
 
 
 def test_a_network_that_feeds_itself_saturates_and_the_runtime_keeps_running():
-    grown = edits.add_fragment(load_network(ROOT / "networks" / "paper.json"), FEEDING_ITSELF)
+    grown = merge_fragment(load_network(ROOT / "networks" / "paper.json"), {"format": "finegrain.fragment", "version": 1, **FEEDING_ITSELF})
     rt = Runtime(grown, playing=True, speed_factor=10.0).start()
     try:
         ticks = rt.ticks_run

@@ -21,9 +21,10 @@ from app.api.app import create_app
 from app.api.gate import viser_gate
 from app.api.security import Access
 from app.bench.clients import free_port, viser_browser
-from app.model import NetworkStore, backup_of, load_network
+from app.model import NetworkStore, Unit, backup_of, load_network
 from app.runtime import Runtime
 from app.runtime.autosave import Autosaver
+from app.runtime.edits import AddUnit
 
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "networks" / "paper.json"
@@ -119,8 +120,7 @@ def test_autosave_every_few_changes_and_at_stop(runtime, tmp_path):
     saver = Autosaver(runtime, "autosave/paper.json", every=3, poll_s=0.05).start()
     path = tmp_path / "autosave" / "paper.json"
     for k in range(3):
-        runtime.edit(lambda net, k=k: __import__("app.runtime", fromlist=["edits"]).edits.add(
-            net, "units", {"id": f"extra{k}"}))
+        runtime.apply(AddUnit(unit=Unit(id=f"extra{k}")))
     deadline = time.monotonic() + 5
     while not path.exists() and time.monotonic() < deadline:
         time.sleep(0.05)

@@ -43,11 +43,20 @@ def _short(value: Any) -> str:
 
 def problems_from_validation_error(err: ValidationError) -> list[Problem]:
     """Turn pydantic's errors into problems with file paths and the offending value."""
+    return problems_from_errors(err.errors(), lambda loc: error_path(loc))
+
+
+def problems_from_errors(errors: Any, path_of: Callable[[tuple[Any, ...]], str]) -> list[Problem]:
+    """pydantic's error dicts as problems; ``path_of`` turns a location into a path. A network's rule
+    violations keep their own paths, below the path of the network they are about."""
     problems: list[Problem] = []
-    for e in err.errors():
+    for e in errors:
+        loc = tuple(e["loc"])
         cause = (e.get("ctx") or {}).get("error")
         if isinstance(cause, NetworkRuleViolation):
-            problems.extend(cause.problems)
+            where = path_of(loc) if loc else ""
+            where = "" if where in ("", "body") else where + "."
+            problems.extend(Problem(where + p.path, p.message) for p in cause.problems)
             continue
         kind = e["type"]
         if kind == "extra_forbidden":
@@ -56,7 +65,7 @@ def problems_from_validation_error(err: ValidationError) -> list[Problem]:
             msg = "required field is missing"
         else:
             msg = f"{e['msg']} (got {_short(e.get('input'))})"
-        problems.append(Problem(error_path(tuple(e["loc"])), msg))
+        problems.append(Problem(path_of(loc), msg))
     return problems
 
 

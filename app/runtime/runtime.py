@@ -6,10 +6,11 @@ thread between control ticks, and its result (or the error it raised) is
 handed back. What they read is ``snapshot()``: an immutable ``Snapshot``
 published after every tick and every command.
 
-Edits recompile the engine with the state of every unit that still exists
-and never restart the world; each accepted change of the network (an edit,
-an import, an undo or a redo) increments ``revision``. A failed edit changes
-nothing. Undo and redo walk a log of earlier networks.
+Edits (typed data, ``edits.Edit``) recompile the engine with the state of
+every unit that still exists and never restart the world; each accepted change
+of the network (an edit or a batch of them, an import, an undo or a redo)
+increments ``revision``. A failed edit changes nothing. Undo and redo walk a log
+of the changes themselves (``undo.UndoLog``), each with a one-line description.
 """
 
 from __future__ import annotations
@@ -18,24 +19,24 @@ import math
 import queue
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import Future
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from app.model import Network, NetworkStore, network_to_data
+from app.model import Network, NetworkStore, network_to_data, validate_network
 from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, SPEED_FACTOR_RANGE
 from app.sim.episode import Episode, EpisodeSettings
 from app.sim.scenarios import world_problems
 from app.sim.terrain import Terrain
 
-from . import edits
+from .edits import BaseEdit, EditError, apply_edits, describe
+from .undo import Entry, UndoLog, difference
 
 SPEED_FACTORS = SPEED_FACTOR_RANGE
 _MAX_CATCH_UP = 10  # ticks run at once when the loop falls behind; beyond that, time is dropped
-_UNDO_DEPTH = 200
 
 
 class PreconditionFailed(Exception):
@@ -113,8 +114,7 @@ class Runtime:
         self._speed = speed_factor
         self._playing = playing
         self._revision = 0
-        self._undo: list[Network] = []
-        self._redo: list[Network] = []
+        self._log = UndoLog()
         self._episode = Episode(network, self._settings, strict=False)
         self._episode.reset(seed)
         self._refresh_structure()
@@ -162,39 +162,54 @@ class Runtime:
         self._queue.put((fn, fut))
         return fut.result(timeout)
 
-    def edit(self, change: Callable[[Network], Network], expected_revision: int | None = None) -> int:
-        """Apply ``change`` (one of ``edits``) to the running network; return the new revision."""
+    def apply(self, edit: BaseEdit | Sequence[BaseEdit], expected_revision: int | None = None) -> int:
+        """Apply one edit, or a batch atomically (all or none, one revision); return the new revision.
+
+        Raises ``EditError`` (names something missing), ``NetworkError`` (the result would be invalid) or
+        ``PreconditionFailed`` (``expected_revision`` is stale); then nothing changed."""
+        batch = [edit] if isinstance(edit, BaseEdit) else list(edit)
+        if not batch:
+            raise ValueError("no edits to apply")
+
         def run() -> int:
             if expected_revision is not None and expected_revision != self._revision:
                 raise PreconditionFailed(f"the network is at revision {self._revision}, not {expected_revision}")
-            new = change(self._network)  # raises: nothing changed
-            self._undo.append(self._install(new))
-            del self._undo[:-_UNDO_DEPTH]
-            self._redo.clear()
+            old = network_to_data(self._network)
+            new_net, new = apply_edits(self._network, batch, old)  # raises: nothing changed
+            self._install(new_net)
+            self._log.record(Entry(describe(batch), tuple(e.op for e in batch),
+                                   difference(old, new)))
             return self._revision
         return self._call(run)
 
-    def _install(self, new: Network) -> Network:
-        """Run ``new`` from now on (state carried over); return the network it replaced."""
+    def _install(self, new: Network) -> None:
+        """Run ``new`` from now on (state carried over)."""
         self._episode.replace_network(new)  # raises before anything changed
         self._refresh_structure()
-        previous, self._network = self._network, new
+        self._network = new
         self._revision += 1
         self._publish()
-        return previous
 
     def undo(self) -> int:
-        return self._call(lambda: self._move(self._undo, self._redo, "undo"))
+        return self._call(lambda: self._move(self._log.undo, self._log.redo, "undo"))
 
     def redo(self) -> int:
-        return self._call(lambda: self._move(self._redo, self._undo, "redo"))
+        return self._call(lambda: self._move(self._log.redo, self._log.undo, "redo"))
 
-    def _move(self, source: list[Network], dest: list[Network], what: str) -> int:
-        """Install the last network of ``source``; the one it replaces goes onto ``dest``."""
+    def _move(self, source: list[Entry], dest: list[Entry], what: str) -> int:
+        """Undo (or redo) the last entry of ``source``; it goes onto ``dest``."""
         if not source:
-            raise edits.EditError(f"nothing to {what}")
-        dest.append(self._install(source.pop()))
+            raise EditError(f"nothing to {what}")
+        entry = source[-1]
+        data = network_to_data(self._network)
+        data = entry.change.backward(data) if what == "undo" else entry.change.forward(data)
+        self._install(validate_network(data))
+        dest.append(source.pop())
         return self._revision
+
+    def history(self, last: int | None = None) -> dict[str, Any]:
+        """The undo log, newest first: ``{"undo": [{"text", "ops"}], "redo": [...], "bytes"}``."""
+        return self._call(lambda: {**self._log.history(last), "bytes": self._log.bytes})
 
     def play(self) -> None:
         self._call(lambda: self._set_playing(True))

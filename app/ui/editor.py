@@ -8,8 +8,10 @@ that browser with the paths of what is wrong. Nothing here touches the engine.
 from __future__ import annotations
 
 import viser
+from pydantic import ValidationError
 
-from app.model import ACTIVATIONS, OUTPUT_FUNCTIONS, NetworkError
+from app.model import ACTIVATIONS, OUTPUT_FUNCTIONS, Group, Link, NetworkError, Unit
+from app.model.io import problems_from_validation_error
 from app.runtime import Runtime, edits
 
 from .network_view import to_layout
@@ -18,6 +20,8 @@ from .network_view import to_layout
 def notify_refused(client: viser.ClientHandle | None, what: str, exc: Exception) -> None:
     if client is None:
         return
+    if isinstance(exc, ValidationError):  # a form's field the edit model refused
+        exc = NetworkError(problems_from_validation_error(exc))
     body = "\n".join(exc.lines()[:8]) if isinstance(exc, NetworkError) else str(exc)
     client.add_notification(title=f"{what}: refused, nothing changed", body=body, color="red", auto_close_seconds=8.0)
 
@@ -98,24 +102,25 @@ class ClientEditor:
             unit["output"] = _output_fn(self.output.value, float(self.param.value))
         if self.position is not None:
             unit["position"] = self.position
-        self._edit(f"unit {unit['id']!r}", lambda net: edits.add(net, "units", unit))
+        self._edit(f"unit {unit['id']!r}", lambda: edits.AddUnit(unit=Unit.model_validate(unit)))
 
     def add_link(self) -> None:
         link = {"source": self.source.value.strip(), "target": self.target.value.strip(),
                 "weight": float(self.weight.value)}
-        self._edit(f"link {link['source']} -> {link['target']}", lambda net: edits.add(net, "links", link))
+        self._edit(f"link {link['source']} -> {link['target']}", lambda: edits.AddLink(link=Link.model_validate(link)))
 
     def set_link_weight(self) -> None:
         s, t, w = self.source.value.strip(), self.target.value.strip(), float(self.weight.value)
-        self._edit(f"link {s} -> {t}", lambda net: edits.patch_link(net, s, t, {"weight": w}))
+        self._edit(f"link {s} -> {t}", lambda: edits.PatchLink(source=s, target=t, weight=w))
 
     def delete_link(self) -> None:
         s, t = self.source.value.strip(), self.target.value.strip()
-        self._edit(f"link {s} -> {t}", lambda net: edits.delete_link(net, s, t))
+        self._edit(f"link {s} -> {t}", lambda: edits.DeleteLink(source=s, target=t))
 
-    def _edit(self, what: str, change) -> None:
+    def _edit(self, what: str, build) -> None:
+        """Build the edit from the form (a bad field is refused like a bad edit) and apply it."""
         try:
-            self.runtime.edit(change)
+            self.runtime.apply(build())
         except (LookupError, ValueError) as exc:  # NetworkError is a ValueError: nothing changed
             notify_refused(self.client, what, exc)
 
@@ -124,20 +129,20 @@ class ClientEditor:
         uid, out = self.selected_id, _output_fn(self.new_output.value, float(self.gain.value))
         if uid is None:
             return
-        self._edit(f"unit {uid!r}", lambda net: edits.patch_unit(net, uid, {"output": out}))
+        self._edit(f"unit {uid!r}", lambda: edits.PatchUnit.model_validate({"unit": uid, "output": out}))
 
     def set_activation(self) -> None:
         uid, fn = self.selected_id, self.new_activation.value
         if uid is not None:
-            self._edit(f"unit {uid!r}", lambda net: edits.patch_unit(net, uid, {"activation": fn}))
+            self._edit(f"unit {uid!r}", lambda: edits.PatchUnit(unit=uid, activation=fn))
 
     def delete_unit(self) -> None:
         uid = self.selected_id
         if uid is not None:
-            self._edit(f"unit {uid!r}", lambda net: edits.delete_unit(net, uid))
+            self._edit(f"unit {uid!r}", lambda: edits.DeleteUnit(id=uid))
 
     def add_group(self) -> None:
         group = {"id": self.group_id.value.strip()}
         if self.group_label.value.strip():
             group["label"] = self.group_label.value.strip()
-        self._edit(f"group {group['id']!r}", lambda net: edits.add(net, "groups", group))
+        self._edit(f"group {group['id']!r}", lambda: edits.AddGroup(group=Group.model_validate(group)))

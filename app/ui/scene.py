@@ -134,7 +134,7 @@ class LiveView:
             redo.on_click(lambda event: self._command(event.client, self.runtime.redo))
             add_goal = gui.add_button("Add PURSUE GOAL")
             add_goal.on_click(lambda event: self._command(
-                event.client, lambda: self.runtime.edit(lambda net: edits.add_template(net, "pursue_goal", {}))))
+                event.client, lambda: self.runtime.apply(edits.AddBehavior(template="pursue_goal"))))
             export = gui.add_button("Export network JSON")
             export.on_click(self._export)
             save_name = gui.add_text("Save as", initial_value=f"{self.runtime.snapshot().network.name or 'mine'}.json",
@@ -184,7 +184,7 @@ class LiveView:
             return
         try:
             net = parse_network(upload.content)
-            self.runtime.edit(lambda _: net)
+            self.runtime.apply(edits.ReplaceNetwork(network=net))
         except NetworkError as exc:
             notify_refused(event.client, f"{upload.name} was not imported", exc)
 
@@ -197,8 +197,8 @@ class LiveView:
             if not isinstance(data, dict):
                 raise NetworkError([Problem("", "a fragment must be a JSON object")])
             data = {k: v for k, v in data.items() if k not in ("format", "version")}
-            self.runtime.edit(lambda net: edits.add_fragment(net, data))
-        except (NetworkError, ValueError) as exc:
+            self.runtime.apply(edits.AddBehavior(fragment=edits.FragmentObjects.model_validate(data)))
+        except ValueError as exc:  # NetworkError, or the fragment's objects refused (pydantic)
             notify_refused(event.client, f"{upload.name} was not added", exc)
 
     def _sync_behaviors(self, snap: Snapshot) -> None:
@@ -213,8 +213,8 @@ class LiveView:
         with self._behaviors_folder:
             for b in snap.network.behaviors:
                 box = self.server.gui.add_checkbox(f"{b.label or b.id} (level {b.level})", initial_value=b.enabled)
-                box.on_update(lambda event, bid=b.id, box=box: self._command(event.client, lambda: self.runtime.edit(
-                    lambda net: edits.patch_behavior(net, bid, {"enabled": bool(box.value)}))))
+                box.on_update(lambda event, bid=b.id, box=box: self._command(event.client, lambda: self.runtime.apply(
+                    edits.SetEnabled(behavior=bid, enabled=bool(box.value)))))
                 self._behavior_boxes[b.id] = box
 
     def _sync_run_fields(self, snap: Snapshot) -> None:
@@ -254,8 +254,8 @@ class LiveView:
         self.network.preview_move(index, (world[0], world[1]))
         if phase == "end":
             uid, pos = snap.unit_ids[index], to_layout(world)
-            self._command(client, lambda: self.runtime.edit(
-                lambda net: edits.patch_unit(net, uid, {"position": pos})))
+            self._command(client, lambda: self.runtime.apply(
+                edits.PatchUnit(unit=uid, position=list(pos))))
 
     def _inspect(self, snap: Snapshot, uid: str) -> str:
         net = snap.network

@@ -1,0 +1,46 @@
+"""The running network as a whole: export, import, save, its JSON Schema."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+from fastapi.responses import JSONResponse
+
+from app.model import network_json_schema, parse_network
+from app.runtime.edits import ReplaceNetwork
+
+from ..deps import IfMatch, RuntimeDep
+from .models import Revision, SaveBody, Saved
+
+router = APIRouter(prefix="/api", tags=["network"])
+
+# PUT reads the body itself so that a file's errors keep the file's paths (``units[3].id``) and older format
+# versions are upgraded, as when a file is loaded; the schema still names the model.
+_NETWORK_BODY = {"requestBody": {"required": True, "content": {
+    "application/json": {"schema": {"$ref": "#/components/schemas/Network"}}}}}
+
+
+@router.get("/network", summary="The running network (the export), with ETag: its revision")
+def get_network(runtime: RuntimeDep) -> JSONResponse:
+    data, rev = runtime.export()
+    return JSONResponse(data, headers={"ETag": f'"{rev}"'})
+
+
+@router.put("/network", response_model=Revision, summary="Replace the running network (import)",
+            openapi_extra=_NETWORK_BODY)
+async def put_network(request: Request, runtime: RuntimeDep, expected: IfMatch) -> Revision:
+    network = parse_network(await request.body())
+    return Revision(revision=runtime.apply(ReplaceNetwork(network=network), expected))
+
+
+@router.post("/network/save", response_model=Saved,
+             summary="Save the running network under the networks folder (atomic; the old file kept as .bak)")
+def save_network(body: SaveBody, runtime: RuntimeDep):
+    try:
+        return runtime.save(body.path)
+    except OSError as exc:  # the disk refused (full, read-only): the old file is as it was
+        return JSONResponse(status_code=507, content={"detail": [{"path": "", "message": f"not saved: {exc}"}]})
+
+
+@router.get("/schema", summary="The JSON Schema of network format v1")
+def schema() -> dict:
+    return network_json_schema()
