@@ -15,7 +15,7 @@ from typing import Sequence
 
 from app.model import Frames, NetworkError, dump_json_schema, load_network, parse_json, validate_model
 from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION
-from app.resources import static_dir
+from app.resources import default_network, saves_dir, static_dir
 
 SCHEMA_PATH = static_dir() / "network.schema.json"
 
@@ -335,7 +335,7 @@ def build_parser() -> argparse.ArgumentParser:
     n.set_defaults(run=cmd_networks)
 
     def episode_flags(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--network", default="networks/paper.json")
+        p.add_argument("--network", default=str(default_network()), help="default: the shipped paper.json")
         p.add_argument("--scenario", default="random", help="a named scenario (default: random terrain)")
         p.add_argument("--difficulty", default="default", help="easy, default or hard")
         p.add_argument("--max-time", type=float, default=300.0, help="seconds of simulated time")
@@ -365,15 +365,16 @@ def build_parser() -> argparse.ArgumentParser:
     w.set_defaults(run=cmd_sweep)
 
     sv = sub.add_parser("serve", help="the live server: runtime, viser UI and REST API")
-    sv.add_argument("--network", default="networks/paper.json")
+    sv.add_argument("--network", default=str(default_network()), help="default: the shipped paper.json")
     sv.add_argument("--seed", type=int, default=0)
     sv.add_argument("--scenario", default="random")
     sv.add_argument("--difficulty", default="default")
     sv.add_argument("--host", default="127.0.0.1", help="both servers listen here (default: this machine only)")
     sv.add_argument("--port", type=int, default=8000, help="REST API and landing page")
     sv.add_argument("--viser-port", type=int, default=8080, help="the viser UI")
-    sv.add_argument("--networks-dir", default="networks",
-                    help="the folder saves go to (POST /api/network/save, the UI's Save); autosaves go to its autosave/")
+    sv.add_argument("--networks-dir", default=str(saves_dir()),
+                    help="the folder saves go to (POST /api/network/save, the UI's Save); autosaves go to its "
+                         "autosave/ (default: ./networks if there is one, else ~/.local/share/finegrain/networks)")
     sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
     sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
     sv.add_argument("--allowed-host", action="append", default=[],

@@ -1,0 +1,68 @@
+"""The package as pip installs it: every subpackage listed, static/ and networks/ inside, serve from anywhere."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+import tomllib
+import urllib.request
+from pathlib import Path
+
+import pytest
+
+from app.bench.clients import free_port
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_pyproject_lists_every_package_of_app():
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "app").rglob("__init__.py")}
+    listed = set(config["packages"])
+    assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
+    for package, folder in config["package-dir"].items():
+        assert package in listed and (ROOT / folder).is_dir()
+
+
+def _get(url: str) -> tuple[int, bytes]:
+    with urllib.request.urlopen(url, timeout=10) as r:
+        return r.status, r.read()
+
+
+@pytest.mark.slow
+def test_a_wheel_installed_elsewhere_serves_the_page_the_docs_and_the_default_network(tmp_path):
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(tmp_path / "whl")],
+                   check=True, cwd=tmp_path)
+    wheel = next((tmp_path / "whl").glob("finegrain-*.whl"))
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+                   check=True)
+    assert (target / "app" / "_data" / "networks" / "paper.json").is_file()
+    env = {**os.environ, "PYTHONPATH": str(target), "XDG_DATA_HOME": str(tmp_path / "data")}
+    port, ui_port = free_port(), free_port()
+    # From /: nothing of the checkout is on the path or in the current folder.
+    proc = subprocess.Popen([str(target / "bin" / "finegrain"), "serve", "--port", str(port), "--viser-port",
+                             str(ui_port)], cwd="/", env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        base = f"http://127.0.0.1:{port}"
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                status, page = _get(base + "/")
+                break
+            except OSError:
+                assert proc.poll() is None and time.monotonic() < deadline, proc.stdout.read().decode()
+                time.sleep(0.3)
+        assert status == 200 and b"finegrain" in page.lower()
+        assert _get(base + "/docs")[0] == 200
+        network = json.loads(_get(base + "/api/network")[1])
+        shipped = json.loads((ROOT / "networks" / "paper.json").read_text())
+        assert network == shipped
+    finally:
+        proc.terminate()
+        out = proc.communicate(timeout=10)[0].decode()
+    # With no ./networks, saves and autosaves go to the user's data folder, not into site-packages.
+    assert str(tmp_path / "data" / "finegrain" / "networks" / "autosave" / "paper.json") in out, out
