@@ -42,7 +42,7 @@ def _answer(status: int, problems: list[tuple[str, str]], headers: dict[str, str
 def allowed_methods(app: FastAPI, path: str) -> list[str]:
     """The methods of the routes that match ``path`` (``app.state.routes``: every router's routes)."""
     return sorted({m for r in app.state.routes if isinstance(r, APIRoute) and r.include_in_schema
-                   and r.path_regex.match(path) for m in r.methods})
+                   and r.path_regex.match(path) for m in (r.methods or ())})
 
 
 def _body_path(loc: tuple[Any, ...]) -> str:

@@ -40,9 +40,12 @@ class Body(BaseModel):
 
 
 class BaseEdit(Body):
-    """One change of the network, as data."""
+    """One change of the network, as data; each subclass has an ``op`` literal, its tag in the union."""
 
-    op: str
+    @property
+    def op_name(self) -> str:
+        """The edit's ``op``."""
+        return getattr(self, "op")
 
     def apply_to(self, data: Data) -> None:
         """Change the network's plain data in place (validated by the caller)."""

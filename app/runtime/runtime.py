@@ -177,7 +177,7 @@ class Runtime:
             old = network_to_data(self._network)
             new_net, new = apply_edits(self._network, batch, old)  # raises: nothing changed
             self._install(new_net)
-            self._log.record(Entry(describe(batch), tuple(e.op for e in batch),
+            self._log.record(Entry(describe(batch), tuple(e.op_name for e in batch),
                                    difference(old, new)))
             return self._revision
         return self._call(run)
