@@ -238,18 +238,17 @@ def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):
 
 def _screen(page, api: int, unit_id: str) -> tuple[float, float]:
     """Where a unit's circle is on the page, from the camera the UI sets on connect (top-down, 30 degrees)."""
-    import math
-
     from app.model import parse_network
-    from app.ui.network_view import layout
+    from app.ui.layout import FIELD_M, layout, top_view
 
     net = parse_network(json.dumps(_network(api)))
     x, y = layout(net)[net.unit_index()[unit_id]]
     box = page.locator("canvas").first.bounding_box()
-    h = 100.0  # the terrain's size: the camera is at (127, h / 2, 2.8 h) looking down
-    half = 2.8 * h * math.tan(math.radians(15))
-    return (box["x"] + box["width"] / 2 + (x - 127.0) / (half * box["width"] / box["height"]) * box["width"] / 2,
-            box["y"] + box["height"] / 2 - (y - h / 2) / half * box["height"] / 2)
+    view = top_view((FIELD_M, FIELD_M))  # the terrain's size (every scenario's)
+    cx, cy, _ = view.look_at
+    half = view.half_height_m()
+    return (box["x"] + box["width"] / 2 + (x - cx) / (half * box["width"] / box["height"]) * box["width"] / 2,
+            box["y"] + box["height"] / 2 - (y - cy) / half * box["height"] / 2)
 
 
 def test_each_browser_has_its_own_selection_and_unit_history(pw, page, server):

@@ -10,11 +10,15 @@ import msgspec
 import viser
 import websockets
 
-# viser counts a client as connected (and runs the UI's per-browser setup) after its first camera message.
+from app.ui.layout import FIELD_M, top_view
+
+# viser counts a client as connected (and runs the UI's per-browser setup) after its first camera message:
+# the camera the UI gives a browser on the usual field.
+_VIEW = top_view((FIELD_M, FIELD_M))
 CAMERA = msgspec.msgpack.encode({
-    "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": (127.0, 50.0, 280.0), "fov": 0.52,
-    "near": 0.01, "far": 1000.0, "image_height": 800, "image_width": 1400, "look_at": (127.0, 50.0, 0.0),
-    "up_direction": (0.0, 1.0, 0.0)})
+    "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": _VIEW.position, "fov": _VIEW.fov,
+    "near": 0.01, "far": 1000.0, "image_height": 800, "image_width": 1400, "look_at": _VIEW.look_at,
+    "up_direction": _VIEW.up_direction})
 
 
 def free_port() -> int:

@@ -1,7 +1,8 @@
 """The one thread that owns the engine and the world: commands in, immutable snapshots out."""
 
 from . import edits
+from .choices import RunChoices
 from .edits import EditError
 from .runtime import PreconditionFailed, Runtime, SettingsError, Snapshot
 
-__all__ = ["EditError", "PreconditionFailed", "Runtime", "SettingsError", "Snapshot", "edits"]
+__all__ = ["EditError", "PreconditionFailed", "RunChoices", "Runtime", "SettingsError", "Snapshot", "edits"]

@@ -32,6 +32,7 @@ from app.sim.scenarios import world_problems
 from app.sim.terrain import Terrain
 
 from . import edits
+from .choices import RUN_CHOICES, RunChoices
 
 SPEED_FACTORS = SPEED_FACTOR_RANGE
 _MAX_CATCH_UP = 10  # ticks run at once when the loop falls behind; beyond that, time is dropped
@@ -152,6 +153,10 @@ class Runtime:
     def network(self) -> tuple[Network, int]:
         """The running network and its revision (read together, in the runtime's thread)."""
         return self._call(lambda: (self._network, self._revision))
+
+    def choices(self) -> RunChoices:
+        """The scenarios, difficulties and arbitrations a run can be set to, and its speed factor range."""
+        return RUN_CHOICES
 
     # --- commands ---------------------------------------------------------------------------
 

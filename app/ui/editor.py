@@ -1,4 +1,5 @@
-"""Per-browser editing forms: add a unit where the user clicked, add a link by clicking two units.
+"""Per-browser editing forms: add a unit where the user clicked, add a link by clicking two units, move a unit
+by dragging it.
 
 Each browser has its own forms and its own picks (viser's ``client.gui``);
 every change goes to the runtime as an edit, and a refused edit is shown to
@@ -7,19 +8,15 @@ that browser with the paths of what is wrong. Nothing here touches the engine.
 
 from __future__ import annotations
 
+import threading
+
 import viser
 
-from app.model import ACTIVATIONS, OUTPUT_FUNCTIONS, NetworkError
+from app.model import ACTIVATIONS, OUTPUT_FUNCTIONS
 from app.runtime import Runtime, edits
 
-from .network_view import to_layout
-
-
-def notify_refused(client: viser.ClientHandle | None, what: str, exc: Exception) -> None:
-    if client is None:
-        return
-    body = "\n".join(exc.lines()[:8]) if isinstance(exc, NetworkError) else str(exc)
-    client.add_notification(title=f"{what}: refused, nothing changed", body=body, color="red", auto_close_seconds=8.0)
+from .commands import send
+from .layout import to_layout
 
 
 def _output_fn(fn: str, x: float) -> dict:
@@ -114,10 +111,7 @@ class ClientEditor:
         self._edit(f"link {s} -> {t}", lambda net: edits.delete_link(net, s, t))
 
     def _edit(self, what: str, change) -> None:
-        try:
-            self.runtime.edit(change)
-        except (LookupError, ValueError) as exc:  # NetworkError is a ValueError: nothing changed
-            notify_refused(self.client, what, exc)
+        send(self.client, lambda: self.runtime.edit(change), what)
 
     def set_output(self) -> None:
         """Replace the selected unit's output function (its main parameter from the number field)."""
@@ -136,8 +130,40 @@ class ClientEditor:
         if uid is not None:
             self._edit(f"unit {uid!r}", lambda net: edits.delete_unit(net, uid))
 
+    def move_unit(self, uid: str, world_xy) -> None:
+        """A dragged unit released at ``world_xy``: its ``position`` is edited (one undoable edit)."""
+        pos = to_layout(world_xy)
+        self._edit(f"unit {uid!r}", lambda net: edits.patch_unit(net, uid, {"position": pos}))
+
     def add_group(self) -> None:
         group = {"id": self.group_id.value.strip()}
         if self.group_label.value.strip():
             group["label"] = self.group_label.value.strip()
         self._edit(f"group {group['id']!r}", lambda net: edits.add(net, "groups", group))
+
+
+class Editors:
+    """The forms of every connected browser, by client id; dropped when the browser leaves."""
+
+    def __init__(self, runtime: Runtime):
+        self.runtime = runtime
+        self._lock = threading.Lock()  # connects and leaves come from viser's threads
+        self._editors: dict[int, ClientEditor] = {}
+
+    def connect(self, client: viser.ClientHandle) -> None:
+        editor = ClientEditor(client, self.runtime)
+        with self._lock:
+            self._editors[client.client_id] = editor
+
+    def disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            self._editors.pop(client.client_id, None)
+
+    def of(self, client_id: int) -> ClientEditor | None:
+        """The forms of browser ``client_id``, None once it left."""
+        with self._lock:
+            return self._editors.get(client_id)
+
+    def client_state_count(self) -> int:
+        with self._lock:
+            return len(self._editors)

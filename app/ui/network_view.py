@@ -1,7 +1,7 @@
 """The network in the viser scene: activation circles, links, tags in flight, group labels.
 
-Laid out beside the terrain, by each unit's ``position`` (units without one
-get a row per group, in order, as in the paper's figures). Each unit is an
+Laid out beside the field by ``layout`` (each unit's ``position``; units
+without one get a row per group, in order). Each unit is an
 activation circle whose diameter shows |output|: a filled disc when the
 output is positive, an open ring when it is negative. Discs and rings are
 two batched meshes whose per-instance scales are updated each frame; links
@@ -20,10 +20,11 @@ import viser
 from app.model import Network
 from app.runtime import Snapshot
 
-ORIGIN = np.array([152.0, 8.0])  # world position of layout (0, 0): right of the 100 m field
-SCALE = 6.0  # metres per layout unit
+from .layout import SCALE, layout
+
 RADIUS = 0.45  # layout units: the circle of |output| = 1
-POSITIVE, NEGATIVE, OUTLINE, GATED, WINNER = (30, 110, 220), (220, 60, 40), (170, 170, 170), (120, 60, 160), (230, 170, 0)
+POSITIVE, NEGATIVE, OUTLINE = (30, 110, 220), (220, 60, 40), (170, 170, 170)
+GATED, WINNER = (120, 60, 160), (230, 170, 0)
 LINK_POS, LINK_NEG, LINK_BACK = np.array([40, 150, 70]), np.array([200, 70, 60]), np.array([150, 90, 200])
 TAG_COLORS = [(230, 120, 0), (0, 160, 200), (200, 0, 120), (110, 170, 0), (120, 80, 220), (0, 120, 120)]
 
@@ -46,29 +47,6 @@ def _ring(inner: float = 0.78, segments: int = 32) -> tuple[np.ndarray, np.ndarr
     return v, np.array(f, dtype=np.uint32)
 
 
-def to_layout(world_xy) -> list[float]:
-    """A world position in the scene as a unit's ``position`` (layout units)."""
-    return [round((world_xy[0] - ORIGIN[0]) / SCALE, 2), round((world_xy[1] - ORIGIN[1]) / SCALE, 2)]
-
-
-def layout(net: Network) -> np.ndarray:
-    """World (x, y) of every unit: its ``position``, else a row per group in order."""
-    pos = np.zeros((len(net.units), 2))
-    rows: dict[str | None, int] = {}
-    counts: dict[str | None, int] = {}
-    known = [u.position for u in net.units if u.position is not None]
-    top = max((p[1] for p in known), default=-1.0) + 1.5
-    for i, u in enumerate(net.units):
-        if u.position is not None:
-            pos[i] = u.position
-            continue
-        row = rows.setdefault(u.group, len(rows))
-        k = counts.get(u.group, 0)
-        counts[u.group] = k + 1
-        pos[i] = (k - 7.0, top + 1.2 * row)
-    return ORIGIN + SCALE * pos
-
-
 class NetworkView:
     """Draws the network part of each snapshot. Called from the UI's one writer thread."""
 
@@ -78,6 +56,7 @@ class NetworkView:
         self._moves: dict[int, tuple[float, float]] = {}  # unit index -> world (x, y) while being dragged
         self._network: Network | None = None
         self._handles: list = []
+        self._legend: viser.GuiMarkdownHandle | None = None
         self.positions = np.zeros((0, 2))
         self.tag_names: list[str] = []
 
@@ -86,6 +65,14 @@ class NetworkView:
             h.remove()
         self._handles = []
 
+    def shows(self, network: Network) -> bool:
+        """Whether the scene shows ``network`` (the very object: each revision is a new one)."""
+        return network is self._network
+
+    def add_legend(self) -> None:
+        """Place the legend (colors, tags in flight) here in the shared panel; it follows each new network."""
+        self._legend = self.server.gui.add_markdown(self.legend() if self._network is not None else "")
+
     def rebuild(self, snap: Snapshot) -> None:
         """Lay out and create the nodes for a new network (an edit, an import, an undo)."""
         self._clear()
@@ -93,6 +80,9 @@ class NetworkView:
         self._network = net
         scene = self.server.scene
         self.positions = layout(net)
+        self.tag_names = sorted({u.emitted_tag for u in net.units if u.is_input})
+        if self._legend is not None:
+            self._legend.content = self.legend()
         self._index = net.unit_index()
         n = len(net.units)
         self._wta_groups = {}
@@ -136,9 +126,9 @@ class NetworkView:
         self._moves = {}
         index = net.unit_index()
         if net.links:
-            src = np.array([index[l.source] for l in net.links])
-            tgt = np.array([index[l.target] for l in net.links])
-            w = np.array([l.weight for l in net.links])
+            src = np.array([index[link.source] for link in net.links])
+            tgt = np.array([index[link.target] for link in net.links])
+            w = np.array([link.weight for link in net.links])
             pts = np.stack([np.c_[self.positions[src], np.zeros(len(src))],
                             np.c_[self.positions[tgt], np.zeros(len(tgt))]], axis=1).astype(np.float32)
             base = np.where((w >= 0)[:, None], LINK_POS, LINK_NEG)
@@ -146,26 +136,27 @@ class NetworkView:
             # Shade by the size of the weight: faint for small, full for |w| = 1.
             shade = (255 - (255 - base) * (0.35 + 0.65 * np.abs(w))[:, None]).astype(np.uint8)
             colors = np.repeat(shade[:, None, :], 2, axis=1)
-            self._handles.append(scene.add_line_segments("/network/links", pts, colors, thickness=1.5, thickness_units="screen"))
+            self._handles.append(scene.add_line_segments("/network/links", pts, colors, thickness=1.5,
+                                                         thickness_units="screen"))
         for g in net.groups:
             members = [i for i, u in enumerate(net.units) if u.group == g.id]
             if members:
                 x, y = self.positions[members].min(axis=0)
                 self._handles.append(scene.add_label(f"/network/labels/{g.id}", g.label or g.id,
                                                      position=(x - SCALE * 0.6, y, 0.2)))
-        self.tag_names = sorted({u.emitted_tag for u in net.units if u.is_input})
         self._tags = scene.add_point_cloud("/network/tags", points=np.zeros((1, 3), dtype=np.float32),
                                            colors=np.zeros((1, 3), dtype=np.uint8), point_size=SCALE * 0.35,
                                            point_shape="circle")
         self._handles.append(self._tags)
 
     def preview_move(self, index: int, world_xy: tuple[float, float]) -> None:
-        """Show a unit being dragged at ``world_xy`` until the edit that moves it arrives."""
+        """Show a unit being dragged at ``world_xy`` until the edit that moves it arrives (drawn by the next
+        frame: this is called from viser's threads, the scene is written by the UI's one writer)."""
         self._moves[index] = world_xy
 
-    def update(self, snap: Snapshot) -> None:
+    def draw(self, snap: Snapshot) -> None:
         """Per frame: circle sizes, wta winners, tags in flight; a dragged unit's circles."""
-        if snap.network is not self._network:
+        if not self.shows(snap.network):
             self.rebuild(snap)
         if not len(self.positions):
             return
@@ -174,7 +165,7 @@ class NetworkView:
             for i, xy in moves.items():
                 if i < len(self.positions):
                     self.positions[i] = xy
-            for h, z in zip(self._meshes, (0.05, 0.03, 0.07, 0.07, 0.09)):
+            for h, z in zip(self._meshes, (0.05, 0.03, 0.07, 0.07, 0.09), strict=True):
                 h.batched_positions = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
         o = np.asarray(snap.outputs)
         size = (SCALE * RADIUS * np.abs(o)).astype(np.float32)

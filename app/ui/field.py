@@ -1,0 +1,136 @@
+"""The field in the viser scene: terrain, goal, vehicle and its trail, the VMT fan, the gradient field, the heading.
+
+The terrain is drawn once per episode (a snapshot's terrain is immutable: a
+new one means a reset); each frame moves the vehicle and rewrites only the
+overlays whose data changed. Called from the UI's one writer thread.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import viser
+
+from app.runtime import Snapshot
+
+KNOWN, UNKNOWN, VEHICLE, GOAL = (70, 70, 70), (235, 140, 30), (30, 90, 200), (210, 30, 30)
+TRAIL, VMT_CLEAR, VMT_BLOCKED = (90, 140, 230), (60, 170, 90), (220, 50, 40)
+FIELD, HEADING, GROUND = (110, 110, 170), (20, 20, 20), (235, 235, 225)
+_TRAIL_POINTS = 400
+_HIDDEN = np.full((1, 2, 3), -1000.0, dtype=np.float32)  # a line-segments node with nothing to show
+_FLAT = dict(material="toon3", cast_shadow=False, receive_shadow=False)  # flat colors, no shadow stripes
+
+
+def _segments(a: np.ndarray, b: np.ndarray, z: float) -> np.ndarray:
+    """(N, 2, 3) float32 segments from 2D start and end points, at height z."""
+    n = len(a)
+    if n == 0:
+        return _HIDDEN
+    return np.stack([np.c_[a, np.full(n, z)], np.c_[b, np.full(n, z)]], axis=1).astype(np.float32)
+
+
+def _arrows(arrows: np.ndarray, length: float = 2.5) -> np.ndarray:
+    """Gradient samples (x, y, dx, dy) as arrows centred on their points."""
+    p, d = arrows[:, :2] - arrows[:, 2:] * length / 2, arrows[:, 2:] * length
+    return _segments(p, p + d, 0.02)
+
+
+def _yaw(angle: float) -> tuple[float, float, float, float]:
+    return (math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2))
+
+
+class FieldView:
+    """Draws the vehicle's world of each snapshot: what the field holds and what the vehicle senses and chose."""
+
+    def __init__(self, server: viser.ViserServer):
+        self.server = server
+        scene = server.scene
+        self._terrain = None  # the terrain drawn (the very object)
+        self._obstacles: list = []
+        self._vehicle = scene.add_box("/vehicle", color=VEHICLE, dimensions=(2.5, 1.5, 0.6), **_FLAT)
+        self._goal = scene.add_icosphere("/goal", radius=1.2, color=GOAL, **_FLAT)
+        lines = dict(thickness_units="screen")
+        self._trail = scene.add_line_segments("/trail", _HIDDEN, TRAIL, thickness=2.0, **lines)
+        self._vmt = scene.add_line_segments("/vmt/fan", _HIDDEN, VMT_CLEAR, thickness=1.5, **lines)
+        self._vmt_hits = scene.add_point_cloud("/vmt/hits", points=_HIDDEN[0, :1], colors=VMT_BLOCKED,
+                                               point_size=0.8, point_shape="diamond")
+        self._field = scene.add_arrows("/field", _HIDDEN, FIELD, shaft_radius=0.08, head_radius=0.3, head_length=0.7)
+        self._heading = scene.add_arrows("/heading", _HIDDEN, HEADING, shaft_radius=0.2, head_radius=0.6,
+                                         head_length=1.2)
+        self._trail_xy: list[tuple[float, float]] = []
+        self._vmt_key = None
+        self._field_key = None
+
+    def draw(self, snap: Snapshot) -> None:
+        """The terrain when it is new, the vehicle's pose, then the overlays."""
+        if snap.terrain is not self._terrain:
+            self._draw_terrain(snap.terrain)
+            self._terrain = snap.terrain
+        x, y, a = snap.pose
+        self._vehicle.position = (x, y, 0.3)
+        self._vehicle.wxyz = _yaw(a)
+        self._draw_trail(x, y, snap.time_s)
+        self._draw_vmt(snap.vmt)
+        if snap.field_arrows is not self._field_key:
+            self._field_key = snap.field_arrows
+            self._field.points = _HIDDEN if snap.field_arrows is None else _arrows(snap.field_arrows)
+        # The chosen heading, its length by the speed command.
+        h = a + math.radians(snap.chosen_deg)
+        length = 1.5 + 8.0 * max(0.0, snap.speed_command)
+        self._heading.points = _segments(np.array([[x, y]]), np.array([[x + length * math.cos(h),
+                                                                         y + length * math.sin(h)]]), 0.7)
+
+    def _draw_terrain(self, terrain) -> None:
+        scene = self.server.scene
+        for handle in self._obstacles:
+            handle.remove()
+        self._obstacles = []
+        w, h = terrain.size
+        self._obstacles.append(scene.add_box("/terrain/ground", color=GROUND, dimensions=(w, h, 0.05),
+                                             position=(w / 2, h / 2, -0.05), **_FLAT))
+        for i, rock in enumerate(terrain.rocks):
+            self._obstacles.append(scene.add_cylinder(
+                f"/terrain/rock_{i}", radius=rock.radius, height=1.0, color=KNOWN if rock.known else UNKNOWN,
+                position=(rock.center[0], rock.center[1], 0.5), **_FLAT))
+        for i, wall in enumerate(terrain.walls):
+            a, b = np.array(wall.a), np.array(wall.b)
+            length = float(np.linalg.norm(b - a))
+            mid = (a + b) / 2
+            self._obstacles.append(scene.add_box(
+                f"/terrain/wall_{i}", color=KNOWN if wall.known else UNKNOWN,
+                dimensions=(length, wall.thickness, 1.0), position=(mid[0], mid[1], 0.5),
+                wxyz=_yaw(math.atan2(b[1] - a[1], b[0] - a[0])), **_FLAT))
+        self._goal.position = (terrain.goal[0], terrain.goal[1], 0.6)
+
+    def _draw_trail(self, x: float, y: float, time_s: float) -> None:
+        """Where the vehicle went: a point every 0.5 m, the last 400; a reset (or a jump) starts over."""
+        if time_s == 0.0 or (self._trail_xy and math.dist(self._trail_xy[-1], (x, y)) > 20.0):
+            self._trail_xy = []
+        if not self._trail_xy or math.dist(self._trail_xy[-1], (x, y)) > 0.5:
+            self._trail_xy = (self._trail_xy + [(x, y)])[-_TRAIL_POINTS:]
+            if len(self._trail_xy) >= 2:
+                t = np.array(self._trail_xy)
+                self._trail.points = _segments(t[:-1], t[1:], 0.01)
+            else:
+                self._trail.points = _HIDDEN
+
+    def _draw_vmt(self, vmt: dict | None) -> None:
+        """The last VMT fan: each trajectory to its safe length, green when clear, red with a diamond at its end
+        when blocked; redrawn only when a new VMT came."""
+        if vmt is not None and vmt["pose"] != self._vmt_key:
+            self._vmt_key = vmt["pose"]
+            vx, vy, va = vmt["pose"]
+            h = va + np.radians(vmt["headings_deg"])
+            d = np.asarray(vmt["distance_m"]) + 1.25  # from the vehicle's centre to its front's safe end
+            ends = np.c_[vx + d * np.cos(h), vy + d * np.sin(h)]
+            blocked = np.asarray(vmt["blocked"], dtype=bool)
+            self._vmt.points = _segments(np.tile([vx, vy], (len(h), 1)), ends, 0.03)
+            self._vmt.colors = np.repeat(np.where(blocked[:, None], VMT_BLOCKED, VMT_CLEAR)[:, None, :], 2,
+                                         axis=1).astype(np.uint8)
+            hits = ends[blocked]
+            self._vmt_hits.points = (np.c_[hits, np.full(len(hits), 0.1)].astype(np.float32) if len(hits)
+                                     else _HIDDEN[0, :1])
+        elif vmt is None and self._vmt_key is not None:
+            self._vmt_key = None
+            self._vmt.points, self._vmt_hits.points = _HIDDEN, _HIDDEN[0, :1]

@@ -1,0 +1,78 @@
+"""Network files from the shared panel: export (a download), save under the server's networks folder, import a
+network, add a behavior from a fragment file.
+
+An upload is read only up to the server's body limit; a file that does not
+validate is refused with its paths, and the running network stays as it was.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import viser
+
+from app.model import Network, NetworkError, Problem, dump_network, parse_json, parse_network
+from app.runtime import Runtime, edits
+
+from .commands import notify_refused
+
+
+class Files:
+    """The export, save, import and fragment controls (placed where they are built, in the shared panel)."""
+
+    def __init__(self, gui: viser.GuiApi, runtime: Runtime, max_upload_bytes: int):
+        self.runtime, self.max_upload_bytes = runtime, max_upload_bytes
+        gui.add_button("Export network JSON").on_click(lambda event: self.export(event.client))
+        save_name = gui.add_text("Save as", initial_value=f"{runtime.snapshot().network.name or 'mine'}.json",
+                                 hint="a .json file name under the server's networks folder")
+        gui.add_button("Save").on_click(lambda event: self.save(event.client, save_name.value.strip()))
+        upload = gui.add_upload_button("Import network JSON", mime_type="application/json")
+        upload.on_upload(lambda event: self._on_upload(event, "imported", self._read_network, self.replace_network))
+        fragment = gui.add_upload_button("Add behavior from JSON", mime_type="application/json",
+                                         hint="a finegrain.fragment file, e.g. networks/behaviors/pursue_goal.json")
+        fragment.on_upload(lambda event: self._on_upload(event, "added", self._read_fragment, self.add_fragment))
+
+    def export(self, client: viser.ClientHandle | None) -> None:
+        """The running network as a download (equal to ``GET /api/network``)."""
+        net, _ = self.runtime.network()
+        if client is not None:
+            client.send_file_download("network.json", dump_network(net).encode(), save_immediately=True)
+
+    def save(self, client: viser.ClientHandle | None, name: str) -> None:
+        try:
+            saved = self.runtime.save(name)
+        except (ValueError, OSError) as exc:  # a bad name, saving off, a full disk: the old file is intact
+            notify_refused(client, f"save to {name!r}", exc)
+            return
+        if client is not None:
+            client.add_notification(title=f"saved {saved['path']}", body=f"revision {saved['revision']}",
+                                    color="green", auto_close_seconds=4.0)
+
+    def replace_network(self, net: Network) -> None:
+        self.runtime.edit(lambda _: net)
+
+    def add_fragment(self, fragment: dict[str, Any]) -> None:
+        self.runtime.edit(lambda net: edits.add_fragment(net, fragment))
+
+    @staticmethod
+    def _read_network(content: bytes) -> Network:
+        return parse_network(content)
+
+    @staticmethod
+    def _read_fragment(content: bytes) -> dict[str, Any]:
+        data = parse_json(content, what="fragment")
+        if not isinstance(data, dict):
+            raise NetworkError([Problem("", "a fragment must be a JSON object")])
+        return {k: v for k, v in data.items() if k not in ("format", "version")}
+
+    def _on_upload(self, event, done: str, read, apply) -> None:
+        """Read an uploaded file with ``read`` and hand what it holds to ``apply``; refusals go to its browser."""
+        upload = event.target.value
+        if len(upload.content) > self.max_upload_bytes:
+            notify_refused(event.client, f"{upload.name} was not read",
+                           ValueError(f"it has {len(upload.content)} bytes; the limit is {self.max_upload_bytes}"))
+            return
+        try:
+            apply(read(upload.content))
+        except (NetworkError, ValueError) as exc:
+            notify_refused(event.client, f"{upload.name} was not {done}", exc)

@@ -1,0 +1,58 @@
+"""The shared panel's status line and the plot of the chosen turn and speed over time."""
+
+from __future__ import annotations
+
+import numpy as np
+import viser
+
+from app.runtime import Snapshot
+
+PLOT_SAMPLES = 600  # the plot's last samples: 150 s at 4 Hz
+
+
+def status(snap: Snapshot) -> str:
+    """The status line's markdown: time, run state, where the network and the episode are, faults."""
+    m = snap.metrics
+    return (f"**t = {snap.time_s:.1f} s** ({'playing' if snap.playing else 'paused'}, x{snap.speed_factor:g})  \n"
+            f"step {snap.step}, revision {snap.revision}, {snap.arbitration}, seed {snap.seed}, {snap.scenario}  \n"
+            f"chosen turn {snap.chosen_deg:+.0f} deg, speed {snap.speed_command:.2f}  \n"
+            f"collisions {m['collisions']}, VMTs {m['vmt_count']}, {m['end']}"
+            + ("" if snap.drivable else "  \n*not drivable:* " + "; ".join(snap.problems))
+            + (f"  \n*{snap.faults} fault(s), the run paused:* {snap.last_fault}" if snap.faults else ""))
+
+
+class StatusLine:
+    """One markdown line under the controls, shared by all browsers."""
+
+    def __init__(self, gui: viser.GuiApi):
+        self._markdown = gui.add_markdown("")
+
+    def draw(self, snap: Snapshot) -> None:
+        self._markdown.content = status(snap)
+
+
+class TurnSpeedPlot:
+    """The chosen turn (degrees) and the speed command over time, in its own folder."""
+
+    def __init__(self, gui: viser.GuiApi):
+        with gui.add_folder("Plot: chosen turn and speed"):
+            self._plot = gui.add_uplot(
+                data=(np.zeros(1), np.zeros(1), np.zeros(1)),
+                series=({"label": "time (s)"}, {"label": "chosen turn (deg)", "stroke": "#1f6fd0", "scale": "deg"},
+                        {"label": "speed", "stroke": "#d04020", "scale": "speed"}),
+                scales={"x": {"time": False, "auto": True}, "deg": {"range": [-90, 90]}, "speed": {"range": [0, 1]}},
+                aspect=1.6)
+        self._history: list[tuple[float, float, float]] = []  # (time, chosen turn, speed)
+
+    def sample(self, snap: Snapshot) -> bool:
+        """Add ``snap``'s point and redraw; a reset (time went back) starts over. True when it redrew."""
+        if self._history and snap.time_s < self._history[-1][0]:
+            self._history = []
+        if self._history and snap.time_s == self._history[-1][0]:  # paused: nothing new
+            return False
+        self._history = (self._history + [(snap.time_s, snap.chosen_deg, snap.speed_command)])[-PLOT_SAMPLES:]
+        if len(self._history) < 2:
+            return False
+        h = np.array(self._history)
+        self._plot.data = (h[:, 0], h[:, 1], h[:, 2])
+        return True
