@@ -9,6 +9,7 @@ import socket
 import msgspec
 import viser
 import websockets
+import zstandard
 
 from app.ui.layout import FIELD_M, top_view
 
@@ -37,3 +38,9 @@ async def viser_browser(port: int, origin: str | None = None, cookie: str | None
         if camera:
             await ws.send(CAMERA)
         yield ws
+
+
+def viser_messages(data: bytes, dctx: zstandard.ZstdDecompressor) -> list[dict]:
+    """The messages one websocket message of viser's carries (its header: sizes, then zstd msgpack)."""
+    inner, comp = int.from_bytes(data[:8], "little"), int.from_bytes(data[8:16], "little")
+    return msgspec.msgpack.decode(dctx.decompress(data[16:16 + comp], max_output_size=inner))["messages"]

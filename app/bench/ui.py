@@ -27,12 +27,11 @@ import threading
 import time
 from typing import Any
 
-import msgspec
 import numpy as np
 import viser
 import zstandard
 
-from app.bench.clients import free_port, viser_browser
+from app.bench.clients import free_port, viser_browser, viser_messages
 from app.build.random_network import random_network
 from app.model import Network, load_network
 from app.resources import default_network
@@ -44,10 +43,9 @@ FRAME_NODE = "/network/positive"  # one update of it per frame drawn
 
 
 def _frames_in(data: bytes, dctx: zstandard.ZstdDecompressor) -> int:
-    """How many frames one websocket message of viser's carries (its header: sizes, then zstd msgpack)."""
-    inner, comp = int.from_bytes(data[:8], "little"), int.from_bytes(data[8:16], "little")
-    body = msgspec.msgpack.decode(dctx.decompress(data[16:16 + comp], max_output_size=inner))
-    return sum(1 for m in body["messages"] if m.get("name") == FRAME_NODE and m.get("type") == "SceneNodeUpdateMessage")
+    """How many frames one websocket message of viser's carries."""
+    return sum(1 for m in viser_messages(data, dctx)
+               if m.get("name") == FRAME_NODE and m.get("type") == "SceneNodeUpdateMessage")
 
 
 async def _receive(port: int, start: threading.Event, stop: threading.Event, out: dict) -> None:

@@ -1,0 +1,55 @@
+"""Where the field, the network and the camera sit in the one viser scene."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from app.model import load_network, network_to_data, parse_network
+from app.resources import default_network
+from app.ui.layout import CAMERA_X, FIELD_M, GAP_M, HALF_ROW, ORIGIN, SCALE, layout, to_layout, top_view
+
+
+def test_the_network_sits_right_of_the_field_and_the_camera_frames_both():
+    paper = layout(load_network(default_network()))
+    assert paper[:, 0].min() == FIELD_M + GAP_M  # the first column: GAP_M right of the field
+    view = top_view((FIELD_M, FIELD_M))
+    assert view.look_at == (CAMERA_X, FIELD_M / 2, 0.0) and view.position[:2] == view.look_at[:2]
+    assert view.up_direction == (0.0, 1.0, 0.0) and view.position[2] > 0
+    # The camera centre users know (127 m): computed from the layout, not typed where it is used.
+    assert CAMERA_X == 127.0
+    # At 1400x800 the field's left edge and every unit of the paper network are in view.
+    half_h = view.half_height_m()
+    half_w = half_h * 1400 / 800
+    assert CAMERA_X - half_w < 0.0 and paper[:, 0].max() < CAMERA_X + half_w
+    assert np.all(np.abs(paper[:, 1] - FIELD_M / 2) < half_h)
+
+
+def test_a_units_position_and_its_place_in_the_scene_are_one_map():
+    net = load_network(default_network())
+    world = layout(net)
+    for u, xy in zip(net.units, world, strict=True):
+        assert to_layout(xy) == list(u.position)
+    assert to_layout(ORIGIN) == [0.0, 0.0]
+
+
+def test_units_without_a_position_get_a_row_per_group_above_the_others():
+    data = network_to_data(load_network(default_network()))
+    placed = max(u["position"][1] for u in data["units"])
+    for u in data["units"]:
+        if u.get("group") in ("turn_choices", "chosen_turn"):
+            del u["position"]
+    net = parse_network(json.dumps(data))
+    world = layout(net)
+    rows = {}
+    for u, (x, y) in zip(net.units, world, strict=True):
+        if u.group in ("turn_choices", "chosen_turn"):
+            rows.setdefault(u.group, []).append((x, y))
+    heights = set()
+    for group in rows:
+        xs, ys = np.array(rows[group]).T
+        assert xs[0] == ORIGIN[0] - SCALE * HALF_ROW and np.all(np.diff(xs) == SCALE)  # in order from the left
+        assert np.all(ys == ys[0]) and ys[0] > ORIGIN[1] + SCALE * placed  # one row, above the placed units
+        heights.add(ys[0])
+    assert len(heights) == len(rows) == 2  # a row per group

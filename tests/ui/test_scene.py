@@ -1,0 +1,120 @@
+"""``LiveView`` on a real viser server and a real runtime, seen by websocket clients speaking viser's protocol
+(as the page's own script does)."""
+
+from __future__ import annotations
+
+import ast
+import asyncio
+import contextlib
+import io
+import time
+from pathlib import Path
+
+import pytest
+import viser
+import zstandard
+
+from app.bench.clients import free_port, viser_browser, viser_messages
+from app.model import load_network
+from app.resources import default_network
+from app.runtime import Runtime
+from app.ui.scene import LiveView
+
+UI = Path(__file__).resolve().parents[2] / "app" / "ui"
+
+# The shared panel as users know it: (kind of element, label), top to bottom (None: no label).
+SHARED_PANEL = [
+    ("Folder", "Run"), ("Button", "Play"), ("Button", "Pause"), ("Button", "Step"), ("Number", "Seed"),
+    ("Dropdown", "Scenario"), ("Dropdown", "Difficulty"), ("Button", "Reset"), ("Slider", "Speed factor"),
+    ("Dropdown", "Arbitration"), ("Folder", "Behaviors (levels of competence)"), ("Folder", "Edits"),
+    ("Button", "Undo"), ("Button", "Redo"), ("Button", "Add PURSUE GOAL"), ("Button", "Export network JSON"),
+    ("Text", "Save as"), ("Button", "Save"), ("UploadButton", "Import network JSON"),
+    ("UploadButton", "Add behavior from JSON"), ("Markdown", None), ("Folder", "Plot: chosen turn and speed"),
+    ("Uplot", None), ("Markdown", None),
+]
+PER_BROWSER_FOLDERS = ["Selected unit", "Add unit", "Edit selected unit", "Add group", "Add link"]
+
+
+@pytest.fixture
+def live():
+    runtime = Runtime(load_network(default_network()), playing=False).start()
+    port = free_port()
+    with contextlib.redirect_stdout(io.StringIO()):  # viser's banner
+        server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+    view = LiveView(server, runtime).start()
+    yield view, port
+    view.stop()
+    with contextlib.redirect_stdout(io.StringIO()):
+        server.stop()
+    runtime.stop()
+
+
+async def _browse(port: int, seconds: float) -> list[dict]:
+    """Everything one browser receives in its first ``seconds``."""
+    got: list[dict] = []
+    async with viser_browser(port) as ws:
+        dctx = zstandard.ZstdDecompressor()
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                got += viser_messages(await asyncio.wait_for(ws.recv(), 0.2), dctx)
+            except asyncio.TimeoutError:
+                continue
+    return got
+
+
+def _until(condition, timeout: float = 10.0) -> bool:
+    end = time.monotonic() + timeout
+    while not condition() and time.monotonic() < end:
+        time.sleep(0.05)
+    return condition()
+
+
+def test_the_panel_shows_what_users_know_with_the_runtimes_choices(live):
+    view, port = live
+    msgs = asyncio.run(_browse(port, 2.0))
+    added = sorted((m for m in msgs if m["type"].startswith("Gui") and m["type"].endswith("Message")
+                    and isinstance(m.get("props"), dict) and "order" in m["props"]), key=lambda m: m["props"]["order"])
+    elements = [(m["type"][3:-len("Message")], m["props"].get("label")) for m in added]
+    assert elements[:len(SHARED_PANEL)] == SHARED_PANEL
+    behaviors = [label for kind, label in elements if kind == "Checkbox"]
+    assert behaviors == [f"{b.label or b.id} (level {b.level})" for b in view.runtime.snapshot().network.behaviors]
+    assert [label for kind, label in elements[len(SHARED_PANEL):] if kind == "Folder"] == PER_BROWSER_FOLDERS
+    choices = view.runtime.choices()
+    options = {m["props"]["label"]: tuple(m["props"]["options"]) for m in added if m["type"] == "GuiDropdownMessage"}
+    assert options["Scenario"] == choices.scenarios and options["Difficulty"] == choices.difficulties
+    assert options["Arbitration"] == choices.arbitrations
+    slider = next(m["props"] for m in added if m["type"] == "GuiSliderMessage")
+    assert (slider["min"], slider["max"]) == choices.speed_factor_range
+    # The legend, last of the shared panel, follows the network: it names the paper network's tags.
+    legend = added[len(SHARED_PANEL) - 1]["props"]["_markdown"]
+    assert "wta winner" in legend and all(tag in legend for tag in view.network.tag_names)
+
+
+# viser warns when a browser that already left gets the panels its connect callback was building: expected here.
+@pytest.mark.filterwarnings("ignore:Queued a .* on a closed connection:UserWarning")
+def test_every_browsers_state_goes_when_it_leaves_even_at_once(live):
+    view, port = live
+
+    async def stay_then_leave(seconds: float) -> None:
+        async with viser_browser(port):
+            await asyncio.sleep(seconds)
+
+    async def crowd() -> None:
+        # Three that stay a while, six that leave as soon as they count as connected.
+        await asyncio.gather(*(stay_then_leave(1.5) for _ in range(3)), *(stay_then_leave(0.0) for _ in range(6)))
+
+    asyncio.run(crowd())
+    assert _until(lambda: view.client_state_count() == 0 and not view.server.get_clients())
+    asyncio.run(_browse(port, 1.0))  # one more, after all that: its state is made and dropped too
+    assert _until(lambda: view.client_state_count() == 0)
+
+
+def test_the_ui_imports_only_the_runtime_and_the_model():
+    for path in sorted(UI.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
+            for name in names:
+                if name == "app" or name.startswith("app."):
+                    assert name.split(".")[1] in ("runtime", "model", "ui"), f"{path.name} imports {name}"
