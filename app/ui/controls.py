@@ -8,6 +8,8 @@ field (an event without a client) is not sent back as a command.
 
 from __future__ import annotations
 
+from typing import Any
+
 import viser
 
 from app.runtime import Runtime, Snapshot, edits
@@ -25,7 +27,7 @@ class RunControls:
             play, pause, step = (gui.add_button(label) for label in ("Play", "Pause", "Step"))
             play.on_click(lambda _: runtime.play())
             pause.on_click(lambda _: runtime.pause())
-            step.on_click(lambda _: runtime.single_step())
+            step.on_click(lambda _: self.step())
             self.seed = gui.add_number("Seed", initial_value=snap.seed, min=0, step=1)
             self.scenario = gui.add_dropdown("Scenario", choices.scenarios, initial_value=snap.scenario)
             self.difficulty = gui.add_dropdown("Difficulty", choices.difficulties, initial_value=snap.difficulty)
@@ -35,9 +37,12 @@ class RunControls:
             self.speed.on_update(lambda event: send(event.client, self.set_speed))
             self.arbitration = gui.add_dropdown("Arbitration", choices.arbitrations, initial_value=snap.arbitration)
             self.arbitration.on_update(lambda event: send(event.client, self.set_arbitration))
-        self._fields = {"seed": self.seed, "scenario": self.scenario, "difficulty": self.difficulty,
+        self._fields: dict[str, Any] = {"seed": self.seed, "scenario": self.scenario, "difficulty": self.difficulty,
                         "speed_factor": self.speed, "arbitration": self.arbitration}
         self._shown: dict = {}  # field name -> the runtime's value last shown
+
+    def step(self) -> None:
+        self.runtime.single_step()
 
     def reset(self) -> None:
         self.runtime.reset(seed=int(self.seed.value), scenario=self.scenario.value, difficulty=self.difficulty.value)
@@ -81,9 +86,11 @@ class BehaviorSwitches:
         with self._folder:
             for b in snap.network.behaviors:
                 box = self.gui.add_checkbox(f"{b.label or b.id} (level {b.level})", initial_value=b.enabled)
-                box.on_update(lambda event, bid=b.id, box=box: send(
-                    event.client, lambda: self.set_enabled(bid, bool(box.value))))
+                box.on_update(self._on_switch(b.id, box))
                 self._boxes[b.id] = box
+
+    def _on_switch(self, behavior_id: str, box: viser.GuiCheckboxHandle):
+        return lambda event: send(event.client, lambda: self.set_enabled(behavior_id, bool(box.value)))
 
 
 class EditControls:

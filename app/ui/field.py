@@ -8,6 +8,7 @@ overlays whose data changed. Called from the UI's one writer thread.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import viser
@@ -19,7 +20,7 @@ TRAIL, VMT_CLEAR, VMT_BLOCKED = (90, 140, 230), (60, 170, 90), (220, 50, 40)
 FIELD, HEADING, GROUND = (110, 110, 170), (20, 20, 20), (235, 235, 225)
 _TRAIL_POINTS = 400
 _HIDDEN = np.full((1, 2, 3), -1000.0, dtype=np.float32)  # a line-segments node with nothing to show
-_FLAT = dict(material="toon3", cast_shadow=False, receive_shadow=False)  # flat colors, no shadow stripes
+_FLAT: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False)  # flat, no shadow stripes
 
 
 def _segments(a: np.ndarray, b: np.ndarray, z: float) -> np.ndarray:
@@ -46,11 +47,11 @@ class FieldView:
     def __init__(self, server: viser.ViserServer):
         self.server = server
         scene = server.scene
-        self._terrain = None  # the terrain drawn (the very object)
+        self._terrain: object = None  # the terrain drawn (the very object)
         self._obstacles: list = []
         self._vehicle = scene.add_box("/vehicle", color=VEHICLE, dimensions=(2.5, 1.5, 0.6), **_FLAT)
         self._goal = scene.add_icosphere("/goal", radius=1.2, color=GOAL, **_FLAT)
-        lines = dict(thickness_units="screen")
+        lines: dict[str, Any] = dict(thickness_units="screen")
         self._trail = scene.add_line_segments("/trail", _HIDDEN, TRAIL, thickness=2.0, **lines)
         self._vmt = scene.add_line_segments("/vmt/fan", _HIDDEN, VMT_CLEAR, thickness=1.5, **lines)
         self._vmt_hits = scene.add_point_cloud("/vmt/hits", points=_HIDDEN[0, :1], colors=VMT_BLOCKED,
@@ -59,8 +60,8 @@ class FieldView:
         self._heading = scene.add_arrows("/heading", _HIDDEN, HEADING, shaft_radius=0.2, head_radius=0.6,
                                          head_length=1.2)
         self._trail_xy: list[tuple[float, float]] = []
-        self._vmt_key = None
-        self._field_key = None
+        self._vmt_key: list | None = None  # the pose of the VMT drawn
+        self._field_key: np.ndarray | None = None  # the arrows drawn
 
     def draw(self, snap: Snapshot) -> None:
         """The terrain when it is new, the vehicle's pose, then the overlays."""

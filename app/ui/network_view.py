@@ -13,6 +13,7 @@ marker, the winner of each ``wta`` group a gold outline.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import viser
@@ -55,6 +56,7 @@ class NetworkView:
         self.on_unit_click, self.on_unit_drag = on_unit_click, on_unit_drag
         self._moves: dict[int, tuple[float, float]] = {}  # unit index -> world (x, y) while being dragged
         self._network: Network | None = None
+        self._index: dict[str, int] = {}
         self._handles: list = []
         self._legend: viser.GuiMarkdownHandle | None = None
         self.positions = np.zeros((0, 2))
@@ -85,7 +87,7 @@ class NetworkView:
             self._legend.content = self.legend()
         self._index = net.unit_index()
         n = len(net.units)
-        self._wta_groups = {}
+        self._wta_groups: dict[str | None, list[int]] = {}
         for i, u in enumerate(net.units):
             if u.activation == "wta":
                 self._wta_groups.setdefault(u.group, []).append(i)
@@ -95,7 +97,7 @@ class NetworkView:
         wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (n, 1))
         disc_v, disc_f = _disc()
         ring_v, ring_f = _ring()
-        common = dict(material="toon3", cast_shadow=False, receive_shadow=False)
+        common: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False)
         outline = scene.add_batched_meshes_simple(
             "/network/outline", *_ring(0.9), batched_wxyzs=wxyz, batched_positions=p3,
             batched_scales=np.full(n, SCALE * RADIUS, dtype=np.float32),
@@ -115,13 +117,12 @@ class NetworkView:
             "/network/winner", *_ring(0.85), batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.04],
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=WINNER, **common)
         self._handles += [outline, pad, self._disc, self._ring, self._winner]
-        if self.on_unit_click is not None:
-            for h in (pad, outline):
-                h.on_click(lambda event: self.on_unit_click(event.client, event.instance_index))
-        if self.on_unit_drag is not None:
-            for h in (pad, outline):
-                h.on_drag(lambda event: self.on_unit_drag(event.client, event.instance_index, event.phase,
-                                                          event.end_position))
+        click, drag = self.on_unit_click, self.on_unit_drag
+        for h in (pad, outline):
+            if click is not None:
+                h.on_click(lambda event: click(event.client, event.instance_index))
+            if drag is not None:
+                h.on_drag(lambda event: drag(event.client, event.instance_index, event.phase, event.end_position))
         self._meshes = (outline, pad, self._disc, self._ring, self._winner)
         self._moves = {}
         index = net.unit_index()
@@ -178,11 +179,11 @@ class NetworkView:
         self._winner.batched_scales = win
         pts, cols = [], []
         for uid, tags in snap.tags.items():
-            i = self._index.get(uid)
-            if i is None or not tags:
+            at = self._index.get(uid)
+            if at is None or not tags:
                 continue
             k = self.tag_names.index(tags[0]) if tags[0] in self.tag_names else 0
-            x, y = self.positions[i]
+            x, y = self.positions[at]
             pts.append((x + SCALE * 0.35, y + SCALE * 0.35, 0.3))
             cols.append(TAG_COLORS[k % len(TAG_COLORS)])
         if pts:

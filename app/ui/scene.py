@@ -114,7 +114,7 @@ class LiveView:
     def _unit_dragged(self, client, index: int | None, phase: str, world) -> None:
         """A unit's circles follow the pointer; at release the browser's forms move it (one edit)."""
         uid = self._unit_id(client, index)
-        if uid is None:
+        if uid is None or index is None:
             return
         self.network.preview_move(index, (world[0], world[1]))
         editor = self.editors.of(client.client_id)

@@ -30,7 +30,7 @@ def test_a_units_position_and_its_place_in_the_scene_are_one_map():
     net = load_network(default_network())
     world = layout(net)
     for u, xy in zip(net.units, world, strict=True):
-        assert to_layout(xy) == list(u.position)
+        assert u.position is not None and to_layout(xy) == list(u.position)
     assert to_layout(ORIGIN) == [0.0, 0.0]
 
 

@@ -57,9 +57,11 @@ async def _browse(port: int, seconds: float) -> list[dict]:
         end = time.monotonic() + seconds
         while time.monotonic() < end:
             try:
-                got += viser_messages(await asyncio.wait_for(ws.recv(), 0.2), dctx)
+                data = await asyncio.wait_for(ws.recv(), 0.2)
             except asyncio.TimeoutError:
                 continue
+            assert isinstance(data, bytes)  # viser sends binary messages only
+            got += viser_messages(data, dctx)
     return got
 
 
