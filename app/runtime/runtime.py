@@ -34,8 +34,10 @@ from app.sim.terrain import Terrain
 
 from .edits import BaseEdit, EditError, apply_edits, describe
 from .undo import Entry, UndoLog, difference
+from .choices import RUN_CHOICES, RunChoices
 
 SPEED_FACTORS = SPEED_FACTOR_RANGE
+_RECENT = 4  # undo entries a snapshot names
 _MAX_CATCH_UP = 10  # ticks run at once when the loop falls behind; beyond that, time is dropped
 
 
@@ -81,6 +83,8 @@ class Snapshot:
     back_links: np.ndarray  # per link of ``network``, in file order: a back link (tags do not pass)
     gated: np.ndarray  # per unit: has update_on
     field_arrows: np.ndarray | None  # (x, y, dx, dy) samples of the gradient field; None without PURSUE GOAL
+    recent_changes: tuple[str, ...] = ()  # the undo log's last few entries, newest first
+    next_redo: str | None = None  # what redo would do
     wall_time: float = field(default_factory=time.time)
 
     def as_dict(self) -> dict[str, Any]:
@@ -153,6 +157,10 @@ class Runtime:
         """The running network and its revision (read together, in the runtime's thread)."""
         return self._call(lambda: (self._network, self._revision))
 
+    def choices(self) -> RunChoices:
+        """The scenarios, difficulties and arbitrations a run can be set to, and its speed factor range."""
+        return RUN_CHOICES
+
     # --- commands ---------------------------------------------------------------------------
 
     def _call(self, fn: Callable[[], Any], timeout: float = 30.0) -> Any:
@@ -179,6 +187,7 @@ class Runtime:
             self._install(new_net)
             self._log.record(Entry(describe(batch), tuple(e.op_name for e in batch),
                                    difference(old, new)))
+            self._publish()
             return self._revision
         return self._call(run)
 
@@ -188,7 +197,6 @@ class Runtime:
         self._refresh_structure()
         self._network = new
         self._revision += 1
-        self._publish()
 
     def undo(self) -> int:
         return self._call(lambda: self._move(self._log.undo, self._log.redo, "undo"))
@@ -205,6 +213,7 @@ class Runtime:
         data = entry.change.backward(data) if what == "undo" else entry.change.forward(data)
         self._install(validate_network(data))
         dest.append(source.pop())
+        self._publish()
         return self._revision
 
     def history(self, last: int | None = None) -> dict[str, Any]:
@@ -351,6 +360,8 @@ class Runtime:
             last_fault=self.last_fault, terrain=ep.terrain,
             network=self._network, back_links=self._back_links, gated=self._gated,
             field_arrows=self._arrows_of(ep.field),
+            recent_changes=tuple(e.text for e in self._log.undo[:-_RECENT - 1:-1]),
+            next_redo=self._log.redo[-1].text if self._log.redo else None,
         )
 
     def _arrows_of(self, field) -> np.ndarray | None:
