@@ -155,12 +155,13 @@ def _episode_settings(args: argparse.Namespace, arbitration: str):
 
 
 def _episode(args: argparse.Namespace, arbitration: str):
-    from app.sim.episode import Episode, NetworkMismatch
+    """The env and the network controller for these flags."""
+    from app.sim.controller import NetworkMismatch, network_episode
 
     settings = _episode_settings(args, arbitration)
     net = _load(args.network)
     try:
-        return Episode(net, settings)
+        return network_episode(net, settings)
     except NetworkMismatch as exc:
         raise UsageError(f"{args.network}: {exc}") from None
 
@@ -168,13 +169,19 @@ def _episode(args: argparse.Namespace, arbitration: str):
 def cmd_run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    episode = _episode(args, args.arbitration)
-    trace: list | None = [] if args.trace else None
-    m = episode.run(args.seed, trace)
-    result = m.as_dict()
+    from app.sim.episode import run_episode
+
+    env, controller = _episode(args, args.arbitration)
+    trace: list = []
+
+    def record() -> None:
+        x, y, a = env.pose
+        trace.append((env.metrics.time_s, x, y, a, controller.engine.outputs))
+
+    result = run_episode(env, controller, args.seed, on_step=record if args.trace else None)
     if args.trace:
         path = Path(args.trace)
-        ids = list(episode.compiled.unit_ids)
+        ids = list(controller.compiled.unit_ids)
         table = np.array([[t, x, y, a, *out] for t, x, y, a, out in trace])
         if path.suffix == ".csv":
             header = ",".join(["time_s", "x", "y", "heading_rad", *ids])
@@ -185,7 +192,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(result))
     else:
-        print(f"seed {args.seed} on {episode.terrain.name} ({args.arbitration}): {result['end']} after "
+        print(f"seed {args.seed} on {env.terrain.name} ({args.arbitration}): {result['end']} after "
               f"{result['time_s']} s, path {result['path_length_m']} m, collisions {result['collisions']}, "
               f"min clearance {result['min_clearance_m']} m, mean speed {result['mean_speed_mps']} m/s, "
               f"{result['vmt_count']} VMTs")
@@ -200,7 +207,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     for a in arbitrations:
         if a not in ARBITRATIONS:
             raise UsageError(f"--arbitration: {a!r} is not one of {', '.join(ARBITRATIONS)}")
-        _episode(args, a)  # fails fast on a network the vehicle cannot drive
+        if not args.policy:
+            _episode(args, a)  # fails fast on a network the vehicle cannot drive
+    if args.policy:
+        try:
+            sw.load_policy(args.policy)  # fails fast on a policy that cannot be imported
+        except ValueError as exc:
+            raise UsageError(f"--policy: {exc}") from None
     if args.workers < 1:
         raise UsageError("--workers must be at least 1")
     settings = _episode_settings(args, arbitrations[0])
@@ -210,7 +223,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     with tqdm(total=total, desc="episodes", unit="ep", disable=args.quiet) as bar:
         rows = sw.sweep(args.network, settings, seeds, arbitrations, workers=args.workers, backend=args.backend,
-                        ray_address=args.ray_address, progress=lambda row: bar.update(1))
+                        ray_address=args.ray_address, progress=lambda row: bar.update(1), policy=args.policy)
     sw.write_csv(rows, out)
     print(f"wrote {len(rows)} rows to {out}")
     print(f"{'network':<20} {'arbitration':<11} {'episodes':>8} {'success':>8} {'w/ coll.':>8} {'median t':>9} "
@@ -360,6 +373,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=int, default=2)
     w.add_argument("--backend", choices=["process", "ray"], default="process")
     w.add_argument("--ray-address", default=None, help="join this Ray cluster (default: a local Ray)")
+    w.add_argument("--policy", default=None, metavar="MODULE:CALLABLE",
+                   help="drive with this policy instead of the network: a factory called with the env, returning "
+                        "an object with act(obs) (and optionally reset()), e.g. app.sim.controller:random_policy")
     w.add_argument("--out", default="results.csv")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.set_defaults(run=cmd_sweep)

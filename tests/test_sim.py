@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from app.model import load_network
-from app.sim.episode import Episode, EpisodeSettings, NetworkMismatch
+from app.sim.controller import NetworkController, NetworkMismatch, network_episode
+from app.sim.env import VehicleEnv
+from app.sim.episode import EpisodeSettings, run_episode
 from app.sim.planner import GradientField
 from app.sim.scenarios import SCENARIOS, make_terrain
 from app.sim.sweep import run_one, sweep
@@ -22,6 +24,11 @@ from app.sim.world import World
 
 NETWORKS = Path(__file__).resolve().parent.parent / "networks"
 PAPER = NETWORKS / "paper.json"
+
+
+def run(network: Path, seed: int, **settings) -> dict:
+    """One episode of ``network`` driving, its metrics."""
+    return run_episode(*network_episode(load_network(network), EpisodeSettings(**settings)), seed)
 
 
 def cli(*args):
@@ -105,33 +112,35 @@ def test_gradient_field_points_round_a_known_wall():
 
 
 def test_wall_ahead_stops_the_vehicle_with_a_counted_collision_when_the_network_is_bypassed():
-    ep = Episode(load_network(PAPER), EpisodeSettings(scenario="wall_ahead", max_time=30))
-    ep.reset(0)
+    env = VehicleEnv(EpisodeSettings(scenario="wall_ahead", max_time=30))
+    env.reset(seed=0)
     for _ in range(400):
-        if ep.step(command=(0.0, 4.0)):
+        _, _, terminated, truncated, info = env.step([0.0, 1.0])  # straight ahead at full speed
+        if terminated or truncated:
             break
-    x, _, _ = ep.world.pose
-    assert ep.metrics.collisions >= 1
+    x, _, _ = env.pose
+    assert info["metrics"]["collisions"] >= 1
     assert x < 39.5 - 1.25 + 0.1  # stopped at the wall's face, not through it
-    assert ep.world.speed < 0.2
+    assert env.speed < 0.2
 
 
 def test_wall_ahead_no_collision_when_the_network_drives():
-    m = Episode(load_network(PAPER), EpisodeSettings(scenario="wall_ahead")).run(0)
-    assert m.collisions == 0 and m.reached_goal
+    m = run(PAPER, 0, scenario="wall_ahead")
+    assert m["collisions"] == 0 and m["reached_goal"]
 
 
 def test_hidden_wall_level_1_steers_round_what_the_planner_missed():
-    m = Episode(load_network(PAPER), EpisodeSettings(scenario="hidden_wall")).run(0)
-    assert m.collisions == 0
+    m = run(PAPER, 0, scenario="hidden_wall")
+    assert m["collisions"] == 0
 
 
 def test_deterministic_replay_of_a_seed():
     def trace(seed):
         out = []
-        ep = Episode(load_network(PAPER), EpisodeSettings(max_time=40, vmt_noise=0.2, vmt_dropout=0.1))
-        m = ep.run(seed, out)
-        return m.as_dict(), np.array([row[:4] for row in out]), np.array([row[4] for row in out])
+        env, controller = network_episode(load_network(PAPER), EpisodeSettings(max_time=40, vmt_noise=0.2,
+                                                                               vmt_dropout=0.1))
+        m = run_episode(env, controller, seed, on_step=lambda: out.append((*env.pose, controller.engine.outputs)))
+        return m, np.array([row[:3] for row in out]), np.array([row[3] for row in out])
 
     m1, p1, o1 = trace(11)
     m2, p2, o2 = trace(11)
@@ -140,21 +149,21 @@ def test_deterministic_replay_of_a_seed():
 
 
 def test_paper_network_reaches_the_goal_without_collision_on_a_few_seeds():
-    ep = Episode(load_network(PAPER), EpisodeSettings())
-    results = [ep.run(seed) for seed in range(3)]
-    assert all(m.reached_goal and m.collisions == 0 for m in results), [m.as_dict() for m in results]
+    env, controller = network_episode(load_network(PAPER))
+    results = [run_episode(env, controller, seed) for seed in range(3)]
+    assert all(m["reached_goal"] and m["collisions"] == 0 for m in results), results
 
 
 def test_level_1_wanders_300_s_without_collision():
-    m = Episode(load_network(NETWORKS / "paper_level1.json"), EpisodeSettings(max_time=300)).run(4)
-    assert m.collisions == 0
-    assert m.path_length_m > 100  # it does move
-    assert not m.reached_goal  # it has no goal
+    m = run(NETWORKS / "paper_level1.json", 4, max_time=300)
+    assert m["collisions"] == 0
+    assert m["path_length_m"] > 100  # it does move
+    assert not m["reached_goal"]  # it has no goal
 
 
 def test_a_network_the_vehicle_cannot_drive_is_refused():
     with pytest.raises(NetworkMismatch, match="length, obstacle, chosen_turn, speed"):
-        Episode(load_network(NETWORKS / "compromise.json"))
+        NetworkController(load_network(NETWORKS / "compromise.json"))
 
 
 # --- sweeps -------------------------------------------------------------------------------------

@@ -14,18 +14,20 @@ from typing import Any
 
 from app.model import load_network
 from app.resources import default_network
-from app.sim.episode import Episode, EpisodeSettings
+from app.sim.controller import network_episode
+from app.sim.episode import EpisodeSettings
 
 PAPER = default_network()
 
 
 def run(seeds: list[int], network: Path = PAPER) -> dict[str, Any]:
-    episode = Episode(load_network(network), EpisodeSettings())
+    env, controller = network_episode(load_network(network), EpisodeSettings())
     world_time = {"vmt": 0.0, "drive": 0.0}
     rows = []
     for seed in seeds:
-        episode.reset(seed)
-        w = episode.world
+        obs, info = env.reset(seed=seed)
+        controller.reset()
+        w = env.world
         vmt, drive = w.vmt, w.drive
 
         def timed(fn, key):
@@ -40,10 +42,12 @@ def run(seeds: list[int], network: Path = PAPER) -> dict[str, Any]:
         # Wrap this episode's world (not the class) to time sensing and physics apart from the network.
         w.vmt, w.drive = timed(vmt, "vmt"), timed(drive, "drive")
         t0 = time.perf_counter()
-        while not episode.step():
-            pass
+        done = False
+        while not done:
+            obs, _, terminated, truncated, info = env.step(controller.act(obs))
+            done = terminated or truncated
         wall = time.perf_counter() - t0
-        m = episode.metrics
+        m = env.metrics
         rows.append({"seed": seed, "sim_s": m.time_s, "wall_s": wall, "speedup": m.time_s / wall, "end": m.end})
     sim = sum(r["sim_s"] for r in rows)
     wall = sum(r["wall_s"] for r in rows)
@@ -55,7 +59,8 @@ def run(seeds: list[int], network: Path = PAPER) -> dict[str, Any]:
 def format(result: dict[str, Any]) -> str:
     lines = [f"seed {r['seed']:>3}: {r['sim_s']:7.1f} s simulated in {r['wall_s']:6.2f} s wall = {r['speedup']:6.0f}x "
              f"({r['end']})" for r in result["episodes"]]
+    shares = (f"time in VMT {result['share_vmt'] * 100:.0f}%, physics {result['share_physics'] * 100:.0f}%, "
+              f"network and loop {result['share_network_and_loop'] * 100:.0f}%")
     lines.append(f"total: {result['sim_s']:.1f} s simulated in {result['wall_s']:.2f} s = {result['speedup']:.0f}x "
-                 f"real time (target >= 100x); time in VMT {result['share_vmt'] * 100:.0f}%, physics "
-                 f"{result['share_physics'] * 100:.0f}%, network and loop {result['share_network_and_loop'] * 100:.0f}%")
+                 f"real time (target >= 100x); {shares}")
     return "\n".join(lines)

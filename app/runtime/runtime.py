@@ -25,9 +25,12 @@ from typing import Any
 
 import numpy as np
 
+from app.engine import Engine, compile_network
 from app.model import Network, NetworkStore, network_to_data
 from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, SPEED_FACTOR_RANGE
-from app.sim.episode import Episode, EpisodeSettings
+from app.sim.controller import NetworkController
+from app.sim.env import VehicleEnv
+from app.sim.episode import EpisodeSettings
 from app.sim.scenarios import world_problems
 from app.sim.terrain import Terrain
 
@@ -115,8 +118,12 @@ class Runtime:
         self._revision = 0
         self._undo: list[Network] = []
         self._redo: list[Network] = []
-        self._episode = Episode(network, self._settings, strict=False)
-        self._episode.reset(seed)
+        # The world as a gymnasium env, driven by the network as a controller; the runtime owns the recompile.
+        self._controller = NetworkController(network, self._settings, strict=False)
+        self._env = VehicleEnv(replace(self._settings, pursue_goal=self._controller.pursues_goal),
+                               headings_deg=self._controller.headings_deg)
+        self._obs, _ = self._env.reset(seed=seed)
+        self._controller.reset()
         self._refresh_structure()
         self._arrows_field, self._arrows = None, None  # the gradient field last sampled as arrows, and its arrows
         self._queue: queue.Queue = queue.Queue()
@@ -176,12 +183,22 @@ class Runtime:
 
     def _install(self, new: Network) -> Network:
         """Run ``new`` from now on (state carried over); return the network it replaced."""
-        self._episode.replace_network(new)  # raises before anything changed
+        self._recompile(new, self._settings.arbitration)  # raises before anything changed
         self._refresh_structure()
         previous, self._network = self._network, new
         self._revision += 1
         self._publish()
         return previous
+
+    def _recompile(self, network: Network, arbitration: str) -> None:
+        """Compile ``network`` and hand the controller an engine in which every unit that still exists
+        keeps its state; the world goes on (the env senses with the network's fan and pursues the goal
+        when it has GRADIENT FIELD inputs). A network that does not compile changes nothing."""
+        compiled = compile_network(network, arbitration=arbitration)  # CompileError: nothing changed
+        self._controller.use(network, compiled, Engine(compiled, state=self._controller.engine.export_state()))
+        self._env.set_headings(self._controller.headings_deg)
+        self._env.set_pursue_goal(self._controller.pursues_goal)
+        self._obs = self._env.observation()
 
     def undo(self) -> int:
         return self._call(lambda: self._move(self._undo, self._redo, "undo"))
@@ -226,8 +243,8 @@ class Runtime:
             changes = {k: v for k, v in (("scenario", scenario), ("difficulty", difficulty)) if v is not None}
             if changes:
                 self._settings = replace(self._settings, **changes)
-                self._episode.settings = self._settings
-            self._episode.reset(self._seed)
+            self._obs, _ = self._env.reset(seed=self._seed, options=changes)
+            self._controller.reset()
             self._publish()
         self._call(run)
 
@@ -240,8 +257,8 @@ class Runtime:
             if speed_factor is not None:
                 self._speed = float(speed_factor)
             if arbitration is not None and arbitration != self._settings.arbitration:
-                self._episode.replace_network(self._network, arbitration=arbitration)
-                self._settings = self._episode.settings
+                self._recompile(self._network, arbitration)
+                self._settings = replace(self._settings, arbitration=arbitration)
             self._publish()
             return self._settings_dict()
         out = self._call(run)
@@ -289,18 +306,18 @@ class Runtime:
                 self._publish()
 
     def _tick(self) -> None:
-        if self._episode.metrics.end != "running":
+        if self._env.ended:
             self._playing = False  # the episode is over (goal); reset to go again
             return
         try:
-            done = self._episode.step()
+            self._obs, _, terminated, truncated, _ = self._env.step(self._controller.act(self._obs))
         except Exception as exc:  # a fault in the network or the world: report it, pause, keep serving
             self.faults += 1
-            self.last_fault = f"tick {self._episode.tick}: {type(exc).__name__}: {exc}"
+            self.last_fault = f"tick {self._env.tick}: {type(exc).__name__}: {exc}"
             self._playing = False
             return
         self.ticks_run += 1
-        if done:
+        if terminated or truncated:
             self._playing = False
 
     def _publish(self) -> None:
@@ -308,34 +325,34 @@ class Runtime:
 
     def _refresh_structure(self) -> None:
         """Back links and gated units of the compiled network, for the UI (read-only copies)."""
-        c = self._episode.compiled
+        c = self._controller.compiled
         self._back_links = c.back_link.copy()
         self._gated = np.array([u.update_on is not None for u in c.network.units], dtype=bool)
         self._back_links.setflags(write=False)
         self._gated.setflags(write=False)
 
     def _make_snapshot(self) -> Snapshot:
-        ep = self._episode
-        e = ep.engine
-        v = ep.world.body.velocity
-        vmt = ep.last_vmt
+        env, ctl = self._env, self._controller
+        e = ctl.engine
+        m = env.metrics
+        vmt = env.last_vmt
         acts, outs = e.activations, e.outputs
         acts.setflags(write=False)
         outs.setflags(write=False)
         return Snapshot(
-            revision=self._revision, time_s=ep.metrics.time_s, tick=ep.tick, step=e.steps, playing=self._playing,
+            revision=self._revision, time_s=m.time_s, tick=env.tick, step=e.steps, playing=self._playing,
             speed_factor=self._speed, arbitration=self._settings.arbitration, seed=self._seed,
             scenario=self._settings.scenario, difficulty=self._settings.difficulty,
-            unit_ids=ep.compiled.unit_ids, activations=acts, outputs=outs, tags=e.tags(), pose=ep.world.pose,
-            velocity=(float(v.x), float(v.y)),
+            unit_ids=ctl.compiled.unit_ids, activations=acts, outputs=outs, tags=e.tags(), pose=env.pose,
+            velocity=env.velocity,
             vmt=None if vmt is None else {"headings_deg": list(vmt.headings_deg), "distance_m": vmt.distance.tolist(),
                                           "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m,
                                           "pose": list(vmt.pose)},
-            metrics=ep.metrics.as_dict(), chosen_deg=ep.chosen_deg, speed_command=ep.speed_out,
-            drivable=ep.drivable, problems=tuple(ep.problems), overruns=self.overruns, faults=self.faults,
-            last_fault=self.last_fault, terrain=ep.terrain,
+            metrics={**m.as_dict(), **ctl.episode_metrics()}, chosen_deg=ctl.chosen_deg,
+            speed_command=ctl.speed_out, drivable=ctl.drivable, problems=tuple(ctl.problems),
+            overruns=self.overruns, faults=self.faults, last_fault=self.last_fault, terrain=env.terrain,
             network=self._network, back_links=self._back_links, gated=self._gated,
-            field_arrows=self._arrows_of(ep.field),
+            field_arrows=self._arrows_of(env.field),
         )
 
     def _arrows_of(self, field) -> np.ndarray | None:

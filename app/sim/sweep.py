@@ -9,6 +9,7 @@ A worker that fails is reported with its seed, and the other rows are kept.
 from __future__ import annotations
 
 import csv
+import importlib
 import math
 import statistics
 from collections.abc import Callable, Iterable
@@ -19,37 +20,60 @@ from typing import Any
 
 from app.model import load_network
 
-from .episode import Episode, EpisodeSettings
+from .controller import network_episode
+from .env import VehicleEnv
+from .episode import EpisodeSettings, run_episode
 
 METRIC_KEYS = ("reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m", "mean_speed_mps",
                "vmt_count", "clipped_inputs", "end")
 COLUMNS = ("network", "arbitration", "scenario", "difficulty", "seed", *METRIC_KEYS, "error")
 
 
-def run_one(network_path: str, settings: dict[str, Any], seed: int) -> dict[str, Any]:
-    """One episode as a row; never raises (a failure becomes the row's ``error``)."""
+def run_one(network_path: str, settings: dict[str, Any], seed: int, policy: str | None = None) -> dict[str, Any]:
+    """One episode as a row; never raises (a failure becomes the row's ``error``). ``policy``
+    (``module:callable``, a factory called with the env) drives instead of the network."""
     s = EpisodeSettings(**settings)
-    row: dict[str, Any] = {"network": Path(network_path).name, "arbitration": s.arbitration, "scenario": s.scenario,
-                           "difficulty": s.difficulty, "seed": seed}
+    row: dict[str, Any] = {"network": policy or Path(network_path).name, "arbitration": s.arbitration,
+                           "scenario": s.scenario, "difficulty": s.difficulty, "seed": seed}
     try:
-        metrics = Episode(load_network(network_path), s).run(seed).as_dict()
+        if policy:
+            env = VehicleEnv(s)
+            metrics = run_episode(env, load_policy(policy)(env), seed)
+        else:
+            metrics = run_episode(*network_episode(load_network(network_path), s), seed)
         row.update({k: metrics[k] for k in METRIC_KEYS}, error="")
     except Exception as exc:  # reported per seed, the sweep goes on
         row.update({k: None for k in METRIC_KEYS}, error=f"{type(exc).__name__}: {exc}")
     return row
 
 
-def jobs(network_path: str, settings: EpisodeSettings, seeds: Iterable[int], arbitrations: Iterable[str]):
+def load_policy(spec: str) -> Callable[[VehicleEnv], Any]:
+    """The policy factory named ``module:callable``; it is called with the env and returns an object with
+    ``act(obs) -> action`` (and optionally ``reset()``)."""
+    module, _, name = spec.partition(":")
+    if not module or not name:
+        raise ValueError(f"policy {spec!r}: expected module:callable, e.g. app.sim.controller:random_policy")
+    try:
+        factory = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"policy {spec!r}: {exc}") from None
+    if not callable(factory):
+        raise ValueError(f"policy {spec!r}: {name} is not callable")
+    return factory
+
+
+def jobs(network_path: str, settings: EpisodeSettings, seeds: Iterable[int], arbitrations: Iterable[str],
+         policy: str | None = None):
     for arb in arbitrations:
         for seed in seeds:
-            yield network_path, asdict(replace(settings, arbitration=arb)), seed
+            yield network_path, asdict(replace(settings, arbitration=arb)), seed, policy
 
 
 def sweep(network_path: str, settings: EpisodeSettings, seeds: list[int], arbitrations: list[str],
           workers: int = 1, backend: str = "process", ray_address: str | None = None,
-          progress: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
-    """All rows, sorted by (arbitration order, seed)."""
-    todo = list(jobs(network_path, settings, seeds, arbitrations))
+          progress: Callable[[dict], None] | None = None, policy: str | None = None) -> list[dict[str, Any]]:
+    """All rows, sorted by (arbitration order, seed). ``policy``: see ``run_one``."""
+    todo = list(jobs(network_path, settings, seeds, arbitrations, policy))
     rows: list[dict[str, Any]] = []
     if backend == "ray":
         rows = _ray_sweep(todo, ray_address, progress)
@@ -103,8 +127,8 @@ def _ray_sweep(todo: list, address: str | None, progress) -> list[dict[str, Any]
 
 
 def _crashed(job: tuple, exc: BaseException) -> dict[str, Any]:
-    path, s, seed = job
-    return {"network": Path(path).name, "arbitration": s["arbitration"], "scenario": s["scenario"],
+    path, s, seed, policy = job
+    return {"network": policy or Path(path).name, "arbitration": s["arbitration"], "scenario": s["scenario"],
             "difficulty": s["difficulty"], "seed": seed, **{k: None for k in METRIC_KEYS},
             "error": f"worker crashed: {type(exc).__name__}: {exc}"}
 

@@ -1,0 +1,178 @@
+"""Policies for ``VehicleEnv``: the behavior network as a controller, and a random baseline.
+
+``NetworkController`` owns an ``Engine``. Each ``act(obs)``: on a new VMT it
+sets LENGTH (distance over the sensor range) and OBSTACLE; it sets MOVEMENT
+and GRADIENT FIELD every tick; the network runs until no tag is in flight
+(``settle``, the default) or a fixed number of steps; CHOSEN TURN (latched
+between VMTs by TURN CHOICES) gives the heading to turn to, relative to the
+vehicle's heading when the VMT was taken, held until the next VMT; SPEED
+gives the speed. The drive slows the vehicle while its heading error is
+large (``max(0, 1 - error / slow_turn_deg)``): that is the controller's, not
+the network's, for now.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from app.engine import CompiledNetwork, CompileError, Engine, compile_network
+from app.model import Network
+
+from .env import VehicleEnv
+from .episode import EpisodeSettings
+
+REQUIRED_GROUPS = ("length", "obstacle", "chosen_turn")
+
+
+class NetworkMismatch(ValueError):
+    """The network lacks what the vehicle needs (groups, units, headings)."""
+
+
+def network_problems(network: Network) -> list[str]:
+    """What keeps the vehicle from being driven by ``network`` (empty when nothing does)."""
+    missing = [g for g in REQUIRED_GROUPS if not network.group_units(g)]
+    if "speed" not in {u.id for u in network.units}:
+        missing.append("speed (unit)")
+    heads = (network.meta or {}).get("headings_deg")
+    k = len(network.group_units("length"))
+    problems = [f"lacks what the vehicle needs: {', '.join(missing)}"] if missing else []
+    if k and (not isinstance(heads, list) or len(heads) != k):
+        problems.append(f"meta.headings_deg must list one heading per LENGTH unit ({k})")
+    for gid in ("obstacle", "chosen_turn", "gradient_field"):
+        n = len(network.group_units(gid))
+        if n and k and n != k:
+            problems.append(f"group {gid!r} has {n} units, LENGTH has {k}")
+    return problems
+
+
+def _group_index(net: Network, compiled: CompiledNetwork, gid: str) -> np.ndarray:
+    return np.array([compiled.index[u.id] for u in net.group_units(gid)], dtype=np.intp)
+
+
+class NetworkController:
+    """Drives the vehicle with a behavior network. Observes the env's VMT, movement and gradient field;
+    acts through CHOSEN TURN and SPEED."""
+
+    def __init__(self, network: Network, settings: EpisodeSettings | None = None, strict: bool = True):
+        """``strict``: refuse a network the vehicle cannot drive (``NetworkMismatch``). Otherwise (the live
+        server, where a network is built while it runs) such a network still steps with the inputs it
+        has, and the vehicle stands still until it can be driven."""
+        settings = settings if settings is not None else EpisodeSettings()
+        self.settings, self.strict = settings, strict
+        try:
+            compiled = compile_network(network, arbitration=settings.arbitration)
+        except CompileError as exc:
+            raise NetworkMismatch(str(exc)) from None
+        self.use(network, compiled)
+        self.reset()
+
+    def use(self, network: Network, compiled: CompiledNetwork, engine: Engine | None = None) -> None:
+        """Drive with ``compiled`` (compiled from ``network``) from now on, on ``engine`` (a fresh one when
+        None). Whoever recompiles carries the units' state over into ``engine``; the held turn stays.
+        Raises ``NetworkMismatch`` (strict only) before anything changed."""
+        problems = network_problems(network)
+        if problems and self.strict:
+            raise NetworkMismatch(f"network {network.name or ''!r} " + "; ".join(problems))
+        c = compiled
+        ids = c.index
+        self.network, self.compiled, self.problems = network, c, problems
+        self.headings_deg = tuple(float(h) for h in network.meta["headings_deg"]) if not problems else ()
+        self._length = _group_index(network, c, "length")
+        self._obstacle = _group_index(network, c, "obstacle")
+        self._chosen = _group_index(network, c, "chosen_turn")
+        self._gradient = _group_index(network, c, "gradient_field")
+        self._movement = np.array([ids["movement"]], dtype=np.intp) if "movement" in ids else None
+        self._speed = ids.get("speed")
+        self.engine = engine if engine is not None else Engine(c)
+
+    @property
+    def drivable(self) -> bool:
+        return not self.problems
+
+    @property
+    def pursues_goal(self) -> bool:
+        """The network has GRADIENT FIELD inputs: the env should plan and pursue the goal."""
+        return self._gradient.size > 0
+
+    def reset(self) -> None:
+        """A new episode: a fresh engine, no held turn."""
+        self.engine = Engine(self.compiled)
+        self._target: float | None = None  # held heading to turn to (rad, in the observation's frame)
+        self.chosen_deg = 0.0
+        self.speed_out = 0.0
+        self.clipped_inputs = 0
+
+    def act(self, obs: dict) -> np.ndarray:
+        """Set the network's inputs from ``obs``, run it, and read ``[turn, speed]`` (the env's action)."""
+        s, e = self.settings, self.engine
+        if not self.drivable:  # keep the network stepping; the vehicle waits
+            self._run()
+            return np.array([0.0, 0.0])
+        if obs["length"].shape != (len(self.headings_deg),):
+            raise NetworkMismatch(f"the observation has {obs['length'].size} headings, the network "
+                                  f"{len(self.headings_deg)}")
+        heading = float(obs["pose"][2])
+        new_vmt = bool(obs["vmt_new"])
+        if new_vmt:
+            e.set_input_array(self._length, obs["length"] / s.sensor_range)
+            e.set_input_array(self._obstacle, obs["blocked"].astype(float))
+        if self._movement is not None:
+            e.set_input_array(self._movement, obs["movement"])
+        if self._gradient.size:
+            e.set_input_array(self._gradient, obs["gradient"])
+        self._run()
+        outputs = e.outputs
+        self.chosen_deg = self.headings_deg[int(outputs[self._chosen].argmax())]
+        if new_vmt:  # the choice is relative to the vehicle's heading when the VMT was taken
+            self._target = heading + math.radians(self.chosen_deg)
+        elif self._target is None:
+            self._target = heading
+        self.speed_out = max(0.0, float(outputs[self._speed]))
+        err = math.atan2(math.sin(self._target - heading), math.cos(self._target - heading))
+        slow = max(0.0, 1.0 - math.degrees(abs(err)) / s.slow_turn_deg)
+        return np.array([err / math.pi, self.speed_out * slow])
+
+    def _run(self) -> None:
+        e, n = self.engine, self.settings.steps_per_tick
+        if n is None:
+            e.settle()
+        else:
+            e.step(n)
+        self.clipped_inputs += e.clipped_inputs
+        e.clipped_inputs = 0
+
+    def episode_metrics(self) -> dict:
+        return {"clipped_inputs": self.clipped_inputs}
+
+
+def network_episode(network: Network, settings: EpisodeSettings | None = None,
+                    strict: bool = True) -> tuple[VehicleEnv, NetworkController]:
+    """An env sensing with the network's fan, pursuing the goal when the network has GRADIENT FIELD
+    inputs, and the controller that drives it."""
+    controller = NetworkController(network, settings, strict=strict)
+    env = VehicleEnv(replace(controller.settings, pursue_goal=controller.pursues_goal),
+                     headings_deg=controller.headings_deg)
+    return env, controller
+
+
+class RandomPolicy:
+    """Uniform random actions, from a generator seeded by the env's episode seed at each ``reset``."""
+
+    def __init__(self, env):
+        self.env = env.unwrapped
+        self._rng = np.random.default_rng(0)
+
+    def reset(self) -> None:
+        self._rng = np.random.default_rng([self.env.seed, 1])
+
+    def act(self, obs: dict) -> np.ndarray:
+        space = self.env.action_space
+        return self._rng.uniform(space.low, space.high)
+
+
+def random_policy(env) -> RandomPolicy:
+    """A policy factory for ``sweep --policy app.sim.controller:random_policy``."""
+    return RandomPolicy(env)
