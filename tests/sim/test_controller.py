@@ -1,0 +1,106 @@
+"""The network as a controller of VehicleEnv, a random policy through the same API, and sweep --policy."""
+
+from __future__ import annotations
+
+import copy
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium
+import numpy as np
+import pytest
+
+from app.engine import Engine, compile_network
+from app.model import load_network
+from app.resources import default_network, networks_dir
+from app.runtime import edits
+from app.sim.controller import NetworkController, RandomPolicy, network_episode
+from app.sim.env import ENV_ID
+from app.sim.episode import EpisodeSettings, run_episode
+from app.sim.sweep import run_one
+
+PAPER = default_network()
+
+# `python -m app run --seed 3 --json` before the env and the controller existed (Episode, 8b40b62).
+SEED_3_BEFORE = {"reached_goal": True, "collisions": 0, "time_s": 36.25, "path_length_m": 91.8945,
+                 "min_clearance_m": 1.6446, "mean_speed_mps": 2.535, "vmt_count": 73, "clipped_inputs": 0,
+                 "end": "goal"}
+
+
+def test_the_network_drives_as_it_did_before_the_env():
+    assert run_episode(*network_episode(load_network(PAPER)), 3) == SEED_3_BEFORE
+
+
+def test_a_random_policy_and_the_network_run_through_the_same_api_on_the_same_seeds():
+    env, network = network_episode(load_network(PAPER), EpisodeSettings(max_time=38))
+    rand = RandomPolicy(env)
+    for seed in (0, 4):
+        by_network = run_episode(env, network, seed)
+        terrain = env.terrain
+        by_chance = run_episode(env, rand, seed)
+        assert env.terrain == terrain  # the same world
+        assert by_network["reached_goal"] and by_network["collisions"] == 0
+        assert not by_chance["reached_goal"] and by_chance["end"] == "time"
+        assert set(by_chance) == set(by_network)
+    assert run_episode(env, rand, 4) == by_chance  # the random policy is seeded by the episode
+
+
+def test_the_controller_drives_a_made_env_through_its_wrappers():
+    net = load_network(PAPER)
+    controller = NetworkController(net)
+    env = gymnasium.make(ENV_ID, headings_deg=controller.headings_deg)
+    assert run_episode(env, controller, 3) == SEED_3_BEFORE
+    env.close()
+
+
+def test_a_network_the_vehicle_cannot_drive_steps_while_the_vehicle_waits():
+    controller = NetworkController(load_network(networks_dir() / "compromise.json"), strict=False)
+    assert not controller.drivable and controller.headings_deg == () and controller.problems
+    env, _ = network_episode(load_network(PAPER), EpisodeSettings(scenario="open"))
+    obs, _ = env.reset(seed=0)
+    assert np.array_equal(controller.act(obs), [0.0, 0.0])
+
+
+def test_use_carries_the_engine_over_and_keeps_the_held_turn():
+    """What the runtime does on an edit: a new compiled network, an engine with the surviving state."""
+    net = load_network(PAPER)
+    env, controller = network_episode(net)
+    obs, _ = env.reset(seed=2)
+    controller.reset()
+    for _ in range(15):
+        obs, *_ = env.step(controller.act(obs))
+    unedited = copy.deepcopy(controller)
+    edited = edits.patch_link(net, "length.10", "safe_trajectory.10", {"weight": 0.5})
+    compiled = compile_network(edited)
+    before = controller.engine.export_state()
+    controller.use(edited, compiled, Engine(compiled, state=before))
+    assert controller.network is edited and controller.engine.export_state() == before
+    assert not obs["vmt_new"]  # no new VMT this tick: the held heading steers both alike
+    assert controller.act(obs)[0] == unedited.act(obs)[0]
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True)
+
+
+def test_sweep_runs_a_user_policy_on_the_same_seeds(tmp_path: Path):
+    out = tmp_path / "r.csv"
+    r = cli("sweep", "--policy", "app.sim.controller:random_policy", "--seeds", "0-1", "--max-time", "10",
+            "--workers", "1", "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert [(row["network"], row["seed"], row["error"]) for row in rows] == [
+        ("app.sim.controller:random_policy", "0", ""), ("app.sim.controller:random_policy", "1", "")]
+    row = run_one(str(PAPER), EpisodeSettings(max_time=10).__dict__, 1, policy="app.sim.controller:random_policy")
+    assert row["time_s"] == float(rows[1]["time_s"]) and row["end"] == rows[1]["end"]
+
+
+@pytest.mark.parametrize("spec, words", [("nowhere", "expected module:callable"),
+                                         ("app.sim.nope:f", "No module named 'app.sim.nope'"),
+                                         ("app.sim.controller:nope", "has no attribute 'nope'")])
+def test_sweep_refuses_a_policy_it_cannot_load_in_one_line(spec, words):
+    r = cli("sweep", "--policy", spec, "--seeds", "0", "--quiet")
+    assert r.returncode == 2 and r.stdout == ""
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1
