@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 from app.model.constants import DEFAULT_ARBITRATION
@@ -52,11 +52,12 @@ class Metrics:
     end: str = "running"
 
     def as_dict(self) -> dict:
-        d = asdict(self)
-        d["min_clearance_m"] = None if math.isinf(self.min_clearance_m) else round(self.min_clearance_m, 4)
-        for k in ("time_s", "path_length_m", "mean_speed_mps"):
-            d[k] = round(d[k], 4)
-        return d
+        """Rounded for reports; written out rather than ``dataclasses.asdict``, as the env gives it every tick."""
+        return {"reached_goal": self.reached_goal, "collisions": self.collisions, "time_s": round(self.time_s, 4),
+                "path_length_m": round(self.path_length_m, 4),
+                "min_clearance_m": None if math.isinf(self.min_clearance_m) else round(self.min_clearance_m, 4),
+                "mean_speed_mps": round(self.mean_speed_mps, 4), "vmt_count": self.vmt_count,
+                "clipped_inputs": self.clipped_inputs, "end": self.end}
 
 
 class Policy(Protocol):

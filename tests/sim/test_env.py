@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from dataclasses import fields
 
 import gymnasium
 import numpy as np
@@ -14,7 +15,7 @@ import app.sim  # noqa: F401  registers finegrain/Vehicle-v0
 from app.model import load_network
 from app.resources import default_network
 from app.sim.env import ENV_ID, PAPER_HEADINGS_DEG, VehicleEnv
-from app.sim.episode import EpisodeSettings
+from app.sim.episode import EpisodeSettings, Metrics
 
 
 def _checked(settings: EpisodeSettings | None = None) -> list[str]:
@@ -170,3 +171,8 @@ def test_without_the_goal_it_wanders_to_the_time_limit_rewarded_for_distance():
             break
     assert truncated and info["metrics"]["end"] == "time"
     assert total == pytest.approx(info["metrics"]["path_length_m"], abs=1e-3)
+
+
+def test_metrics_as_dict_has_every_field_in_order():
+    assert list(Metrics().as_dict()) == [f.name for f in fields(Metrics)]
+    assert Metrics().as_dict()["min_clearance_m"] is None
