@@ -81,7 +81,7 @@ class VehicleEnv(gymnasium.Env):
         w, h = FIELD
         self.observation_space = spaces.Dict({
             "length": spaces.Box(0.0, r, (k,), np.float64),
-            "blocked": spaces.MultiBinary(k),
+            "blocked": spaces.Box(0, 1, (k,), np.int8),  # not MultiBinary: a fan may be empty (the live server)
             "vmt_new": spaces.Discrete(2),
             "movement": spaces.Box(0.0, 1.0, (1,), np.float64),
             "gradient": spaces.Box(-1.0, 1.0, (k,), np.float64),

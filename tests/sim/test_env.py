@@ -41,7 +41,7 @@ def test_make_after_import_gives_the_documented_spaces():
     k = len(PAPER_HEADINGS_DEG)
     space = env.observation_space
     assert set(space.spaces) == {"length", "blocked", "vmt_new", "movement", "gradient", "pose", "goal"}
-    assert space["length"].shape == space["gradient"].shape == (k,) and space["blocked"].n == k
+    assert space["length"].shape == space["gradient"].shape == space["blocked"].shape == (k,)
     assert space["length"].high.max() == 20.0
     assert np.array_equal(env.action_space.low, [-1.0, 0.0]) and np.array_equal(env.action_space.high, [1.0, 1.0])
     obs, info = env.reset(seed=0)
@@ -176,3 +176,22 @@ def test_without_the_goal_it_wanders_to_the_time_limit_rewarded_for_distance():
 def test_metrics_as_dict_has_every_field_in_order():
     assert list(Metrics().as_dict()) == [f.name for f in fields(Metrics)]
     assert Metrics().as_dict()["min_clearance_m"] is None
+
+
+def test_a_fan_and_a_goal_changed_while_it_runs_are_sensed_at_once():
+    """What the runtime does when an edit changes the headings, or adds or deletes PURSUE GOAL."""
+    env = VehicleEnv(EpisodeSettings(scenario="wall_ahead", pursue_goal=False), headings_deg=())
+    obs, _ = env.reset(seed=0)
+    assert obs["length"].shape == (0,) and obs["vmt_new"] == 0 and env.metrics.vmt_count == 0  # no fan, no VMT
+    env.set_headings((-10.0, 0.0, 10.0))  # due this tick: taken now, with the new fan
+    obs = env.observation()
+    assert obs in env.observation_space and obs["vmt_new"] == 1 and env.metrics.vmt_count == 1
+    assert env.field is None and not obs["gradient"].any()
+    env.set_pursue_goal(True)  # the field is planned now; the pending observation shows it
+    assert env.field is not None and env.observation()["gradient"].max() > 0.9
+    env.set_headings((-20.0, 0.0, 20.0, 40.0))  # the same tick: sensed again, not counted again
+    obs = env.observation()
+    assert obs["length"].shape == (4,) and obs["vmt_new"] == 1 and env.metrics.vmt_count == 1
+    assert env.last_vmt.headings_deg == (-20.0, 0.0, 20.0, 40.0)
+    env.set_pursue_goal(False)
+    assert not env.observation()["gradient"].any() and env.field is not None  # kept for when it returns
