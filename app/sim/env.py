@@ -225,7 +225,7 @@ class VehicleEnv(gymnasium.Env):
             "vmt_new": int(self._vmt_new),
             "movement": np.array([min(1.0, self._since_vmt / s.sensor_range)]),
             "gradient": np.asarray(g, dtype=np.float64),
-            "pose": np.array([x, y, math.atan2(math.sin(a), math.cos(a))]),
+            "pose": np.array([x, y, math.remainder(a, math.tau)]),  # exact while |a| <= pi
             "goal": np.array(self._terrain.goal, dtype=np.float64),
         }
 
