@@ -190,16 +190,6 @@ class Runtime:
         self._publish()
         return previous
 
-    def _recompile(self, network: Network, arbitration: str) -> None:
-        """Compile ``network`` and hand the controller an engine in which every unit that still exists
-        keeps its state; the world goes on (the env senses with the network's fan and pursues the goal
-        when it has GRADIENT FIELD inputs). A network that does not compile changes nothing."""
-        compiled = compile_network(network, arbitration=arbitration)  # CompileError: nothing changed
-        self._controller.use(network, compiled, Engine(compiled, state=self._controller.engine.export_state()))
-        self._env.set_headings(self._controller.headings_deg)
-        self._env.set_pursue_goal(self._controller.pursues_goal)
-        self._obs = self._env.observation()
-
     def undo(self) -> int:
         return self._call(lambda: self._move(self._undo, self._redo, "undo"))
 
@@ -322,6 +312,16 @@ class Runtime:
 
     def _publish(self) -> None:
         self._snapshot = self._make_snapshot()
+
+    def _recompile(self, network: Network, arbitration: str) -> None:
+        """Compile ``network`` and hand the controller an engine in which every unit that still exists
+        keeps its state; the world goes on (the env senses with the network's fan and pursues the goal
+        when it has GRADIENT FIELD inputs). A network that does not compile changes nothing."""
+        compiled = compile_network(network, arbitration=arbitration)  # CompileError: nothing changed
+        self._controller.use(network, compiled, Engine(compiled, state=self._controller.engine.export_state()))
+        self._env.set_headings(self._controller.headings_deg)
+        self._env.set_pursue_goal(self._controller.pursues_goal)
+        self._obs = self._env.observation()
 
     def _refresh_structure(self) -> None:
         """Back links and gated units of the compiled network, for the UI (read-only copies)."""
