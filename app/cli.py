@@ -205,24 +205,46 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError("--workers must be at least 1")
     settings = _episode_settings(args, arbitrations[0])
     out = Path(args.out)
-    total = len(seeds) * len(arbitrations)
+    try:  # before the first episode: a path that cannot be written fails now, not after the work
+        log, done = sw.open_results(out, args.network, settings, resume=args.resume)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot write {out}: {exc.strerror or exc}") from None
+    except sw.ResultsError as exc:
+        raise UsageError(f"--resume: {exc}") from None
+    skip = {(r["arbitration"], r["seed"]) for r in done}
+    total = sum(1 for a in arbitrations for seed in seeds if (a, seed) not in skip)
+    if done:
+        print(f"resuming {out}: {len(done)} rows done, {total} episodes to run")
     from tqdm import tqdm
 
-    with tqdm(total=total, desc="episodes", unit="ep", disable=args.quiet) as bar:
-        rows = sw.sweep(args.network, settings, seeds, arbitrations, workers=args.workers, backend=args.backend,
-                        ray_address=args.ray_address, progress=lambda row: bar.update(1))
-    sw.write_csv(rows, out)
+    def finished(row: dict) -> None:
+        log.write(row)
+        bar.update(1)
+
+    with log, tqdm(total=total, desc="episodes", unit="ep", disable=args.quiet) as bar:
+        try:
+            new = sw.sweep(args.network, settings, seeds, arbitrations, workers=args.workers, backend=args.backend,
+                           ray_address=args.ray_address, progress=finished, skip=skip)
+        except KeyboardInterrupt:
+            print(f"interrupted: the finished episodes are in {out}; add --resume to run the rest", file=sys.stderr)
+            raise
+    rows = sw.sort_rows(done + new, arbitrations)
+    sw.write_csv(rows, out)  # the same rows, in order
     print(f"wrote {len(rows)} rows to {out}")
     print(f"{'network':<20} {'arbitration':<11} {'episodes':>8} {'success':>8} {'w/ coll.':>8} {'median t':>9} "
           f"{'median path':>11}  ends")
     for s_ in sw.summarize(rows):
         print(f"{s_['network']:<20} {s_['arbitration']:<11} {s_['episodes']:>8} {s_['success_rate'] * 100:>7.1f}% "
               f"{s_['with_collisions']:>8} {s_['median_time_s']:>8.1f}s {s_['median_path_m']:>10.1f}m  {s_['ends']}")
-    for row in rows:
+    for row in new:
         if row["error"]:
             print(f"error: seed {row['seed']} ({row['arbitration']}): {row['error']}", file=sys.stderr)
     png = out.with_suffix(".png")
-    print(f"plot: {png}" if sw.plot(rows, png) else "plot: skipped (pip install -e '.[plot]' for matplotlib)")
+    try:
+        sw.plot(rows, png)
+    except OSError as exc:
+        return _fail([f"{png}: cannot write the plot: {exc.strerror or exc} (the rows are in {out})"])
+    print(f"plot: {png}")
     return 0
 
 
@@ -360,7 +382,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--workers", type=int, default=2)
     w.add_argument("--backend", choices=["process", "ray"], default="process")
     w.add_argument("--ray-address", default=None, help="join this Ray cluster (default: a local Ray)")
-    w.add_argument("--out", default="results.csv")
+    w.add_argument("--out", default="results.csv", help="the CSV (its folder is made); the plot goes beside it (.png)")
+    w.add_argument("--resume", action="store_true",
+                   help="keep the rows already in --out and run only the seeds (per arbitration) not there yet")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.set_defaults(run=cmd_sweep)
 

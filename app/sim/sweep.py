@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 import statistics
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Collection, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -47,9 +48,13 @@ def jobs(network_path: str, settings: EpisodeSettings, seeds: Iterable[int], arb
 
 def sweep(network_path: str, settings: EpisodeSettings, seeds: list[int], arbitrations: list[str],
           workers: int = 1, backend: str = "process", ray_address: str | None = None,
-          progress: Callable[[dict], None] | None = None) -> list[dict[str, Any]]:
-    """All rows, sorted by (arbitration order, seed)."""
-    todo = list(jobs(network_path, settings, seeds, arbitrations))
+          progress: Callable[[dict], None] | None = None,
+          skip: Collection[tuple[str, int]] = ()) -> list[dict[str, Any]]:
+    """All rows, sorted by (arbitration order, seed); ``progress`` sees each row as its episode ends.
+
+    ``skip`` holds (arbitration, seed) pairs already done (a resumed sweep): they are not run."""
+    todo = [job for job in jobs(network_path, settings, seeds, arbitrations)
+            if (job[1]["arbitration"], job[2]) not in skip]
     rows: list[dict[str, Any]] = []
     if backend == "ray":
         rows = _ray_sweep(todo, ray_address, progress)
@@ -109,12 +114,132 @@ def _crashed(job: tuple, exc: BaseException) -> dict[str, Any]:
             "error": f"worker crashed: {type(exc).__name__}: {exc}"}
 
 
+def _row_text(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: row.get(k) for k in COLUMNS}
+
+
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: row.get(k) for k in COLUMNS})
+    """All of ``rows`` to ``path`` at once: a temporary file beside it renamed over it."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with tmp.open("w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=COLUMNS)
+            w.writeheader()
+            w.writerows(map(_row_text, rows))
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+class RowLog:
+    """The sweep's CSV, open for appending: each row is written and flushed as its episode ends,
+    so an interrupted sweep keeps every finished episode."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        new = not path.exists() or path.stat().st_size == 0
+        self._file = path.open("a", newline="")
+        self._writer = csv.DictWriter(self._file, fieldnames=COLUMNS)
+        if new:
+            self._writer.writeheader()
+            self._file.flush()
+
+    def write(self, row: dict[str, Any]) -> None:
+        self._writer.writerow(_row_text(row))
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> "RowLog":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _parse_bool(text: str) -> bool:
+    if text not in ("True", "False"):
+        raise ValueError(f"{text!r} is not True or False")
+    return text == "True"
+
+
+def _parse_optional_float(text: str) -> float | None:
+    return None if text == "" else float(text)
+
+
+# How each metric column reads back from the CSV (empty cells of a failed episode are None).
+_READ = {"reached_goal": _parse_bool, "collisions": int, "time_s": float, "path_length_m": float,
+         "min_clearance_m": _parse_optional_float, "mean_speed_mps": float, "vmt_count": int,
+         "clipped_inputs": int, "end": str, "seed": int}
+
+
+class ResultsError(ValueError):
+    """A CSV a sweep cannot resume: not one of ours, or of another sweep."""
+
+
+def read_csv(path: Path) -> list[dict[str, Any]]:
+    """The finished rows of a sweep's CSV, typed as ``run_one`` returns them.
+
+    A row cut short (the sweep was killed while writing it) is left out."""
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        if reader.fieldnames is None:
+            return []
+        if tuple(reader.fieldnames) != COLUMNS:
+            raise ResultsError(f"{path}: not a sweep CSV (columns {', '.join(reader.fieldnames)}; "
+                               f"expected {', '.join(COLUMNS)})")
+        rows = []
+        for line in reader:
+            if None in line or any(v is None for v in line.values()):
+                continue  # cut short, or one cell too many
+            row: dict[str, Any] = dict(line)
+            try:
+                row["seed"] = int(row["seed"])
+                if not row["error"]:
+                    row.update({k: _READ[k](row[k]) for k in METRIC_KEYS})
+                else:
+                    row.update({k: None for k in METRIC_KEYS})
+            except ValueError:
+                continue
+            rows.append(row)
+    return rows
+
+
+def resumable_rows(path: Path, network: str, settings: EpisodeSettings) -> list[dict[str, Any]]:
+    """The rows of an earlier run of this very sweep that finished without error.
+
+    Failed episodes are left out, so a resumed sweep runs them again."""
+    rows = read_csv(path)
+    want = {"network": network, "scenario": settings.scenario, "difficulty": settings.difficulty}
+    for row in rows:
+        other = {k: row[k] for k in want}
+        if other != want:
+            said = ", ".join(f"{k} {v!r}" for k, v in other.items())
+            raise ResultsError(f"{path} holds rows of another sweep ({said}); resume with the same flags, "
+                               f"or choose another --out")
+    return [r for r in rows if not r["error"]]
+
+
+def open_results(path: Path, network_path: str, settings: EpisodeSettings,
+                 resume: bool) -> tuple[RowLog, list[dict[str, Any]]]:
+    """Check the output before the first episode: its folder is made, the file opened for writing.
+
+    Returns the log to append rows to, and (``resume``) the rows already done, kept in the file.
+    Raises ``OSError`` for a path that cannot be written, ``ResultsError`` for a CSV that cannot be resumed."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_dir():
+        raise IsADirectoryError(21, "is a folder, not a file", str(path))
+    done: list[dict[str, Any]] = []
+    if resume and path.exists():
+        done = resumable_rows(path, Path(network_path).name, settings)
+    write_csv(done, path)  # a fresh file, or the resumed rows without a row cut short
+    return RowLog(path), done
+
+
+def sort_rows(rows: list[dict[str, Any]], arbitrations: list[str]) -> list[dict[str, Any]]:
+    order = {a: i for i, a in enumerate(arbitrations)}
+    return sorted(rows, key=lambda r: (order.get(r["arbitration"], len(order)), r["arbitration"], r["seed"]))
 
 
 def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -138,29 +263,42 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def plot(rows: list[dict[str, Any]], path: Path) -> bool:
-    """A PNG of time to goal per seed, one series per arbitration; False without matplotlib."""
-    try:
-        import matplotlib
+def figure(rows: list[dict[str, Any]]):
+    """A matplotlib figure with, per seed and one series per arbitration, the time to the goal, the
+    collisions and the path length, and how the episodes ended. Agg backend: no display needed."""
+    import matplotlib
 
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        return False
-    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
-    for arb in sorted({r["arbitration"] for r in rows}):
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 8))
+    axes = fig.subplots(2, 2)
+    (ax_time, ax_coll), (ax_path, ax_ends) = axes
+    arbitrations = list(dict.fromkeys(r["arbitration"] for r in rows))
+    for arb in arbitrations:
         rs = [r for r in rows if r["arbitration"] == arb and not r["error"]]
-        ax1.scatter([r["seed"] for r in rs], [r["time_s"] if r["reached_goal"] else math.nan for r in rs], s=12,
-                    label=arb)
+        seeds = [r["seed"] for r in rs]
+        ax_time.scatter(seeds, [r["time_s"] if r["reached_goal"] else math.nan for r in rs], s=12, label=arb)
+        ax_coll.scatter(seeds, [r["collisions"] for r in rs], s=12, label=arb)
+        ax_path.scatter(seeds, [r["path_length_m"] if r["reached_goal"] else math.nan for r in rs], s=12,
+                        label=arb)
         ends = [r["end"] for r in rs]
         labels = sorted(set(ends))
-        ax2.bar([f"{arb}\n{e}" for e in labels], [ends.count(e) for e in labels])
-    ax1.set_xlabel("seed")
-    ax1.set_ylabel("time to goal (s)")
-    ax1.legend()
-    ax2.set_ylabel("episodes")
-    ax2.set_title("how episodes ended")
+        ax_ends.bar([f"{arb}\n{e}" for e in labels], [ends.count(e) for e in labels])
+    for ax, ylabel, title in ((ax_time, "time to goal (s)", "time to the goal (episodes that reached it)"),
+                              (ax_coll, "collisions", "collisions per episode"),
+                              (ax_path, "path length (m)", "path length (episodes that reached the goal)")):
+        ax.set_xlabel("seed")
+        ax.set_ylabel(ylabel)
+        ax.set_title(title)
+        if arbitrations:
+            ax.legend()
+    ax_ends.set_ylabel("episodes")
+    ax_ends.set_title("how episodes ended")
     fig.tight_layout()
-    fig.savefig(path, dpi=80)
-    plt.close(fig)
-    return True
+    return fig
+
+
+def plot(rows: list[dict[str, Any]], path: Path) -> None:
+    """``figure(rows)`` as a PNG at ``path``."""
+    figure(rows).savefig(path, dpi=80)

@@ -1,0 +1,128 @@
+"""Sweeps on disk: the output checked before the first episode, rows kept as episodes end, --resume, the plot."""
+
+from __future__ import annotations
+
+import csv
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from app.sim import sweep as sw
+from app.sim.episode import EpisodeSettings
+
+NETWORKS = Path(__file__).resolve().parents[2] / "networks"
+PAPER = NETWORKS / "paper.json"
+FAST = ("--max-time", "30", "--quiet")
+
+
+def cli(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True, **kw)
+
+
+def pairs(path: Path) -> list[tuple[str, str]]:
+    return [(r["arbitration"], r["seed"]) for r in csv.DictReader(path.open())]
+
+
+def test_a_sweep_into_a_new_folder_writes_its_csv_and_png(tmp_path):
+    out = tmp_path / "results" / "deeper" / "run1.csv"
+    r = cli("sweep", "--seeds", "0-1", "--workers", "1", "--out", str(out), *FAST)
+    assert r.returncode == 0, r.stderr
+    assert pairs(out) == [("fusion", "0"), ("fusion", "1")]
+    assert out.with_suffix(".png").stat().st_size > 1000
+    assert f"plot: {out.with_suffix('.png')}" in r.stdout
+
+
+def test_an_unwritable_out_is_one_line_and_exit_2_before_any_episode(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder\n")
+    for out in (blocker / "run.csv", tmp_path):  # a folder under a file; a folder as the CSV
+        r = cli("sweep", "--seeds", "0", "--workers", "1", "--out", str(out), *FAST)
+        assert r.returncode == 2, r.stderr
+        assert r.stdout == "" and "Traceback" not in r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith(f"error: --out: cannot write {out}"), lines
+
+
+def test_rows_are_in_the_csv_as_episodes_end(tmp_path):
+    out = tmp_path / "r.csv"
+    settings = EpisodeSettings(max_time=20)
+    log, done = sw.open_results(out, str(PAPER), settings, resume=False)
+    seen: list[int] = []
+
+    def finished(row):
+        log.write(row)
+        seen.append(len(sw.read_csv(out)))
+
+    with log:
+        sw.sweep(str(PAPER), settings, [0, 1, 2], ["fusion"], workers=1, progress=finished)
+    assert done == [] and seen == [1, 2, 3]
+
+
+@pytest.mark.slow
+def test_an_interrupted_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path):
+    out = tmp_path / "r.csv"
+    args = ("sweep", "--seeds", "0-199", "--workers", "1", "--out", str(out), "--max-time", "300", "--quiet")
+    proc = subprocess.Popen([sys.executable, "-m", "app", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        while not (out.exists() and len(sw.read_csv(out)) >= 2):
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.05)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        proc.kill()
+    assert proc.returncode == 130 and "Traceback" not in err and "--resume" in err
+    kept = sw.read_csv(out)
+    assert len(kept) >= 2 and [r["seed"] for r in kept] == list(range(len(kept)))
+    n = len(kept)
+    # Resume on a smaller range: the kept rows stay, only the missing seeds run.
+    r = cli("sweep", "--seeds", f"0-{n + 1}", "--workers", "2", "--out", str(out), "--max-time", "300", "--quiet",
+            "--resume")
+    assert r.returncode == 0, r.stderr
+    assert f"resuming {out}: {n} rows done, 2 episodes to run" in r.stdout
+    rows = sw.read_csv(out)
+    assert [r["seed"] for r in rows] == list(range(n + 2))
+    assert rows[:n] == kept
+    fresh = sw.sweep(str(PAPER), EpisodeSettings(max_time=300), list(range(n + 2)), ["fusion"], workers=1)
+    assert [{k: r[k] for k in sw.COLUMNS} for r in fresh] == rows
+
+
+def test_resume_reruns_failed_and_cut_short_rows_and_refuses_another_sweeps_csv(tmp_path):
+    out = tmp_path / "r.csv"
+    settings = EpisodeSettings(max_time=20)
+    rows = sw.sweep(str(PAPER), settings, [0, 1, 2], ["fusion", "priority"], workers=1)
+    rows[1] = {**rows[1], **{k: None for k in sw.METRIC_KEYS}, "error": "RuntimeError: boom"}
+    sw.write_csv(rows, out)
+    with out.open("a") as f:
+        f.write("priority,paper.json,random,def")  # the sweep died while writing this row
+    r = cli("sweep", "--seeds", "0-2", "--arbitration", "fusion,priority", "--workers", "1", "--out", str(out),
+            "--max-time", "20", "--quiet", "--resume")
+    assert r.returncode == 0, r.stderr
+    assert f"resuming {out}: 5 rows done, 1 episodes to run" in r.stdout
+    assert pairs(out) == [(a, str(s)) for a in ("fusion", "priority") for s in range(3)]
+    assert all(not row["error"] for row in sw.read_csv(out))
+
+    r = cli("sweep", "--seeds", "0-2", "--scenario", "open", "--out", str(out), *FAST, "--resume")
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.startswith(f"error: --resume: {out} holds rows of another sweep "
+                               f"(network 'paper.json', scenario 'random'")
+    assert len(r.stderr.strip().splitlines()) == 1
+
+    other = tmp_path / "other.csv"
+    other.write_text("a,b\n1,2\n")
+    r = cli("sweep", "--seeds", "0", "--out", str(other), *FAST, "--resume")
+    assert r.returncode == 2 and "not a sweep CSV" in r.stderr and other.read_text() == "a,b\n1,2\n"
+
+
+def test_the_plot_shows_time_collisions_path_length_and_ends():
+    rows = sw.sweep(str(PAPER), EpisodeSettings(max_time=30), [0, 1], ["fusion", "priority"], workers=1)
+    fig = sw.figure(rows)
+    assert sorted(ax.get_ylabel() for ax in fig.axes) == ["collisions", "episodes", "path length (m)",
+                                                          "time to goal (s)"]
+    collisions = next(ax for ax in fig.axes if ax.get_ylabel() == "collisions")
+    assert [c.get_label() for c in collisions.collections] == ["fusion", "priority"]
