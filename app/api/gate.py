@@ -16,7 +16,7 @@ import asyncio
 import httpx
 import websockets
 
-from .security import COOKIE, Access, Guard, presented_token, reply
+from .security import COOKIE, Access, Guard, presented_token, refuse, reply
 
 _HOP = {"connection", "keep-alive", "transfer-encoding", "content-length", "upgrade", "host"}
 
@@ -37,7 +37,7 @@ class _Proxy:
 
     async def _http(self, scope, receive, send):
         if scope["method"] not in ("GET", "HEAD"):
-            return await reply(send, 405, f"{scope['method']} is not served here", "method")
+            return await refuse(scope, receive, send, 405, f"{scope['method']} is not served here", "method")
         # The path exactly as the browser sent it (percent-escapes kept), and its query.
         raw = scope.get("raw_path") or scope["path"].encode("latin-1")
         url = httpx.URL(self.client.base_url, raw_path=raw + (b"?" + scope["query_string"] if scope["query_string"]

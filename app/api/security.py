@@ -5,6 +5,9 @@ and apply the same way to the REST app and to the gate in front of viser.
 
 - ``BodyLimit``: a body over ``max_bytes`` gets 413 before it is parsed (by
   ``Content-Length``, and by counting when the body is streamed).
+- Every early answer (``refuse``) first reads and drops the rest of the body,
+  up to ``DRAIN_BOUND``: closing on unread bytes makes the kernel reset the
+  connection, and a client still sending would never see the answer.
 - ``Guard``: the ``Host`` header must be one the server answers to (a DNS
   rebinding page gets 400); a request carrying an ``Origin`` that is not the
   server's own gets 403 (no CORS: a page on another origin cannot drive the
@@ -27,6 +30,9 @@ LOOPBACK = ("127.0.0.1", "localhost", "::1")
 MUTATING = frozenset({"POST", "PUT", "PATCH", "DELETE"})
 COOKIE = "finegrain_token"
 DEFAULT_MAX_BODY = 5 * 1024 * 1024
+# How much of a refused request's body is read and dropped before the answer: a client that sends
+# the whole body before it reads (urllib) then gets the answer instead of a reset connection.
+DRAIN_BOUND = 64 * 1024 * 1024
 
 
 @dataclass(frozen=True)
@@ -113,6 +119,31 @@ async def reply(send, status: int, message: str, path: str = "") -> None:
     await send({"type": "http.response.body", "body": body})
 
 
+async def discard_body(scope, receive, bound: int = DRAIN_BOUND, seen: int = 0) -> None:
+    """Read and drop what is left of an HTTP request's body (``seen`` bytes of it already read), up to
+    ``bound`` bytes in all. Not read: a body announced over ``bound``, or one the client holds back
+    until it hears ``100 Continue`` (reading would ask it to send)."""
+    h = _headers(scope)
+    if "100-continue" in h.get("expect", "").lower():
+        return
+    length = h.get("content-length")
+    if length is not None and (not length.isdigit() or int(length) > bound):
+        return
+    while seen <= bound:
+        message = await receive()
+        if message["type"] != "http.request":
+            return  # the client left
+        seen += len(message.get("body", b""))
+        if not message.get("more_body", False):
+            return
+
+
+async def refuse(scope, receive, send, status: int, message: str, path: str = "", seen: int = 0) -> None:
+    """Answer an HTTP request without handing it on: drop the rest of its body, then ``reply``."""
+    await discard_body(scope, receive, seen=seen)
+    await reply(send, status, message, path)
+
+
 class BodyLimit:
     """413 for a request body over ``max_bytes``, before anything parses it.
 
@@ -129,7 +160,7 @@ class BodyLimit:
         too_big = f"the request body is over the limit of {self.max_bytes} bytes"
         if length is not None:
             if not length.isdigit() or int(length) > self.max_bytes:
-                return await reply(send, 413, too_big, "body")
+                return await refuse(scope, receive, send, 413, too_big, "body")
             return await self.app(scope, receive, send)
         chunks, seen = [], 0
         while True:
@@ -139,6 +170,8 @@ class BodyLimit:
             chunk = message.get("body", b"")
             seen += len(chunk)
             if seen > self.max_bytes:
+                if message.get("more_body", False):
+                    await discard_body(scope, receive, seen=seen)
                 return await reply(send, 413, too_big, "body")
             chunks.append(chunk)
             if not message.get("more_body", False):
@@ -172,7 +205,7 @@ class Guard:
             await receive()  # websocket.connect
             await send({"type": "websocket.close", "code": 1008, "reason": message})
             return
-        await reply(send, status, message, "headers")
+        await refuse(scope, receive, send, status, message, "headers")
 
     def problem(self, scope) -> tuple[int, str] | None:
         h = _headers(scope)

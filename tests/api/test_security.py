@@ -1,0 +1,139 @@
+"""A refused request still gets its answer on a real server: clients that send the whole body before
+reading (urllib, a raw socket) see the 413 (or 400, 405), not a reset connection."""
+
+from __future__ import annotations
+
+import json
+import socket
+import threading
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import httpx
+import pytest
+import uvicorn
+import viser
+
+from app.api.app import create_app
+from app.api.gate import viser_gate
+from app.api.security import DRAIN_BOUND, Access
+from app.bench.clients import free_port
+from app.model import NetworkStore, load_network
+from app.runtime import Runtime
+
+PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
+LIMIT = 1024 * 1024
+BIG = 7 * 1024 * 1024
+HTTP = ["h11"]  # uvicorn's pure-Python HTTP, the one installed here (no httptools)
+
+
+def _serve(app, http: str) -> tuple[int, uvicorn.Server]:
+    port = free_port()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", lifespan="off",
+                                           http=http))
+    threading.Thread(target=server.run, daemon=True).start()
+    while not server.started:
+        time.sleep(0.02)
+    return port, server
+
+
+@pytest.fixture(params=HTTP)
+def api(request, tmp_path):
+    """The REST app with a 1 MB body limit on a real uvicorn (each HTTP implementation uvicorn has here)."""
+    rt = Runtime(load_network(PAPER), playing=False, store=NetworkStore(tmp_path)).start()
+    access = Access.for_host("127.0.0.1", max_body_bytes=LIMIT)
+    port, server = _serve(create_app(rt, access=access), request.param)
+    yield port, rt
+    server.should_exit = True
+    rt.stop()
+
+
+def _big_body(rt) -> bytes:
+    from app.model import network_to_data
+
+    return json.dumps({**network_to_data(rt.network()[0]), "description": "x" * BIG}).encode()
+
+
+def _raw(port: int, head: str, body: bytes, chunked: bool = False, close: bool = False) -> bytes:
+    """Send the request and its whole body, then read the answer: as urllib does (``close``: with
+    ``Connection: close``, as urllib sends, after which the server closes once it has answered)."""
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
+        s.sendall(head.replace("\r\n\r\n", "\r\nConnection: close\r\n\r\n" if close else "\r\n\r\n")
+                  .encode("latin-1"))
+        if chunked:
+            for k in range(0, len(body), 65536):
+                part = body[k:k + 65536]
+                s.sendall(f"{len(part):x}\r\n".encode() + part + b"\r\n")
+            s.sendall(b"0\r\n\r\n")
+        else:
+            s.sendall(body)
+        s.shutdown(socket.SHUT_WR)
+        answer = b""
+        while chunk := s.recv(65536):
+            answer += chunk
+    return answer
+
+
+def test_a_7mb_put_gets_the_413_with_urllib_httpx_and_a_raw_socket(api):
+    port, rt = api
+    before = rt.network()
+    body = _big_body(rt)
+    url = f"http://127.0.0.1:{port}/api/network"
+    req = urllib.request.Request(url, data=body, method="PUT", headers={"Content-Type": "application/json"})
+    with pytest.raises(urllib.error.HTTPError) as err:
+        urllib.request.urlopen(req, timeout=30)
+    assert err.value.code == 413 and b"over the limit of 1048576 bytes" in err.value.read()
+
+    r = httpx.put(url, content=body, headers={"Content-Type": "application/json"}, timeout=30)
+    assert r.status_code == 413
+    r = httpx.put(url, content=iter([body[k:k + 65536] for k in range(0, len(body), 65536)]), timeout=30)
+    assert r.status_code == 413  # streamed, no Content-Length
+
+    head = (f"PUT /api/network HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Type: application/json\r\n"
+            f"Content-Length: {len(body)}\r\n\r\n")
+    for close in (False, True):
+        assert _raw(port, head, body, close=close).startswith(b"HTTP/1.1 413 ")
+    head = (f"PUT /api/network HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Type: application/json\r\n"
+            f"Transfer-Encoding: chunked\r\n\r\n")
+    for close in (False, True):
+        assert _raw(port, head, body, chunked=True, close=close).startswith(b"HTTP/1.1 413 ")
+    assert rt.network() == before
+
+
+def test_the_connection_stays_usable_after_a_413(api):
+    port, _ = api
+    with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as c:
+        assert c.put("/api/network", content=b"x" * (2 * LIMIT)).status_code == 413
+        assert c.get("/api/state").status_code == 200
+
+
+def test_a_refused_host_with_a_big_body_gets_its_400(api):
+    port, rt = api
+    body = _big_body(rt)
+    head = (f"PUT /api/network HTTP/1.1\r\nHost: evil.example.com\r\nContent-Type: application/json\r\n"
+            f"Content-Length: {len(body)}\r\n\r\n")
+    for close in (False, True):
+        assert _raw(port, head, body, close=close).startswith(b"HTTP/1.1 400 ")
+
+
+def test_a_body_announced_over_the_drain_bound_is_answered_at_once(api):
+    port, _ = api
+    with socket.create_connection(("127.0.0.1", port), timeout=30) as s:
+        s.sendall(f"PUT /api/network HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\n"
+                  f"Content-Length: {DRAIN_BOUND + 1}\r\n\r\n".encode() + b"x" * 1000)
+        assert s.recv(65536).startswith(b"HTTP/1.1 413 ")
+
+
+@pytest.mark.parametrize("http", HTTP)
+def test_the_gate_answers_a_big_post_with_405(http):
+    ui = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    port, server = _serve(viser_gate(ui.get_port(), Access.for_host("127.0.0.1")), http)
+    try:
+        head = (f"POST / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nContent-Length: {BIG}\r\n\r\n")
+        for close in (False, True):
+            assert _raw(port, head, b"x" * BIG, close=close).startswith(b"HTTP/1.1 405 ")
+    finally:
+        server.should_exit = True
+        ui.stop()
