@@ -9,11 +9,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Sequence
 
-from app.model import Frames, NetworkError, dump_json_schema, load_network, parse_json, validate_model
+from app.model import (
+    Fragment,
+    Frames,
+    Network,
+    NetworkError,
+    dump_json_schema,
+    load_network,
+    merge_fragment,
+    parse_json,
+    validate_model,
+)
 from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION
 from app.resources import static_dir
 
@@ -54,19 +65,87 @@ def _compile(net, arbitration: str, path: str):
 # --- commands ----------------------------------------------------------------------------
 
 
-def cmd_validate(args: argparse.Namespace) -> int:
-    from app.engine import compile_network
-
-    net = _load(args.file)
-    c = compile_network(net)
+def _describe(net, c) -> str:
     n_in = int(c.is_input.sum())
-    print(
-        f"{args.file}: valid network {net.name or '(unnamed)'!r}: {len(net.units)} units "
-        f"({n_in} input, {len(net.units) - n_in} compute), {len(net.links)} links "
-        f"({int(c.back_link.sum())} back), {len(net.groups)} groups, {len(net.behaviors)} behaviors, "
-        f"tags {list(c.tag_names)}"
-    )
+    return (f"{len(net.units)} units ({n_in} input, {len(net.units) - n_in} compute), {len(net.links)} links "
+            f"({int(c.back_link.sum())} back), {len(net.groups)} groups, {len(net.behaviors)} behaviors, "
+            f"tags {list(c.tag_names)}")
+
+
+def _read_document(path: str):
+    """The parsed JSON of a file and the document it says it is (``format``)."""
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as exc:
+        raise _Problems([f"{path}: cannot read: {exc.strerror}"]) from None
+    try:
+        data = parse_json(raw)
+    except NetworkError as err:
+        raise _Problems([f"{path}: {line}" for line in err.lines()]) from None
+    return data, (data.get("format") if isinstance(data, dict) else None)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    data, kind = _read_document(args.file)
+    if kind == "finegrain.fragment":
+        return _validate_fragment(args, data)
+    if args.into:
+        raise UsageError(f"--into: {args.file} is a network, not a fragment (format {kind!r})")
+    try:
+        net = validate_model(Network, data)
+    except NetworkError as err:
+        raise _Problems([f"{args.file}: {line}" if line else args.file for line in err.lines()]) from None
+    c = _compile(net, DEFAULT_ARBITRATION, args.file)
+    print(f"{args.file}: valid network {net.name or '(unnamed)'!r}: {_describe(net, c)}")
     return 0
+
+
+_MERGED_ITEM = re.compile(r"\b(behaviors|groups|units|links)\[(\d+)\]")
+
+
+def _validate_fragment(args: argparse.Namespace, data) -> int:
+    """A fragment on its own (its objects), or ``--into`` a network: merged and checked as a whole."""
+    try:
+        frag = validate_model(Fragment, data, what="fragment")
+    except NetworkError as err:
+        raise _Problems([f"{args.file}: {line}" if line else args.file for line in err.lines()]) from None
+    name = frag.name or "(unnamed)"
+    counts = (f"{len(frag.units)} units, {len(frag.links)} links, {len(frag.groups)} groups, "
+              f"{len(frag.behaviors)} behaviors")
+    if not args.into:
+        own = {u.id for u in frag.units}
+        outside = sorted({end for link in frag.links for end in (link.source, link.target)} - own)
+        needs = (f"; its links name {len(outside)} units of the network it joins ({', '.join(outside[:5])}"
+                 f"{', ...' if len(outside) > 5 else ''}): check them with --into NETWORK" if outside else "")
+        print(f"{args.file}: valid fragment {name!r}: {counts}{needs}")
+        return 0
+    net = _load(args.into)
+    sizes = {key: len(getattr(net, key)) for key in ("behaviors", "groups", "units", "links")}
+    try:
+        merged = merge_fragment(net, frag)
+    except NetworkError as err:
+        raise _Problems([_merged_problem(p, sizes, args.file, args.into) for p in err.problems]) from None
+    c = _compile(merged, DEFAULT_ARBITRATION, f"{args.file} into {args.into}")
+    print(f"{args.file}: valid fragment {name!r} ({counts}) into {args.into}: merged network: "
+          f"{_describe(merged, c)}")
+    return 0
+
+
+def _merged_problem(problem, sizes: dict[str, int], fragment: str, network: str) -> str:
+    """A problem of the merged network named in the files it comes from: of a network of 138 units,
+    the merged ``units[140]`` is the fragment's ``units[2]``, and ``units[5]`` is the network's."""
+    def name(m: re.Match, whose: bool = True) -> str:
+        key, index = m.group(1), int(m.group(2))
+        if index < sizes[key]:
+            return f"{key}[{index}]" + (f" of {network}" if whose else "")
+        return f"{key}[{index - sizes[key]}]" + (" of the fragment" if whose else "")
+
+    message = _MERGED_ITEM.sub(name, problem.message)
+    m = _MERGED_ITEM.match(problem.path)
+    if m is None:
+        return f"{fragment} into {network}: {problem.path + ': ' if problem.path else ''}{message}"
+    where = fragment if int(m.group(2)) >= sizes[m.group(1)] else network
+    return f"{where}: {name(m, whose=False)}{problem.path[m.end():]}: {message}"
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -334,8 +413,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="python -m app", description="Fine-grained behavior networks for mobile robots.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    v = sub.add_parser("validate", help="check a network file against format v1")
-    v.add_argument("file")
+    v = sub.add_parser("validate", help="check a network or fragment file against format v1")
+    v.add_argument("file", help="a network file, or a fragment (format finegrain.fragment)")
+    v.add_argument("--into", metavar="NETWORK", help="check the fragment merged into this network file")
     v.set_defaults(run=cmd_validate)
 
     e = sub.add_parser("eval", help="run frames of inputs through a network offline; print every step as JSON")
@@ -347,7 +427,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("schema", help="print the JSON Schema of format v1 (or --write / --check the static copy)")
     g = s.add_mutually_exclusive_group()
-    g.add_argument("--write", action="store_true", help=f"write it to {SCHEMA_PATH.relative_to(SCHEMA_PATH.parent.parent)}")
+    g.add_argument("--write", action="store_true",
+                   help=f"write it to {SCHEMA_PATH.relative_to(SCHEMA_PATH.parent.parent)}")
     g.add_argument("--check", action="store_true", help="fail if the static copy differs from the models")
     s.set_defaults(run=cmd_schema)
 
@@ -397,7 +478,8 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--port", type=int, default=8000, help="REST API and landing page")
     sv.add_argument("--viser-port", type=int, default=8080, help="the viser UI")
     sv.add_argument("--networks-dir", default="networks",
-                    help="the folder saves go to (POST /api/network/save, the UI's Save); autosaves go to its autosave/")
+                    help="the folder saves go to (POST /api/network/save, the UI's Save); "
+                         "autosaves go to its autosave/")
     sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
     sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
     sv.add_argument("--allowed-host", action="append", default=[],

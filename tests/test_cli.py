@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -112,3 +113,55 @@ def test_console_script_is_installed():
     assert exe.exists(), "pip install -e . installs the finegrain console script beside python"
     r = subprocess.run([str(exe), "schema", "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+# --- validate: networks and fragments ---------------------------------------------------------------
+
+NETWORKS = Path(__file__).resolve().parent.parent / "networks"
+FRAGMENT = NETWORKS / "behaviors" / "pursue_goal.json"
+LEVEL1 = NETWORKS / "paper_level1.json"
+
+
+def test_validate_checks_a_fragment_as_a_fragment():
+    r = run("validate", str(FRAGMENT))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"{FRAGMENT}: valid fragment 'pursue_goal': 30 units, 30 links, 2 groups, 1 behaviors")
+    assert "--into NETWORK" in r.stdout and "turn_choices.0" in r.stdout
+
+
+def test_validate_a_fragment_into_the_network_it_would_join():
+    r = run("validate", str(FRAGMENT), "--into", str(LEVEL1))
+    assert r.returncode == 0, r.stderr
+    assert f"into {LEVEL1}: merged network: 168 units" in r.stdout and "4 behaviors" in r.stdout
+
+
+def test_validate_into_names_each_problem_in_the_file_it_is_in(tmp_path):
+    frag = json.loads(FRAGMENT.read_text())
+    frag["links"][20]["target"] = "turn_choices.99"
+    frag["units"][0]["id"] = "length.0"
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(frag))
+    r = run("validate", str(bad), "--into", str(LEVEL1))
+    assert r.returncode == 1 and r.stdout == "" and "Traceback" not in r.stderr
+    lines = r.stderr.splitlines()
+    assert f"error: {bad}: units[0].id: 'length.0' is already the id of units[0] of {LEVEL1}" in lines
+    assert f"error: {bad}: links[20].target: no unit has the id 'turn_choices.99'" in lines
+    # Into the network that already has it: every object is named twice, the fragment's and the network's.
+    r = run("validate", str(FRAGMENT), "--into", str(NETWORKS / "paper.json"))
+    assert r.returncode == 1
+    assert (f"error: {FRAGMENT}: behaviors[0].id: 'pursue_goal' is already the id of behaviors[3] of "
+            f"{NETWORKS / 'paper.json'}") in r.stderr.splitlines()
+
+
+def test_validate_fragment_errors_and_misuse(tmp_path):
+    frag = json.loads(FRAGMENT.read_text())
+    frag["units"][1]["gain"] = 2
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(frag))
+    r = run("validate", str(bad))
+    assert r.returncode == 1 and r.stderr == f"error: {bad}: units[1].gain: unknown field\n"
+    r = run("validate", str(LEVEL1), "--into", str(LEVEL1))
+    assert r.returncode == 2 and r.stderr == (f"error: --into: {LEVEL1} is a network, not a fragment "
+                                              f"(format 'finegrain.network')\n")
+    r = run("validate", str(FRAGMENT), "--into", str(tmp_path / "missing.json"))
+    assert r.returncode == 1 and "missing.json: cannot read" in r.stderr
