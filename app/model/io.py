@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any, Callable
 
@@ -60,34 +61,126 @@ def problems_from_validation_error(err: ValidationError) -> list[Problem]:
     return problems
 
 
+class _StrictJsonError(ValueError):
+    """Raised by the hooks of ``parse_json``; the scanner then finds where it is."""
+
+
 def _reject_constant(name: str) -> Any:
-    raise ValueError(f"{name} is not a number in JSON")
+    raise _StrictJsonError(f"{name} is not a number in JSON")
 
 
 def _no_duplicate_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     obj: dict[str, Any] = {}
     for key, value in pairs:
         if key in obj:
-            raise ValueError(f"key {key!r} appears twice in one object")
+            raise _StrictJsonError(f"key {key!r} appears twice in one object")
         obj[key] = value
     return obj
 
 
+_SPACE = re.compile(r"[ \t\n\r]*")
+_LITERAL = re.compile(r"-?[0-9A-Za-z_.+\-]+")
+_CONSTANTS = ("NaN", "Infinity", "-Infinity")
+
+
+def _line_column(text: str, pos: int) -> str:
+    line, line_start = text.count("\n", 0, pos) + 1, text.rfind("\n", 0, pos)
+    return f"line {line} column {pos - line_start}"
+
+
+def _locate(text: str, stop: int | None = None, container: bool = False) -> tuple[int, str, str | None]:
+    """Walk the JSON text keeping the path to the current value, and return ``(position, path, fault)``
+    of the first NaN/Infinity or repeated key (``fault`` says which), or of ``stop`` (``fault`` None).
+
+    Used only once ``json`` has refused the text, so it is lenient: it stops at anything it cannot read.
+    ``container``: the path of the array or object that holds ``stop``, not of the value there.
+    A frame of the path is ``[index]`` in an array, or ``[key, keys seen, expecting a key]`` in an object."""
+    stack: list[list[Any]] = []
+    i, n = 0, len(text) if stop is None else min(stop, len(text))
+
+    def path() -> str:
+        out = ""
+        for frame in stack[:-1] if container and stack else stack:
+            if len(frame) == 1:
+                out += f"[{frame[0]}]"
+            elif frame[0] is not None and not frame[2]:
+                out += f".{frame[0]}" if out else str(frame[0])
+        return out
+
+    while True:
+        i = _SPACE.match(text, i).end()
+        if i >= n:
+            return n, path(), None
+        ch, top = text[i], (stack[-1] if stack else None)
+        if ch in "{[":
+            stack.append([None, set(), True] if ch == "{" else [0])
+            i += 1
+        elif ch in "}]":
+            if stack:
+                stack.pop()
+            i += 1
+        elif ch == ",":
+            if top is not None and len(top) == 1:
+                top[0] += 1
+            elif top is not None:
+                top[0], top[2] = None, True
+            i += 1
+        elif ch == ":":
+            if top is not None and len(top) == 3:
+                top[2] = False
+            i += 1
+        elif ch == '"':
+            try:
+                value, end = json.decoder.scanstring(text, i + 1)
+            except ValueError:
+                return i, path(), None
+            if top is not None and len(top) == 3 and top[2]:
+                if value in top[1]:
+                    top[0] = value
+                    top[2] = False
+                    return i, path(), f"key {value!r} appears twice in one object"
+                top[0] = value
+                top[1].add(value)
+            i = end
+        else:
+            m = _LITERAL.match(text, i)
+            if m is None:
+                return i, path(), None
+            if m.group() in _CONSTANTS:
+                return i, path(), f"{m.group()} is not a number in JSON"
+            i = m.end()
+
+
+def _syntax_problem(text: str, exc: json.JSONDecodeError, what: str) -> Problem:
+    trailing = text[:exc.pos].rstrip().endswith(",") and text[exc.pos:exc.pos + 1] in ("}", "]")
+    _, where, _ = _locate(text, exc.pos, container=trailing)
+    message = f"a comma before {text[exc.pos]!r} (trailing commas are not JSON)" if trailing else exc.msg
+    return Problem(where, f"the {what} is not JSON: {message} at {_line_column(text, exc.pos)}")
+
+
 def parse_json(text: str | bytes, what: str = "file") -> Any:
-    """Strict JSON: NaN, Infinity and repeated keys are errors, as is an empty document."""
+    """Strict JSON: NaN, Infinity and repeated keys are errors, as is an empty document.
+
+    Every syntax error names its line and column and, where it can, the field it is in (``links[0].weight``)."""
     if isinstance(text, bytes):
         try:
             text = text.decode("utf-8")
         except UnicodeDecodeError as exc:
-            raise NetworkError([Problem("", f"the {what} is not UTF-8 text ({exc.reason} at byte {exc.start})")])
+            raw = exc.object
+            line = raw.count(b"\n", 0, exc.start) + 1
+            column = exc.start - raw.rfind(b"\n", 0, exc.start)
+            raise NetworkError([Problem("", f"the {what} is not UTF-8 text ({exc.reason} at byte {exc.start}, "
+                                            f"line {line} column {column})")]) from None
     if not text.strip():
         raise NetworkError([Problem("", f"the {what} is empty")])
     try:
         return json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicate_keys)
     except json.JSONDecodeError as exc:
-        raise NetworkError([Problem("", f"the {what} is not JSON: {exc.msg} at line {exc.lineno} column {exc.colno}")])
-    except ValueError as exc:
-        raise NetworkError([Problem("", f"the {what} is not valid JSON: {exc}")])
+        raise NetworkError([_syntax_problem(text, exc, what)]) from None
+    except _StrictJsonError as exc:
+        pos, where, fault = _locate(text)
+        raise NetworkError([Problem(where, f"the {what} is not valid JSON: {fault or exc} at "
+                                           f"{_line_column(text, pos)}")]) from None
 
 
 # Upgrades of older format versions, each to the next one: {from_version: function of the data}.
