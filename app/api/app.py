@@ -34,6 +34,7 @@ from app.model.constants import SPEED_FACTOR_RANGE
 from app.resources import static_dir
 from app.runtime import EditError, PreconditionFailed, Runtime, SettingsError, edits
 
+from .docs import install_offline_docs
 from .security import Access, BodyLimit, Guard
 
 STATIC = static_dir()
@@ -136,8 +137,9 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
         if on_shutdown:
             on_shutdown()
 
-    app = FastAPI(title="finegrain", version="0.1.0", lifespan=lifespan, responses=_ERRORS,
-                  description="The running behavior network (format v1) and its vehicle simulation.")
+    app = FastAPI(title="finegrain", version="0.1.0", lifespan=lifespan, responses=_ERRORS, docs_url=None,
+                  redoc_url=None, description="The running behavior network (format v1) and its vehicle simulation.")
+    install_offline_docs(app)  # /docs and /redoc from package data, not a CDN
 
     def _allowed_methods(path: str) -> list[str]:
         allowed = {m for r in app.routes if isinstance(r, APIRoute) and r.include_in_schema
