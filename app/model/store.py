@@ -5,14 +5,19 @@ previous version as ``NAME.bak`` (a hard link to the old file, or a copy)
 and renames the new file over the old one, then fsyncs the folder. A save
 that fails half-way leaves the old file as it was and no temporary file
 behind. Saves are serialised by a lock (in the process) and ``flock`` on a
-lock file (between processes).
+lock file (between processes). The lock files live in a folder of the user's
+own in the system's temporary folder, one per folder saved to (named by a
+hash of its path), so nothing but networks and their backups is left in the
+networks folder.
 """
 
 from __future__ import annotations
 
 import fcntl
+import hashlib
 import os
 import shutil
+import tempfile
 import threading
 import uuid
 from pathlib import Path, PurePosixPath
@@ -21,7 +26,6 @@ from .io import NetworkError, dump_network, load_network
 from .schema import Network
 
 BACKUP_SUFFIX = ".bak"
-_LOCK_NAME = ".finegrain-save.lock"
 _MAX_NAME = 1024  # the whole relative name
 _MAX_PART_BYTES = 200  # each folder or file name, in UTF-8 (file systems allow 255; room for ".bak")
 
@@ -49,12 +53,26 @@ def _fsync_dir(folder: Path) -> None:
 _process_lock = threading.Lock()
 
 
+def lock_path(folder: Path) -> Path:
+    """The lock file of saves into ``folder``: the same for every process of this user on this machine.
+
+    Its folder (``finegrain-locks-UID`` in the temporary folder) is made private; one that another user
+    made first is refused (``PermissionError``) rather than shared."""
+    locks = Path(tempfile.gettempdir()) / f"finegrain-locks-{os.getuid()}"
+    locks.mkdir(mode=0o700, exist_ok=True)
+    st = locks.lstat()
+    if st.st_uid != os.getuid() or not locks.is_dir() or locks.is_symlink():
+        raise PermissionError(13, "the lock folder belongs to another user", str(locks))
+    digest = hashlib.sha256(os.fsencode(folder.resolve())).hexdigest()[:32]
+    return locks / f"{digest}.lock"
+
+
 def atomic_write(path: Path, text: str, keep_backup: bool = True) -> None:
     """Replace ``path`` by ``text`` all at once; the previous version becomes ``path.bak``."""
     folder = path.parent
     tag = f"{os.getpid()}.{uuid.uuid4().hex[:8]}"
     tmp, bak_tmp = folder / f".fg-{tag}.tmp", folder / f".fg-{tag}.bak.tmp"  # short: any valid name fits
-    with _process_lock, open(folder / _LOCK_NAME, "a") as lock:
+    with _process_lock, open(lock_path(folder), "a") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
         try:
             with open(tmp, "x", encoding="utf-8") as f:
@@ -129,4 +147,4 @@ def load_or_recover(path: str | Path) -> tuple[Network, list[str]]:
     return empty, notes + ["started on an empty network (add units in the UI, or import one)"]
 
 
-__all__ = ["NetworkStore", "StoreError", "atomic_write", "backup_of", "load_or_recover"]
+__all__ = ["NetworkStore", "StoreError", "atomic_write", "backup_of", "load_or_recover", "lock_path"]
