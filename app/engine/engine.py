@@ -2,7 +2,7 @@
 
 State per unit: activation ``A``, output ``O`` and the tags ``T`` it emits now
 (a bitset, one uint64 word per 64 tags). A step computes the next state from
-the current one only, as ``shared/spec/network-format.md`` defines it.
+the current one only, as ``static/network-format.md`` defines it.
 """
 
 from __future__ import annotations

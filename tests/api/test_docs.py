@@ -1,4 +1,5 @@
-"""/docs and /redoc render in a real browser that may reach no other host (the network cable unplugged)."""
+"""/docs and /redoc render in a real browser that may reach no other host (the network cable unplugged);
+the landing page opens the format's documentation."""
 
 from __future__ import annotations
 
@@ -80,6 +81,10 @@ def test_docs_and_redoc_render_with_every_other_host_blocked(api):
             assert page.locator(".opblock").count() > 10
             page.goto(f"http://{own}/redoc")
             page.get_by_text("Reset the episode").first.wait_for(state="visible", timeout=30000)
+            # The landing page's link to the format's documentation opens it as text in the browser.
+            page.goto(f"http://{own}/")
+            page.get_by_role("link", name="The network format, version 1").click()
+            page.get_by_text("# The finegrain network format, version 1").wait_for(state="visible", timeout=10000)
         finally:
             browser.close()
     # Nothing even tried another host; the one thing the pages' policy refused is ReDoc's footer logo.
