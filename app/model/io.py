@@ -158,6 +158,23 @@ def _syntax_problem(text: str, exc: json.JSONDecodeError, what: str) -> Problem:
     return Problem(where, f"the {what} is not JSON: {message} at {_line_column(text, exc.pos)}")
 
 
+_BRACKET_OR_STRING = re.compile(r'"(?:[^"\\]|\\.)*"|[\[\]{}]')
+
+
+def _too_deep(text: str, what: str) -> Problem:
+    """Where the nesting is deepest (json gives up on deep nesting with a RecursionError)."""
+    depth, deepest, at = 0, 0, 0
+    for m in _BRACKET_OR_STRING.finditer(text):
+        ch = m.group()
+        if ch in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest, at = depth, m.start()
+        elif ch in "]}":
+            depth -= 1
+    return Problem("", f"the {what} nests arrays and objects too deeply ({deepest} levels at {_line_column(text, at)})")
+
+
 def parse_json(text: str | bytes, what: str = "file") -> Any:
     """Strict JSON: NaN, Infinity and repeated keys are errors, as is an empty document.
 
@@ -177,6 +194,8 @@ def parse_json(text: str | bytes, what: str = "file") -> Any:
         return json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_no_duplicate_keys)
     except json.JSONDecodeError as exc:
         raise NetworkError([_syntax_problem(text, exc, what)]) from None
+    except RecursionError:
+        raise NetworkError([_too_deep(text, what)]) from None
     except _StrictJsonError as exc:
         pos, where, fault = _locate(text)
         raise NetworkError([Problem(where, f"the {what} is not valid JSON: {fault or exc} at "

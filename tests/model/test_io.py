@@ -108,3 +108,8 @@ def test_a_big_file_names_the_field_through_the_cli(tmp_path):
     line, column = _at(text, "NaN")
     assert r.stderr == (f"error: {f}: links[{len(data['links']) - 3}].weight: the file is not valid JSON: NaN is not "
                         f"a number in JSON at line {line} column {column}\n")
+
+
+def test_nesting_too_deep_for_the_parser_is_an_error_not_a_crash():
+    text = '{"a": "[[[", "b": ' + "[" * 5000 + "]" * 5000 + "}"
+    assert _only_problem(text) == "the file nests arrays and objects too deeply (5001 levels at line 1 column 5018)"
