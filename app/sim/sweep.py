@@ -227,9 +227,14 @@ def open_results(path: Path, network_path: str, settings: EpisodeSettings,
 
     Returns the log to append rows to, and (``resume``) the rows already done, kept in the file.
     Raises ``OSError`` for a path that cannot be written, ``ResultsError`` for a CSV that cannot be resumed."""
+    for folder in (path.parent, *path.parent.parents):  # mkdir would only say "File exists"
+        if folder.exists():
+            if not folder.is_dir():
+                raise NotADirectoryError(20, f"{folder} is a file, not a folder", str(folder))
+            break
     path.parent.mkdir(parents=True, exist_ok=True)
     if path.is_dir():
-        raise IsADirectoryError(21, "is a folder, not a file", str(path))
+        raise IsADirectoryError(21, "it is a folder, not a file", str(path))
     done: list[dict[str, Any]] = []
     if resume and path.exists():
         done = resumable_rows(path, Path(network_path).name, settings)

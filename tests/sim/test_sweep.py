@@ -39,12 +39,11 @@ def test_a_sweep_into_a_new_folder_writes_its_csv_and_png(tmp_path):
 def test_an_unwritable_out_is_one_line_and_exit_2_before_any_episode(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder\n")
-    for out in (blocker / "run.csv", tmp_path):  # a folder under a file; a folder as the CSV
+    for out, why in ((blocker / "deeper" / "run.csv", f"{blocker} is a file, not a folder"),
+                     (tmp_path, "it is a folder, not a file")):
         r = cli("sweep", "--seeds", "0", "--workers", "1", "--out", str(out), *FAST)
         assert r.returncode == 2, r.stderr
-        assert r.stdout == "" and "Traceback" not in r.stderr
-        lines = r.stderr.strip().splitlines()
-        assert len(lines) == 1 and lines[0].startswith(f"error: --out: cannot write {out}"), lines
+        assert r.stdout == "" and r.stderr == f"error: --out: cannot write {out}: {why}\n"
 
 
 def test_rows_are_in_the_csv_as_episodes_end(tmp_path):
