@@ -64,7 +64,8 @@ def sweep(network_path: str, settings: EpisodeSettings, seeds: list[int], arbitr
             if progress:
                 progress(rows[-1])
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers)
+        try:
             futures = {pool.submit(run_one, *job): job for job in todo}
             for fut in as_completed(futures):
                 try:
@@ -74,6 +75,8 @@ def sweep(network_path: str, settings: EpisodeSettings, seeds: list[int], arbitr
                 rows.append(row)
                 if progress:
                     progress(row)
+        finally:  # interrupted (Ctrl-C): the episodes not started are dropped, not run first
+            pool.shutdown(wait=True, cancel_futures=True)
     order = {a: i for i, a in enumerate(arbitrations)}
     rows.sort(key=lambda r: (order[r["arbitration"]], r["seed"]))
     return rows

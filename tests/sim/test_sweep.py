@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import os
 import signal
 import subprocess
 import sys
@@ -62,32 +63,34 @@ def test_rows_are_in_the_csv_as_episodes_end(tmp_path):
 
 
 @pytest.mark.slow
-def test_an_interrupted_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path):
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_an_interrupted_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_path, workers):
     out = tmp_path / "r.csv"
-    args = ("sweep", "--seeds", "0-199", "--workers", "1", "--out", str(out), "--max-time", "300", "--quiet")
+    # Far more episodes than can run before the timeout: Ctrl-C must drop the ones not started.
+    args = ("sweep", "--seeds", "0-9999", "--workers", workers, "--out", str(out), "--max-time", "300", "--quiet")
     proc = subprocess.Popen([sys.executable, "-m", "app", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            text=True, start_new_session=True)
     try:
         while not (out.exists() and len(sw.read_csv(out)) >= 2):
             assert proc.poll() is None, proc.communicate()
             time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
+        os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C does: the sweep and its worker processes
         _, err = proc.communicate(timeout=60)
     finally:
         proc.kill()
     assert proc.returncode == 130 and "Traceback" not in err and "--resume" in err
-    kept = sw.read_csv(out)
-    assert len(kept) >= 2 and [r["seed"] for r in kept] == list(range(len(kept)))
-    n = len(kept)
+    kept = sorted(sw.read_csv(out), key=lambda r: r["seed"])
+    assert len(kept) >= 2
+    n, last = len(kept), kept[-1]["seed"]
     # Resume on a smaller range: the kept rows stay, only the missing seeds run.
-    r = cli("sweep", "--seeds", f"0-{n + 1}", "--workers", "2", "--out", str(out), "--max-time", "300", "--quiet",
-            "--resume")
+    r = cli("sweep", "--seeds", f"0-{last + 2}", "--workers", "2", "--out", str(out), "--max-time", "300",
+            "--quiet", "--resume")
     assert r.returncode == 0, r.stderr
-    assert f"resuming {out}: {n} rows done, 2 episodes to run" in r.stdout
+    assert f"resuming {out}: {n} rows done, {last + 3 - n} episodes to run" in r.stdout
     rows = sw.read_csv(out)
-    assert [r["seed"] for r in rows] == list(range(n + 2))
-    assert rows[:n] == kept
-    fresh = sw.sweep(str(PAPER), EpisodeSettings(max_time=300), list(range(n + 2)), ["fusion"], workers=1)
+    assert [r["seed"] for r in rows] == list(range(last + 3))
+    assert [r for r in rows if r["seed"] in {k["seed"] for k in kept}] == kept
+    fresh = sw.sweep(str(PAPER), EpisodeSettings(max_time=300), list(range(last + 3)), ["fusion"], workers=1)
     assert [{k: r[k] for k in sw.COLUMNS} for r in fresh] == rows
 
 
