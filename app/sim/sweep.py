@@ -171,7 +171,7 @@ def _parse_optional_float(text: str) -> float | None:
     return None if text == "" else float(text)
 
 
-# How each metric column reads back from the CSV (empty cells of a failed episode are None).
+# How each metric column reads back from the CSV (a column not listed stays text; a failed episode: None).
 _READ = {"reached_goal": _parse_bool, "collisions": int, "time_s": float, "path_length_m": float,
          "min_clearance_m": _parse_optional_float, "mean_speed_mps": float, "vmt_count": int,
          "clipped_inputs": int, "end": str, "seed": int}
@@ -200,7 +200,7 @@ def read_csv(path: Path) -> list[dict[str, Any]]:
             try:
                 row["seed"] = int(row["seed"])
                 if not row["error"]:
-                    row.update({k: _READ[k](row[k]) for k in METRIC_KEYS})
+                    row.update({k: _READ.get(k, str)(row[k]) for k in METRIC_KEYS})
                 else:
                     row.update({k: None for k in METRIC_KEYS})
             except ValueError:
