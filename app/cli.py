@@ -9,11 +9,22 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from pathlib import Path
 from typing import Sequence
 
-from app.model import Frames, NetworkError, dump_json_schema, load_network, parse_json, validate_model
+from app.model import (
+    Fragment,
+    Frames,
+    Network,
+    NetworkError,
+    dump_json_schema,
+    load_network,
+    merge_fragment,
+    parse_json,
+    validate_model,
+)
 from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION
 from app.resources import default_network, saves_dir, static_dir
 
@@ -54,19 +65,87 @@ def _compile(net, arbitration: str, path: str):
 # --- commands ----------------------------------------------------------------------------
 
 
-def cmd_validate(args: argparse.Namespace) -> int:
-    from app.engine import compile_network
-
-    net = _load(args.file)
-    c = compile_network(net)
+def _describe(net, c) -> str:
     n_in = int(c.is_input.sum())
-    print(
-        f"{args.file}: valid network {net.name or '(unnamed)'!r}: {len(net.units)} units "
-        f"({n_in} input, {len(net.units) - n_in} compute), {len(net.links)} links "
-        f"({int(c.back_link.sum())} back), {len(net.groups)} groups, {len(net.behaviors)} behaviors, "
-        f"tags {list(c.tag_names)}"
-    )
+    return (f"{len(net.units)} units ({n_in} input, {len(net.units) - n_in} compute), {len(net.links)} links "
+            f"({int(c.back_link.sum())} back), {len(net.groups)} groups, {len(net.behaviors)} behaviors, "
+            f"tags {list(c.tag_names)}")
+
+
+def _read_document(path: str):
+    """The parsed JSON of a file and the document it says it is (``format``)."""
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as exc:
+        raise _Problems([f"{path}: cannot read: {exc.strerror}"]) from None
+    try:
+        data = parse_json(raw)
+    except NetworkError as err:
+        raise _Problems([f"{path}: {line}" for line in err.lines()]) from None
+    return data, (data.get("format") if isinstance(data, dict) else None)
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    data, kind = _read_document(args.file)
+    if kind == "finegrain.fragment":
+        return _validate_fragment(args, data)
+    if args.into:
+        raise UsageError(f"--into: {args.file} is a network, not a fragment (format {kind!r})")
+    try:
+        net = validate_model(Network, data)
+    except NetworkError as err:
+        raise _Problems([f"{args.file}: {line}" if line else args.file for line in err.lines()]) from None
+    c = _compile(net, DEFAULT_ARBITRATION, args.file)
+    print(f"{args.file}: valid network {net.name or '(unnamed)'!r}: {_describe(net, c)}")
     return 0
+
+
+_MERGED_ITEM = re.compile(r"\b(behaviors|groups|units|links)\[(\d+)\]")
+
+
+def _validate_fragment(args: argparse.Namespace, data) -> int:
+    """A fragment on its own (its objects), or ``--into`` a network: merged and checked as a whole."""
+    try:
+        frag = validate_model(Fragment, data, what="fragment")
+    except NetworkError as err:
+        raise _Problems([f"{args.file}: {line}" if line else args.file for line in err.lines()]) from None
+    name = frag.name or "(unnamed)"
+    counts = (f"{len(frag.units)} units, {len(frag.links)} links, {len(frag.groups)} groups, "
+              f"{len(frag.behaviors)} behaviors")
+    if not args.into:
+        own = {u.id for u in frag.units}
+        outside = sorted({end for link in frag.links for end in (link.source, link.target)} - own)
+        needs = (f"; its links name {len(outside)} units of the network it joins ({', '.join(outside[:5])}"
+                 f"{', ...' if len(outside) > 5 else ''}): check them with --into NETWORK" if outside else "")
+        print(f"{args.file}: valid fragment {name!r}: {counts}{needs}")
+        return 0
+    net = _load(args.into)
+    sizes = {key: len(getattr(net, key)) for key in ("behaviors", "groups", "units", "links")}
+    try:
+        merged = merge_fragment(net, frag)
+    except NetworkError as err:
+        raise _Problems([_merged_problem(p, sizes, args.file, args.into) for p in err.problems]) from None
+    c = _compile(merged, DEFAULT_ARBITRATION, f"{args.file} into {args.into}")
+    print(f"{args.file}: valid fragment {name!r} ({counts}) into {args.into}: merged network: "
+          f"{_describe(merged, c)}")
+    return 0
+
+
+def _merged_problem(problem, sizes: dict[str, int], fragment: str, network: str) -> str:
+    """A problem of the merged network named in the files it comes from: of a network of 138 units,
+    the merged ``units[140]`` is the fragment's ``units[2]``, and ``units[5]`` is the network's."""
+    def name(m: re.Match, whose: bool = True) -> str:
+        key, index = m.group(1), int(m.group(2))
+        if index < sizes[key]:
+            return f"{key}[{index}]" + (f" of {network}" if whose else "")
+        return f"{key}[{index - sizes[key]}]" + (" of the fragment" if whose else "")
+
+    message = _MERGED_ITEM.sub(name, problem.message)
+    m = _MERGED_ITEM.match(problem.path)
+    if m is None:
+        return f"{fragment} into {network}: {problem.path + ': ' if problem.path else ''}{message}"
+    where = fragment if int(m.group(2)) >= sizes[m.group(1)] else network
+    return f"{where}: {name(m, whose=False)}{problem.path[m.end():]}: {message}"
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -218,24 +297,47 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         raise UsageError("--workers must be at least 1")
     settings = _episode_settings(args, arbitrations[0])
     out = Path(args.out)
-    total = len(seeds) * len(arbitrations)
+    try:  # before the first episode: a path that cannot be written fails now, not after the work
+        log, done = sw.open_results(out, args.network, settings, resume=args.resume)
+    except OSError as exc:
+        raise UsageError(f"--out: cannot write {out}: {exc.strerror or exc}") from None
+    except sw.ResultsError as exc:
+        raise UsageError(f"--resume: {exc}") from None
+    skip = {(r["arbitration"], r["seed"]) for r in done}
+    total = sum(1 for a in arbitrations for seed in seeds if (a, seed) not in skip)
+    if done:
+        print(f"resuming {out}: {len(done)} rows done, {total} episodes to run")
     from tqdm import tqdm
 
-    with tqdm(total=total, desc="episodes", unit="ep", disable=args.quiet) as bar:
-        rows = sw.sweep(args.network, settings, seeds, arbitrations, workers=args.workers, backend=args.backend,
-                        ray_address=args.ray_address, progress=lambda row: bar.update(1), policy=args.policy)
-    sw.write_csv(rows, out)
+    def finished(row: dict) -> None:
+        log.write(row)
+        bar.update(1)
+
+    with log, tqdm(total=total, desc="episodes", unit="ep", disable=args.quiet) as bar:
+        try:
+            new = sw.sweep(args.network, settings, seeds, arbitrations, workers=args.workers, backend=args.backend,
+                           ray_address=args.ray_address, progress=finished, skip=skip,
+                           policy=args.policy)
+        except KeyboardInterrupt:
+            print(f"interrupted: the finished episodes are in {out}; add --resume to run the rest", file=sys.stderr)
+            raise
+    rows = sw.sort_rows(done + new, arbitrations)
+    sw.write_csv(rows, out)  # the same rows, in order
     print(f"wrote {len(rows)} rows to {out}")
     print(f"{'network':<20} {'arbitration':<11} {'episodes':>8} {'success':>8} {'w/ coll.':>8} {'median t':>9} "
           f"{'median path':>11}  ends")
     for s_ in sw.summarize(rows):
         print(f"{s_['network']:<20} {s_['arbitration']:<11} {s_['episodes']:>8} {s_['success_rate'] * 100:>7.1f}% "
               f"{s_['with_collisions']:>8} {s_['median_time_s']:>8.1f}s {s_['median_path_m']:>10.1f}m  {s_['ends']}")
-    for row in rows:
+    for row in new:
         if row["error"]:
             print(f"error: seed {row['seed']} ({row['arbitration']}): {row['error']}", file=sys.stderr)
     png = out.with_suffix(".png")
-    print(f"plot: {png}" if sw.plot(rows, png) else "plot: skipped (pip install -e '.[plot]' for matplotlib)")
+    try:
+        sw.plot(rows, png)
+    except OSError as exc:
+        return _fail([f"{png}: cannot write the plot: {exc.strerror or exc} (the rows are in {out})"])
+    print(f"plot: {png}")
     return 0
 
 
@@ -325,8 +427,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="python -m app", description="Fine-grained behavior networks for mobile robots.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    v = sub.add_parser("validate", help="check a network file against format v1")
-    v.add_argument("file")
+    v = sub.add_parser("validate", help="check a network or fragment file against format v1")
+    v.add_argument("file", help="a network file, or a fragment (format finegrain.fragment)")
+    v.add_argument("--into", metavar="NETWORK", help="check the fragment merged into this network file")
     v.set_defaults(run=cmd_validate)
 
     e = sub.add_parser("eval", help="run frames of inputs through a network offline; print every step as JSON")
@@ -338,7 +441,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("schema", help="print the JSON Schema of format v1 (or --write / --check the static copy)")
     g = s.add_mutually_exclusive_group()
-    g.add_argument("--write", action="store_true", help=f"write it to {SCHEMA_PATH.relative_to(SCHEMA_PATH.parent.parent)}")
+    g.add_argument("--write", action="store_true",
+                   help=f"write it to {SCHEMA_PATH.relative_to(SCHEMA_PATH.parent.parent)}")
     g.add_argument("--check", action="store_true", help="fail if the static copy differs from the models")
     s.set_defaults(run=cmd_schema)
 
@@ -376,7 +480,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--policy", default=None, metavar="MODULE:CALLABLE",
                    help="drive with this policy instead of the network: a factory called with the env, returning "
                         "an object with act(obs) (and optionally reset()), e.g. app.sim.controller:random_policy")
-    w.add_argument("--out", default="results.csv")
+    w.add_argument("--out", default="results.csv", help="the CSV (its folder is made); the plot goes beside it (.png)")
+    w.add_argument("--resume", action="store_true",
+                   help="keep the rows already in --out and run only the seeds (per arbitration) not there yet")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.set_defaults(run=cmd_sweep)
 
