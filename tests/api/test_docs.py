@@ -80,7 +80,8 @@ def test_docs_and_redoc_render_with_every_other_host_blocked(api):
             op.wait_for(state="visible", timeout=30000)
             assert page.locator(".opblock").count() > 10
             page.goto(f"http://{own}/redoc")
-            page.get_by_text("Reset the episode").first.wait_for(state="visible", timeout=30000)
+            # An operation's heading in ReDoc's content (its menu entry sits folded under its tag).
+            page.locator("h2", has_text="Reset the episode").first.wait_for(state="visible", timeout=30000)
             # The landing page's link to the format's documentation opens it as text in the browser.
             page.goto(f"http://{own}/")
             page.get_by_role("link", name="The network format, version 1").click()
