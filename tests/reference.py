@@ -34,7 +34,7 @@ def apply_output(out: dict | None, a: float) -> float:
         elif a >= pts[-1][0]:
             y = pts[-1][1]
         else:
-            for (x0, y0), (x1, y1) in zip(pts, pts[1:]):
+            for (x0, y0), (x1, y1) in zip(pts, pts[1:], strict=False):
                 if x0 <= a < x1:
                     # Linear between the two points, in np.interp's arithmetic (the spec leaves the last bit
                     # open; the engine and this reference agree on it so thresholds downstream agree too).
@@ -46,8 +46,22 @@ def apply_output(out: dict | None, a: float) -> float:
 
 
 def back_links(net: dict) -> set[int]:
-    """Indices of back links: recursive depth-first search exactly as the spec words it."""
+    """Indices of back links: recursive depth-first search exactly as the spec words it.
+
+    The ``wta`` units of one group are one node: visited together, on the path
+    together, their outgoing links taken member by member in units order.
+    """
     ids = [u["id"] for u in net["units"]]
+    node = {i: i for i in ids}
+    members: dict[str, list[str]] = {i: [i] for i in ids}
+    first: dict[str, str] = {}
+    for u in net["units"]:
+        if u.get("kind") != "input" and u.get("activation") == "wta":
+            head = first.setdefault(u["group"], u["id"])
+            node[u["id"]] = head
+            if head != u["id"]:
+                members[head].append(u["id"])
+                del members[u["id"]]
     out: dict[str, list[int]] = {i: [] for i in ids}
     for k, link in enumerate(net["links"]):
         out[link["source"]].append(k)
@@ -55,16 +69,17 @@ def back_links(net: dict) -> set[int]:
     path: set[str] = set()
     back: set[int] = set()
 
-    def visit(u: str) -> None:
-        visited.add(u)
-        path.add(u)
-        for k in out[u]:
-            v = net["links"][k]["target"]
-            if v in path:
-                back.add(k)
-            elif v not in visited:
-                visit(v)
-        path.discard(u)
+    def visit(n: str) -> None:
+        visited.add(n)
+        path.add(n)
+        for m in members[n]:
+            for k in out[m]:
+                v = node[net["links"][k]["target"]]
+                if v in path:
+                    back.add(k)
+                elif v not in visited:
+                    visit(v)
+        path.discard(n)
 
     for u in net["units"]:
         if u.get("kind") == "input" and u["id"] not in visited:
@@ -100,7 +115,7 @@ class Reference:
 
     def step(self) -> None:
         links = self.net["links"]
-        A, O, T = dict(self.A), dict(self.O), {i: set() for i in self.ids}
+        A, O, T = dict(self.A), dict(self.O), {i: set() for i in self.ids}  # noqa: E741 (the spec's names)
         xs, ins, updates = {}, {}, {}
         for u in self.units:
             j = u["id"]

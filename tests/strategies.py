@@ -23,7 +23,8 @@ def output_functions(draw):
     if fn == "linear":
         return {"fn": fn, **draw(st.fixed_dictionaries({}, optional={"gain": wide_grid, "bias": grid}))}
     if fn == "threshold":
-        return {"fn": fn, **draw(st.fixed_dictionaries({}, optional={"theta": grid, "high": wide_grid, "low": wide_grid}))}
+        params = {"theta": grid, "high": wide_grid, "low": wide_grid}
+        return {"fn": fn, **draw(st.fixed_dictionaries({}, optional=params))}
     if fn == "tanh":
         return {"fn": fn, **draw(st.fixed_dictionaries({}, optional={"gain": wide_grid}))}
     if fn == "piecewise":
@@ -39,14 +40,16 @@ def networks(draw, acyclic: bool | None = None, max_compute: int = 10, max_input
         acyclic = draw(st.booleans())
     n_in = draw(st.integers(1, max_inputs))
     n_comp = draw(st.integers(1, max_compute))
-    behaviors = [{"id": f"b{k}", "level": k + 1, "enabled": draw(st.booleans())} for k in range(draw(st.integers(0, 2)))]
+    behaviors = [{"id": f"b{k}", "level": k + 1, "enabled": draw(st.booleans())}
+                 for k in range(draw(st.integers(0, 2)))]
     groups = []
     for k in range(3):
         g = {"id": f"g{k}"}
         if behaviors and draw(st.booleans()):
             g["behavior"] = draw(st.sampled_from(behaviors))["id"]
         groups.append(g)
-    in_groups = [{"id": f"in{k}"} | ({"behavior": behaviors[0]["id"]} if behaviors and k == 0 else {}) for k in range(2)]
+    in_groups = [{"id": f"in{k}"} | ({"behavior": behaviors[0]["id"]} if behaviors and k == 0 else {})
+                 for k in range(2)]
     groups += in_groups
 
     units, tags = [], []
@@ -109,3 +112,48 @@ def frames(draw, net: dict, max_frames: int = 6):
         out.append({"inputs": {i: draw(st.sampled_from([k / 8 for k in range(-12, 13)])) for i in chosen},
                     "steps": draw(st.integers(0, 4))})
     return out
+
+
+@st.composite
+def wta_loop_networks(draw, max_groups: int = 3, max_others: int = 5):
+    """Networks built around ``wta`` groups with links inside a group (member to member) and loops out of a
+    group and back into it through other units: the case where tags could circulate without the spec's rule."""
+    n_in = draw(st.integers(1, 3))
+    units = [{"id": f"i{k}", "kind": "input"} for k in range(n_in)]
+    tags = [u["id"] for u in units]
+    groups, members = [], []
+    for g in range(draw(st.integers(1, max_groups))):
+        groups.append({"id": f"w{g}"})
+        gate = draw(st.none() | st.lists(st.sampled_from(tags), min_size=1, max_size=len(tags), unique=True))
+        for k in range(draw(st.integers(2, 4))):
+            u = {"id": f"w{g}.{k}", "group": f"w{g}", "activation": "wta"}
+            if gate is not None:
+                u["update_on"] = gate
+            units.append(u)
+            members.append((g, u["id"]))
+    for k in range(draw(st.integers(0, max_others))):
+        u = {"id": f"o{k}", "activation": draw(st.sampled_from(ACTIVATIONS[:4]))}
+        if draw(st.integers(0, 2)) == 0:
+            u["update_on"] = draw(st.lists(st.sampled_from(tags), min_size=1, max_size=len(tags), unique=True))
+        units.append(u)
+    computes = [u["id"] for u in units[n_in:]]
+    pairs = set()
+    for s in tags:  # every input feeds something
+        pairs.add((s, draw(st.sampled_from(computes))))
+    same_group = [(a, b) for ga, a in members for gb, b in members if ga == gb and a != b]
+    pairs |= set(draw(st.lists(st.sampled_from(same_group), min_size=1, max_size=4)))
+    # Loops: member -> other units -> a member of the same group.
+    others = [u for u in computes if u.startswith("o")]
+    for _ in range(draw(st.integers(0, 3)) if others else 0):
+        g, start = draw(st.sampled_from(members))
+        path = draw(st.lists(st.sampled_from(others), min_size=1, max_size=3, unique=True))
+        end = draw(st.sampled_from([m for gg, m in members if gg == g]))
+        chain = [start, *path, end]
+        pairs |= set(zip(chain, chain[1:], strict=False))
+    ids = tags + computes
+    pairs |= set(draw(st.lists(st.tuples(st.sampled_from(ids), st.sampled_from(computes)), max_size=6)))
+    pairs = draw(st.permutations(sorted(pairs)))
+    links = [{"source": s, "target": t, "weight": draw(grid)} for s, t in pairs]
+    order = draw(st.permutations(units[n_in:]))
+    return {"format": "finegrain.network", "version": 1, "groups": groups, "units": units[:n_in] + list(order),
+            "links": links}

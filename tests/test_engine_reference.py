@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from app.engine import Engine, compile_network
 from app.model import validate_network
 
 from .reference import Reference, back_links
-from .strategies import frames, networks
+from .strategies import frames, networks, wta_loop_networks
 
+LAYOUTS = st.sampled_from([None, "reduceat", "columns"])
+TAG_PASSES = st.sampled_from(["auto", "sparse", "dense"])
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
@@ -45,13 +47,13 @@ def cases(draw, acyclic=None):
 
 
 @SETTINGS
-@given(cases(acyclic=True), st.sampled_from([None, "reduceat", "columns"]), st.sampled_from(["auto", "sparse", "dense"]))
+@given(cases(acyclic=True), LAYOUTS, TAG_PASSES)
 def test_acyclic_networks_match_reference(case, layout, tag_pass):
     run_both(*case, layout, tag_pass)
 
 
 @SETTINGS
-@given(cases(acyclic=False), st.sampled_from([None, "reduceat", "columns"]), st.sampled_from(["auto", "sparse", "dense"]))
+@given(cases(acyclic=False), LAYOUTS, TAG_PASSES)
 def test_cyclic_networks_match_reference(case, layout, tag_pass):
     run_both(*case, layout, tag_pass)
 
@@ -63,59 +65,68 @@ def test_back_links_match_reference_search(data):
     assert set(compiled.back_link.nonzero()[0].tolist()) == back_links(data)
 
 
-def wta_group_feeds_itself(data: dict) -> bool:
-    """Whether a wta unit reaches a unit of its own group along forward links.
-
-    The spec lets such a group re-emit, through its union of tags, a tag that
-    came back to it, so there tags can circulate; everywhere else they die out.
-    """
-    back = back_links(data)
-    out: dict[str, list[str]] = {}
-    for k, link in enumerate(data["links"]):
-        if k not in back:
-            out.setdefault(link["source"], []).append(link["target"])
-    groups: dict[str, set[str]] = {}
-    for u in data["units"]:
-        if u.get("activation") == "wta":
-            groups.setdefault(u["group"], set()).add(u["id"])
-    for members in groups.values():
-        seen, todo = set(), [t for m in members for t in out.get(m, [])]
-        while todo:
-            v = todo.pop()
-            if v in members:
-                return True
-            if v not in seen:
-                seen.add(v)
-                todo += out.get(v, [])
-    return False
-
-
 @settings(max_examples=100, deadline=None)
 @given(cases(acyclic=False))
 def test_tags_die_out_within_compute_units_plus_one(case):
     data, frame_list = case
-    assume(not wta_group_feeds_itself(data))
     engine = Engine(validate_network(data))
     for frame in frame_list:
         engine.set_inputs(frame["inputs"])
-    n_compute = engine.compiled.n_compute
-    engine.step(n_compute + 1)
+    engine.step(engine.compiled.n_compute + 1)
     assert engine.tags() == {}
 
 
-def test_settle_is_bounded_when_a_wta_group_feeds_itself():
-    """A wta group whose member feeds another member keeps a tag alive (spec: the group
-    passes on the union); settle still stops after compute units + 1 steps."""
+@st.composite
+def wta_loop_cases(draw):
+    data = draw(wta_loop_networks())
+    return data, draw(frames(data))
+
+
+@SETTINGS
+@given(wta_loop_cases(), LAYOUTS, TAG_PASSES)
+def test_wta_groups_with_inner_links_and_loops_match_reference(case, layout, tag_pass):
+    run_both(*case, layout, tag_pass)
+
+
+@settings(max_examples=300, deadline=None)
+@given(wta_loop_cases())
+def test_wta_groups_with_inner_links_and_loops_go_quiet_within_the_bound(case):
+    """The spec's rule (a group's wta units are one node of the search) stops tags that would go round
+    through a group: after the last input is set, no tag is left within compute units + 1 steps."""
+    data, frame_list = case
+    assert back_links(data) == set(compile_network(validate_network(data)).back_link.nonzero()[0].tolist())
+    engine, ref = Engine(validate_network(data)), Reference(data)
+    for frame in frame_list:
+        engine.set_inputs(frame["inputs"])
+        for uid, v in frame["inputs"].items():
+            ref.set_input(uid, v)
+        engine.step(frame["steps"])
+        for _ in range(frame["steps"]):
+            ref.step()
+    bound = engine.compiled.n_compute + 1
+    assert engine.settle() <= bound
+    assert engine.tags() == {}
+    for _ in range(bound):
+        ref.step()
+    assert ref.emitting() == {}
+
+
+def test_a_link_inside_a_wta_group_is_a_back_link():
+    """A member feeding another member of its group: the group is one node on the path, so the link is a
+    back link and the tag stops after the group has passed it on once."""
     data = {"format": "finegrain.network", "version": 1, "groups": [{"id": "g"}],
             "units": [{"id": "x", "kind": "input"}, {"id": "a", "group": "g", "activation": "wta"},
                       {"id": "b", "group": "g", "activation": "wta"}],
             "links": [{"source": "x", "target": "a", "weight": 1}, {"source": "b", "target": "a", "weight": 0.5}]}
-    assert wta_group_feeds_itself(data)
+    assert compile_network(validate_network(data)).back_link.tolist() == [False, True]
+    assert back_links(data) == {1}
     engine = Engine(validate_network(data))
     ref = Reference(data)
     engine.set_input("x", 1.0)
     ref.set_input("x", 1.0)
-    assert engine.settle() == 3
-    for _ in range(3):
-        ref.step()
+    engine.step()
+    ref.step()
     assert engine.tags() == ref.emitting() == {"a": ["x"], "b": ["x"]}
+    assert engine.settle() == 1
+    ref.step()
+    assert engine.tags() == ref.emitting() == {}

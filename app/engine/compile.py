@@ -81,7 +81,8 @@ def _priority(net: Network, disabled: np.ndarray) -> PriorityArbitration:
     col_of = {u: k for k, u in enumerate(fusion)}
     group_behavior = {g.id: g.behavior for g in net.groups}
     by_id = {b.id: b for b in net.behaviors}
-    links = [(index[l.source], col_of[index[l.target]], l.weight) for l in net.links if index[l.target] in col_of]
+    links = [(index[link.source], col_of[index[link.target]], link.weight) for link in net.links
+             if index[link.target] in col_of]
     names = sorted({group_behavior.get(net.units[s].group) or "(no behavior)" for s, _, _ in links})
 
     def rank(name: str) -> float:
@@ -177,22 +178,30 @@ class CompiledNetwork:
         return t // 64, np.uint64(1) << np.uint64(t % 64)
 
 
-def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target: np.ndarray) -> np.ndarray:
+def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target: np.ndarray,
+                    node: np.ndarray | None = None) -> np.ndarray:
     """The spec's depth-first search: from each unvisited input in units order, links in file order.
 
-    A link to a unit on the current search path is a back link; every other
-    link (and every link the search never takes) is a forward link.
-    Iterative, so that deep networks do not exhaust Python's stack.
+    ``node`` maps each unit to the search node it belongs to (default: itself):
+    the ``wta`` units of one group are one node, the first member's index,
+    whose outgoing links are taken member by member in units order, each
+    member's in file order. A link to a node on the current search path is a
+    back link; every other link (and every link the search never takes) is a
+    forward link. Iterative, so that deep networks do not exhaust Python's stack.
     """
-    order = np.argsort(source, kind="stable")
-    ptr = np.searchsorted(source[order], np.arange(n_units + 1)).tolist()
+    if node is None:
+        node = np.arange(n_units, dtype=np.intp)
+    # Outgoing links by source node, then source unit (units order), then file order.
+    order = np.lexsort((np.arange(source.size), source, node[source]))
+    ptr = np.searchsorted(node[source][order], np.arange(n_units + 1)).tolist()
     out_links = order.tolist()
-    tgt = target.tolist()
+    tgt = node[target].tolist()
     back = np.zeros(len(source), dtype=bool)
     visited = bytearray(n_units)
     on_path = bytearray(n_units)
-    pos = ptr[:-1]  # next outgoing link to take, per unit
+    pos = ptr[:-1]  # next outgoing link to take, per node
     for root in inputs:
+        root = int(node[root])
         if visited[root]:
             continue
         visited[root] = on_path[root] = 1
@@ -212,6 +221,16 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
                 visited[v] = on_path[v] = 1
                 stack.append(v)
     return back
+
+
+def search_nodes(net: Network) -> np.ndarray:
+    """Each unit's node for the back-link search: a group's ``wta`` units share their first member's index."""
+    node = np.arange(len(net.units), dtype=np.intp)
+    first: dict[str, int] = {}
+    for i, u in enumerate(net.units):
+        if u.activation == "wta" and not u.is_input:
+            node[i] = first.setdefault(u.group, i)
+    return node
 
 
 @dataclass(frozen=True)
@@ -272,7 +291,7 @@ def _output_ops(net: Network) -> tuple[OutputOp, ...]:
 
 def _piecewise_ops(idx: list[int], outs: list) -> list[OutputOp]:
     curves: dict[tuple, list[int]] = {}
-    for i, o in zip(idx, outs):
+    for i, o in zip(idx, outs, strict=True):
         curves.setdefault(tuple(map(tuple, o.points)), []).append(i)
     safe = all(abs(y) < _INTERP_SAFE_Y for pts in curves for _, y in pts)
     if safe and len(curves) <= _MAX_SHARED_CURVES:
@@ -340,10 +359,10 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
                 k = tag_of[t]
                 gate[k // 64, i] |= np.uint64(1) << np.uint64(k % 64)
 
-    src = np.array([index[l.source] for l in net.links], dtype=np.intp)
-    tgt = np.array([index[l.target] for l in net.links], dtype=np.intp)
-    w = np.array([l.weight for l in net.links], dtype=np.float64)
-    back = find_back_links(n, [i for i in range(n) if is_input[i]], src, tgt)
+    src = np.array([index[link.source] for link in net.links], dtype=np.intp)
+    tgt = np.array([index[link.target] for link in net.links], dtype=np.intp)
+    w = np.array([link.weight for link in net.links], dtype=np.float64)
+    back = find_back_links(n, [i for i in range(n) if is_input[i]], src, tgt, search_nodes(net))
 
     # Value pass: one block per activation class, each laid out for its reduction.
     unit_class = np.array([_CLASS_OF[u.activation_fn] if not u.is_input else 0 for u in net.units], dtype=np.intp)
