@@ -7,6 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from app.engine import Engine, compile_network
+from app.engine.kernel import KernelNetwork
 from app.model import validate_network
 
 from .reference import Reference, back_links
@@ -25,9 +26,21 @@ def assert_same(engine: Engine, ref: Reference, where: str) -> None:
     assert engine.tags() == ref.emitting(), f"{where}: tags"
 
 
-def run_both(data: dict, frame_list: list[dict], layout: str | None, tag_pass: str) -> None:
+# The numpy engine, the compiled kernel in one pass, and the kernel split into chunks for threads.
+BACKENDS = ["numpy", "compiled", "compiled-threads"]
+
+
+def make_engine(net, backend: str, layout: str | None = None, tag_pass: str = "auto") -> Engine:
+    compiled = compile_network(net, layout=layout)
+    if backend == "compiled-threads":  # force the threaded pass on a small network
+        compiled.kernel_cache["kernel"] = KernelNetwork(compiled, threads=2, parallel_links=0)
+        backend = "compiled"
+    return Engine(compiled, tag_pass=tag_pass, backend=backend)
+
+
+def run_both(data: dict, frame_list: list[dict], layout: str | None, tag_pass: str, backend: str) -> None:
     net = validate_network(data)
-    engine = Engine(compile_network(net, layout=layout), tag_pass=tag_pass)
+    engine = make_engine(net, backend, layout, tag_pass)
     ref = Reference(data)
     for k, frame in enumerate(frame_list):
         engine.set_inputs(frame["inputs"])
@@ -46,16 +59,18 @@ def cases(draw, acyclic=None):
     return data, draw(frames(data))
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @SETTINGS
 @given(cases(acyclic=True), LAYOUTS, TAG_PASSES)
-def test_acyclic_networks_match_reference(case, layout, tag_pass):
-    run_both(*case, layout, tag_pass)
+def test_acyclic_networks_match_reference(backend, case, layout, tag_pass):
+    run_both(*case, layout, tag_pass, backend)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @SETTINGS
 @given(cases(acyclic=False), LAYOUTS, TAG_PASSES)
-def test_cyclic_networks_match_reference(case, layout, tag_pass):
-    run_both(*case, layout, tag_pass)
+def test_cyclic_networks_match_reference(backend, case, layout, tag_pass):
+    run_both(*case, layout, tag_pass, backend)
 
 
 @settings(max_examples=300, deadline=None)
@@ -65,11 +80,12 @@ def test_back_links_match_reference_search(data):
     assert set(compiled.back_link.nonzero()[0].tolist()) == back_links(data)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @settings(max_examples=100, deadline=None)
 @given(cases(acyclic=False))
-def test_tags_die_out_within_compute_units_plus_one(case):
+def test_tags_die_out_within_compute_units_plus_one(backend, case):
     data, frame_list = case
-    engine = Engine(validate_network(data))
+    engine = make_engine(validate_network(data), backend)
     for frame in frame_list:
         engine.set_inputs(frame["inputs"])
     engine.step(engine.compiled.n_compute + 1)
@@ -82,20 +98,22 @@ def wta_loop_cases(draw):
     return data, draw(frames(data))
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @SETTINGS
 @given(wta_loop_cases(), LAYOUTS, TAG_PASSES)
-def test_wta_groups_with_inner_links_and_loops_match_reference(case, layout, tag_pass):
-    run_both(*case, layout, tag_pass)
+def test_wta_groups_with_inner_links_and_loops_match_reference(backend, case, layout, tag_pass):
+    run_both(*case, layout, tag_pass, backend)
 
 
+@pytest.mark.parametrize("backend", BACKENDS)
 @settings(max_examples=300, deadline=None)
 @given(wta_loop_cases())
-def test_wta_groups_with_inner_links_and_loops_go_quiet_within_the_bound(case):
+def test_wta_groups_with_inner_links_and_loops_go_quiet_within_the_bound(backend, case):
     """The spec's rule (a group's wta units are one node of the search) stops tags that would go round
     through a group: after the last input is set, no tag is left within compute units + 1 steps."""
     data, frame_list = case
     assert back_links(data) == set(compile_network(validate_network(data)).back_link.nonzero()[0].tolist())
-    engine, ref = Engine(validate_network(data)), Reference(data)
+    engine, ref = make_engine(validate_network(data), backend), Reference(data)
     for frame in frame_list:
         engine.set_inputs(frame["inputs"])
         for uid, v in frame["inputs"].items():
@@ -111,7 +129,8 @@ def test_wta_groups_with_inner_links_and_loops_go_quiet_within_the_bound(case):
     assert ref.emitting() == {}
 
 
-def test_a_link_inside_a_wta_group_is_a_back_link():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_link_inside_a_wta_group_is_a_back_link(backend):
     """A member feeding another member of its group: the group is one node on the path, so the link is a
     back link and the tag stops after the group has passed it on once."""
     data = {"format": "finegrain.network", "version": 1, "groups": [{"id": "g"}],
@@ -120,7 +139,7 @@ def test_a_link_inside_a_wta_group_is_a_back_link():
             "links": [{"source": "x", "target": "a", "weight": 1}, {"source": "b", "target": "a", "weight": 0.5}]}
     assert compile_network(validate_network(data)).back_link.tolist() == [False, True]
     assert back_links(data) == {1}
-    engine = Engine(validate_network(data))
+    engine = make_engine(validate_network(data), backend)
     ref = Reference(data)
     engine.set_input("x", 1.0)
     ref.set_input("x", 1.0)

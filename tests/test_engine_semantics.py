@@ -10,6 +10,7 @@ import pytest
 
 from app.build import NetworkBuilder, random_network
 from app.engine import Engine, EngineError, compile_network
+from app.engine.kernel import KernelNetwork
 from app.model import validate_network
 
 from .reference import Reference
@@ -212,7 +213,7 @@ def test_same_frames_give_identical_runs():
         return trace
 
     a, b = run(), run()
-    for (o1, a1, t1), (o2, a2, t2) in zip(a, b):
+    for (o1, a1, t1), (o2, a2, t2) in zip(a, b, strict=True):
         assert np.array_equal(o1, o2) and np.array_equal(a1, a2) and t1 == t2
 
 
@@ -224,7 +225,7 @@ def test_state_carries_over_a_recompile_by_unit_id():
     b = NetworkBuilder()
     for u in net.units:
         b.units.append(u.model_dump(exclude_unset=True))
-    b.links = [l.model_dump(exclude_unset=True) for l in net.links]
+    b.links = [link.model_dump(exclude_unset=True) for link in net.links]
     b.unit("extra")
     b.link("speed", "extra", 1.0)
     e2 = Engine(b.build(), state=e.export_state())
@@ -236,13 +237,16 @@ def test_state_carries_over_a_recompile_by_unit_id():
 
 def test_layouts_and_tag_passes_agree_on_a_large_random_network():
     net = random_network(6000, 60000, seed=5)
-    engines = [Engine(compile_network(net, layout=lay), tag_pass=tp)
+    engines = [Engine(compile_network(net, layout=lay), tag_pass=tp, backend="numpy")
                for lay in ("reduceat", "columns", None) for tp in ("sparse", "dense", "auto")]
     modes = {op.starts is None for op in engines[-1].compiled.activation_ops}
+    threaded = compile_network(net)
+    threaded.kernel_cache["kernel"] = KernelNetwork(threaded, threads=2, parallel_links=0)
+    engines += [Engine(net, backend="compiled"), Engine(threaded, backend="compiled")]
     assert modes == {True, False}, "the automatic layout mixes reduceat and columns here"
     rng = np.random.default_rng(2)
     inputs = np.flatnonzero(engines[0].compiled.is_input)
-    for k in range(30):
+    for _ in range(30):
         idx = inputs[rng.random(inputs.size) < 0.3]
         vals = rng.uniform(-1, 1, idx.size)
         for e in engines:
@@ -251,6 +255,40 @@ def test_layouts_and_tag_passes_agree_on_a_large_random_network():
         for e in engines[1:]:
             np.testing.assert_allclose(e.outputs, engines[0].outputs, atol=1e-9)
             assert e.tags() == engines[0].tags()
+
+
+@pytest.mark.parametrize("arbitration", ["fusion", "priority"])
+def test_backends_agree_on_the_paper_network(arbitration):
+    """The compiled kernel against the numpy engine on the vehicle network, with a disabled behavior
+    and, under priority, the fusion group replaced by the commanding behavior's choice."""
+    from app.build.paper import paper
+
+    net = paper()
+    data = net.model_dump(mode="json", exclude_unset=True)
+    data["behaviors"][-1]["enabled"] = False
+    variants = [paper(), validate_network(data)]
+    for n in variants:
+        engines = [Engine(n, arbitration=arbitration, backend=b) for b in ("numpy", "compiled")]
+        assert [e.backend for e in engines] == ["numpy", "compiled"]
+        rng = np.random.default_rng(4)
+        inputs = np.flatnonzero(engines[0].compiled.is_input)
+        for k in range(60):
+            idx = inputs[rng.random(inputs.size) < 0.5]
+            vals = rng.uniform(-1, 1, idx.size)
+            steps = []
+            for e in engines:
+                e.set_input_array(idx, vals)
+                steps.append(e.settle() if k % 2 else (e.step(3), 3)[1])
+            assert steps[0] == steps[1]
+            np.testing.assert_allclose(engines[1].outputs, engines[0].outputs, atol=1e-12)
+            np.testing.assert_allclose(engines[1].activations, engines[0].activations, atol=1e-12)
+            assert engines[1].tags() == engines[0].tags()
+            assert engines[1].arbitration_state() == engines[0].arbitration_state()
+
+
+def test_an_unknown_backend_is_refused():
+    with pytest.raises(ValueError, match="backend must be one of auto, numpy, compiled"):
+        Engine(selective_update_network(), backend="fast")
 
 
 @pytest.mark.parametrize("scale", [1.0, 1e200])
@@ -262,7 +300,8 @@ def test_piecewise_with_many_distinct_curves_matches_reference(scale):
     b = NetworkBuilder()
     b.input("x")
     for k in range(12):
-        pts = [[-1, -scale], [-0.5 + k / 40, 0.1 * k * scale], [0.25, -0.2 * scale], [0.75 - k / 50, scale]][: 2 + k % 3]
+        pts = [[-1, -scale], [-0.5 + k / 40, 0.1 * k * scale], [0.25, -0.2 * scale],
+               [0.75 - k / 50, scale]][: 2 + k % 3]
         pts.sort(key=lambda p: p[0])
         b.unit(f"p{k}", output={"fn": "piecewise", "points": pts})
         b.link("x", f"p{k}", 1.0)

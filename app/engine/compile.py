@@ -7,7 +7,7 @@ once here, so that a step is a fixed, short sequence of array operations.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -164,6 +164,8 @@ class CompiledNetwork:
     fwd_target: np.ndarray
     fwd_reduce: SegmentReduce
     fwd_reduce_source: np.ndarray
+    # Layouts derived on demand by other steppers (the compiled kernel's), kept with the network.
+    kernel_cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def n_units(self) -> int:

@@ -26,6 +26,7 @@ _clip = np._core.umath.clip
 _SPARSE_TAG_SHARE = 0.25
 # Up to this many distinct tags in flight, the sparse push ORs one tag at a time (faster than ufunc.at).
 _FEW_TAGS = 4
+BACKENDS = ("auto", "numpy", "compiled")
 
 
 class EngineError(ValueError):
@@ -40,6 +41,21 @@ class UnitState:
     activation: float
     output: float
     tags: frozenset[str]
+
+
+def _kernel_module(backend: str):
+    """The compiled kernel's module for ``backend``, or None for the numpy engine."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
+    if backend == "numpy":
+        return None
+    try:
+        from . import kernel
+    except ImportError as exc:
+        if backend == "compiled":
+            raise EngineError(f"backend 'compiled' needs numba, which does not import here ({exc})") from None
+        return None
+    return kernel
 
 
 def _finite(what: str, value: object) -> float:
@@ -59,15 +75,23 @@ class Engine:
     """
 
     def __init__(self, network: Network | CompiledNetwork, state: Mapping[str, UnitState] | None = None,
-                 tag_pass: str = "auto", arbitration: str = "fusion"):
+                 tag_pass: str = "auto", arbitration: str = "fusion", backend: str = "auto"):
         """``arbitration``: ``"fusion"`` or ``"priority"`` (when given a ``Network``; a
-        ``CompiledNetwork`` carries its own). ``tag_pass`` forces how tags move:
-        ``"sparse"`` (pushed from emitters), ``"dense"`` (gathered over every forward
-        link), or ``"auto"`` (by how many links carry tags)."""
+        ``CompiledNetwork`` carries its own). ``backend``: ``"compiled"`` (the numba kernel,
+        kernel.py), ``"numpy"`` (vectorized, portable) or ``"auto"`` (compiled when numba
+        imports); ``backend`` tells which one runs. ``tag_pass`` forces how the numpy engine
+        moves tags: ``"sparse"`` (pushed from emitters), ``"dense"`` (gathered over every
+        forward link), or ``"auto"`` (by how many links carry tags)."""
         if tag_pass not in ("auto", "sparse", "dense"):
             raise ValueError(f"tag_pass must be 'auto', 'sparse' or 'dense', not {tag_pass!r}")
+        kernel = _kernel_module(backend)
         c = network if isinstance(network, CompiledNetwork) else compile_network(network, arbitration=arbitration)
         self.compiled = c
+        self.backend = "numpy" if kernel is None else "compiled"
+        self._kernel = None
+        if kernel is not None:
+            # Laid out once per compiled network, shared by the engines made from it.
+            self._kernel = c.kernel_cache.get("kernel") or c.kernel_cache.setdefault("kernel", kernel.KernelNetwork(c))
         self._dense_share = {"auto": _SPARSE_TAG_SHARE, "sparse": np.inf, "dense": -1.0}[tag_pass]
         n = c.n_units
         # Current state, and a spare of each array that the next step is computed into (then swapped).
@@ -76,7 +100,12 @@ class Engine:
         # by compiling the weights of its outgoing links to 0, and ``outputs`` reports 0 for it.
         self._O, self._spare_O = np.zeros(n), np.zeros(n)
         self._T = np.zeros((c.n_words, n), dtype=np.uint64)
-        self._emitting = np.zeros(0, dtype=np.intp)  # units whose T is not empty (may repeat until read)
+        # Units whose T is not empty (may repeat until read); None: not yet read from T (compiled backend).
+        self._emitting: np.ndarray | None = np.zeros(0, dtype=np.intp)
+        if self._kernel is not None:
+            self._spare_T = np.zeros_like(self._T)
+            self._todo = np.zeros(n, dtype=np.uint8)  # the kernel's scratch: what is left to do per unit
+            self._live = 0  # how many units emit a tag (0: none, the kernel skips the tag gather)
         self._scratch = np.empty(max([op.scratch_size for op in c.activation_ops], default=0))
         tag = np.maximum(c.input_tag, 0)
         self._tag_word = tag // 64
@@ -123,23 +152,49 @@ class Engine:
         self._O[idx] = a
         self._T[:, idx] = _ZERO
         self._T[self._tag_word[idx], idx] = self._tag_bit[idx]
-        self._emitting = np.concatenate((self._emitting, idx))
+        self._emitting = np.concatenate((self._emitters(), idx))
+        if self._kernel is not None:
+            self._live += idx.size
 
     # --- stepping --------------------------------------------------------------------
 
     def step(self, n: int = 1) -> None:
         """Run ``n`` synchronous steps."""
+        if self._kernel is not None:
+            self._run_kernel(n, until_quiet=False)
+            return
         for _ in range(n):
             self._step()
 
     def settle(self, max_steps: int | None = None) -> int:
         """Step until no unit emits a tag (at most compute units + 1 steps); return the steps run."""
         limit = self.compiled.n_compute + 1 if max_steps is None else max_steps
+        if self._kernel is not None:
+            return self._run_kernel(limit, until_quiet=True)
         k = 0
         while k < limit and self._emitting.size:
             self._step()
             k += 1
         return k
+
+    def _run_kernel(self, steps: int, until_quiet: bool) -> int:
+        """Up to ``steps`` steps in one kernel call (``until_quiet``: stop when no unit emits)."""
+        if steps <= 0 or (until_quiet and not self._live):
+            return 0
+        k, self._live = self._kernel.run(steps, until_quiet, self._live, self._A, self._O, self._T,
+                                         self._spare_A, self._spare_O, self._spare_T, self._todo)
+        if k % 2:  # the state ended in the spares
+            self._A, self._spare_A = self._spare_A, self._A
+            self._O, self._spare_O = self._spare_O, self._O
+            self._T, self._spare_T = self._spare_T, self._T
+        self._emitting = None
+        self.steps += k
+        return k
+
+    def _emitters(self) -> np.ndarray:
+        if self._emitting is None:
+            self._emitting = (self._T[0] != 0 if self.compiled.n_words == 1 else self._T.any(axis=0)).nonzero()[0]
+        return self._emitting
 
     def _step(self) -> None:
         c = self.compiled
@@ -294,7 +349,7 @@ class Engine:
     @property
     def emitting(self) -> np.ndarray:
         """Indices of the units that emit at least one tag now, ascending."""
-        return np.unique(self._emitting)
+        return np.unique(self._emitters())
 
     def tags_of(self, i: int) -> frozenset[str]:
         names = self.compiled.tag_names
@@ -329,7 +384,7 @@ class Engine:
 
     def export_state(self) -> dict[str, UnitState]:
         ids = self.compiled.unit_ids
-        emitting = set(self._emitting.tolist())
+        emitting = set(self._emitters().tolist())
         return {
             ids[i]: UnitState(float(self._A[i]), float(self._O[i]), self.tags_of(i) if i in emitting else frozenset())
             for i in range(len(ids))
@@ -349,6 +404,8 @@ class Engine:
                     w, bit = c.tag_bit(t)
                     self._T[w, i] |= bit
         self._emitting = np.flatnonzero(self._T.any(axis=0))
+        if self._kernel is not None:
+            self._live = self._emitting.size
 
 
 def _priority_command(p, own_outputs: np.ndarray) -> tuple[np.ndarray, np.ndarray, int | None]:

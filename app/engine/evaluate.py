@@ -32,8 +32,8 @@ def evaluate(net: Network | CompiledNetwork, frames: Frames) -> dict[str, Any]:
             steps.append(
                 {
                     "step": engine.steps,
-                    "outputs": dict(zip(ids, engine.outputs.tolist())),
-                    "activations": dict(zip(ids, engine.activations.tolist())),
+                    "outputs": dict(zip(ids, engine.outputs.tolist(), strict=True)),
+                    "activations": dict(zip(ids, engine.activations.tolist(), strict=True)),
                     "tags": engine.tags(),
                 }
             )

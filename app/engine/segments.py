@@ -105,6 +105,6 @@ def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray
     layout = by_target[np.lexsort((seg_rank[segment_of_link], position))]
     lengths = np.bincount(position)
     offsets = lo + np.r_[0, np.cumsum(lengths)[:-1]]
-    columns = tuple((int(o), int(m)) for o, m in zip(offsets, lengths))
+    columns = tuple((int(o), int(m)) for o, m in zip(offsets, lengths, strict=True))
     plan = SegmentReduce(ufunc, lo, lo + layout.size, targets[rank_of_segment].astype(np.intp), None, columns)
     return plan, layout

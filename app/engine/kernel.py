@@ -1,0 +1,397 @@
+"""The compiled step: one numba kernel for the whole step, the numpy engine's arithmetic unit by unit.
+
+One pass per step over the links grouped by target (CSR by target, file
+order within a target): each compute unit ORs the tags of its forward links
+(back links are stored as ``~source``), decides whether it updates (gating),
+and only then reduces ``O_i * W_ij`` with its activation class and applies
+its output function, both chosen by a code inside the loop. Units whose
+result depends on other units of the same step (``wta`` members, the fusion
+group under priority arbitration) are finished after the pass, serially.
+Large networks split the pass into chunks of about equal links, run by
+numba's threads (as many as cores).
+
+``settle`` runs its steps inside one call: no Python work per step.
+Compiled with ``cache=True``: the first use on a machine compiles (see the
+README for the time); later processes load the cached machine code.
+"""
+
+# ruff: noqa: E741 (A, O and T are the spec's names for activations, outputs and tags)
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from .compile import CompiledNetwork
+
+# Unit kinds in the kernel.
+_INPUT, _PLAIN, _DEFERRED = 0, 1, 2
+# Activation classes (wta scores are sums).
+_ACT = {"sum": 0, "product": 1, "max": 2, "min": 3, "wta": 0}
+# Output functions; piecewise in np.interp's arithmetic (5) or the overflow-safe form (6), as the numpy engine.
+_FN = {"identity": 0, "linear": 1, "threshold": 2, "tanh": 3, "relu": 4, "piecewise": 5}
+_INTERP_SAFE_Y = 1e150
+# Above this many links the pass runs on numba's threads (below, starting them costs more than it saves).
+PARALLEL_LINKS = 50_000
+_CHUNKS_PER_THREAD = 4
+
+
+@njit(cache=True, inline="always")
+def _clip(v):
+    return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
+
+
+# What the pass leaves in ``todo`` per unit: its output still to compute, or (deferred units) its decision.
+_DONE, _OUTPUT, _DEFER_UPDATE, _DEFER_KEEP = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _scalar_output(f, a, p0, p1, p2):
+    """Output functions 0-4 of ``a`` (clipped): scalars only, so that numba inlines it."""
+    if f == 0:
+        y = a
+    elif f == 1:
+        y = a * p0 + p1
+    elif f == 2:
+        y = p1 if a >= p0 else p2
+    elif f == 3:
+        y = math.tanh(p0 * a)
+    else:
+        y = a if a > 0.0 else 0.0
+    return _clip(y)
+
+
+@njit(cache=True)
+def _outputs(lo, hi, units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y):
+    """``nO = clip(f_O(nA))`` for the units ``units[lo:hi]`` marked ``_OUTPUT``. One loop over many
+    units, not a call per unit: a call that takes arrays costs numba a reference count on each,
+    more than the function itself."""
+    for q in range(lo, hi):
+        j = units[q]
+        if todo[j] != _OUTPUT:
+            continue
+        todo[j] = _DONE
+        a = nA[j]
+        f = fn[j]
+        if f < 5:
+            nO[j] = _scalar_output(f, a, par[j, 0], par[j, 1], par[j, 2])
+            continue
+        # piecewise: segment k with x_k <= a < x_k+1, clamped to the last segment
+        first, last = pw_ptr[j], pw_ptr[j + 1] - 1
+        k = first
+        while k < last - 1 and a >= pw_x[k + 1]:
+            k += 1
+        x0, x1, y0, y1 = pw_x[k], pw_x[k + 1], pw_y[k], pw_y[k + 1]
+        if f == 5:  # np.interp's arithmetic, constant beyond the ends
+            if a <= pw_x[first]:
+                y = pw_y[first]
+            elif a >= pw_x[last]:
+                y = pw_y[last]
+            elif a == x0:
+                y = y0
+            else:
+                y = (y1 - y0) / (x1 - x0) * (a - x0) + y0
+        else:  # the form that cannot overflow to inf - inf
+            t = (a - x0) / (x1 - x0)
+            t = 0.0 if t < 0.0 else 1.0 if t > 1.0 else t
+            y = (1.0 - t) * y0 + t * y1
+        nO[j] = _clip(y)
+
+
+@njit(cache=True)
+def _units(lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
+           fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
+    """Units ``lo:hi`` of one step; returns how many of the plain ones emit a tag."""
+    words = T.shape[0]
+    emitting = 0
+    for j in range(lo, hi):
+        kd = kind[j]
+        if kd == _INPUT:
+            nA[j] = A[j]
+            nO[j] = O[j]
+            for w in range(words):
+                nT[w, j] = 0
+            continue
+        # In_j: the OR of the tags on its forward links (in any order: OR does not care).
+        live = False
+        if tags_live:
+            f0, f1 = fwd_ptr[j], fwd_ptr[j + 1]
+            for w in range(words):
+                r = np.uint64(0)
+                for k in range(f0, f1):
+                    r |= T[w, fwd_src[k]]
+                nT[w, j] = r
+                live = live or r != 0
+        else:
+            for w in range(words):
+                nT[w, j] = 0
+        update = True
+        if gated[j]:
+            update = False
+            if live:
+                for w in range(words):
+                    if nT[w, j] & gate[w, j]:
+                        update = True
+        if kd == _PLAIN and not update:
+            nA[j] = A[j]
+            nO[j] = O[j]
+            for w in range(words):
+                nT[w, j] = 0
+            continue
+        # The activation over O_i * W_ij in file order, one loop per class.
+        k0, k1 = in_ptr[j], in_ptr[j + 1]
+        a = 0.0
+        if k1 > k0:
+            a = O[in_src[k0]] * in_w[k0]
+            c = act[j]
+            if c == 0:
+                for k in range(k0 + 1, k1):
+                    a += O[in_src[k]] * in_w[k]
+            elif c == 1:
+                for k in range(k0 + 1, k1):
+                    a *= O[in_src[k]] * in_w[k]
+            elif c == 2:
+                for k in range(k0 + 1, k1):
+                    x = O[in_src[k]] * in_w[k]
+                    a = x if x > a else a
+            else:
+                for k in range(k0 + 1, k1):
+                    x = O[in_src[k]] * in_w[k]
+                    a = x if x < a else a
+        if kd == _DEFERRED:  # finished after the pass (and counted there): keep the raw score and the decision
+            nA[j] = a
+            todo[j] = _DEFER_UPDATE if update else _DEFER_KEEP
+            continue
+        if live:
+            emitting += 1
+        a = _clip(a)
+        nA[j] = a
+        f = fn[j]
+        if f < 5:
+            nO[j] = _scalar_output(f, a, par[j, 0], par[j, 1], par[j, 2])
+        else:
+            todo[j] = _OUTPUT
+    if pw_units.size:
+        q0, q1 = np.searchsorted(pw_units, lo), np.searchsorted(pw_units, hi)
+        _outputs(q0, q1, pw_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
+    return emitting
+
+
+@njit(cache=True, parallel=True)
+def _units_parallel(chunks, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
+                    fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
+    emitting = 0
+    for c in prange(chunks.size - 1):
+        emitting += _units(chunks[c], chunks[c + 1], tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate,
+                           in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
+    return emitting
+
+
+@njit(cache=True)
+def _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
+    """The fusion group's activations under priority arbitration (engine._priority_command, from own outputs)."""
+    rows, cols = best_above.size, fusion.size
+    prefs = np.zeros((rows, cols))
+    for k in range(p_src.size):
+        prefs[p_row[k], p_col[k]] += O[p_src[k]] * p_w[k]
+    winner = -1
+    for r in range(rows):
+        best = prefs[r, 0]
+        for q in range(1, cols):
+            best = prefs[r, q] if prefs[r, q] > best else best
+        if enabled[r] and (best > best_above[r] or prefs[r, center] < center_below[r]):
+            winner = r
+            break
+    if winner < 0:
+        for r in range(rows - 1, -1, -1):
+            if enabled[r]:
+                winner = r
+                break
+    for q in range(cols):
+        nA[fusion[q]] = 0.0
+    if winner >= 0:
+        q_best = 0
+        for q in range(1, cols):
+            if prefs[winner, q] > prefs[winner, q_best]:
+                q_best = q
+        nA[fusion[q_best]] = 1.0
+
+
+@njit(cache=True)
+def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest,
+            fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
+    """Priority arbitration, then wta groups, then the other deferred units; returns how many emit."""
+    words = nT.shape[0]
+    if fusion.size:
+        _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
+    emitting = 0
+    for g in range(wta_ptr.size - 1):
+        g0, g1 = wta_ptr[g], wta_ptr[g + 1]
+        update = False
+        for m in range(g0, g1):
+            update = update or todo[wta_units[m]] == _DEFER_UPDATE
+        if update:  # ties go to the lowest group index
+            win = wta_units[g0]
+            for m in range(g0 + 1, g1):
+                if nA[wta_units[m]] > nA[win]:
+                    win = wta_units[m]
+            live = False
+            for w in range(words):
+                union = np.uint64(0)
+                for m in range(g0, g1):
+                    union |= nT[w, wta_units[m]]
+                for m in range(g0, g1):
+                    nT[w, wta_units[m]] = union
+                live = live or union != 0
+            for m in range(g0, g1):
+                j = wta_units[m]
+                nA[j] = 1.0 if j == win else 0.0
+                todo[j] = _OUTPUT
+            if live:
+                emitting += g1 - g0
+        else:
+            for m in range(g0, g1):
+                j = wta_units[m]
+                nA[j] = A[j]
+                nO[j] = O[j]
+                todo[j] = _DONE
+                for w in range(words):
+                    nT[w, j] = 0
+    for j in rest:
+        if todo[j] == _DEFER_UPDATE:
+            nA[j] = _clip(nA[j])
+            todo[j] = _OUTPUT
+            live = False
+            for w in range(words):
+                live = live or nT[w, j] != 0
+            if live:
+                emitting += 1
+        else:
+            nA[j] = A[j]
+            nO[j] = O[j]
+            todo[j] = _DONE
+            for w in range(words):
+                nT[w, j] = 0
+    _outputs(0, wta_units.size, wta_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
+    _outputs(0, rest.size, rest, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
+    return emitting
+
+
+@njit(cache=True)
+def _run(steps, until_quiet, live, chunks, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
+         in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, fusion, p_src, p_w,
+         p_row, p_col, best_above, center_below, enabled, center):
+    """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag). The state is in
+    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. Returns (steps, emitting)."""
+    k = 0
+    while k < steps and (live > 0 or not until_quiet):
+        src = (A, O, T) if k % 2 == 0 else (nA, nO, nT)
+        dst = (nA, nO, nT) if k % 2 == 0 else (A, O, T)
+        if chunks.size > 2:
+            live = _units_parallel(chunks, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind, act,
+                                   fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr,
+                                   pw_x, pw_y)
+        else:
+            live = _units(0, kind.size, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind, act, fn,
+                          gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
+        live += _finish(src[0], src[1], dst[0], dst[1], dst[2], todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units,
+                        rest, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
+        k += 1
+    return k, live
+
+
+class KernelNetwork:
+    """A compiled network laid out for the kernel (built from the numpy engine's arrays)."""
+
+    def __init__(self, c: CompiledNetwork, threads: int | None = None, parallel_links: int = PARALLEL_LINKS):
+        """``threads``: how many threads share a step (default: numba's, the cores present); the pass
+        runs on them when the network has at least ``parallel_links`` links."""
+        net = c.network
+        n = c.n_units
+        order = np.argsort(c.link_target, kind="stable")
+        tgt = c.link_target[order]
+        self.in_ptr = np.searchsorted(tgt, np.arange(n + 1)).astype(np.int64)
+        self.in_src = c.link_source[order].astype(np.uint32)  # unsigned: numba checks no negative index
+        self.in_w = np.where(c.disabled[c.link_source], 0.0, c.link_weight)[order]
+        fwd = order[~c.back_link[order]]
+        self.fwd_ptr = np.searchsorted(c.link_target[fwd], np.arange(n + 1)).astype(np.int64)
+        self.fwd_src = c.link_source[fwd].astype(np.uint32)
+
+        act = np.zeros(n, dtype=np.uint8)
+        fn = np.zeros(n, dtype=np.uint8)
+        par = np.zeros((n, 3))
+        curves: list[tuple[int, list]] = []
+        for i, u in enumerate(net.units):
+            if u.is_input:
+                continue
+            act[i] = _ACT[u.activation_fn]
+            out = u.output_fn
+            fn[i] = _FN[out.fn]
+            if out.fn == "linear":
+                par[i, :2] = out.gain, out.bias
+            elif out.fn == "threshold":
+                par[i] = out.theta, out.high, out.low
+            elif out.fn == "tanh":
+                par[i, 0] = out.gain
+            elif out.fn == "piecewise":
+                curves.append((i, out.points))
+        counts = np.zeros(n, dtype=np.int64)
+        for i, pts in curves:
+            counts[i] = len(pts)
+        self.pw_ptr = np.r_[0, np.cumsum(counts)].astype(np.int64)
+        pts = [p for _, ps in curves for p in ps]
+        self.pw_x = np.array([p[0] for p in pts], dtype=float)
+        self.pw_y = np.array([p[1] for p in pts], dtype=float)
+        if np.any(np.abs(self.pw_y) >= _INTERP_SAFE_Y):  # as the numpy engine: one form for every curve
+            fn[fn == _FN["piecewise"]] = 6
+        self.act, self.fn, self.par = act, fn, par
+        self.pw_units = np.flatnonzero(fn >= _FN["piecewise"]).astype(np.int64)
+
+        kind = np.where(c.is_input, _INPUT, _PLAIN).astype(np.uint8)
+        g = c.wta
+        self.wta_units = g.units.astype(np.int64) if g is not None else np.zeros(0, np.int64)
+        self.wta_ptr = (np.r_[g.starts, g.units.size] if g is not None else np.zeros(1)).astype(np.int64)
+        p = c.priority
+        self.fusion = p.fusion_units.astype(np.int64) if p is not None else np.zeros(0, np.int64)
+        kind[self.wta_units] = _DEFERRED
+        kind[self.fusion] = _DEFERRED
+        is_wta = np.zeros(n, dtype=bool)
+        is_wta[self.wta_units] = True
+        self.rest = np.flatnonzero((kind == _DEFERRED) & ~is_wta).astype(np.int64)
+        self.kind = kind
+        self.gated = np.zeros(n, dtype=np.bool_)
+        self.gated[c.gated_units] = True
+        self.gate = np.zeros((c.n_words, n), dtype=np.uint64)
+        self.gate[:, c.gated_units] = c.gate_of_gated
+        if p is not None:
+            self.priority = (p.link_source.astype(np.int64), p.link_weight, p.link_row.astype(np.int64),
+                             p.link_col.astype(np.int64), p.best_above, p.center_below, p.enabled.astype(np.bool_),
+                             int(p.center))
+        else:
+            z = np.zeros(0)
+            zi = np.zeros(0, np.int64)
+            self.priority = (zi, z, zi, zi, z, z, np.zeros(0, np.bool_), 0)
+        self.chunks = self._chunks(numba.get_num_threads() if threads is None else threads, parallel_links)
+
+    def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
+        """Unit boundaries of about equal work (links + units) for the threads, or one chunk."""
+        n = self.kind.size
+        if threads < 2 or int(self.in_ptr[-1]) < parallel_links or n < 2:
+            return np.array([0, n], dtype=np.int64)
+        work = self.in_ptr + np.arange(n + 1)
+        cuts = np.searchsorted(work, np.linspace(0, work[-1], threads * _CHUNKS_PER_THREAD + 1))
+        return np.unique(np.r_[0, cuts[1:-1], n]).astype(np.int64)
+
+    @property
+    def parallel(self) -> bool:
+        return self.chunks.size > 2
+
+    def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo) -> tuple[int, int]:
+        """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``: uint8 scratch per
+        unit); returns (steps run, emitting)."""
+        return _run(steps, until_quiet, live, self.chunks, A, O, T, nA, nO, nT, todo, self.kind, self.act, self.fn,
+                    self.gated, self.gate, self.in_ptr, self.in_src, self.in_w, self.fwd_ptr, self.fwd_src, self.par,
+                    self.pw_units, self.pw_ptr, self.pw_x, self.pw_y, self.wta_ptr, self.wta_units, self.rest,
+                    self.fusion, *self.priority)
