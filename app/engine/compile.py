@@ -195,7 +195,15 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
         node = np.arange(n_units, dtype=np.intp)
     # Outgoing links by source node, then source unit (units order), then file order.
     order = np.lexsort((np.arange(source.size), source, node[source]))
-    ptr = np.searchsorted(node[source][order], np.arange(n_units + 1)).tolist()
+    ptr = np.searchsorted(node[source][order], np.arange(n_units + 1))
+    try:
+        from .kernel import back_link_search
+    except ImportError:  # no numba: the same search in Python
+        pass
+    else:
+        return back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64), ptr.astype(np.int64),
+                                order.astype(np.int64), node[target].astype(np.int64))
+    ptr = ptr.tolist()
     out_links = order.tolist()
     tgt = node[target].tolist()
     back = np.zeros(len(source), dtype=bool)
@@ -361,8 +369,10 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
                 k = tag_of[t]
                 gate[k // 64, i] |= np.uint64(1) << np.uint64(k % 64)
 
-    src = np.array([index[link.source] for link in net.links], dtype=np.intp)
-    tgt = np.array([index[link.target] for link in net.links], dtype=np.intp)
+    # map() over a dict's method: no Python frame per link.
+    n_links = len(net.links)
+    src = np.fromiter(map(index.__getitem__, [link.source for link in net.links]), dtype=np.intp, count=n_links)
+    tgt = np.fromiter(map(index.__getitem__, [link.target for link in net.links]), dtype=np.intp, count=n_links)
     w = np.array([link.weight for link in net.links], dtype=np.float64)
     back = find_back_links(n, [i for i in range(n) if is_input[i]], src, tgt, search_nodes(net))
 

@@ -24,8 +24,6 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from .compile import CompiledNetwork
-
 # Unit kinds in the kernel.
 _INPUT, _PLAIN, _DEFERRED = 0, 1, 2
 # Activation classes (wta scores are sums).
@@ -302,10 +300,44 @@ def _run(steps, until_quiet, live, chunks, A, O, T, nA, nO, nT, todo, kind, act,
     return k, live
 
 
+@njit(cache=True)
+def back_link_search(inputs, node, ptr, out_links, target_node):
+    """compile.find_back_links's depth-first search, compiled: the same visits in the same order."""
+    n = node.size
+    back = np.zeros(out_links.size, dtype=np.bool_)
+    visited = np.zeros(n, dtype=np.bool_)
+    on_path = np.zeros(n, dtype=np.bool_)
+    pos = ptr[:-1].copy()
+    stack = np.empty(n, dtype=np.int64)
+    for r in inputs:
+        root = node[r]
+        if visited[root]:
+            continue
+        visited[root] = on_path[root] = True
+        stack[0] = root
+        depth = 1
+        while depth:
+            u = stack[depth - 1]
+            if pos[u] == ptr[u + 1]:
+                on_path[u] = False
+                depth -= 1
+                continue
+            link = out_links[pos[u]]
+            pos[u] += 1
+            v = target_node[link]
+            if on_path[v]:
+                back[link] = True
+            elif not visited[v]:
+                visited[v] = on_path[v] = True
+                stack[depth] = v
+                depth += 1
+    return back
+
+
 class KernelNetwork:
     """A compiled network laid out for the kernel (built from the numpy engine's arrays)."""
 
-    def __init__(self, c: CompiledNetwork, threads: int | None = None, parallel_links: int = PARALLEL_LINKS):
+    def __init__(self, c, threads: int | None = None, parallel_links: int = PARALLEL_LINKS):
         """``threads``: how many threads share a step (default: numba's, the cores present); the pass
         runs on them when the network has at least ``parallel_links`` links."""
         net = c.network

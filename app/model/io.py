@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import gc
 import json
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Callable
 
@@ -114,13 +116,28 @@ def upgrade(data: dict[str, Any]) -> dict[str, Any]:
     return data
 
 
+@contextmanager
+def _without_cyclic_gc():
+    """Python's cyclic collector off while a big network becomes objects: it would otherwise rescan
+    every object made so far again and again (two thirds of the time of a 100,000-unit file). The
+    objects made have no cycles; the collector runs as before afterwards."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def validate_model(model: type[BaseModel], data: Any, what: str = "network") -> Any:
     """Validate plain data against one of the format's models (upgraded first), raising ``NetworkError``."""
     if not isinstance(data, dict):
         raise NetworkError([Problem("", f"a {what} must be a JSON object, not {type(data).__name__}")])
     data = upgrade(data)
     try:
-        return model.model_validate(data)
+        with _without_cyclic_gc():
+            return model.model_validate(data)
     except ValidationError as err:
         raise NetworkError(problems_from_validation_error(err)) from None
 
@@ -130,7 +147,8 @@ def validate_network(data: Any) -> Network:
 
 
 def parse_network(text: str | bytes) -> Network:
-    return validate_network(parse_json(text))
+    with _without_cyclic_gc():
+        return validate_network(parse_json(text))
 
 
 def _load(path: str | Path, parse: Any) -> Any:

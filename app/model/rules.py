@@ -31,6 +31,8 @@ class NetworkRuleViolation(ValueError):
 
 
 def _duplicates(kind: str, ids: list[str]) -> list[Problem]:
+    if len(set(ids)) == len(ids):  # the common case, at C speed
+        return []
     first: dict[str, int] = {}
     problems = []
     for i, ident in enumerate(ids):
@@ -63,7 +65,7 @@ def rule_violations(net: "Network") -> list[Problem]:
         if u.is_input:
             for name in ("activation", "output", "update_on"):
                 if getattr(u, name) is not None:
-                    problems.append(Problem(f"{at}.{name}", "an input unit has no " + name + " (only compute units do)"))
+                    problems.append(Problem(f"{at}.{name}", f"an input unit has no {name} (only compute units do)"))
             continue
         if u.tag is not None:
             problems.append(Problem(f"{at}.tag", "a compute unit emits no tag of its own (only input units do)"))
@@ -82,11 +84,13 @@ def rule_violations(net: "Network") -> list[Problem]:
                     problems.append(Problem(f"{at}.output.points[{k}][0]", f"x = {x} is outside [-1, 1]"))
                 if k and x <= xs[k - 1]:
                     problems.append(
-                        Problem(f"{at}.output.points[{k}][0]", f"x = {x} does not increase strictly (previous x = {xs[k - 1]})")
+                        Problem(f"{at}.output.points[{k}][0]",
+                                f"x = {x} does not increase strictly (previous x = {xs[k - 1]})")
                     )
         if u.activation == "wta":
             if u.group is None:
-                problems.append(Problem(f"{at}.activation", "a 'wta' unit must belong to a group (it competes within it)"))
+                problems.append(Problem(f"{at}.activation",
+                                        "a 'wta' unit must belong to a group (it competes within it)"))
                 continue
             gate = frozenset(u.update_on) if u.update_on is not None else None
             if u.group in wta_gate:
@@ -102,6 +106,22 @@ def rule_violations(net: "Network") -> list[Problem]:
             else:
                 wta_gate[u.group] = (i, gate)
 
+    problems += _link_violations(net)
+    return problems
+
+
+def _link_violations(net: "Network") -> list[Problem]:
+    """Links to or from missing units, into input units, and repeated links: checked on sets first,
+    link by link (for the paths and messages) only when a set check finds something."""
+    sources = [link.source for link in net.links]
+    targets = [link.target for link in net.links]
+    ids = {u.id for u in net.units}
+    inputs = {u.id for u in net.units if u.is_input}
+    target_set = set(targets)
+    if (ids.issuperset(sources) and ids.issuperset(target_set) and inputs.isdisjoint(target_set)
+            and len(set(zip(sources, targets, strict=True))) == len(sources)):
+        return []
+    problems: list[Problem] = []
     kinds = {u.id: u.kind for u in net.units}
     seen_links: dict[tuple[str, str], int] = {}
     for i, link in enumerate(net.links):
