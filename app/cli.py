@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
 
 from app.model import Frames, NetworkError, dump_json_schema, load_network, parse_json, validate_model
-from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION
+from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, ENGINE_BACKENDS
 from app.resources import static_dir
 
 SCHEMA_PATH = static_dir() / "network.schema.json"
@@ -165,9 +166,23 @@ def _episode(args: argparse.Namespace, arbitration: str):
         raise UsageError(f"{args.network}: {exc}") from None
 
 
+def _use_engine(args: argparse.Namespace) -> str:
+    """Make ``--engine`` the backend of every engine this command (and its worker processes) makes;
+    return the one that runs."""
+    from app.engine import BACKEND_VARIABLE, EngineError, resolve_backend
+
+    try:
+        used = resolve_backend(args.engine)
+    except EngineError as exc:
+        raise UsageError(f"--engine: {exc}") from None
+    os.environ[BACKEND_VARIABLE] = args.engine
+    return used
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    _use_engine(args)
     episode = _episode(args, args.arbitration)
     trace: list | None = [] if args.trace else None
     m = episode.run(args.seed, trace)
@@ -195,6 +210,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from app.sim import sweep as sw
 
+    _use_engine(args)
     seeds = _parse_seeds(args.seeds)
     arbitrations = [a.strip() for a in args.arbitration.split(",")]
     for a in arbitrations:
@@ -248,6 +264,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     network, notes = load_or_recover(args.network)
     for line in notes:  # the server starts anyway: on the backup, or an empty network
         print(f"finegrain: {line}", file=sys.stderr, flush=True)
+    print(f"finegrain: engine backend {_use_engine(args)} (--engine {args.engine})", flush=True)
     access = Access.for_host(args.host, tuple(args.allowed_host), int(args.max_body_mb * 1024 * 1024))
     try:
         serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
@@ -278,14 +295,29 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.target == "engine":
         from app.bench import engine as bench
 
+        # Both backends side by side, unless --engine names one.
+        backends = bench.BACKENDS if args.engine == "auto" else (_use_engine(args),)
+        if args.network:
+            if args.sizes is not None:
+                raise UsageError("--network and --sizes: give one of them")
+            _load(args.network)  # a clear error for a bad file, before any timing
+            show = None if args.json else (lambda row: print(bench.format_file_row(row), flush=True))
+            if show:
+                print("engine step and settle after fresh random inputs vs. CSR weighted sum (medians)")
+            result = bench.run_file(args.network, seed=args.seed, backends=backends, progress=show)
+            if args.json:
+                print(json.dumps(result, indent=2))
+            return 0
         sizes = bench.SIZES if args.sizes is None else tuple(_parse_size(s) for s in args.sizes.split(","))
         if args.json:
-            result = bench.run(sizes=sizes, seed=args.seed)
+            result = bench.run(sizes=sizes, seed=args.seed, backends=backends)
             print(json.dumps(result, indent=2))
         else:
             print("engine step vs. CSR weighted sum on the same links (medians)")
-            bench.run(sizes=sizes, seed=args.seed, progress=lambda row: print(bench.format_row(row), flush=True))
+            bench.run(sizes=sizes, seed=args.seed, backends=backends,
+                      progress=lambda row: print(bench.format_row(row), flush=True))
         return 0
+    _use_engine(args)
     raise UsageError(f"unknown benchmark {args.target!r}")
 
 
@@ -308,6 +340,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"error: {self.prog}: {message}\n")
 
 
+def _engine_flag(p: argparse.ArgumentParser, extra: str = "") -> None:
+    p.add_argument("--engine", choices=ENGINE_BACKENDS, default="auto",
+                   help="engine backend: compiled (numba), numpy, or auto (compiled when numba imports)"
+                        + (f"; {extra}" if extra else ""))
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="python -m app", description="Fine-grained behavior networks for mobile robots.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -325,7 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("schema", help="print the JSON Schema of format v1 (or --write / --check the static copy)")
     g = s.add_mutually_exclusive_group()
-    g.add_argument("--write", action="store_true", help=f"write it to {SCHEMA_PATH.relative_to(SCHEMA_PATH.parent.parent)}")
+    g.add_argument("--write", action="store_true",
+                   help=f"write it to {SCHEMA_PATH.relative_to(SCHEMA_PATH.parent.parent)}")
     g.add_argument("--check", action="store_true", help="fail if the static copy differs from the models")
     s.set_defaults(run=cmd_schema)
 
@@ -351,6 +390,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION)
     r.add_argument("--json", action="store_true")
     r.add_argument("--trace", help="write the trajectory and every unit's output per tick (.npz, or .csv)")
+    _engine_flag(r)
     r.set_defaults(run=cmd_run)
 
     w = sub.add_parser("sweep", help="many episodes in parallel; CSV, summary table and plot")
@@ -362,6 +402,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--ray-address", default=None, help="join this Ray cluster (default: a local Ray)")
     w.add_argument("--out", default="results.csv")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
+    _engine_flag(w)
     w.set_defaults(run=cmd_sweep)
 
     sv = sub.add_parser("serve", help="the live server: runtime, viser UI and REST API")
@@ -373,11 +414,13 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--port", type=int, default=8000, help="REST API and landing page")
     sv.add_argument("--viser-port", type=int, default=8080, help="the viser UI")
     sv.add_argument("--networks-dir", default="networks",
-                    help="the folder saves go to (POST /api/network/save, the UI's Save); autosaves go to its autosave/")
+                    help="the folder saves go to (POST /api/network/save, the UI's Save); "
+                         "autosaves go to its autosave/")
     sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
     sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
     sv.add_argument("--allowed-host", action="append", default=[],
                     help="another Host name the servers answer to (repeatable; loopback names always are)")
+    _engine_flag(sv)
     sv.set_defaults(run=cmd_serve)
 
     b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui, soak")
@@ -389,6 +432,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print the results as JSON")
     b.add_argument("--sizes", help="comma-separated UNITS/LINKS (default 400/2000,10000/100000,100000/1000000)")
     b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--network", help="bench engine: time this network file (load, compile, step, settle)")
+    _engine_flag(b, "bench engine: both side by side unless one is named")
     b.set_defaults(run=cmd_bench)
     return p
 

@@ -97,12 +97,30 @@ def test_bench_engine_json_reports_both_loads():
     r = run("bench", "engine", "--json", "--sizes", "300/1500")
     assert r.returncode == 0, r.stderr
     rows = json.loads(r.stdout)["sizes"]
-    assert [row["tag_load"] for row in rows] == ["realistic", "worst"]
+    assert [(row["backend"], row["tag_load"]) for row in rows] == [
+        ("numpy", "realistic"), ("numpy", "worst"), ("compiled", "realistic"), ("compiled", "worst")]
     for row in rows:
         assert set(row) >= {"units", "links", "tag_load", "step_s", "csr_s", "ratio"}
         assert row["links"] == 1500 and row["units"] >= 300
         assert row["step_s"] > 0 and row["csr_s"] > 0
         assert row["ratio"] == pytest.approx(row["step_s"] / row["csr_s"])
+
+
+def test_bench_engine_times_a_network_file_for_the_backend_named(example):
+    r = run("bench", "engine", "--json", "--network", str(example), "--engine", "numpy")
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    assert result["units"] == 4 and result["links"] == 3 and result["load_s"] > 0 and result["compile_s"] > 0
+    [row] = result["backends"]
+    assert row["backend"] == "numpy" and row["step_s"] > 0 and row["settle_s"] > 0
+    assert row["settle_steps"] == 3  # two layers after the inputs, then quiet
+
+
+def test_bench_engine_refuses_a_bad_network_file(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text("{}")
+    r = run("bench", "engine", "--network", str(bad))
+    assert r.returncode != 0 and r.stdout == "" and "Traceback" not in r.stderr and "units" in r.stderr
 
 
 def test_console_script_is_installed():

@@ -15,7 +15,13 @@ with scipy.sparse (when scipy is installed): the weighted sum that a step
 must do at least, with none of the functions, gating or tags. ``ratio`` is
 step / that. Also reported: the CSR product repeated back to back
 (``csr_hot_s``, ``ratio_hot``), whose 12 MB of data then stay in cache, which
-a step's larger working set cannot.
+a step's larger working set cannot. Every row is timed for each engine
+backend (``numpy``, ``compiled``), one after the other in one process.
+
+``--network FILE`` times that file instead (``run_file``): how long it takes
+to load (parse and validate) and to compile, then, per backend, one step and
+one ``settle`` after fresh random values on every input unit (as a control
+tick after a VMT), beside the CSR product of its links.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ import numpy as np
 
 from app.build import random_network
 from app.engine import Engine, compile_network
+from app.model import parse_network
 
 SIZES = ((400, 2_000), (10_000, 100_000), (100_000, 1_000_000))
 
@@ -86,26 +93,103 @@ def _hot_csr(engine: Engine, repeats: int) -> float | None:
     return statistics.median(times) * 1e-9
 
 
-def run(sizes=SIZES, seed: int = 0, steps_per_tick: int = 7, progress=None) -> dict[str, Any]:
+BACKENDS = ("numpy", "compiled")
+
+
+def _engines(compiled, backends) -> list[tuple[Engine, float]]:
+    """One engine per backend, each with the time of a first step on a throwaway engine (for the
+    compiled one: loading its kernels from numba's cache, or compiling them on a cold cache)."""
+    out = []
+    for b in backends:
+        t0 = time.perf_counter_ns()
+        Engine(compiled, backend=b).step()
+        out.append((Engine(compiled, backend=b), (time.perf_counter_ns() - t0) * 1e-9))
+    return out
+
+
+def run(sizes=SIZES, seed: int = 0, steps_per_tick: int = 7, progress=None, backends=BACKENDS) -> dict[str, Any]:
     rows = []
     for n_units, n_links in sizes:
         net = random_network(n_units, n_links, seed=seed)
         compiled = compile_network(net)
-        engine = Engine(compiled)
         groups = [np.array([compiled.index[u.id] for u in net.group_units(g.id)]) for g in net.groups
                   if net.group_units(g.id)[0].is_input]
         steps = 3000 if n_units <= 1000 else 500 if n_units <= 20_000 else 200
-        rng = np.random.default_rng(seed)
-        for load in ("realistic", "worst"):
-            step_s, csr_s, share = _measure(engine, groups, load, steps, rng, steps_per_tick)
-            hot = _hot_csr(engine, steps)
-            row = {"units": compiled.n_units, "links": len(net.links), "tag_load": load, "step_s": step_s,
-                   "csr_s": csr_s, "ratio": step_s / csr_s if csr_s else None, "emitting_share": round(share, 4),
-                   "csr_hot_s": hot, "ratio_hot": step_s / hot if hot else None}
-            rows.append(row)
-            if progress:
-                progress(row)
+        for engine, _ in _engines(compiled, backends):
+            rng = np.random.default_rng(seed)
+            for load in ("realistic", "worst"):
+                step_s, csr_s, share = _measure(engine, groups, load, steps, rng, steps_per_tick)
+                hot = _hot_csr(engine, steps)
+                row = {"units": compiled.n_units, "links": len(net.links), "backend": engine.backend,
+                       "tag_load": load, "step_s": step_s, "csr_s": csr_s, "ratio": step_s / csr_s if csr_s else None,
+                       "emitting_share": round(share, 4), "csr_hot_s": hot, "ratio_hot": step_s / hot if hot else None}
+                rows.append(row)
+                if progress:
+                    progress(row)
     return {"sizes": rows}
+
+
+def _median_ns(times: list[int]) -> float:
+    return statistics.median(times) * 1e-9
+
+
+def run_file(path: str, seed: int = 0, ticks: int | None = None, backends=BACKENDS, progress=None) -> dict[str, Any]:
+    """Load and compile the network file (timed), then per backend: one step and one settle after fresh
+    random values on every input unit, each beside the CSR product of its links timed right after it."""
+    with open(path, "rb") as f:
+        raw = f.read()
+    # numba's import and the load of its cached kernels, paid once per process: not part of the file's times.
+    t0 = time.perf_counter_ns()
+    compile_network(random_network(20, 40, seed=seed))
+    kernel_import_s = (time.perf_counter_ns() - t0) * 1e-9
+    t0 = time.perf_counter_ns()
+    net = parse_network(raw)
+    t1 = time.perf_counter_ns()
+    compiled = compile_network(net)
+    t2 = time.perf_counter_ns()
+    head = {"network": path, "units": compiled.n_units, "links": len(net.links), "load_s": (t1 - t0) * 1e-9,
+            "compile_s": (t2 - t1) * 1e-9, "kernel_import_s": kernel_import_s}
+    if progress:
+        progress(head)
+    csr = _csr_matvec(compiled)
+    inputs = np.flatnonzero(compiled.is_input)
+    ticks = ticks or (3000 if compiled.n_units <= 1000 else 300 if compiled.n_units <= 20_000 else 20)
+    rows = []
+    for engine, first_step_s in _engines(compiled, backends):
+        rng = np.random.default_rng(seed)
+        step, settle, csr_times, settle_steps = [], [], [], []
+        for _ in range(ticks):
+            engine.set_input_array(inputs, rng.uniform(-1, 1, inputs.size))
+            t0 = time.perf_counter_ns()
+            engine.step()
+            step.append(time.perf_counter_ns() - t0)
+            engine.set_input_array(inputs, rng.uniform(-1, 1, inputs.size))
+            t0 = time.perf_counter_ns()
+            settle_steps.append(engine.settle())
+            settle.append(time.perf_counter_ns() - t0)
+            if csr is not None:
+                outputs = engine.outputs
+                t0 = time.perf_counter_ns()
+                csr(outputs)
+                csr_times.append(time.perf_counter_ns() - t0)
+        csr_s = _median_ns(csr_times) if csr_times else None
+        row = {"backend": engine.backend, "step_s": _median_ns(step), "settle_s": _median_ns(settle),
+               "settle_steps": statistics.median(settle_steps), "csr_s": csr_s,
+               "ratio": _median_ns(step) / csr_s if csr_s else None, "ticks": ticks, "first_step_s": first_step_s}
+        rows.append(row)
+        if progress:
+            progress(row)
+    return {**head, "backends": rows}
+
+
+def format_file_row(row: dict[str, Any]) -> str:
+    if "backend" not in row:
+        return (f"{row['network']}: {row['units']} units, {row['links']} links; load {row['load_s']:.3f} s, "
+                f"compile {row['compile_s']:.3f} s (numba's import and cache before: {row['kernel_import_s']:.2f} s)")
+    csr = f"csr {row['csr_s'] * 1e6:8.1f} us  ratio {row['ratio']:5.2f}x" if row["csr_s"] else "csr: (no scipy)"
+    return (f"  {row['backend']:<8}  step {row['step_s'] * 1e6:9.1f} us  settle {row['settle_s'] * 1e6:9.1f} us "
+            f"({row['settle_steps']:g} steps)  {csr}  (medians of {row['ticks']} ticks; first step "
+            f"{row['first_step_s']:.3f} s)")
 
 
 def format_row(row: dict[str, Any]) -> str:
@@ -114,5 +198,6 @@ def format_row(row: dict[str, Any]) -> str:
     else:
         csr = (f"csr {row['csr_s'] * 1e6:8.1f} us  ratio {row['ratio']:5.2f}x"
                f"  (csr in a hot loop {row['csr_hot_s'] * 1e6:8.1f} us, ratio {row['ratio_hot']:5.2f}x)")
-    return (f"{row['units']:>7} units {row['links']:>8} links  {row['tag_load']:<9}  step {row['step_s'] * 1e6:8.1f} us"
+    return (f"{row['units']:>7} units {row['links']:>8} links  {row['backend']:<8}  {row['tag_load']:<9}  "
+            f"step {row['step_s'] * 1e6:8.1f} us"
             f"  {csr}  tags on {row['emitting_share'] * 100:5.1f}% of units")

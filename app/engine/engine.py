@@ -8,12 +8,14 @@ the current one only, as ``shared/spec/network-format.md`` defines it.
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 
 from app.model import Network
+from app.model.constants import ENGINE_BACKENDS
 
 from .compile import CompiledNetwork, compile_network
 
@@ -26,7 +28,7 @@ _clip = np._core.umath.clip
 _SPARSE_TAG_SHARE = 0.25
 # Up to this many distinct tags in flight, the sparse push ORs one tag at a time (faster than ufunc.at).
 _FEW_TAGS = 4
-BACKENDS = ("auto", "numpy", "compiled")
+BACKENDS = ENGINE_BACKENDS
 
 
 class EngineError(ValueError):
@@ -43,8 +45,20 @@ class UnitState:
     tags: frozenset[str]
 
 
-def _kernel_module(backend: str):
+# The backend of an Engine made without one (the CLI's --engine sets it, so that it reaches every
+# engine of an episode, a sweep's worker processes and the server's runtime alike).
+BACKEND_VARIABLE = "FINEGRAIN_ENGINE"
+
+
+def resolve_backend(backend: str | None = None) -> str:
+    """``"numpy"`` or ``"compiled"``: what ``backend`` (default: $FINEGRAIN_ENGINE, else ``"auto"``) runs here."""
+    return "numpy" if _kernel_module(backend) is None else "compiled"
+
+
+def _kernel_module(backend: str | None):
     """The compiled kernel's module for ``backend``, or None for the numpy engine."""
+    if backend is None:
+        backend = os.environ.get(BACKEND_VARIABLE) or "auto"
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
     if backend == "numpy":
@@ -75,13 +89,14 @@ class Engine:
     """
 
     def __init__(self, network: Network | CompiledNetwork, state: Mapping[str, UnitState] | None = None,
-                 tag_pass: str = "auto", arbitration: str = "fusion", backend: str = "auto"):
+                 tag_pass: str = "auto", arbitration: str = "fusion", backend: str | None = None):
         """``arbitration``: ``"fusion"`` or ``"priority"`` (when given a ``Network``; a
         ``CompiledNetwork`` carries its own). ``backend``: ``"compiled"`` (the numba kernel,
         kernel.py), ``"numpy"`` (vectorized, portable) or ``"auto"`` (compiled when numba
-        imports); ``backend`` tells which one runs. ``tag_pass`` forces how the numpy engine
-        moves tags: ``"sparse"`` (pushed from emitters), ``"dense"`` (gathered over every
-        forward link), or ``"auto"`` (by how many links carry tags)."""
+        imports); None: $FINEGRAIN_ENGINE, else ``"auto"``. ``self.backend`` tells which one
+        runs. ``tag_pass`` forces how the numpy engine moves tags: ``"sparse"`` (pushed from
+        emitters), ``"dense"`` (gathered over every forward link), or ``"auto"`` (by how many
+        links carry tags)."""
         if tag_pass not in ("auto", "sparse", "dense"):
             raise ValueError(f"tag_pass must be 'auto', 'sparse' or 'dense', not {tag_pass!r}")
         kernel = _kernel_module(backend)
