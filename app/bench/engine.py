@@ -50,6 +50,15 @@ def _csr_matvec(compiled):
     return lambda outputs: m @ outputs
 
 
+def _time_csr(csr, engine: Engine, times: list[int]) -> None:
+    """The CSR product on the engine's outputs, timed right after a step (both see the same machine)."""
+    if csr is not None:
+        outputs = engine.outputs
+        t0 = time.perf_counter_ns()
+        csr(outputs)
+        times.append(time.perf_counter_ns() - t0)
+
+
 def _measure(engine: Engine, groups: list[np.ndarray], load: str, steps: int, rng: np.random.Generator,
              steps_per_tick: int) -> tuple[float, float | None, float]:
     """Median seconds of one step and of the CSR product timed right after it (so both see
@@ -70,11 +79,7 @@ def _measure(engine: Engine, groups: list[np.ndarray], load: str, steps: int, rn
         t0 = time.perf_counter_ns()
         engine.step()
         step_times.append(time.perf_counter_ns() - t0)
-        if csr is not None:
-            outputs = engine.outputs
-            t0 = time.perf_counter_ns()
-            csr(outputs)
-            csr_times.append(time.perf_counter_ns() - t0)
+        _time_csr(csr, engine, csr_times)
         emitting.append(engine.emitting.size)
     csr_s = statistics.median(csr_times) * 1e-9 if csr_times else None
     return statistics.median(step_times) * 1e-9, csr_s, float(np.mean(emitting)) / engine.compiled.n_units
@@ -167,11 +172,7 @@ def run_file(path: str, seed: int = 0, ticks: int | None = None, backends=BACKEN
             t0 = time.perf_counter_ns()
             settle_steps.append(engine.settle())
             settle.append(time.perf_counter_ns() - t0)
-            if csr is not None:
-                outputs = engine.outputs
-                t0 = time.perf_counter_ns()
-                csr(outputs)
-                csr_times.append(time.perf_counter_ns() - t0)
+            _time_csr(csr, engine, csr_times)
         csr_s = _median_ns(csr_times) if csr_times else None
         row = {"backend": engine.backend, "step_s": _median_ns(step), "settle_s": _median_ns(settle),
                "settle_steps": statistics.median(settle_steps), "csr_s": csr_s,
