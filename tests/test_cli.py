@@ -61,7 +61,8 @@ def test_eval_is_deterministic(tmp_path, example):
 
 @pytest.mark.parametrize("frames, words", [
     ({"frames": [{"inputs": {"nope": 1}}]}, "frames[0].inputs.nope: no unit has the id 'nope'"),
-    ({"frames": [{"steps": 1}, {"inputs": {"safe_trajectory.0": 1}}]}, "frames[1].inputs.safe_trajectory.0: unit 'safe_trajectory.0' is not an input"),
+    ({"frames": [{"steps": 1}, {"inputs": {"safe_trajectory.0": 1}}]},
+     "frames[1].inputs.safe_trajectory.0: unit 'safe_trajectory.0' is not an input"),
     ({"frames": [{"inputs": {"length.0": "1"}}]}, "frames[0].inputs.length.0: expected a finite number"),
     ({"frames": [{"inputs": {"length.0": True}}]}, "expected a finite number"),
     ({"frames": [{"steps": -1}]}, "frames[0].steps:"),
@@ -87,7 +88,8 @@ def test_eval_with_invalid_network(tmp_path):
 
 
 def test_bad_flags_exit_2_without_traceback(example):
-    for args in (["eval", str(example)], ["bench", "nothing"], ["bench", "engine", "--sizes", "ten"], ["frobnicate"], []):
+    for args in (["eval", str(example)], ["bench", "nothing"], ["bench", "engine", "--sizes", "ten"], ["frobnicate"],
+                 [], ["run", "--engine", "fast"]):
         r = run(*args)
         assert r.returncode == 2, args
         assert r.stdout == "" and "Traceback" not in r.stderr and "error" in r.stderr

@@ -164,8 +164,9 @@ class CompiledNetwork:
     fwd_target: np.ndarray
     fwd_reduce: SegmentReduce
     fwd_reduce_source: np.ndarray
-    # Layouts derived on demand by other steppers (the compiled kernel's), kept with the network.
-    kernel_cache: dict = field(default_factory=dict, compare=False, repr=False)
+    # Layouts derived on demand by other steppers (the compiled kernel's), kept with the network
+    # (init=False: dataclasses.replace starts a new one, so a changed network never shares it).
+    kernel_cache: dict = field(default_factory=dict, init=False, compare=False, repr=False)
 
     @property
     def n_units(self) -> int:

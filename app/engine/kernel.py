@@ -31,8 +31,9 @@ _ACT = {"sum": 0, "product": 1, "max": 2, "min": 3, "wta": 0}
 # Output functions; piecewise in np.interp's arithmetic (5) or the overflow-safe form (6), as the numpy engine.
 _FN = {"identity": 0, "linear": 1, "threshold": 2, "tanh": 3, "relu": 4, "piecewise": 5}
 _INTERP_SAFE_Y = 1e150
-# Above this many links the pass runs on numba's threads (below, starting them costs more than it saves).
-PARALLEL_LINKS = 50_000
+# From this many links the pass runs on numba's threads (below, waking them costs more than they save;
+# measured on 2 shared cores: 100,000 links ran as fast on one thread).
+PARALLEL_LINKS = 200_000
 _CHUNKS_PER_THREAD = 4
 
 
