@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import re
 import sys
 from pathlib import Path
@@ -25,7 +26,7 @@ from app.model import (
     parse_json,
     validate_model,
 )
-from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION
+from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, ENGINE_BACKENDS
 from app.resources import default_network, saves_dir, static_dir
 
 SCHEMA_PATH = static_dir() / "network.schema.json"
@@ -245,9 +246,23 @@ def _episode(args: argparse.Namespace, arbitration: str):
         raise UsageError(f"{args.network}: {exc}") from None
 
 
+def _use_engine(args: argparse.Namespace) -> str:
+    """Make ``--engine`` the backend of every engine this command (and its worker processes) makes;
+    return the one that runs."""
+    from app.engine import BACKEND_VARIABLE, EngineError, resolve_backend
+
+    try:
+        used = resolve_backend(args.engine)
+    except EngineError as exc:
+        raise UsageError(f"--engine: {exc}") from None
+    os.environ[BACKEND_VARIABLE] = args.engine
+    return used
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     import numpy as np
 
+    _use_engine(args)
     from app.sim.episode import run_episode
 
     env, controller = _episode(args, args.arbitration)
@@ -281,6 +296,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 def cmd_sweep(args: argparse.Namespace) -> int:
     from app.sim import sweep as sw
 
+    _use_engine(args)
     seeds = _parse_seeds(args.seeds)
     arbitrations = [a.strip() for a in args.arbitration.split(",")]
     for a in arbitrations:
@@ -363,6 +379,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     network, notes = load_or_recover(args.network)
     for line in notes:  # the server starts anyway: on the backup, or an empty network
         print(f"finegrain: {line}", file=sys.stderr, flush=True)
+    print(f"finegrain: engine backend {_use_engine(args)} (--engine {args.engine})", flush=True)
     access = Access.for_host(args.host, tuple(args.allowed_host), int(args.max_body_mb * 1024 * 1024))
     try:
         serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
@@ -393,14 +410,29 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.target == "engine":
         from app.bench import engine as bench
 
+        # Both backends side by side, unless --engine names one.
+        backends = bench.BACKENDS if args.engine == "auto" else (_use_engine(args),)
+        if args.network:
+            if args.sizes is not None:
+                raise UsageError("--network and --sizes: give one of them")
+            _load(args.network)  # a clear error for a bad file, before any timing
+            show = None if args.json else (lambda row: print(bench.format_file_row(row), flush=True))
+            if show:
+                print("engine step and settle after fresh random inputs vs. CSR weighted sum (medians)")
+            result = bench.run_file(args.network, seed=args.seed, backends=backends, progress=show)
+            if args.json:
+                print(json.dumps(result, indent=2))
+            return 0
         sizes = bench.SIZES if args.sizes is None else tuple(_parse_size(s) for s in args.sizes.split(","))
         if args.json:
-            result = bench.run(sizes=sizes, seed=args.seed)
+            result = bench.run(sizes=sizes, seed=args.seed, backends=backends)
             print(json.dumps(result, indent=2))
         else:
             print("engine step vs. CSR weighted sum on the same links (medians)")
-            bench.run(sizes=sizes, seed=args.seed, progress=lambda row: print(bench.format_row(row), flush=True))
+            bench.run(sizes=sizes, seed=args.seed, backends=backends,
+                      progress=lambda row: print(bench.format_row(row), flush=True))
         return 0
+    _use_engine(args)
     raise UsageError(f"unknown benchmark {args.target!r}")
 
 
@@ -421,6 +453,12 @@ def _parse_size(text: str) -> tuple[int, int]:
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line and exit 2, as argparse does, without usage noise
         self.exit(2, f"error: {self.prog}: {message}\n")
+
+
+def _engine_flag(p: argparse.ArgumentParser, extra: str = "") -> None:
+    p.add_argument("--engine", choices=ENGINE_BACKENDS, default="auto",
+                   help="engine backend: compiled (numba), numpy, or auto (compiled when numba imports)"
+                        + (f"; {extra}" if extra else ""))
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -468,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION)
     r.add_argument("--json", action="store_true")
     r.add_argument("--trace", help="write the trajectory and every unit's output per tick (.npz, or .csv)")
+    _engine_flag(r)
     r.set_defaults(run=cmd_run)
 
     w = sub.add_parser("sweep", help="many episodes in parallel; CSV, summary table and plot")
@@ -484,6 +523,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--resume", action="store_true",
                    help="keep the rows already in --out and run only the seeds (per arbitration) not there yet")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
+    _engine_flag(w)
     w.set_defaults(run=cmd_sweep)
 
     sv = sub.add_parser("serve", help="the live server: runtime, viser UI and REST API")
@@ -501,6 +541,7 @@ def build_parser() -> argparse.ArgumentParser:
     sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
     sv.add_argument("--allowed-host", action="append", default=[],
                     help="another Host name the servers answer to (repeatable; loopback names always are)")
+    _engine_flag(sv)
     sv.set_defaults(run=cmd_serve)
 
     b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui, soak")
@@ -512,6 +553,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print the results as JSON")
     b.add_argument("--sizes", help="comma-separated UNITS/LINKS (default 400/2000,10000/100000,100000/1000000)")
     b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--network", help="bench engine: time this network file (load, compile, step, settle)")
+    _engine_flag(b, "bench engine: both side by side unless one is named")
     b.set_defaults(run=cmd_bench)
     return p
 

@@ -88,6 +88,7 @@ class Snapshot:
     field_arrows: np.ndarray | None  # (x, y, dx, dy) samples of the gradient field; None without PURSUE GOAL
     recent_changes: tuple[str, ...] = ()  # the undo log's last few entries, newest first
     next_redo: str | None = None  # what redo would do
+    engine_backend: str = "numpy"  # the engine's backend in use: numpy or compiled
     wall_time: float = field(default_factory=time.time)
 
     def as_dict(self) -> dict[str, Any]:
@@ -95,6 +96,7 @@ class Snapshot:
             "revision": self.revision, "time_s": round(self.time_s, 6), "tick": self.tick, "step": self.step,
             "playing": self.playing, "speed_factor": self.speed_factor, "arbitration": self.arbitration,
             "seed": self.seed, "scenario": self.scenario, "difficulty": self.difficulty,
+            "engine_backend": self.engine_backend,
             "units": {uid: {"activation": float(a), "output": float(o), "tags": self.tags.get(uid, [])}
                       for uid, a, o in zip(self.unit_ids, self.activations, self.outputs)},
             "vehicle": {"x": self.pose[0], "y": self.pose[1], "heading_rad": self.pose[2],
@@ -378,6 +380,7 @@ class Runtime:
             network=self._network, back_links=self._back_links, gated=self._gated,
             field_arrows=self._arrows_of(env.field),
             recent_changes=tuple(e.text for e in self._log.undo[:-_RECENT - 1:-1]),
+            engine_backend=e.backend,
             next_redo=self._log.redo[-1].text if self._log.redo else None,
         )
 

@@ -46,3 +46,15 @@ def test_the_choices_are_read_only(runtime):
     with pytest.raises(dataclasses.FrozenInstanceError):
         choices.scenarios = ()  # type: ignore[misc]
     assert all(isinstance(v, tuple) for v in dataclasses.astuple(choices))
+
+
+def test_the_state_names_the_engine_backend_in_use():
+    from app.engine import Engine
+    from app.model import load_network
+    from app.resources import default_network
+    from app.runtime import Runtime
+
+    rt = Runtime(load_network(default_network()), playing=False)
+    state = rt.snapshot().as_dict()
+    assert state["engine_backend"] in ("numpy", "compiled")
+    assert state["engine_backend"] == Engine(rt.snapshot().network).backend
