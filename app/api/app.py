@@ -41,7 +41,8 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
             on_shutdown()
 
     app = FastAPI(title="finegrain", version="0.1.0", lifespan=lifespan, responses=errors.RESPONSES,
-                  docs_url=None, redoc_url=None, description="The running behavior network (format v1) and its vehicle simulation.")
+                  docs_url=None, redoc_url=None,
+                  description="The running behavior network (format v1) and its vehicle simulation.")
     app.state.runtime, app.state.ui_url = runtime, ui_url
     install_offline_docs(app)  # /docs and /redoc from package data, not a CDN
     errors.install(app)

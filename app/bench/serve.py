@@ -68,8 +68,10 @@ def run(seconds: float = 20.0, rate: float = 50.0, network: Path = PAPER) -> dic
         thread.join(5)
         runtime.stop()
     due_ticks = elapsed / 0.05
-    return {"seconds": round(elapsed, 2), "requests": sent + len(edit_ms), "requests_per_s": round((sent + len(edit_ms)) / elapsed, 1),
-            "errors": errors, "ticks_run": ticks, "ticks_due": round(due_ticks), "tick_rate_share": round(ticks / due_ticks, 4),
+    requests = sent + len(edit_ms)
+    return {"seconds": round(elapsed, 2), "requests": requests, "requests_per_s": round(requests / elapsed, 1),
+            "errors": errors, "ticks_run": ticks, "ticks_due": round(due_ticks),
+            "tick_rate_share": round(ticks / due_ticks, 4),
             "overruns_per_minute": round(runtime.overruns / elapsed * 60, 2),
             "state_ms_median": round(statistics.median(state_ms), 3), "state_ms_p95": round(_pct(state_ms, 0.95), 3),
             "edit_ms_median": round(statistics.median(edit_ms), 3), "edit_ms_p95": round(_pct(edit_ms, 0.95), 3)}

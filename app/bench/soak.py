@@ -96,7 +96,8 @@ def _http_client(base: str, seed: int, stop: threading.Event, tally: _Tally, beh
                 if r.status_code == 200:
                     mine.append(uid)
             elif op == "patch_unit" and mine:
-                r = c.patch(f"/api/units/{rng.choice(mine)}", json={"output": {"fn": "tanh", "gain": rng.uniform(0.5, 3)}})
+                r = c.patch(f"/api/units/{rng.choice(mine)}",
+                            json={"output": {"fn": "tanh", "gain": rng.uniform(0.5, 3)}})
             elif op == "add_link" and mine:
                 r = c.post("/api/links", json={"source": "speed", "target": rng.choice(mine),
                                                "weight": round(rng.uniform(-1, 1), 3)})

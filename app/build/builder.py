@@ -92,7 +92,7 @@ class NetworkBuilder:
         """Unit k of ``sources`` to unit k of ``targets``; the groups must have the same size."""
         if len(sources) != len(targets):
             raise ValueError(f"one_to_one needs groups of one size, got {len(sources)} and {len(targets)}")
-        for s, t in zip(sources, targets):
+        for s, t in zip(sources, targets, strict=True):
             self.link(s, t, weight)
 
     def from_neighbor(self, sources: Sequence[str], targets: Sequence[str], side: Side, weight: float) -> None:

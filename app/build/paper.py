@@ -203,14 +203,16 @@ def compromise(priority_1: float = 0.6, priority_2: float = 0.4) -> Network:
                meta={"priority": {"rank": 1, "active": {"when": "best_above", "threshold": 0.0}}})
     row = [[float(i - 2), 0.0] for i in range(5)]
     ids = {}
-    for g, label, y, extra in (("behavior_1", "BEHAVIOR 1", 0.0, {}), ("behavior_2", "BEHAVIOR 2", 1.0, {})):
+    for g, label, y in (("behavior_1", "BEHAVIOR 1", 0.0), ("behavior_2", "BEHAVIOR 2", 1.0)):
         b.group(g, label=label, behavior=g)
-        ids[g] = [b.input(f"{g}.{c}", group=g, tag=g, label=c, position=[p[0], y]) for c, p in zip(COMPROMISE_CHOICES, row)]
+        ids[g] = [b.input(f"{g}.{c}", group=g, tag=g, label=c, position=[p[0], y])
+                  for c, p in zip(COMPROMISE_CHOICES, row, strict=True)]
     b.group("command", label="COMMAND")
     b.group("chosen", label="CHOSEN")
-    command = [b.unit(f"command.{c}", group="command", label=c, position=[p[0], 3.0]) for c, p in zip(COMPROMISE_CHOICES, row)]
+    command = [b.unit(f"command.{c}", group="command", label=c, position=[p[0], 3.0])
+               for c, p in zip(COMPROMISE_CHOICES, row, strict=True)]
     chosen = [b.unit(f"chosen.{c}", group="chosen", activation="wta", label=c, position=[p[0], 4.0])
-              for c, p in zip(COMPROMISE_CHOICES, row)]
+              for c, p in zip(COMPROMISE_CHOICES, row, strict=True)]
     b.one_to_one(ids["behavior_1"], command, priority_1)
     b.one_to_one(ids["behavior_2"], command, priority_2)
     b.one_to_one(command, chosen, 1.0)

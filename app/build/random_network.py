@@ -27,7 +27,8 @@ def _output(rng: np.random.Generator) -> dict[str, Any]:
     fn = rng.choice(["identity", "linear", "threshold", "tanh", "relu", "piecewise"],
                     p=[0.35, 0.2, 0.07, 0.07, 0.25, 0.06])
     if fn == "linear":
-        return {"fn": "linear", "gain": round(float(rng.uniform(0.5, 2)), 3), "bias": round(float(rng.uniform(-0.2, 0.2)), 3)}
+        return {"fn": "linear", "gain": round(float(rng.uniform(0.5, 2)), 3),
+                "bias": round(float(rng.uniform(-0.2, 0.2)), 3)}
     if fn == "threshold":
         return {"fn": "threshold", "theta": round(float(rng.uniform(-0.5, 0.5)), 3)}
     if fn == "tanh":
@@ -95,12 +96,14 @@ def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: i
     pairs = np.zeros(0, dtype=np.int64)
     for _ in range(8):  # draw until there are enough distinct (source, target) pairs
         tgt = compute[rng.integers(0, compute.size, size=n_links)]
-        below = np.where(rng.random(tgt.size) < 0.75, layer[tgt] - 1, (rng.random(tgt.size) * layer[tgt]).astype(np.int64))
+        below = np.where(rng.random(tgt.size) < 0.75, layer[tgt] - 1,
+                         (rng.random(tgt.size) * layer[tgt]).astype(np.int64))
         src = np.empty_like(tgt)
         for k in range(depth):  # per source layer: pick a unit near the target's place
             sel = below == k
             size = members[k].size
-            at = place[tgt[sel]] * size + rng.integers(-window * group_size // 2, window * group_size // 2 + 1, size=sel.sum())
+            half = window * group_size // 2
+            at = place[tgt[sel]] * size + rng.integers(-half, half + 1, size=sel.sum())
             src[sel] = members[k][np.clip(at.astype(np.int64), 0, size - 1)]
         # A few lateral links inside a (non-wta) group, in either direction: cycles.
         back = (rng.random(tgt.size) < back_share) & ~is_wta[tgt]
@@ -114,7 +117,7 @@ def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: i
     weights = np.round(rng.uniform(-1, 1, size=pairs.size), 3)
     ids = [u["id"] for u in units]
     links = [{"source": ids[s], "target": ids[t], "weight": float(w)}
-             for s, t, w in zip((pairs // n).tolist(), (pairs % n).tolist(), weights.tolist())]
+             for s, t, w in zip((pairs // n).tolist(), (pairs % n).tolist(), weights.tolist(), strict=True)]
     return {"format": "finegrain.network", "version": 1, "name": f"random-{n}-{len(links)}-seed{seed}",
             "behaviors": behaviors, "groups": groups, "units": units, "links": links}
 

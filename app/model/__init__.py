@@ -40,9 +40,11 @@ from .schema import (
 from .store import NetworkStore, StoreError, atomic_write, backup_of, load_or_recover
 
 __all__ = [
-    "ACTIVATIONS", "FORMAT", "Frame", "Frames", "OUTPUT_FUNCTIONS", "VERSION", "Behavior", "Fragment", "Group", "Identity", "Linear",
-    "Link", "Network", "NetworkError", "Piecewise", "Problem", "Relu", "Tanh", "Threshold", "Unit",
-    "dump_fragment", "dump_json_schema", "load_fragment", "merge_fragment", "merge_fragment_data", "dump_network", "error_path", "load_network", "network_json_schema", "network_to_data",
+    "ACTIVATIONS", "FORMAT", "Frame", "Frames", "OUTPUT_FUNCTIONS", "VERSION", "Behavior", "Fragment", "Group",
+    "Identity", "Linear", "Link", "Network", "NetworkError", "Piecewise", "Problem", "Relu", "Tanh", "Threshold",
+    "Unit",
+    "dump_fragment", "dump_json_schema", "load_fragment", "merge_fragment", "merge_fragment_data", "dump_network",
+    "error_path", "load_network", "network_json_schema", "network_to_data",
     "parse_json", "parse_network", "validate_model", "validate_network",
     "NetworkStore", "StoreError", "atomic_write", "backup_of", "load_or_recover",
 ]

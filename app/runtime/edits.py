@@ -45,7 +45,7 @@ class BaseEdit(Body):
     @property
     def op_name(self) -> str:
         """The edit's ``op``."""
-        return getattr(self, "op")
+        return self.op
 
     def apply_to(self, data: Data) -> None:
         """Change the network's plain data in place (validated by the caller)."""

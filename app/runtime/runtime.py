@@ -35,9 +35,9 @@ from app.sim.episode import EpisodeSettings
 from app.sim.scenarios import world_problems
 from app.sim.terrain import Terrain
 
+from .choices import RUN_CHOICES, RunChoices
 from .edits import BaseEdit, EditError, apply_edits, describe
 from .undo import Entry, UndoLog, difference
-from .choices import RUN_CHOICES, RunChoices
 
 SPEED_FACTORS = SPEED_FACTOR_RANGE
 _RECENT = 4  # undo entries a snapshot names
@@ -98,7 +98,7 @@ class Snapshot:
             "seed": self.seed, "scenario": self.scenario, "difficulty": self.difficulty,
             "engine_backend": self.engine_backend,
             "units": {uid: {"activation": float(a), "output": float(o), "tags": self.tags.get(uid, [])}
-                      for uid, a, o in zip(self.unit_ids, self.activations, self.outputs)},
+                      for uid, a, o in zip(self.unit_ids, self.activations, self.outputs, strict=True)},
             "vehicle": {"x": self.pose[0], "y": self.pose[1], "heading_rad": self.pose[2],
                         "vx": self.velocity[0], "vy": self.velocity[1]},
             "vmt": self.vmt, "metrics": self.metrics, "chosen_turn_deg": self.chosen_deg,
@@ -414,8 +414,8 @@ class Runtime:
 
 def _check_settings(speed_factor=None, arbitration=None, scenario=None, difficulty=None) -> None:
     if speed_factor is not None:
-        if isinstance(speed_factor, bool) or not isinstance(speed_factor, (int, float)) or not math.isfinite(speed_factor) \
-                or not SPEED_FACTORS[0] <= speed_factor <= SPEED_FACTORS[1]:
+        number = not isinstance(speed_factor, bool) and isinstance(speed_factor, (int, float))
+        if not number or not math.isfinite(speed_factor) or not SPEED_FACTORS[0] <= speed_factor <= SPEED_FACTORS[1]:
             raise SettingsError(f"speed_factor: expected a number from {SPEED_FACTORS[0]} to {SPEED_FACTORS[1]}, "
                                 f"got {speed_factor!r}")
     if arbitration is not None and arbitration not in ARBITRATIONS:

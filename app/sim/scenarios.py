@@ -28,7 +28,8 @@ def _wall_ahead(seed: int, difficulty: str) -> Terrain:
 def _hidden_wall(seed: int, difficulty: str) -> Terrain:
     """The same wall, unknown to the planner: only the VMT sees it, level 1 must steer round."""
     t = _wall_ahead(seed, difficulty)
-    return Terrain(t.size, (), (Wall((40.0, 30.0), (40.0, 70.0), 1.0, known=False),), t.start, t.goal, name="hidden_wall")
+    hidden = Wall((40.0, 30.0), (40.0, 70.0), 1.0, known=False)
+    return Terrain(t.size, (), (hidden,), t.start, t.goal, name="hidden_wall")
 
 
 def _gap(seed: int, difficulty: str) -> Terrain:
@@ -51,7 +52,8 @@ def _rock_field(seed: int, difficulty: str) -> Terrain:
         for j in range(7):
             c = (28.0 + 9.0 * i + (4.5 if j % 2 else 0.0), 18.0 + 10.0 * j)
             rocks.append(Rock(c, 2.0, (), known=(i + j) % 3 != 0))
-    return Terrain(size=FIELD, rocks=tuple(rocks), walls=(), start=(8.0, 50.0, 0.0), goal=(92.0, 50.0), name="rock_field")
+    return Terrain(size=FIELD, rocks=tuple(rocks), walls=(), start=(8.0, 50.0, 0.0), goal=(92.0, 50.0),
+                   name="rock_field")
 
 
 SCENARIOS: dict[str, Callable[[int, str], Terrain]] = {

@@ -73,10 +73,12 @@ def _polygon(rng: np.random.Generator, center: np.ndarray, radius: float) -> tup
     n = int(rng.integers(5, 9))
     angles = np.sort(rng.uniform(0, 2 * math.pi, n))
     radii = radius * rng.uniform(0.7, 1.0, n)
-    return tuple((float(center[0] + r * math.cos(a)), float(center[1] + r * math.sin(a))) for a, r in zip(angles, radii))
+    return tuple((float(center[0] + r * math.cos(a)), float(center[1] + r * math.sin(a)))
+                 for a, r in zip(angles, radii, strict=True))
 
 
-def _ends(rng: np.random.Generator, size: tuple[float, float]) -> tuple[tuple[float, float, float], tuple[float, float]]:
+def _ends(rng: np.random.Generator,
+          size: tuple[float, float]) -> tuple[tuple[float, float, float], tuple[float, float]]:
     w, h = size
     start = (8.0, float(rng.uniform(15, h - 15)))
     goal = (w - 8.0, float(rng.uniform(15, h - 15)))
