@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,8 +15,9 @@ from app.build.paper import headings, level1_builder, paper, paper_level1, pursu
 from app.build.shipped import shipped_files, stale_files
 from app.engine import CompileError, Engine
 from app.model import load_fragment, load_network, merge_fragment, network_to_data
+from app.resources import networks_dir
 
-NETWORKS = Path(__file__).resolve().parent.parent / "networks"
+NETWORKS = networks_dir()
 K = 15
 HEADINGS = headings()
 CENTER = HEADINGS.index(0)

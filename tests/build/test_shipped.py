@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import pytest
 
 from app.engine import Engine
 from app.engine.evaluate import evaluate
 from app.model import Frames, dump_fragment, dump_network, load_fragment, load_network, merge_fragment
+from app.resources import networks_dir
 
-NETWORKS = Path(__file__).resolve().parent.parent / "networks"
+NETWORKS = networks_dir()
 FILES = sorted(p for p in NETWORKS.rglob("*.json")
                if not p.name.endswith(".frames.json") and p.parent.name not in ("behaviors", "autosave"))
 FRAGMENTS = sorted((NETWORKS / "behaviors").glob("*.json"))

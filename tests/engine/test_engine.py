@@ -12,7 +12,7 @@ from app.build import NetworkBuilder, random_network
 from app.engine import Engine, EngineError, compile_network
 from app.model import validate_network
 
-from .reference import Reference
+from ..reference import Reference
 
 
 def selective_update_network():
@@ -257,7 +257,7 @@ def test_layouts_and_tag_passes_agree_on_a_large_random_network():
 def test_piecewise_with_many_distinct_curves_matches_reference(scale):
     """More distinct curves than np.interp is used for (or y too large for its slopes):
     the padded vectorized path, against the reference."""
-    from .reference import Reference
+    from ..reference import Reference
 
     b = NetworkBuilder()
     b.input("x")

@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from app.engine import Engine, compile_network
 from app.model import validate_network
 
-from .reference import Reference, back_links
-from .strategies import frames, networks
+from ..reference import Reference, back_links
+from ..strategies import frames, networks
 
 SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
