@@ -1,9 +1,23 @@
-"""The soak: the live server (runtime, UI, gate, REST) under random valid and invalid use from HTTP and UI
+"""``serve`` (app/server.py) as a user runs it: both ports answer, SIGTERM ends it, a taken port is one message;
+and the soak: the live server (runtime, UI, gate, REST) under random valid and invalid use from HTTP and UI
 clients for a bounded time (``--soak-seconds``, default 100). Prints its report; see app/bench/soak.py."""
 
 from __future__ import annotations
 
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
 from app.bench import soak
+from app.bench.clients import free_port
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_the_live_server_under_random_use_loses_nothing_and_leaks_nothing(request):
@@ -26,3 +40,45 @@ def test_the_live_server_under_random_use_loses_nothing_and_leaks_nothing(reques
     # Memory is flat once the undo log (200 networks) is full: the last two thirds add little.
     timeline = [m for t, m in r["rss_timeline"] if t >= r["seconds"] / 3]
     assert timeline and max(timeline) - timeline[0] < 40, r["rss_timeline"]
+
+
+def test_serve_answers_on_both_ports_and_exits_on_sigterm():
+    api, ui = free_port(), free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        deadline = time.monotonic() + 30
+        state = None
+        while time.monotonic() < deadline:
+            try:
+                state = json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=2))
+                page = urllib.request.urlopen(f"http://127.0.0.1:{ui}/", timeout=2).read()
+                break
+            except OSError:
+                time.sleep(0.3)
+        assert state is not None and page, "both servers answer"
+        assert state["revision"] == 0
+        time.sleep(1.0)
+        later = json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=2))
+        assert later["time_s"] > state["time_s"]  # it runs in real time
+        proc.send_signal(signal.SIGTERM)
+        t0 = time.monotonic()
+        out, err = proc.communicate(timeout=10)
+        assert time.monotonic() - t0 < 5.0
+        assert f"http://127.0.0.1:{ui}/" in out and f"http://127.0.0.1:{api}/" in out
+        assert "Traceback" not in err
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+
+
+def test_serve_exits_with_a_message_when_the_ui_port_is_taken():
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        r = subprocess.run([sys.executable, "-m", "app", "serve", "--port", str(free_port()), "--viser-port",
+                            str(taken.getsockname()[1]), "--autosave-every", "0"], cwd=ROOT, capture_output=True,
+                           text=True, timeout=60)
+    assert r.returncode == 1 and "could not listen" in r.stderr and "Traceback" not in r.stderr, r.stderr

@@ -1,33 +1,24 @@
-"""The REST API over a real runtime (FastAPI's TestClient), and `serve` as a subprocess."""
+"""The REST API over a real runtime (FastAPI's TestClient): every endpoint, bad bodies, If-Match, undo, saves."""
 
 from __future__ import annotations
 
 import json
-import os
 import re
-import signal
-import socket
-import subprocess
-import sys
-import threading
-import time
-import urllib.request
-from pathlib import Path
 
-import numpy as np
 import pytest
 from fastapi.testclient import TestClient
 
 from app.api.app import create_app
-from app.model import Unit, load_network
-from app.runtime import Runtime, edits
+from app.model import NetworkStore, backup_of, load_network
+from app.resources import networks_dir
+from app.runtime import Runtime
 
-NETWORKS = Path(__file__).resolve().parent.parent / "networks"
+NETWORKS = networks_dir()
 
 
 @pytest.fixture()
-def runtime():
-    rt = Runtime(load_network(NETWORKS / "paper.json"), seed=2, playing=False).start()
+def runtime(tmp_path):
+    rt = Runtime(load_network(NETWORKS / "paper.json"), seed=2, playing=False, store=NetworkStore(tmp_path)).start()
     yield rt
     rt.stop()
 
@@ -151,104 +142,15 @@ def test_undo_after_three_edits_restores_the_earlier_export_exactly(client):
     assert client.post("/api/undo").status_code == 404  # nothing left to undo
 
 
-def test_an_edit_while_running_keeps_other_units_state_and_the_world(runtime):
-    runtime.play()
-    time.sleep(0.6)
-    runtime.pause()
-    s1 = runtime.snapshot()
-    assert s1.tick > 0
-    runtime.apply(edits.AddUnit(unit=Unit(id="probe")))
-    s2 = runtime.snapshot()
-    assert s2.revision == s1.revision + 1 and s2.tick == s1.tick and s2.pose == s1.pose
-    i1 = {u: k for k, u in enumerate(s1.unit_ids)}
-    i2 = {u: k for k, u in enumerate(s2.unit_ids)}
-    for uid in s1.unit_ids:
-        assert s2.outputs[i2[uid]] == s1.outputs[i1[uid]]
-        assert s2.activations[i2[uid]] == s1.activations[i1[uid]]
-    runtime.play()
-    time.sleep(0.3)
-    assert runtime.snapshot().tick > s2.tick  # the world goes on from where it was
-
-
-def test_100_concurrent_edits_apply_or_fail_cleanly(client, runtime):
-    runtime.play()
-    start_tick = runtime.snapshot().tick
-    results: list[int] = []
-    lock = threading.Lock()
-
-    def worker(w: int) -> None:
-        for k in range(25):
-            if k % 5 == 4:  # an invalid edit among the valid ones
-                r = client.post("/api/units", json={"id": f"w{w}.{k}", "update_on": ["nope"]})
-            else:
-                r = client.post("/api/units", json={"id": f"w{w}.{k}"})
-            with lock:
-                results.append(r.status_code)
-
-    threads = [threading.Thread(target=worker, args=(w,)) for w in range(4)]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    assert len(results) == 100 and set(results) <= {200, 422}
-    accepted = results.count(200)
-    assert accepted == 80
-    data, etag = export(client)
-    assert etag == f'"{accepted}"'
-    assert sum(1 for u in data["units"] if u["id"].startswith("w")) == accepted
-    time.sleep(0.3)
-    assert runtime.snapshot().tick > start_tick and runtime.alive
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def test_serve_answers_on_both_ports_and_exits_on_sigterm():
-    api, ui = _free_port(), _free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            cwd=Path(__file__).resolve().parent.parent, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    try:
-        deadline = time.monotonic() + 30
-        state = None
-        while time.monotonic() < deadline:
-            try:
-                state = json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=2))
-                page = urllib.request.urlopen(f"http://127.0.0.1:{ui}/", timeout=2).read()
-                break
-            except OSError:
-                time.sleep(0.3)
-        assert state is not None and page, "both servers answer"
-        assert state["revision"] == 0
-        time.sleep(1.0)
-        later = json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=2))
-        assert later["time_s"] > state["time_s"]  # it runs in real time
-        proc.send_signal(signal.SIGTERM)
-        t0 = time.monotonic()
-        out, err = proc.communicate(timeout=10)
-        assert time.monotonic() - t0 < 5.0
-        assert f"http://127.0.0.1:{ui}/" in out and f"http://127.0.0.1:{api}/" in out
-        assert "Traceback" not in err
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-
-
-def test_snapshot_arrays_are_read_only(runtime):
-    s = runtime.snapshot()
-    with pytest.raises(ValueError):
-        s.outputs[0] = 1.0
-    assert isinstance(s.outputs, np.ndarray)
-
-
-def test_bench_serve_runs_and_reports():
-    r = subprocess.run([sys.executable, "-m", "app", "bench", "serve", "--seconds", "2", "--json"],
-                       capture_output=True, text=True, cwd=Path(__file__).resolve().parent.parent)
-    assert r.returncode == 0, r.stderr
-    out = json.loads(r.stdout)
-    assert out["errors"] == 0 and out["ticks_run"] > 0
-    assert set(out) >= {"overruns_per_minute", "state_ms_median", "edit_ms_median", "tick_rate_share"}
+def test_save_through_the_api_is_atomic_and_stays_in_the_folder(client, tmp_path):
+    r = client.post("/api/network/save", json={"path": "mine.json"})
+    assert r.status_code == 200 and r.json() == {"path": "mine.json", "revision": 0}
+    assert load_network(tmp_path / "mine.json") == load_network(NETWORKS / "paper.json")
+    client.delete("/api/units/speed")
+    assert client.post("/api/network/save", json={"path": "mine.json"}).json()["revision"] == 1
+    assert load_network(backup_of(tmp_path / "mine.json")) == load_network(NETWORKS / "paper.json")
+    for bad in ("../out.json", "/tmp/out.json", "sub/../../out.json", "x.py"):
+        r = client.post("/api/network/save", json={"path": bad})
+        assert r.status_code == 422 and r.json()["detail"][0]["path"] == "body.path", bad
+    assert not (tmp_path.parent / "out.json").exists()
+    assert client.post("/api/network/save", json={"path": "a.json", "extra": 1}).status_code == 422

@@ -1,5 +1,6 @@
-"""A refused request still gets its answer on a real server: clients that send the whole body before
-reading (urllib, a raw socket) see the 413 (or 400, 405), not a reset connection."""
+"""Nothing let into the REST app: body size, Host, Origin and the token (FastAPI's TestClient); and a refused
+request still gets its answer on a real server: clients that send the whole body before reading (urllib, a raw
+socket) see the 413 (or 400, 405), not a reset connection."""
 
 from __future__ import annotations
 
@@ -9,21 +10,23 @@ import threading
 import time
 import urllib.error
 import urllib.request
-from pathlib import Path
 
 import httpx
 import pytest
 import uvicorn
 import viser
+from fastapi.testclient import TestClient
 
 from app.api.app import create_app
 from app.api.gate import viser_gate
 from app.api.security import DRAIN_BOUND, Access
 from app.bench.clients import free_port
 from app.model import NetworkStore, load_network
+from app.resources import default_network
 from app.runtime import Runtime
 
-PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
+PAPER = default_network()
+LOCAL = "http://127.0.0.1"
 LIMIT = 1024 * 1024
 BIG = 7 * 1024 * 1024
 HTTP = ["h11"]  # uvicorn's pure-Python HTTP, the one installed here (no httptools)
@@ -137,3 +140,64 @@ def test_the_gate_answers_a_big_post_with_405(http):
     finally:
         server.should_exit = True
         ui.stop()
+
+
+# --- the REST app through FastAPI's TestClient -----------------------------------------------------------
+
+
+@pytest.fixture()
+def runtime(tmp_path):
+    rt = Runtime(load_network(PAPER), playing=False, store=NetworkStore(tmp_path)).start()
+    yield rt
+    rt.stop()
+
+
+def _client(runtime, **access) -> TestClient:
+    a = Access(frozenset({"127.0.0.1", "localhost"}), **access)
+    return TestClient(create_app(runtime, access=a), base_url=LOCAL)
+
+
+def test_a_body_over_the_limit_gets_413_before_it_is_parsed_and_nothing_changes(runtime):
+    with _client(runtime, max_body_bytes=10_000) as c:
+        before = c.get("/api/network").json()
+        big = json.dumps({**before, "description": "x" * 20_000})
+        r = c.put("/api/network", content=big, headers={"Content-Type": "application/json"})
+        assert r.status_code == 413 and "over the limit of 10000 bytes" in r.text
+        # Streamed without a Content-Length: counted as it arrives.
+        r = c.put("/api/network", content=iter([big[:6000].encode(), big[6000:].encode()]),
+                  headers={"Content-Type": "application/json"})
+        assert r.status_code == 413
+        assert c.get("/api/network").json() == before
+
+
+def test_a_foreign_host_or_origin_is_refused(runtime):
+    with _client(runtime) as c:
+        assert c.get("/api/state", headers={"Host": "evil.example.com"}).status_code == 400
+        r = c.post("/api/sim/play", headers={"Origin": "http://evil.example.com"})
+        assert r.status_code == 403 and "cross-origin" in r.text
+        assert c.post("/api/sim/pause", headers={"Origin": LOCAL}).status_code == 200  # its own origin
+        assert "access-control-allow-origin" not in c.options(
+            "/api/network", headers={"Origin": "http://evil.example.com", "Access-Control-Request-Method": "PUT"}
+        ).headers  # no CORS
+
+
+def test_malformed_host_origin_and_cookies_are_refused_or_ignored_not_500(runtime):
+    with _client(runtime, token="tok") as c:
+        assert c.get("/api/state", headers={"Host": "[abc"}).status_code == 400
+        r = c.post("/api/sim/pause", headers={"Origin": "http://[::1", "Authorization": "Bearer tok"})
+        assert r.status_code == 403
+        # Another site's cookie on this host (which http.cookies cannot parse) does not hide ours.
+        r = c.post("/api/sim/pause", headers={"Cookie": 'x={"a":1}; finegrain_token=tok'})
+        assert r.status_code == 200
+
+
+def test_off_loopback_mutating_calls_need_the_token(runtime):
+    with _client(runtime, token="s3cret-token") as c:
+        assert c.get("/api/state").status_code == 200  # reading needs no token
+        for headers, params in (({}, {}), ({"Authorization": "Bearer wrong"}, {}), ({}, {"token": "s3cret"})):
+            r = c.post("/api/sim/pause", headers=headers, params=params)
+            assert r.status_code == 401, (headers, params)
+        assert c.post("/api/sim/pause", headers={"Authorization": "Bearer s3cret-token"}).status_code == 200
+        assert c.post("/api/sim/pause", params={"token": "s3cret-token"}).status_code == 200
+    assert Access.for_host("127.0.0.1").token is None
+    assert Access.for_host("0.0.0.0").token and Access.for_host("10.1.2.3").token != Access.for_host("10.1.2.3").token
