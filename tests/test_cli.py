@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from .test_model import SPEC_EXAMPLE
+from .model.test_rules import RULES, SPEC_EXAMPLE, mutate
 
 
 def run(*args, cwd=None):
@@ -165,3 +165,45 @@ def test_validate_fragment_errors_and_misuse(tmp_path):
                                               f"(format 'finegrain.network')\n")
     r = run("validate", str(FRAGMENT), "--into", str(tmp_path / "missing.json"))
     assert r.returncode == 1 and "missing.json: cannot read" in r.stderr
+
+
+# --- validate: every rule's message, non-networks, the summary -------------------------------------------
+
+
+@pytest.mark.parametrize("what, change, expected", RULES[::3], ids=[r[0] for r in RULES[::3]])
+def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expected):
+    f = tmp_path / "net.json"
+    # NaN/Infinity cannot be written as JSON; the CLI refuses them at parse time instead.
+    f.write_text(json.dumps(mutate(change)))
+    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    assert r.returncode != 0
+    assert r.stdout == ""
+    assert "Traceback" not in r.stderr
+    if "NaN" in f.read_text() or "Infinity" in f.read_text():
+        assert "not a number in JSON" in r.stderr
+    else:
+        assert expected in r.stderr
+
+
+@pytest.mark.parametrize("text, words", [
+    ("", "is empty"),
+    ("   \n", "is empty"),
+    ("{", "not JSON"),
+    ("[]", "must be a JSON object"),
+    ("42", "must be a JSON object"),
+    ('{"format": "finegrain.network", "version": 1, "units": [], "links": [], "name": NaN}', "NaN is not a number"),
+    ('{"format": "finegrain.network", "format": "x", "version": 1, "units": [], "links": []}', "appears twice"),
+])
+def test_cli_validate_refuses_non_networks(tmp_path, text, words):
+    f = tmp_path / "net.json"
+    f.write_text(text)
+    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    assert r.returncode == 1 and r.stdout == "" and words in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_validate_summary(tmp_path):
+    f = tmp_path / "net.json"
+    f.write_text(json.dumps(SPEC_EXAMPLE))
+    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr == ""
+    assert r.stdout.count("\n") == 1 and "4 units (2 input, 2 compute), 3 links" in r.stdout

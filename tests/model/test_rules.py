@@ -1,21 +1,12 @@
-"""Format v1: strict parsing, every validation rule (through the model and the CLI), round trip, schema."""
+"""Format v1: strict parsing, every validation rule with the path of what breaks it, and valid variants."""
 
 from __future__ import annotations
 
 import copy
-import json
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
-from hypothesis import given, settings
 
-from app.model import NetworkError, dump_json_schema, dump_network, network_to_data, parse_network, validate_network
-
-from .strategies import networks
-
-ROOT = Path(__file__).resolve().parent.parent
+from app.model import NetworkError, validate_network
 
 SPEC_EXAMPLE = {
     "format": "finegrain.network",
@@ -166,78 +157,3 @@ def test_valid_variants_pass():
     ]
     for change in ok:
         validate_network(mutate(change))
-
-
-@pytest.mark.parametrize("what, change, expected", RULES[::3], ids=[r[0] for r in RULES[::3]])
-def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expected):
-    f = tmp_path / "net.json"
-    # NaN/Infinity cannot be written as JSON; the CLI refuses them at parse time instead.
-    f.write_text(json.dumps(mutate(change)))
-    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
-    assert r.returncode != 0
-    assert r.stdout == ""
-    assert "Traceback" not in r.stderr
-    if "NaN" in f.read_text() or "Infinity" in f.read_text():
-        assert "not a number in JSON" in r.stderr
-    else:
-        assert expected in r.stderr
-
-
-@pytest.mark.parametrize("text, words", [
-    ("", "is empty"),
-    ("   \n", "is empty"),
-    ("{", "not JSON"),
-    ("[]", "must be a JSON object"),
-    ("42", "must be a JSON object"),
-    ('{"format": "finegrain.network", "version": 1, "units": [], "links": [], "name": NaN}', "NaN is not a number"),
-    ('{"format": "finegrain.network", "format": "x", "version": 1, "units": [], "links": []}', "appears twice"),
-])
-def test_cli_validate_refuses_non_networks(tmp_path, text, words):
-    f = tmp_path / "net.json"
-    f.write_text(text)
-    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
-    assert r.returncode == 1 and r.stdout == "" and words in r.stderr and "Traceback" not in r.stderr
-
-
-def test_cli_validate_summary(tmp_path):
-    f = tmp_path / "net.json"
-    f.write_text(json.dumps(SPEC_EXAMPLE))
-    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
-    assert r.returncode == 0 and r.stderr == ""
-    assert r.stdout.count("\n") == 1 and "4 units (2 input, 2 compute), 3 links" in r.stdout
-
-
-def test_round_trip_of_the_spec_example():
-    net = validate_network(SPEC_EXAMPLE)
-    assert network_to_data(net) == SPEC_EXAMPLE
-    assert json.loads(dump_network(parse_network(dump_network(net)))) == SPEC_EXAMPLE
-
-
-def test_round_trip_keeps_ints_and_meta():
-    data = mutate(lambda d: (d.update(meta={"headings_deg": [-70, 0, 70], "nested": {"k": [1, 2.5]}}),
-                             d["links"][2].update(weight=1), d["units"][2].update(meta={"color": "#fff"})))
-    text = dump_network(validate_network(data))
-    assert '"weight": 1\n' in text or '"weight": 1,' in text
-    assert json.loads(text) == data
-
-
-@settings(max_examples=200, deadline=None)
-@given(networks())
-def test_round_trip_of_random_networks(data):
-    net = validate_network(data)
-    assert network_to_data(net) == data
-    assert network_to_data(parse_network(dump_network(net))) == data
-
-
-def test_static_json_schema_is_in_sync():
-    assert (ROOT / "static" / "network.schema.json").read_text() == dump_json_schema()
-    r = subprocess.run([sys.executable, "-m", "app", "schema", "--check"], capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-
-
-def test_schema_describes_the_format():
-    schema = json.loads(dump_json_schema())
-    assert set(schema["required"]) == {"format", "version", "units", "links"}
-    assert schema["additionalProperties"] is False
-    unit = schema["$defs"]["Unit"]
-    assert unit["properties"]["id"]["pattern"]
