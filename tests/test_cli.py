@@ -1,12 +1,14 @@
-"""The CLI as a user runs it: ``python -m app eval``, ``bench engine``, bad flags."""
+"""The CLI as a user runs it: ``eval``, ``bench engine``, ``validate``, ``run``, ``sweep``, bad flags."""
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from .model.test_rules import RULES, SPEC_EXAMPLE, mutate
@@ -207,3 +209,54 @@ def test_cli_validate_summary(tmp_path):
     r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
     assert r.returncode == 0 and r.stderr == ""
     assert r.stdout.count("\n") == 1 and "4 units (2 input, 2 compute), 3 links" in r.stdout
+
+
+# --- run and sweep ---------------------------------------------------------------------------------------
+
+
+
+def test_cli_run_json():
+    r = run("run", "--network", str(NETWORKS / "paper.json"), "--seed", "7", "--json", "--max-time", "120")
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    assert set(m) >= {"reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m",
+                      "mean_speed_mps", "vmt_count"}
+
+
+def test_cli_run_trace(tmp_path):
+    for name in ("t.npz", "t.csv"):
+        r = run("run", "--seed", "1", "--max-time", "5", "--trace", str(tmp_path / name))
+        assert r.returncode == 0, r.stderr
+    data = np.load(tmp_path / "t.npz")
+    assert data["outputs"].shape == (100, 168) and len(data["unit_ids"]) == 168
+    header = (tmp_path / "t.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["time_s", "x", "y", "heading_rad"] and "speed" in header
+
+
+@pytest.mark.parametrize("args, words", [
+    (["run", "--scenario", "nope"], "unknown scenario 'nope'"),
+    (["run", "--difficulty", "extreme"], "unknown difficulty 'extreme'"),
+    (["run", "--network", str(NETWORKS / "compromise.json")], "lacks what the vehicle needs"),
+    (["run", "--seed", "x"], "invalid int value"),
+    (["run", "--max-time", "-1"], "--max-time"),
+    (["sweep", "--seeds", "a-b"], "--seeds"),
+    (["sweep", "--arbitration", "fusion,vote"], "'vote' is not one of"),
+    (["sweep", "--workers", "0"], "--workers"),
+])
+def test_cli_bad_flags_one_line_exit_2(args, words):
+    r = run(*args)
+    assert r.returncode == 2
+    assert r.stdout == "" and "Traceback" not in r.stderr
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_cli_sweep_writes_csv_summary_and_plot(tmp_path):
+    out = tmp_path / "res.csv"
+    r = run("sweep", "--seeds", "0-1", "--arbitration", "fusion,priority", "--workers", "2", "--max-time", "60",
+            "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert [(row["arbitration"], row["seed"]) for row in rows] == [("fusion", "0"), ("fusion", "1"),
+                                                                 ("priority", "0"), ("priority", "1")]
+    assert "success" in r.stdout and "paper.json" in r.stdout
+    assert out.with_suffix(".png").stat().st_size > 1000

@@ -1,4 +1,5 @@
-"""Sweeps on disk: the output checked before the first episode, rows kept as episodes end, --resume, the plot."""
+"""Sweeps: in parallel and on Ray the rows of one by one, a failing episode reported with its seed; on disk: the
+output checked before the first episode, rows kept as episodes end, --resume, the plot."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import pytest
 
 from app.sim import sweep as sw
 from app.sim.episode import EpisodeSettings
+from app.sim.sweep import run_one, sweep
 
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 PAPER = NETWORKS / "paper.json"
@@ -128,3 +130,33 @@ def test_the_plot_shows_time_collisions_path_length_and_ends():
                                                           "time to goal (s)"]
     collisions = next(ax for ax in fig.axes if ax.get_ylabel() == "collisions")
     assert [c.get_label() for c in collisions.collections] == ["fusion", "priority"]
+
+
+# --- parallel, Ray, a failing episode --------------------------------------------------------------------
+
+
+def test_parallel_sweep_gives_the_same_rows_as_one_by_one():
+    settings = EpisodeSettings(max_time=60)
+    parallel = sweep(str(PAPER), settings, [0, 1, 2], ["fusion", "priority"], workers=2)
+    serial = [run_one(str(PAPER), {**settings.__dict__, "arbitration": arb}, seed)
+              for arb in ("fusion", "priority") for seed in (0, 1, 2)]
+    assert parallel == serial
+
+
+def test_ray_backend_gives_the_same_rows_on_a_small_local_ray():
+    ray = pytest.importorskip("ray")
+    settings = EpisodeSettings(max_time=30)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        on_ray = sweep(str(PAPER), settings, [0, 1], ["fusion"], backend="ray")
+    finally:
+        ray.shutdown()
+    assert on_ray == sweep(str(PAPER), settings, [0, 1], ["fusion"], workers=1)
+
+
+def test_a_failing_episode_is_reported_with_its_seed_and_the_rest_kept():
+    settings = EpisodeSettings(max_time=20)
+    rows = sweep(str(PAPER), settings, [0, 1], ["fusion"], workers=1)
+    bad = run_one(str(NETWORKS / "compromise.json"), settings.__dict__, 3)
+    assert bad["seed"] == 3 and "NetworkMismatch" in bad["error"]
+    assert all(r["error"] == "" for r in rows)
