@@ -1,6 +1,35 @@
-"""Options of the test suite."""
+"""Options of the test suite, and the hypothesis profile of the tier being run.
+
+The default run (``python -m pytest``, ``-m 'not slow'`` from pyproject.toml) is the fast tier: hypothesis
+loads the ``fast`` profile, a tenth of the examples (``tests.strategies.examples`` scales the tests that ask for
+more than hypothesis's default). A run whose ``-m`` selects the slow tests (the README's full command, ``-m "slow
+or not slow"``, or ``-m slow``) loads the ``full`` profile: every example.
+"""
+
+from hypothesis import settings
+
+from .strategies import FULL_EXAMPLES
+
+settings.register_profile("full", max_examples=FULL_EXAMPLES)
+settings.register_profile("fast", max_examples=FULL_EXAMPLES // 10)
 
 
 def pytest_addoption(parser):
     parser.addoption("--soak-seconds", type=float, default=100.0,
-                     help="how long tests/test_soak.py loads the live server (default 100 s; longer by hand)")
+                     help="how long tests/test_server.py's soak loads the live server (default 100 s; longer by hand)")
+
+
+class _Marks(dict):
+    """The marks a slow test has, for evaluating a ``-m`` expression: ``slow`` and nothing else."""
+
+    def __missing__(self, name: str) -> bool:
+        return name == "slow"
+
+
+def runs_slow_tests(markexpr: str) -> bool:
+    """Whether ``-m markexpr`` selects a test marked slow (and/or/not over mark names; empty: everything)."""
+    return not markexpr.strip() or bool(eval(markexpr, {"__builtins__": {}}, _Marks()))
+
+
+def pytest_configure(config):
+    settings.load_profile("full" if runs_slow_tests(config.getoption("markexpr") or "") else "fast")

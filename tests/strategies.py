@@ -7,7 +7,16 @@ rounding, which the spec leaves out of its contract.
 
 from __future__ import annotations
 
+from hypothesis import settings
 from hypothesis import strategies as st
+
+FULL_EXAMPLES = 100  # hypothesis's default; the fast tier's profile has a tenth (tests/conftest.py)
+
+
+def examples(n: int) -> int:
+    """``n`` examples in the full run; in the fast tier as many fewer as its profile has (a tenth, at least 5)."""
+    return max(5, n * settings.default.max_examples // FULL_EXAMPLES)
+
 
 EIGHTHS = [k / 8 for k in range(-8, 9)]
 grid = st.sampled_from(EIGHTHS)

@@ -15,12 +15,12 @@ from app.engine import Engine
 from app.model import load_network, merge_fragment, validate_network
 from app.runtime import Runtime
 
-from .strategies import networks
+from .strategies import examples, networks
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
-@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(200), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(networks(), st.lists(st.floats(-1e300, 1e300), min_size=1, max_size=30), st.integers(1, 30))
 def test_no_network_and_no_finite_input_gives_a_value_that_is_not_finite_or_out_of_range(data, values, steps):
     """Why no unit can produce NaN: inputs and carried state are checked, every function maps a finite number

@@ -32,9 +32,11 @@ from app.model import (
 )
 from app.runtime import Runtime
 
+from .strategies import examples
+
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "networks" / "paper.json"
-FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+FUZZ = settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                           HealthCheck.function_scoped_fixture])
 
 json_values = st.recursive(
@@ -80,7 +82,7 @@ def test_arbitrary_bytes_are_parsed_or_refused(raw):
         pass
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(max_examples=examples(60), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.one_of(network_like, schema_networks, json_values))
 def test_the_cli_validates_or_refuses_with_exit_1_and_no_traceback(tmp_path_factory, data):
     path = tmp_path_factory.mktemp("fuzz") / "net.json"
@@ -130,7 +132,7 @@ schema = schemathesis.openapi.from_asgi("/openapi.json", _APP)
 
 
 @schema.parametrize()
-@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(25), deadline=None, suppress_health_check=list(HealthCheck))
 def test_every_operation_answers_without_5xx_and_matches_its_schema(case):
     # Bodies valid by the OpenAPI schema may still break the network's rules between objects (a link to a unit
     # that does not exist, an update_on tag no input emits), which JSON Schema cannot say: 422 is right then.

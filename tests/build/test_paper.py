@@ -17,6 +17,8 @@ from app.engine import CompileError, Engine
 from app.model import load_fragment, load_network, merge_fragment, network_to_data
 from app.resources import networks_dir
 
+from ..strategies import examples
+
 NETWORKS = networks_dir()
 K = 15
 HEADINGS = headings()
@@ -221,7 +223,7 @@ def vmts(draw, corridor: bool):
     return lengths, obstacles
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(vmts(corridor=False), st.floats(0.0, 0.5))
 def test_a_near_obstacle_is_never_chosen_while_a_long_clear_heading_exists(case, movement):
     lengths, obstacles = case
@@ -233,7 +235,7 @@ def test_a_near_obstacle_is_never_chosen_while_a_long_clear_heading_exists(case,
     assert not (obstacles[k] == 1.0 and lengths[k] < 0.25), (k, lengths[k])
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(vmts(corridor=True), st.floats(-70, 70))
 def test_with_pursue_goal_a_near_obstacle_loses_to_a_clear_corridor(case, goal_deg):
     """Even with the goal straight behind the obstacle, a clear heading whose neighbors are
@@ -307,7 +309,7 @@ def test_figure_16_an_unsafe_gradient_heading_is_not_taken():
 # --- levels of competence -------------------------------------------------------------------------
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(vmts(corridor=False), st.floats(-70, 70), st.floats(0.0, 0.4))
 def test_disabling_pursue_goal_gives_exactly_the_level_1_choice(case, goal_deg, movement):
     lengths, obstacles = case

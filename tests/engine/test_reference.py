@@ -10,9 +10,9 @@ from app.engine import Engine, compile_network
 from app.model import validate_network
 
 from ..reference import Reference, back_links
-from ..strategies import frames, networks
+from ..strategies import examples, frames, networks
 
-SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=examples(300), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def assert_same(engine: Engine, ref: Reference, where: str) -> None:
@@ -56,7 +56,7 @@ def test_cyclic_networks_match_reference(case, layout, tag_pass):
     run_both(*case, layout, tag_pass)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(networks())
 def test_back_links_match_reference_search(data):
     compiled = compile_network(validate_network(data))
@@ -90,7 +90,7 @@ def wta_group_feeds_itself(data: dict) -> bool:
     return False
 
 
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(cases(acyclic=False))
 def test_tags_die_out_within_compute_units_plus_one(case):
     data, frame_list = case

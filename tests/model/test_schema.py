@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from app.model import dump_json_schema, dump_network, network_to_data, parse_network, validate_network
 from app.resources import static_dir
 
-from ..strategies import networks
+from ..strategies import examples, networks
 from .test_rules import SPEC_EXAMPLE, mutate
 
 
@@ -29,7 +29,7 @@ def test_round_trip_keeps_ints_and_meta():
     assert json.loads(text) == data
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=examples(200), deadline=None)
 @given(networks())
 def test_round_trip_of_random_networks(data):
     net = validate_network(data)
