@@ -18,6 +18,13 @@ def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True, cwd=cwd)
 
 
+def sampled(cases, every: int = 3, ids=None):
+    """Every ``every``-th case in the fast tier, the others marked slow: each case starts a Python (about a second
+    on a loaded machine), and the fast tier needs only a few to see the path from the error to standard error."""
+    return [pytest.param(*case, id=None if ids is None else ids[k], marks=() if k % every == 0 else pytest.mark.slow)
+            for k, case in enumerate(cases)]
+
+
 @pytest.fixture()
 def example(tmp_path):
     f = tmp_path / "net.json"
@@ -62,7 +69,7 @@ def test_eval_is_deterministic(tmp_path, example):
     assert a == b and a
 
 
-@pytest.mark.parametrize("frames, words", [
+@pytest.mark.parametrize("frames, words", sampled([
     ({"frames": [{"inputs": {"nope": 1}}]}, "frames[0].inputs.nope: no unit has the id 'nope'"),
     ({"frames": [{"steps": 1}, {"inputs": {"safe_trajectory.0": 1}}]}, "frames[1].inputs.safe_trajectory.0: unit 'safe_trajectory.0' is not an input"),
     ({"frames": [{"inputs": {"length.0": "1"}}]}, "frames[0].inputs.length.0: expected a finite number"),
@@ -73,7 +80,7 @@ def test_eval_is_deterministic(tmp_path, example):
     ({}, "frames: required field is missing"),
     ('{"frames": [{"inputs": {"length.0": Infinity}}]}', "Infinity is not a number"),
     ("not json", "not JSON"),
-])
+]))
 def test_eval_errors_go_to_stderr_only(tmp_path, example, frames, words):
     f = write_frames(tmp_path, frames)
     r = run("eval", str(example), "--frames", str(f))
@@ -172,7 +179,7 @@ def test_validate_fragment_errors_and_misuse(tmp_path):
 # --- validate: every rule's message, non-networks, the summary -------------------------------------------
 
 
-@pytest.mark.parametrize("what, change, expected", RULES[::3], ids=[r[0] for r in RULES[::3]])
+@pytest.mark.parametrize("what, change, expected", sampled(RULES[::3], every=5, ids=[r[0] for r in RULES[::3]]))
 def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expected):
     f = tmp_path / "net.json"
     # NaN/Infinity cannot be written as JSON; the CLI refuses them at parse time instead.
@@ -187,7 +194,7 @@ def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expect
         assert expected in r.stderr
 
 
-@pytest.mark.parametrize("text, words", [
+@pytest.mark.parametrize("text, words", sampled([
     ("", "is empty"),
     ("   \n", "is empty"),
     ("{", "not JSON"),
@@ -195,7 +202,7 @@ def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expect
     ("42", "must be a JSON object"),
     ('{"format": "finegrain.network", "version": 1, "units": [], "links": [], "name": NaN}', "NaN is not a number"),
     ('{"format": "finegrain.network", "format": "x", "version": 1, "units": [], "links": []}', "appears twice"),
-])
+]))
 def test_cli_validate_refuses_non_networks(tmp_path, text, words):
     f = tmp_path / "net.json"
     f.write_text(text)
@@ -223,6 +230,7 @@ def test_cli_run_json():
                       "mean_speed_mps", "vmt_count"}
 
 
+@pytest.mark.slow
 def test_cli_run_trace(tmp_path):
     for name in ("t.npz", "t.csv"):
         r = run("run", "--seed", "1", "--max-time", "5", "--trace", str(tmp_path / name))
@@ -233,7 +241,7 @@ def test_cli_run_trace(tmp_path):
     assert header[:4] == ["time_s", "x", "y", "heading_rad"] and "speed" in header
 
 
-@pytest.mark.parametrize("args, words", [
+@pytest.mark.parametrize("args, words", sampled([
     (["run", "--scenario", "nope"], "unknown scenario 'nope'"),
     (["run", "--difficulty", "extreme"], "unknown difficulty 'extreme'"),
     (["run", "--network", str(NETWORKS / "compromise.json")], "lacks what the vehicle needs"),
@@ -242,7 +250,7 @@ def test_cli_run_trace(tmp_path):
     (["sweep", "--seeds", "a-b"], "--seeds"),
     (["sweep", "--arbitration", "fusion,vote"], "'vote' is not one of"),
     (["sweep", "--workers", "0"], "--workers"),
-])
+]))
 def test_cli_bad_flags_one_line_exit_2(args, words):
     r = run(*args)
     assert r.returncode == 2
@@ -250,6 +258,7 @@ def test_cli_bad_flags_one_line_exit_2(args, words):
     assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_cli_sweep_writes_csv_summary_and_plot(tmp_path):
     out = tmp_path / "res.csv"
     r = run("sweep", "--seeds", "0-1", "--arbitration", "fusion,priority", "--workers", "2", "--max-time", "60",

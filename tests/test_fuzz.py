@@ -131,6 +131,7 @@ _APP = create_app(_RT, access=Access(frozenset({"testserver", "127.0.0.1", "loca
 schema = schemathesis.openapi.from_asgi("/openapi.json", _APP)
 
 
+@pytest.mark.slow
 @schema.parametrize()
 @settings(max_examples=examples(25), deadline=None, suppress_health_check=list(HealthCheck))
 def test_every_operation_answers_without_5xx_and_matches_its_schema(case):

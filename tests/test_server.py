@@ -14,12 +14,15 @@ import time
 import urllib.request
 from pathlib import Path
 
+import pytest
+
 from app.bench import soak
 from app.bench.clients import free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_the_live_server_under_random_use_loses_nothing_and_leaks_nothing(request):
     r = soak.run(seconds=request.config.getoption("--soak-seconds"), seed=1)
     print("\n" + soak.format(r))
@@ -74,6 +77,7 @@ def test_serve_answers_on_both_ports_and_exits_on_sigterm():
             proc.wait()
 
 
+@pytest.mark.slow
 def test_serve_exits_with_a_message_when_the_ui_port_is_taken():
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))

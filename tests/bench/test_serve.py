@@ -7,9 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_bench_serve_runs_and_reports():
     r = subprocess.run([sys.executable, "-m", "app", "bench", "serve", "--seconds", "2", "--json"],
                        capture_output=True, text=True, cwd=ROOT)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from app.bench import ui
 from app.build.random_network import random_network
 from app.model import load_network
@@ -15,6 +17,7 @@ def test_a_frame_reaches_the_client_and_its_bytes_are_counted():
     assert "fps recv" in ui.format([row])
 
 
+@pytest.mark.slow
 def test_all_change_frames_carry_every_units_circle():
     net = random_network(600, 2400, seed=1)
     row = ui.measure(net, "all change", seconds=1.0)

@@ -234,6 +234,7 @@ def test_state_carries_over_a_recompile_by_unit_id():
     assert e2.output("extra") == pytest.approx(0.8)
 
 
+@pytest.mark.slow
 def test_layouts_and_tag_passes_agree_on_a_large_random_network():
     net = random_network(6000, 60000, seed=5)
     engines = [Engine(compile_network(net, layout=lay), tag_pass=tp)

@@ -48,7 +48,7 @@ def _random_edit(rng: random.Random, net, k: int):
     return E.DeleteUnit(id=rng.choice(victims)) if victims else E.AddUnit(unit={"id": f"extra{k}"})
 
 
-@pytest.mark.parametrize("n", [100, pytest.param(1000, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("n", [pytest.param(n, marks=pytest.mark.slow) for n in (100, 1000)])
 def test_undo_after_many_edits_restores_the_paper_network_exactly_in_a_small_log(n):
     paper = load_network(PAPER)
     rt = Runtime(paper, playing=False)

@@ -85,6 +85,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_sweep_runs_a_user_policy_on_the_same_seeds(tmp_path: Path):
     out = tmp_path / "r.csv"
     r = cli("sweep", "--policy", "app.sim.controller:random_policy", "--seeds", "0-1", "--max-time", "10",
@@ -97,6 +98,7 @@ def test_sweep_runs_a_user_policy_on_the_same_seeds(tmp_path: Path):
     assert row["time_s"] == float(rows[1]["time_s"]) and row["end"] == rows[1]["end"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec, words", [("nowhere", "expected module:callable"),
                                          ("app.sim.nope:f", "No module named 'app.sim.nope'"),
                                          ("app.sim.controller:nope", "has no attribute 'nope'")])

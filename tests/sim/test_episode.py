@@ -36,12 +36,14 @@ def test_deterministic_replay_of_a_seed():
     assert np.array_equal(p1, p2) and np.array_equal(o1, o2)  # bit for bit
 
 
+@pytest.mark.slow
 def test_paper_network_reaches_the_goal_without_collision_on_a_few_seeds():
     env, controller = network_episode(load_network(PAPER))
     results = [run_episode(env, controller, seed) for seed in range(3)]
     assert all(m["reached_goal"] and m["collisions"] == 0 for m in results), results
 
 
+@pytest.mark.slow
 def test_level_1_wanders_300_s_without_collision():
     m = run(NETWORKS / "paper_level1.json", 4, max_time=300)
     assert m["collisions"] == 0

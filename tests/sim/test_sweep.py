@@ -30,6 +30,7 @@ def pairs(path: Path) -> list[tuple[str, str]]:
     return [(r["arbitration"], r["seed"]) for r in csv.DictReader(path.open())]
 
 
+@pytest.mark.slow
 def test_a_sweep_into_a_new_folder_writes_its_csv_and_png(tmp_path):
     out = tmp_path / "results" / "deeper" / "run1.csv"
     r = cli("sweep", "--seeds", "0-1", "--workers", "1", "--out", str(out), *FAST)
@@ -39,6 +40,7 @@ def test_a_sweep_into_a_new_folder_writes_its_csv_and_png(tmp_path):
     assert f"plot: {out.with_suffix('.png')}" in r.stdout
 
 
+@pytest.mark.slow
 def test_an_unwritable_out_is_one_line_and_exit_2_before_any_episode(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder\n")
@@ -96,6 +98,7 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_p
     assert [{k: r[k] for k in sw.COLUMNS} for r in fresh] == rows
 
 
+@pytest.mark.slow
 def test_resume_reruns_failed_and_cut_short_rows_and_refuses_another_sweeps_csv(tmp_path):
     out = tmp_path / "r.csv"
     settings = EpisodeSettings(max_time=20)
@@ -135,6 +138,7 @@ def test_the_plot_shows_time_collisions_path_length_and_ends():
 # --- parallel, Ray, a failing episode --------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_parallel_sweep_gives_the_same_rows_as_one_by_one():
     settings = EpisodeSettings(max_time=60)
     parallel = sweep(str(PAPER), settings, [0, 1, 2], ["fusion", "priority"], workers=2)
@@ -143,6 +147,7 @@ def test_parallel_sweep_gives_the_same_rows_as_one_by_one():
     assert parallel == serial
 
 
+@pytest.mark.slow
 def test_ray_backend_gives_the_same_rows_on_a_small_local_ray():
     ray = pytest.importorskip("ray")
     settings = EpisodeSettings(max_time=30)

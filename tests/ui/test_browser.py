@@ -21,8 +21,9 @@ CHROMIUM = "/usr/bin/chromium"
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 
-pytestmark = pytest.mark.skipif(not Path(CHROMIUM).exists() and os.environ.get("CI") != "true",
-                                reason="Debian chromium is not installed (.ci/run installs it)")
+pytestmark = [pytest.mark.slow,  # a real browser and a real `serve` per test: the full run only
+              pytest.mark.skipif(not Path(CHROMIUM).exists() and os.environ.get("CI") != "true",
+                                 reason="Debian chromium is not installed (.ci/run installs it)")]
 
 
 def _free_port() -> int:
