@@ -18,7 +18,7 @@ def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True, cwd=cwd)
 
 
-def sampled(cases, every: int = 3, ids=None):
+def sampled(cases, every: int = 4, ids=None):
     """Every ``every``-th case in the fast tier, the others marked slow: each case starts a Python (about a second
     on a loaded machine), and the fast tier needs only a few to see the path from the error to standard error."""
     return [pytest.param(*case, id=None if ids is None else ids[k], marks=() if k % every == 0 else pytest.mark.slow)
@@ -61,6 +61,7 @@ def test_eval_defaults_and_zero_steps(tmp_path, example):
     assert out["steps"][0]["outputs"]["safe_trajectory.0"] == pytest.approx(0.8)
 
 
+@pytest.mark.slow
 def test_eval_is_deterministic(tmp_path, example):
     frames = write_frames(tmp_path, {"frames": [{"inputs": {"length.0": 0.3}, "steps": 2},
                                                 {"inputs": {"obstacle.0": -0.7}, "steps": 3}]})
@@ -103,6 +104,7 @@ def test_bad_flags_exit_2_without_traceback(example):
         assert r.stdout == "" and "Traceback" not in r.stderr and "error" in r.stderr
 
 
+@pytest.mark.slow
 def test_bench_engine_json_reports_both_loads():
     r = run("bench", "engine", "--json", "--sizes", "300/1500")
     assert r.returncode == 0, r.stderr
@@ -144,6 +146,7 @@ def test_validate_a_fragment_into_the_network_it_would_join():
     assert f"into {LEVEL1}: merged network: 168 units" in r.stdout and "4 behaviors" in r.stdout
 
 
+@pytest.mark.slow
 def test_validate_into_names_each_problem_in_the_file_it_is_in(tmp_path):
     frag = json.loads(FRAGMENT.read_text())
     frag["links"][20]["target"] = "turn_choices.99"
@@ -162,6 +165,7 @@ def test_validate_into_names_each_problem_in_the_file_it_is_in(tmp_path):
             f"{NETWORKS / 'paper.json'}") in r.stderr.splitlines()
 
 
+@pytest.mark.slow
 def test_validate_fragment_errors_and_misuse(tmp_path):
     frag = json.loads(FRAGMENT.read_text())
     frag["units"][1]["gain"] = 2
@@ -179,7 +183,7 @@ def test_validate_fragment_errors_and_misuse(tmp_path):
 # --- validate: every rule's message, non-networks, the summary -------------------------------------------
 
 
-@pytest.mark.parametrize("what, change, expected", sampled(RULES[::3], every=5, ids=[r[0] for r in RULES[::3]]))
+@pytest.mark.parametrize("what, change, expected", sampled(RULES[::3], every=7, ids=[r[0] for r in RULES[::3]]))
 def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expected):
     f = tmp_path / "net.json"
     # NaN/Infinity cannot be written as JSON; the CLI refuses them at parse time instead.

@@ -64,6 +64,7 @@ def _outcome(fn, *args):
     return "ok"
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.one_of(json_values, network_like, schema_networks))
 def test_the_loader_gives_a_network_or_our_error(data):
@@ -105,6 +106,7 @@ def api(tmp_path_factory):
     rt.stop()
 
 
+@pytest.mark.slow
 @FUZZ
 @given(data=st.one_of(network_like, schema_networks, json_values), route=st.sampled_from(
     [("PUT", "/api/network"), ("POST", "/api/units"), ("POST", "/api/links"), ("POST", "/api/groups"),

@@ -45,6 +45,7 @@ def test_the_live_server_under_random_use_loses_nothing_and_leaks_nothing(reques
     assert timeline and max(timeline) - timeline[0] < 40, r["rss_timeline"]
 
 
+@pytest.mark.slow
 def test_serve_answers_on_both_ports_and_exits_on_sigterm():
     api, ui = free_port(), free_port()
     proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui)],

@@ -9,6 +9,7 @@ from app.build.random_network import random_network
 from app.model import load_network
 
 
+@pytest.mark.slow
 def test_a_frame_reaches_the_client_and_its_bytes_are_counted():
     row = ui.measure(load_network(ui.PAPER), "live", seconds=1.5)
     assert row["frames_drawn"] >= 5

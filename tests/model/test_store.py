@@ -200,6 +200,7 @@ def test_the_upgrade_path_runs_each_step_in_order(monkeypatch):
         validate_network(old)
 
 
+@pytest.mark.slow
 def test_oversized_strings_and_lists_are_refused_with_their_path():
     data = json.loads(LEVEL1.read_text())
     long_label = {**data["groups"][0], "label": "x" * (MAX_TEXT + 1)}

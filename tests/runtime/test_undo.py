@@ -15,6 +15,8 @@ from app.runtime import Runtime
 from app.runtime import edits as E
 from app.runtime.undo import Entry, UndoLog, difference
 
+from ..strategies import examples
+
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 
 items = st.dictionaries(st.sampled_from("abc"), st.integers(0, 3), max_size=2)
@@ -23,7 +25,7 @@ data = st.fixed_dictionaries({"units": st.lists(items, max_size=8), "links": st.
                                                                                           st.integers(), max_size=2)})
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(old=data, new=data)
 def test_a_difference_goes_both_ways_exactly(old, new):
     change = difference(old, new)

@@ -33,6 +33,7 @@ def test_the_network_drives_as_it_did_before_the_env():
     assert run_episode(*network_episode(load_network(PAPER)), 3) == SEED_3_BEFORE
 
 
+@pytest.mark.slow
 def test_a_random_policy_and_the_network_run_through_the_same_api_on_the_same_seeds():
     env, network = network_episode(load_network(PAPER), EpisodeSettings(max_time=38))
     rand = RandomPolicy(env)

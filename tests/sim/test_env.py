@@ -32,6 +32,7 @@ def test_check_env_passes_without_warnings_on_a_hand_made_scenario():
     assert _checked(EpisodeSettings(scenario="open")) == []
 
 
+@pytest.mark.slow
 def test_check_env_passes_without_warnings_on_random_terrain():
     assert _checked() == []
 

@@ -126,6 +126,7 @@ def test_resume_reruns_failed_and_cut_short_rows_and_refuses_another_sweeps_csv(
     assert r.returncode == 2 and "not a sweep CSV" in r.stderr and other.read_text() == "a,b\n1,2\n"
 
 
+@pytest.mark.slow
 def test_the_plot_shows_time_collisions_path_length_and_ends():
     rows = sw.sweep(str(PAPER), EpisodeSettings(max_time=30), [0, 1], ["fusion", "priority"], workers=1)
     fig = sw.figure(rows)
