@@ -83,6 +83,7 @@ def test_arbitrary_bytes_are_parsed_or_refused(raw):
         pass
 
 
+@pytest.mark.slow
 @settings(max_examples=examples(60), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.one_of(network_like, schema_networks, json_values))
 def test_the_cli_validates_or_refuses_with_exit_1_and_no_traceback(tmp_path_factory, data):
