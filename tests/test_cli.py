@@ -1,19 +1,28 @@
-"""The CLI as a user runs it: ``python -m app eval``, ``bench engine``, bad flags."""
+"""The CLI as a user runs it: ``eval``, ``bench engine``, ``validate``, ``run``, ``sweep``, bad flags."""
 
 from __future__ import annotations
 
+import csv
 import json
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from .test_model import SPEC_EXAMPLE
+from .model.test_rules import RULES, SPEC_EXAMPLE, mutate
 
 
 def run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True, cwd=cwd)
+
+
+def sampled(cases, every: int = 4, ids=None):
+    """Every ``every``-th case in the fast tier, the others marked slow: each case starts a Python (about a second
+    on a loaded machine), and the fast tier needs only a few to see the path from the error to standard error."""
+    return [pytest.param(*case, id=None if ids is None else ids[k], marks=() if k % every == 0 else pytest.mark.slow)
+            for k, case in enumerate(cases)]
 
 
 @pytest.fixture()
@@ -52,6 +61,7 @@ def test_eval_defaults_and_zero_steps(tmp_path, example):
     assert out["steps"][0]["outputs"]["safe_trajectory.0"] == pytest.approx(0.8)
 
 
+@pytest.mark.slow
 def test_eval_is_deterministic(tmp_path, example):
     frames = write_frames(tmp_path, {"frames": [{"inputs": {"length.0": 0.3}, "steps": 2},
                                                 {"inputs": {"obstacle.0": -0.7}, "steps": 3}]})
@@ -60,7 +70,7 @@ def test_eval_is_deterministic(tmp_path, example):
     assert a == b and a
 
 
-@pytest.mark.parametrize("frames, words", [
+@pytest.mark.parametrize("frames, words", sampled([
     ({"frames": [{"inputs": {"nope": 1}}]}, "frames[0].inputs.nope: no unit has the id 'nope'"),
     ({"frames": [{"steps": 1}, {"inputs": {"safe_trajectory.0": 1}}]},
      "frames[1].inputs.safe_trajectory.0: unit 'safe_trajectory.0' is not an input"),
@@ -72,7 +82,7 @@ def test_eval_is_deterministic(tmp_path, example):
     ({}, "frames: required field is missing"),
     ('{"frames": [{"inputs": {"length.0": Infinity}}]}', "Infinity is not a number"),
     ("not json", "not JSON"),
-])
+]))
 def test_eval_errors_go_to_stderr_only(tmp_path, example, frames, words):
     f = write_frames(tmp_path, frames)
     r = run("eval", str(example), "--frames", str(f))
@@ -96,6 +106,7 @@ def test_bad_flags_exit_2_without_traceback(example):
         assert r.stdout == "" and "Traceback" not in r.stderr and "error" in r.stderr
 
 
+@pytest.mark.slow
 def test_bench_engine_json_reports_both_loads():
     r = run("bench", "engine", "--json", "--sizes", "300/1500")
     assert r.returncode == 0, r.stderr
@@ -155,6 +166,7 @@ def test_validate_a_fragment_into_the_network_it_would_join():
     assert f"into {LEVEL1}: merged network: 168 units" in r.stdout and "4 behaviors" in r.stdout
 
 
+@pytest.mark.slow
 def test_validate_into_names_each_problem_in_the_file_it_is_in(tmp_path):
     frag = json.loads(FRAGMENT.read_text())
     frag["links"][20]["target"] = "turn_choices.99"
@@ -173,6 +185,7 @@ def test_validate_into_names_each_problem_in_the_file_it_is_in(tmp_path):
             f"{NETWORKS / 'paper.json'}") in r.stderr.splitlines()
 
 
+@pytest.mark.slow
 def test_validate_fragment_errors_and_misuse(tmp_path):
     frag = json.loads(FRAGMENT.read_text())
     frag["units"][1]["gain"] = 2
@@ -185,3 +198,98 @@ def test_validate_fragment_errors_and_misuse(tmp_path):
                                               f"(format 'finegrain.network')\n")
     r = run("validate", str(FRAGMENT), "--into", str(tmp_path / "missing.json"))
     assert r.returncode == 1 and "missing.json: cannot read" in r.stderr
+
+
+# --- validate: every rule's message, non-networks, the summary -------------------------------------------
+
+
+@pytest.mark.parametrize("what, change, expected", sampled(RULES[::3], every=7, ids=[r[0] for r in RULES[::3]]))
+def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expected):
+    f = tmp_path / "net.json"
+    # NaN/Infinity cannot be written as JSON; the CLI refuses them at parse time instead.
+    f.write_text(json.dumps(mutate(change)))
+    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    assert r.returncode != 0
+    assert r.stdout == ""
+    assert "Traceback" not in r.stderr
+    if "NaN" in f.read_text() or "Infinity" in f.read_text():
+        assert "not a number in JSON" in r.stderr
+    else:
+        assert expected in r.stderr
+
+
+@pytest.mark.parametrize("text, words", sampled([
+    ("", "is empty"),
+    ("   \n", "is empty"),
+    ("{", "not JSON"),
+    ("[]", "must be a JSON object"),
+    ("42", "must be a JSON object"),
+    ('{"format": "finegrain.network", "version": 1, "units": [], "links": [], "name": NaN}', "NaN is not a number"),
+    ('{"format": "finegrain.network", "format": "x", "version": 1, "units": [], "links": []}', "appears twice"),
+]))
+def test_cli_validate_refuses_non_networks(tmp_path, text, words):
+    f = tmp_path / "net.json"
+    f.write_text(text)
+    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    assert r.returncode == 1 and r.stdout == "" and words in r.stderr and "Traceback" not in r.stderr
+
+
+def test_cli_validate_summary(tmp_path):
+    f = tmp_path / "net.json"
+    f.write_text(json.dumps(SPEC_EXAMPLE))
+    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    assert r.returncode == 0 and r.stderr == ""
+    assert r.stdout.count("\n") == 1 and "4 units (2 input, 2 compute), 3 links" in r.stdout
+
+
+# --- run and sweep ---------------------------------------------------------------------------------------
+
+
+
+def test_cli_run_json():
+    r = run("run", "--network", str(NETWORKS / "paper.json"), "--seed", "7", "--json", "--max-time", "120")
+    assert r.returncode == 0, r.stderr
+    m = json.loads(r.stdout)
+    assert set(m) >= {"reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m",
+                      "mean_speed_mps", "vmt_count"}
+
+
+@pytest.mark.slow
+def test_cli_run_trace(tmp_path):
+    for name in ("t.npz", "t.csv"):
+        r = run("run", "--seed", "1", "--max-time", "5", "--trace", str(tmp_path / name))
+        assert r.returncode == 0, r.stderr
+    data = np.load(tmp_path / "t.npz")
+    assert data["outputs"].shape == (100, 168) and len(data["unit_ids"]) == 168
+    header = (tmp_path / "t.csv").read_text().splitlines()[0].split(",")
+    assert header[:4] == ["time_s", "x", "y", "heading_rad"] and "speed" in header
+
+
+@pytest.mark.parametrize("args, words", sampled([
+    (["run", "--scenario", "nope"], "unknown scenario 'nope'"),
+    (["run", "--difficulty", "extreme"], "unknown difficulty 'extreme'"),
+    (["run", "--network", str(NETWORKS / "compromise.json")], "lacks what the vehicle needs"),
+    (["run", "--seed", "x"], "invalid int value"),
+    (["run", "--max-time", "-1"], "--max-time"),
+    (["sweep", "--seeds", "a-b"], "--seeds"),
+    (["sweep", "--arbitration", "fusion,vote"], "'vote' is not one of"),
+    (["sweep", "--workers", "0"], "--workers"),
+]))
+def test_cli_bad_flags_one_line_exit_2(args, words):
+    r = run(*args)
+    assert r.returncode == 2
+    assert r.stdout == "" and "Traceback" not in r.stderr
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.slow
+def test_cli_sweep_writes_csv_summary_and_plot(tmp_path):
+    out = tmp_path / "res.csv"
+    r = run("sweep", "--seeds", "0-1", "--arbitration", "fusion,priority", "--workers", "2", "--max-time", "60",
+            "--out", str(out), "--quiet")
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader(out.open()))
+    assert [(row["arbitration"], row["seed"]) for row in rows] == [("fusion", "0"), ("fusion", "1"),
+                                                                 ("priority", "0"), ("priority", "1")]
+    assert "success" in r.stdout and "paper.json" in r.stdout
+    assert out.with_suffix(".png").stat().st_size > 1000

@@ -32,9 +32,11 @@ from app.model import (
 )
 from app.runtime import Runtime
 
+from .strategies import examples
+
 ROOT = Path(__file__).resolve().parent.parent
 PAPER = ROOT / "networks" / "paper.json"
-FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow,
+FUZZ = settings(max_examples=examples(150), deadline=None, suppress_health_check=[HealthCheck.too_slow,
                                                                           HealthCheck.function_scoped_fixture])
 
 json_values = st.recursive(
@@ -62,6 +64,7 @@ def _outcome(fn, *args):
     return "ok"
 
 
+@pytest.mark.slow
 @FUZZ
 @given(st.one_of(json_values, network_like, schema_networks))
 def test_the_loader_gives_a_network_or_our_error(data):
@@ -80,7 +83,8 @@ def test_arbitrary_bytes_are_parsed_or_refused(raw):
         pass
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@pytest.mark.slow
+@settings(max_examples=examples(60), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(st.one_of(network_like, schema_networks, json_values))
 def test_the_cli_validates_or_refuses_with_exit_1_and_no_traceback(tmp_path_factory, data):
     path = tmp_path_factory.mktemp("fuzz") / "net.json"
@@ -103,6 +107,7 @@ def api(tmp_path_factory):
     rt.stop()
 
 
+@pytest.mark.slow
 @FUZZ
 @given(data=st.one_of(network_like, schema_networks, json_values), route=st.sampled_from(
     [("PUT", "/api/network"), ("POST", "/api/units"), ("POST", "/api/links"), ("POST", "/api/groups"),
@@ -129,8 +134,9 @@ _APP = create_app(_RT, access=Access(frozenset({"testserver", "127.0.0.1", "loca
 schema = schemathesis.openapi.from_asgi("/openapi.json", _APP)
 
 
+@pytest.mark.slow
 @schema.parametrize()
-@settings(max_examples=25, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(25), deadline=None, suppress_health_check=list(HealthCheck))
 def test_every_operation_answers_without_5xx_and_matches_its_schema(case):
     # Bodies valid by the OpenAPI schema may still break the network's rules between objects (a link to a unit
     # that does not exist, an update_on tag no input emits), which JSON Schema cannot say: 422 is right then.

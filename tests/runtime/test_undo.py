@@ -15,6 +15,8 @@ from app.runtime import Runtime
 from app.runtime import edits as E
 from app.runtime.undo import Entry, UndoLog, difference
 
+from ..strategies import examples
+
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 
 items = st.dictionaries(st.sampled_from("abc"), st.integers(0, 3), max_size=2)
@@ -23,7 +25,7 @@ data = st.fixed_dictionaries({"units": st.lists(items, max_size=8), "links": st.
                                                                                           st.integers(), max_size=2)})
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(old=data, new=data)
 def test_a_difference_goes_both_ways_exactly(old, new):
     change = difference(old, new)
@@ -48,7 +50,7 @@ def _random_edit(rng: random.Random, net, k: int):
     return E.DeleteUnit(id=rng.choice(victims)) if victims else E.AddUnit(unit={"id": f"extra{k}"})
 
 
-@pytest.mark.parametrize("n", [100, pytest.param(1000, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("n", [pytest.param(n, marks=pytest.mark.slow) for n in (100, 1000)])
 def test_undo_after_many_edits_restores_the_paper_network_exactly_in_a_small_log(n):
     paper = load_network(PAPER)
     rt = Runtime(paper, playing=False)

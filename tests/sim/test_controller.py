@@ -33,6 +33,7 @@ def test_the_network_drives_as_it_did_before_the_env():
     assert run_episode(*network_episode(load_network(PAPER)), 3) == SEED_3_BEFORE
 
 
+@pytest.mark.slow
 def test_a_random_policy_and_the_network_run_through_the_same_api_on_the_same_seeds():
     env, network = network_episode(load_network(PAPER), EpisodeSettings(max_time=38))
     rand = RandomPolicy(env)
@@ -85,6 +86,7 @@ def cli(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True)
 
 
+@pytest.mark.slow
 def test_sweep_runs_a_user_policy_on_the_same_seeds(tmp_path: Path):
     out = tmp_path / "r.csv"
     r = cli("sweep", "--policy", "app.sim.controller:random_policy", "--seeds", "0-1", "--max-time", "10",
@@ -97,6 +99,7 @@ def test_sweep_runs_a_user_policy_on_the_same_seeds(tmp_path: Path):
     assert row["time_s"] == float(rows[1]["time_s"]) and row["end"] == rows[1]["end"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("spec, words", [("nowhere", "expected module:callable"),
                                          ("app.sim.nope:f", "No module named 'app.sim.nope'"),
                                          ("app.sim.controller:nope", "has no attribute 'nope'")])

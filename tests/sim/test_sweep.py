@@ -1,4 +1,5 @@
-"""Sweeps on disk: the output checked before the first episode, rows kept as episodes end, --resume, the plot."""
+"""Sweeps: in parallel and on Ray the rows of one by one, a failing episode reported with its seed; on disk: the
+output checked before the first episode, rows kept as episodes end, --resume, the plot."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import pytest
 
 from app.sim import sweep as sw
 from app.sim.episode import EpisodeSettings
+from app.sim.sweep import run_one, sweep
 
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 PAPER = NETWORKS / "paper.json"
@@ -28,6 +30,7 @@ def pairs(path: Path) -> list[tuple[str, str]]:
     return [(r["arbitration"], r["seed"]) for r in csv.DictReader(path.open())]
 
 
+@pytest.mark.slow
 def test_a_sweep_into_a_new_folder_writes_its_csv_and_png(tmp_path):
     out = tmp_path / "results" / "deeper" / "run1.csv"
     r = cli("sweep", "--seeds", "0-1", "--workers", "1", "--out", str(out), *FAST)
@@ -37,6 +40,7 @@ def test_a_sweep_into_a_new_folder_writes_its_csv_and_png(tmp_path):
     assert f"plot: {out.with_suffix('.png')}" in r.stdout
 
 
+@pytest.mark.slow
 def test_an_unwritable_out_is_one_line_and_exit_2_before_any_episode(tmp_path):
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder\n")
@@ -94,6 +98,7 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_p
     assert [{k: r[k] for k in sw.COLUMNS} for r in fresh] == rows
 
 
+@pytest.mark.slow
 def test_resume_reruns_failed_and_cut_short_rows_and_refuses_another_sweeps_csv(tmp_path):
     out = tmp_path / "r.csv"
     settings = EpisodeSettings(max_time=20)
@@ -121,6 +126,7 @@ def test_resume_reruns_failed_and_cut_short_rows_and_refuses_another_sweeps_csv(
     assert r.returncode == 2 and "not a sweep CSV" in r.stderr and other.read_text() == "a,b\n1,2\n"
 
 
+@pytest.mark.slow
 def test_the_plot_shows_time_collisions_path_length_and_ends():
     rows = sw.sweep(str(PAPER), EpisodeSettings(max_time=30), [0, 1], ["fusion", "priority"], workers=1)
     fig = sw.figure(rows)
@@ -128,3 +134,35 @@ def test_the_plot_shows_time_collisions_path_length_and_ends():
                                                           "time to goal (s)"]
     collisions = next(ax for ax in fig.axes if ax.get_ylabel() == "collisions")
     assert [c.get_label() for c in collisions.collections] == ["fusion", "priority"]
+
+
+# --- parallel, Ray, a failing episode --------------------------------------------------------------------
+
+
+@pytest.mark.slow
+def test_parallel_sweep_gives_the_same_rows_as_one_by_one():
+    settings = EpisodeSettings(max_time=60)
+    parallel = sweep(str(PAPER), settings, [0, 1, 2], ["fusion", "priority"], workers=2)
+    serial = [run_one(str(PAPER), {**settings.__dict__, "arbitration": arb}, seed)
+              for arb in ("fusion", "priority") for seed in (0, 1, 2)]
+    assert parallel == serial
+
+
+@pytest.mark.slow
+def test_ray_backend_gives_the_same_rows_on_a_small_local_ray():
+    ray = pytest.importorskip("ray")
+    settings = EpisodeSettings(max_time=30)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, configure_logging=False)
+    try:
+        on_ray = sweep(str(PAPER), settings, [0, 1], ["fusion"], backend="ray")
+    finally:
+        ray.shutdown()
+    assert on_ray == sweep(str(PAPER), settings, [0, 1], ["fusion"], workers=1)
+
+
+def test_a_failing_episode_is_reported_with_its_seed_and_the_rest_kept():
+    settings = EpisodeSettings(max_time=20)
+    rows = sweep(str(PAPER), settings, [0, 1], ["fusion"], workers=1)
+    bad = run_one(str(NETWORKS / "compromise.json"), settings.__dict__, 3)
+    assert bad["seed"] == 3 and "NetworkMismatch" in bad["error"]
+    assert all(r["error"] == "" for r in rows)

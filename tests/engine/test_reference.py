@@ -10,12 +10,12 @@ from app.engine import Engine, compile_network
 from app.engine.kernel import KernelNetwork
 from app.model import validate_network
 
-from .reference import Reference, back_links
-from .strategies import frames, networks, wta_loop_networks
+from ..reference import Reference, back_links
+from ..strategies import examples, frames, networks, wta_loop_networks
 
 LAYOUTS = st.sampled_from([None, "reduceat", "columns"])
 TAG_PASSES = st.sampled_from(["auto", "sparse", "dense"])
-SETTINGS = settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SETTINGS = settings(max_examples=examples(300), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 def assert_same(engine: Engine, ref: Reference, where: str) -> None:
@@ -73,7 +73,7 @@ def test_cyclic_networks_match_reference(backend, case, layout, tag_pass):
     run_both(*case, layout, tag_pass, backend)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(networks())
 def test_back_links_match_reference_search(data):
     compiled = compile_network(validate_network(data))
@@ -81,7 +81,7 @@ def test_back_links_match_reference_search(data):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@settings(max_examples=100, deadline=None)
+@settings(max_examples=examples(100), deadline=None)
 @given(cases(acyclic=False))
 def test_tags_die_out_within_compute_units_plus_one(backend, case):
     data, frame_list = case
@@ -106,7 +106,7 @@ def test_wta_groups_with_inner_links_and_loops_match_reference(backend, case, la
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=examples(300), deadline=None)
 @given(wta_loop_cases())
 def test_wta_groups_with_inner_links_and_loops_go_quiet_within_the_bound(backend, case):
     """The spec's rule (a group's wta units are one node of the search) stops tags that would go round

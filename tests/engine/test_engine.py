@@ -13,7 +13,7 @@ from app.engine import Engine, EngineError, compile_network
 from app.engine.kernel import KernelNetwork
 from app.model import validate_network
 
-from .reference import Reference
+from ..reference import Reference
 
 
 def selective_update_network():
@@ -235,6 +235,7 @@ def test_state_carries_over_a_recompile_by_unit_id():
     assert e2.output("extra") == pytest.approx(0.8)
 
 
+@pytest.mark.slow
 def test_layouts_and_tag_passes_agree_on_a_large_random_network():
     net = random_network(6000, 60000, seed=5)
     engines = [Engine(compile_network(net, layout=lay), tag_pass=tp, backend="numpy")
@@ -295,7 +296,7 @@ def test_an_unknown_backend_is_refused():
 def test_piecewise_with_many_distinct_curves_matches_reference(scale):
     """More distinct curves than np.interp is used for (or y too large for its slopes):
     the padded vectorized path, against the reference."""
-    from .reference import Reference
+    from ..reference import Reference
 
     b = NetworkBuilder()
     b.input("x")

@@ -1,0 +1,76 @@
+"""The world with real pymunk: the VMT's lengths against hand-placed obstacles, collisions counted when the
+network is bypassed, none when it drives."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from app.resources import networks_dir
+from app.sim.env import VehicleEnv
+from app.sim.episode import EpisodeSettings
+from app.sim.terrain import Rock, Terrain, Wall
+from app.sim.world import World
+
+from .test_episode import run
+
+PAPER = networks_dir() / "paper.json"
+
+
+# --- sensing ------------------------------------------------------------------------------------
+
+
+def test_vmt_lengths_against_hand_placed_obstacles():
+    """A wall 20 m ahead and a rock to the left; the vehicle's front is 1.25 m ahead of its
+    centre and the swept circle has the half-width, 0.75 m."""
+    t = Terrain(size=(100.0, 100.0), rocks=(Rock((20.0, 60.0), 2.0),), walls=(Wall((40.0, 30.0), (40.0, 70.0), 1.0),),
+                start=(25.0, 50.0, 0.0), goal=(90.0, 50.0))
+    w = World(t)
+    r = w.vmt([0.0, 90.0, -90.0, 180.0], range_m=20.0)
+    # 0 deg: wall face at x = 39.5; contact when the centre is 0.75 short: 39.5 - 0.75 - 25 - 1.25.
+    assert r.distance[0] == pytest.approx(12.5, abs=1e-6) and r.blocked[0]
+    # 90 deg: the rock (centre (20, 60), r 2) is 5 m to the side of the ray: missed by 5 - 2 - 0.75 > 0.
+    assert r.distance[1] == pytest.approx(20.0) and not r.blocked[1]
+    # -90 deg: nothing within range (the field's edge is 50 m away).
+    assert r.distance[2] == pytest.approx(20.0) and not r.blocked[2]
+    # 180 deg: the rock's edge passes 0 m sideways... the ray x from 25 down to 5 at y = 50: the rock
+    # at (20, 60) r 2 is 10 m off; clear.
+    assert not r.blocked[3]
+    # A rock whose edge is 0.7 m from the centre line, which the space-level query misses.
+    t2 = Terrain(size=(100.0, 100.0), rocks=(Rock((35.0, 52.7), 2.0),), walls=(), start=(25.0, 50.0, 0.0),
+                 goal=(90.0, 50.0))
+    r2 = World(t2).vmt([0.0], range_m=20.0)
+    assert r2.blocked[0]
+    dy = 2.7
+    expected = 35.0 - math.sqrt((2.0 + 0.75) ** 2 - dy**2) - 25.0 - 1.25
+    assert r2.distance[0] == pytest.approx(expected, abs=1e-6)
+
+
+# --- driving ------------------------------------------------------------------------------------
+
+
+def test_wall_ahead_stops_the_vehicle_with_a_counted_collision_when_the_network_is_bypassed():
+    env = VehicleEnv(EpisodeSettings(scenario="wall_ahead", max_time=30))
+    env.reset(seed=0)
+    for _ in range(400):
+        _, _, terminated, truncated, info = env.step([0.0, 1.0])  # straight ahead at full speed
+        if terminated or truncated:
+            break
+    x, _, _ = env.pose
+    assert info["metrics"]["collisions"] >= 1
+    assert x < 39.5 - 1.25 + 0.1  # stopped at the wall's face, not through it
+    assert env.speed < 0.2
+
+
+def test_wall_ahead_no_collision_when_the_network_drives():
+    m = run(PAPER, 0, scenario="wall_ahead")
+    assert m["collisions"] == 0 and m["reached_goal"]
+
+
+def test_hidden_wall_level_1_steers_round_what_the_planner_missed():
+    m = run(PAPER, 0, scenario="hidden_wall")
+    assert m["collisions"] == 0
+
+
+# --- CLI ----------------------------------------------------------------------------------------
