@@ -45,14 +45,15 @@ FEEDING_ITSELF = {
 
 
 def test_a_network_that_feeds_itself_saturates_and_the_runtime_keeps_running():
-    grown = merge_fragment(load_network(ROOT / "networks" / "paper.json"), {"format": "finegrain.fragment", "version": 1, **FEEDING_ITSELF})
+    fragment = {"format": "finegrain.fragment", "version": 1, **FEEDING_ITSELF}
+    grown = merge_fragment(load_network(ROOT / "networks" / "paper.json"), fragment)
     rt = Runtime(grown, playing=True, speed_factor=10.0).start()
     try:
         ticks = rt.ticks_run
         time.sleep(1.5)
         snap = rt.snapshot()
         assert rt.alive and rt.ticks_run > ticks + 50 and snap.faults == 0
-        out = dict(zip(snap.unit_ids, snap.outputs))
+        out = dict(zip(snap.unit_ids, snap.outputs, strict=True))
         assert np.isfinite(snap.outputs).all() and out["loop.a"] == 1.0 and out["loop.b"] == 1.0  # saturated
     finally:
         rt.stop()

@@ -47,7 +47,8 @@ KEYS = ["format", "version", "units", "links", "groups", "behaviors", "id", "kin
         "activation", "output", "fn", "update_on", "tag", "group", "level", "enabled", "position", "meta"]
 # Objects shaped like networks: the format's keys with arbitrary values, so the fuzz gets past the first checks.
 network_like = st.fixed_dictionaries(
-    {"format": st.sampled_from(["finegrain.network", "finegrain.fragment", "x"]), "version": st.sampled_from([1, 0, 2, "1"])},
+    {"format": st.sampled_from(["finegrain.network", "finegrain.fragment", "x"]),
+     "version": st.sampled_from([1, 0, 2, "1"])},
     optional={k: json_values | st.lists(st.dictionaries(st.sampled_from(KEYS), json_values, max_size=6), max_size=4)
               for k in KEYS if k not in ("format", "version")})
 schema_networks = from_schema(network_json_schema())

@@ -25,7 +25,7 @@ def test_place_coded_groups_and_link_patterns():
 
     assert length == ["length.0", "length.1", "length.2"]
     assert [u.id for u in net.group_units("safe_trajectory")] == safe
-    links = {(l.source, l.target): l.weight for l in net.links}
+    links = {(link.source, link.target): link.weight for link in net.links}
     assert links[("length.1", "safe_trajectory.1")] == 0.8
     # Headings increase with the index and positive is left: k's left neighbor is k + 1.
     assert ("safe_trajectory.1", "unsafe_left_neighbor.0") in links
