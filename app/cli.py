@@ -176,19 +176,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     def record() -> None:
         x, y, a = env.pose
-        trace.append((env.metrics.time_s, x, y, a, controller.engine.outputs))
+        turn, speed = controller.last_action
+        trace.append((env.tick, env.metrics.time_s, x, y, a, turn * 180.0, speed * env.vehicle.max_speed,
+                      float(env.observation()["vmt_new"]), controller.engine.outputs))
 
     result = run_episode(env, controller, args.seed, on_step=record if args.trace else None)
     if args.trace:
+        from app.sim.trace import TRACE_COLUMNS, write_trace
+
         path = Path(args.trace)
-        ids = list(controller.compiled.unit_ids)
-        table = np.array([[t, x, y, a, *out] for t, x, y, a, out in trace])
-        if path.suffix == ".csv":
-            header = ",".join(["time_s", "x", "y", "heading_rad", *ids])
-            np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.6g")
-        else:
-            np.savez_compressed(path, time_s=table[:, 0], x=table[:, 1], y=table[:, 2], heading_rad=table[:, 3],
-                                outputs=table[:, 4:], unit_ids=np.array(ids))
+        table = np.array([row[:-1] for row in trace])
+        write_trace(path, "csv" if path.suffix == ".csv" else "npz",
+                    {c: table[:, k] for k, c in enumerate(TRACE_COLUMNS)}, list(controller.compiled.unit_ids),
+                    np.array([row[-1] for row in trace]))
     if args.json:
         print(json.dumps(result))
     else:

@@ -35,9 +35,10 @@ from app.sim.episode import EpisodeSettings
 from app.sim.scenarios import world_problems
 from app.sim.terrain import Terrain
 
-from .edits import BaseEdit, EditError, apply_edits, describe
-from .undo import Entry, UndoLog, difference
 from .choices import RUN_CHOICES, RunChoices
+from .edits import BaseEdit, EditError, apply_edits, describe
+from .recorder import DEFAULT_RECORD_MINUTES, Recorder, RecordingError, RunConfig, trace_of
+from .undo import Entry, UndoLog, difference
 
 SPEED_FACTORS = SPEED_FACTOR_RANGE
 _RECENT = 4  # undo entries a snapshot names
@@ -95,8 +96,7 @@ class Snapshot:
             "revision": self.revision, "time_s": round(self.time_s, 6), "tick": self.tick, "step": self.step,
             "playing": self.playing, "speed_factor": self.speed_factor, "arbitration": self.arbitration,
             "seed": self.seed, "scenario": self.scenario, "difficulty": self.difficulty,
-            "units": {uid: {"activation": float(a), "output": float(o), "tags": self.tags.get(uid, [])}
-                      for uid, a, o in zip(self.unit_ids, self.activations, self.outputs)},
+            "units": units_view(self.unit_ids, self.activations, self.outputs, self.tags),
             "vehicle": {"x": self.pose[0], "y": self.pose[1], "heading_rad": self.pose[2],
                         "vx": self.velocity[0], "vy": self.velocity[1]},
             "vmt": self.vmt, "metrics": self.metrics, "chosen_turn_deg": self.chosen_deg,
@@ -110,13 +110,18 @@ class Runtime:
 
     def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
                  arbitration: str = DEFAULT_ARBITRATION, speed_factor: float = 1.0, playing: bool = True,
-                 store: NetworkStore | None = None):
+                 store: NetworkStore | None = None, record_minutes: float = DEFAULT_RECORD_MINUTES,
+                 vmt_noise: float = 0.0, vmt_dropout: float = 0.0):
+        """``record_minutes``: the recorder's horizon in simulated minutes; ``vmt_noise`` (m) and ``vmt_dropout``
+        (a chance): the episode's VMT noise and dropout (``EpisodeSettings``)."""
         _check_settings(scenario=scenario, difficulty=difficulty, speed_factor=speed_factor)
+        if not (isinstance(record_minutes, (int, float)) and math.isfinite(record_minutes) and record_minutes > 0):
+            raise SettingsError(f"record_minutes: expected a positive number of minutes, got {record_minutes!r}")
         self._network = network
         self.store = store  # where save() writes; None: saving is off
         self._save_lock = threading.Lock()
         self._settings = EpisodeSettings(scenario=scenario, difficulty=difficulty, arbitration=arbitration,
-                                         max_time=math.inf)
+                                         max_time=math.inf, vmt_noise=vmt_noise, vmt_dropout=vmt_dropout)
         self._seed = seed
         self._speed = speed_factor
         self._playing = playing
@@ -130,6 +135,9 @@ class Runtime:
         self._controller.reset()
         self._refresh_structure()
         self._arrows_field, self._arrows = None, None  # the gradient field last sampled as arrows, and its arrows
+        self._config: RunConfig | None = None  # the recorder's view of what runs now (see _run_config)
+        self._recorder = Recorder(max(1, round(record_minutes * 60 / self._settings.dt)))
+        self._start_recording()
         self._queue: queue.Queue = queue.Queue()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="finegrain-runtime", daemon=True)
@@ -194,6 +202,7 @@ class Runtime:
             self._install(new_net)
             self._log.record(Entry(describe(batch), tuple(e.op_name for e in batch),
                                    difference(old, new)))
+            self._recorder.mark("edit", self._log.undo[-1].text)
             self._publish()
             return self._revision
         return self._call(run)
@@ -220,6 +229,7 @@ class Runtime:
         data = entry.change.backward(data) if what == "undo" else entry.change.forward(data)
         self._install(validate_network(data))
         dest.append(source.pop())
+        self._recorder.mark(what, entry.text)
         self._publish()
         return self._revision
 
@@ -259,6 +269,7 @@ class Runtime:
                 self._settings = replace(self._settings, **changes)
             self._obs, _ = self._env.reset(seed=self._seed, options=changes)
             self._controller.reset()
+            self._start_recording()
             self._publish()
         self._call(run)
 
@@ -323,13 +334,20 @@ class Runtime:
         if self._env.ended:
             self._playing = False  # the episode is over (goal); reset to go again
             return
+        env, ctl = self._env, self._controller
+        config = self._run_config()
+        self._recorder.before_tick(config, env, ctl, self._obs)  # a keyframe when one is due
+        steps, collisions = ctl.engine.steps, env.world.collisions
         try:
-            self._obs, _, terminated, truncated, _ = self._env.step(self._controller.act(self._obs))
+            action = ctl.act(self._obs)
+            self._obs, _, terminated, truncated, _ = env.step(action)
         except Exception as exc:  # a fault in the network or the world: report it, pause, keep serving
             self.faults += 1
             self.last_fault = f"tick {self._env.tick}: {type(exc).__name__}: {exc}"
             self._playing = False
+            self._recorder.mark("fault", self.last_fault)  # the state moved outside a tick: a keyframe next
             return
+        self._recorder.after_tick(config, env, ctl, action, self._obs, ctl.engine.steps - steps, collisions)
         self.ticks_run += 1
         if terminated or truncated:
             self._playing = False
@@ -369,9 +387,7 @@ class Runtime:
             scenario=self._settings.scenario, difficulty=self._settings.difficulty,
             unit_ids=ctl.compiled.unit_ids, activations=acts, outputs=outs, tags=e.tags(), pose=env.pose,
             velocity=env.velocity,
-            vmt=None if vmt is None else {"headings_deg": list(vmt.headings_deg), "distance_m": vmt.distance.tolist(),
-                                          "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m,
-                                          "pose": list(vmt.pose)},
+            vmt=vmt_view(vmt),
             metrics={**m.as_dict(), **ctl.episode_metrics()}, chosen_deg=ctl.chosen_deg,
             speed_command=ctl.speed_out, drivable=ctl.drivable, problems=tuple(ctl.problems),
             overruns=self.overruns, faults=self.faults, last_fault=self.last_fault, terrain=env.terrain,
@@ -407,6 +423,123 @@ class Runtime:
             net, rev = self.network()
             self.store.save(name, net)
         return {"path": path.relative_to(self.store.root).as_posix(), "revision": rev}
+
+    # --- the recording: every tick, scrubbing, the steps of a tick, going back ----------------------
+
+    def _run_config(self) -> RunConfig:
+        """What the next tick runs with (the recorder's key: revision, arbitration, compiled network)."""
+        c, ctl = self._config, self._controller
+        arrows = self._arrows_of(self._env.field)
+        if c is None or c.key != (self._revision, self._settings.arbitration, id(ctl.compiled)) \
+                or c.field_arrows is not arrows:
+            c = self._config = RunConfig(
+                revision=self._revision, arbitration=self._settings.arbitration, network=self._network,
+                compiled=ctl.compiled, unit_ids=ctl.compiled.unit_ids, back_links=self._back_links, gated=self._gated,
+                problems=tuple(ctl.problems), field_arrows=arrows)
+        return c
+
+    def _start_recording(self) -> None:
+        """A new recording from the episode's state now (construction and every reset)."""
+        self._recorder.start(self._run_config(), self._env, self._controller, self._obs,
+                             self._settings.scenario, self._settings.difficulty)
+
+    @property
+    def recorder(self) -> Recorder:
+        return self._recorder
+
+    def mark(self, kind: str, text: str) -> None:
+        """Mark the recording at the last tick run (an edit, a clamp, ...); see ``Recorder.mark``."""
+        self._recorder.mark(kind, text)
+
+    def recording(self) -> dict[str, Any]:
+        """``{"first_tick", "last_tick", "dt", "bytes", "marks": [{"tick", "kind", "text"}]}``."""
+        return self._recorder.info()
+
+    def recorded_tick(self, tick: int) -> dict[str, Any]:
+        """One recorded tick (``RecordingError`` outside the recording): time, revision, pose, the commanded
+        turn and speed, and every unit's activation, output and tags after it."""
+        r = self._recorder.get(tick)
+        return {"tick": r.tick, "time_s": r.num("time_s"), "revision": r.config.revision, "pose": list(r.pose),
+                "turn_cmd_deg": r.num("turn_cmd_deg"), "speed_cmd_mps": r.num("speed_cmd_mps"),
+                "units": units_view(r.config.unit_ids, r.activations, r.outputs, r.tags or {})}
+
+    def recorded_steps(self, tick: int) -> list[dict[str, Any]]:
+        """The network steps of a recorded tick, re-derived from its keyframe: step 0 is the tick's inputs set,
+        the last equals the recorded tick."""
+        ids = self._recorder.get(tick).config.unit_ids
+        return [{"step": k, "units": units_view(ids, a, o, tags)} for k, a, o, tags in self._recorder.steps(tick)]
+
+    def recorded_snapshot(self, tick: int, step: int | None = None) -> Snapshot:
+        """A ``Snapshot`` of a recorded tick, as the UI draws one (``playing`` and the counters are the
+        runtime's now). With ``step``, that network step of the tick: the units after it, the world as it
+        was when the tick's network ran (after the tick before)."""
+        rec_ = self._recorder
+        r = world = rec_.get(tick)
+        acts, outs, tags = r.activations.astype(np.float64), r.outputs.astype(np.float64), r.tags or {}
+        step_total = r.step_total
+        if step is not None:
+            steps = rec_.steps(tick)
+            if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < len(steps):
+                raise RecordingError(f"tick {tick} has steps 0 to {len(steps) - 1}, not {step!r}")
+            _, acts, outs, tags = steps[step]
+            if tick > rec_.recording.first_tick:
+                world = rec_.get(tick - 1)
+            step_total = world.step_total + step
+        for a in (acts, outs):
+            a.setflags(write=False)
+        c, rec, now = r.config, rec_.recording, self._snapshot
+        return Snapshot(
+            revision=c.revision, time_s=world.num("time_s"), tick=tick, step=step_total, playing=self._playing,
+            speed_factor=self._speed, arbitration=c.arbitration, seed=rec.seed, scenario=rec.scenario,
+            difficulty=rec.difficulty, unit_ids=c.unit_ids, activations=acts, outputs=outs, tags=dict(tags),
+            pose=world.pose, velocity=(world.num("vx"), world.num("vy")), vmt=vmt_view(world.vmt),
+            metrics=world.metrics(), chosen_deg=world.num("chosen_deg"), speed_command=world.num("speed_out"),
+            drivable=not c.problems, problems=c.problems, overruns=self.overruns, faults=self.faults,
+            last_fault=self.last_fault, terrain=rec.terrain, network=c.network, back_links=c.back_links,
+            gated=c.gated, field_arrows=c.field_arrows, recent_changes=now.recent_changes, next_redo=now.next_redo)
+
+    def rewind(self, tick: int) -> int:
+        """Go back to the state after recorded ``tick``, paused: the world (pymunk space, vehicle, contacts),
+        the VMT generator, the controller's held heading and the units' state exactly as they were; later
+        ticks are dropped. The network stays the one running now (an edit made before going back runs from
+        there; with the same network the run repeats the recording bit for bit). Returns the tick."""
+        def run() -> int:
+            env, ctl, obs, config = self._recorder.replay(tick)  # RecordingError: nothing changed
+            last = self._recorder.recording.last_tick
+            self._env, self._controller, self._obs = env, ctl, obs
+            if (config.revision, config.arbitration) != (self._revision, self._settings.arbitration):
+                self._recompile(self._network, self._settings.arbitration)  # the units' state carried over
+                self._refresh_structure()
+            self._recorder.truncate(tick)
+            self._recorder.mark("rewind", f"went back from tick {last}", tick)
+            self._playing = False
+            self._publish()
+            return tick
+        return self._call(run)
+
+    def export_recording(self, fmt: str, first: int | None = None, last: int | None = None) -> bytes:
+        """Recorded ticks ``first`` to ``last`` (default: all) as ``run --trace`` writes them (``csv``/``npz``)."""
+        info = self._recorder.info()
+        first = info["first_tick"] if first is None else first
+        last = info["last_tick"] if last is None else last
+        if first > last:
+            raise RecordingError(f"from {first} is after to {last}")
+        return trace_of(self._recorder.records(first, last), fmt)
+
+
+def units_view(ids: Sequence[str], acts: np.ndarray, outs: np.ndarray,
+               tags: dict[str, list[str]]) -> dict[str, dict[str, Any]]:
+    """``{id: {"activation", "output", "tags"}}`` of every unit, as the API shows a state."""
+    return {uid: {"activation": float(a), "output": float(o), "tags": tags.get(uid, [])}
+            for uid, a, o in zip(ids, acts.tolist(), outs.tolist(), strict=True)}
+
+
+def vmt_view(vmt) -> dict[str, Any] | None:
+    """A VMT reading as the snapshot shows it (None: no VMT yet)."""
+    if vmt is None:
+        return None
+    return {"headings_deg": list(vmt.headings_deg), "distance_m": vmt.distance.tolist(),
+            "blocked": vmt.blocked.tolist(), "range_m": vmt.range_m, "pose": list(vmt.pose)}
 
 
 def _check_settings(speed_factor=None, arbitration=None, scenario=None, difficulty=None) -> None:

@@ -14,6 +14,7 @@ the network's, for now.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -62,6 +63,9 @@ class NetworkController:
         has, and the vehicle stands still until it can be driven."""
         settings = settings if settings is not None else EpisodeSettings()
         self.settings, self.strict = settings, strict
+        # Called in ``act`` with (engine, 0) once the inputs are set, then after every network step with (engine,
+        # its number from 1); None: settle at once.
+        self.step_hook: Callable[[Engine, int], None] | None = None
         try:
             compiled = compile_network(network, arbitration=settings.arbitration)
         except CompileError as exc:
@@ -104,13 +108,15 @@ class NetworkController:
         self.chosen_deg = 0.0
         self.speed_out = 0.0
         self.clipped_inputs = 0
+        self.last_action = np.array([0.0, 0.0])  # what the last ``act`` returned
 
     def act(self, obs: dict) -> np.ndarray:
         """Set the network's inputs from ``obs``, run it, and read ``[turn, speed]`` (the env's action)."""
         s, e = self.settings, self.engine
         if not self.drivable:  # keep the network stepping; the vehicle waits
             self._run()
-            return np.array([0.0, 0.0])
+            self.last_action = np.array([0.0, 0.0])
+            return self.last_action.copy()
         if obs["length"].shape != (len(self.headings_deg),):
             raise NetworkMismatch(f"the observation has {obs['length'].size} headings, the network "
                                   f"{len(self.headings_deg)}")
@@ -133,11 +139,21 @@ class NetworkController:
         self.speed_out = max(0.0, float(outputs[self._speed]))
         err = math.atan2(math.sin(self._target - heading), math.cos(self._target - heading))
         slow = max(0.0, 1.0 - math.degrees(abs(err)) / s.slow_turn_deg)
-        return np.array([err / math.pi, self.speed_out * slow])
+        self.last_action = np.array([err / math.pi, self.speed_out * slow])
+        return self.last_action.copy()
 
     def _run(self) -> None:
         e, n = self.engine, self.settings.steps_per_tick
-        if n is None:
+        if self.step_hook is not None:
+            # One step at a time, by the same rule as ``settle`` / ``step(n)``, so that a recorder sees each.
+            limit = e.compiled.n_compute + 1 if n is None else n
+            k = 0
+            self.step_hook(e, 0)  # the inputs set, before the first step
+            while k < limit and (n is not None or e.emitting.size):
+                e.step()
+                k += 1
+                self.step_hook(e, k)
+        elif n is None:
             e.settle()
         else:
             e.step(n)

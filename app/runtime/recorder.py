@@ -1,0 +1,493 @@
+"""The recorder: every control tick of the running episode, in a ring buffer, and the keyframes to go back to.
+
+Per tick (``TickRecord``) it keeps, compactly:
+
+- float64: simulated time, pose (x, y, heading), velocity, the network's chosen
+  turn and SPEED output, the commanded turn and speed (the env's action), path
+  length, clearance. Poses are what a replay is checked against, bit for bit,
+  and what the export writes, so they keep every bit (13 numbers a tick).
+- float32: every unit's activation and output after the tick (2 x 4 bytes a
+  unit). They are what is shown, served and exported; no replay starts from
+  them, so float64 would only double the largest part of the recording.
+- the tags in flight after the tick (usually none: the network settles), the
+  network steps run, counters (collisions, VMTs), the VMT reading (shared with
+  the env: it is immutable), and the run configuration: the revision of the
+  network, the arbitration, and the network itself (one object per revision).
+
+Exact state lives in **keyframes**: a copy of the env (the pymunk space with
+its bodies, joints and cached contacts, which pymunk's copy keeps; the
+generator of VMT noise and dropout; the env's counters) and of the network
+controller (the engine's float64 state and tags in flight, the held heading),
+and the observation the next tick acts on. One is taken before the first tick
+of a recording, every ``keyframe_every`` ticks, and before any tick whose run
+configuration differs from the last keyframe's (an edit, an undo, a new
+arbitration, a rewind, a mark that changed state), so the ticks between two
+keyframes ran with one network. The state after tick N is the latest keyframe
+at or before N, replayed to N (``replay``); each replayed tick's pose is
+checked against the recording.
+
+The network steps inside a tick are re-derived the same way: replay to the
+tick before, then run the tick's ``act`` one step at a time (the controller's
+``step_hook``); its last step equals the recorded tick (checked).
+"""
+
+from __future__ import annotations
+
+import copy
+import sys
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from app.model import Network
+from app.sim.controller import NetworkController
+from app.sim.env import VehicleEnv
+from app.sim.terrain import Terrain
+from app.sim.trace import trace_bytes
+from app.sim.world import VmtReading
+
+DEFAULT_RECORD_MINUTES = 10.0
+KEYFRAME_EVERY = 40  # ticks (2 s): one world copy per 40 ticks, a replay of at most 39 to go back
+# Marks that tell what happened and change no state (every other kind forces a keyframe before the next tick).
+_EVENT_MARKS = frozenset({"collision", "vmt", "end", "rewind"})
+# Where each float64 of a tick is kept (TickRecord.nums).
+_NUMS = ("time_s", "x", "y", "heading", "vx", "vy", "chosen_deg", "speed_out", "turn_cmd_deg", "speed_cmd_mps",
+         "path_length_m", "min_clearance_m", "mean_speed_mps")
+_N = {name: k for k, name in enumerate(_NUMS)}
+_ENDS = ("running", "goal", "time", "stuck")
+
+
+class RecordingError(LookupError):
+    """A tick that is not in the recording, or a recording that does not replay."""
+
+
+@dataclass(frozen=True, eq=False)
+class RunConfig:
+    """What a run of ticks depends on besides the state: the network (by revision) and how it is run."""
+
+    revision: int
+    arbitration: str
+    network: Network
+    compiled: Any  # the controller's CompiledNetwork (shared, read-only)
+    unit_ids: tuple[str, ...]
+    back_links: np.ndarray
+    gated: np.ndarray
+    problems: tuple[str, ...]
+    field_arrows: np.ndarray | None
+
+    @property
+    def key(self) -> tuple:
+        return (self.revision, self.arbitration, id(self.compiled))
+
+
+class TickRecord:
+    """One recorded control tick (see the module's docstring for what is float32 and what float64)."""
+
+    __slots__ = ("tick", "config", "nums", "units", "tags", "steps", "step_total", "collisions", "vmt_count",
+                 "clipped", "end", "vmt", "vmt_new")
+
+    def __init__(self, tick: int, config: RunConfig, nums: np.ndarray, units: np.ndarray,
+                 tags: dict[str, list[str]] | None, steps: int, step_total: int, collisions: int, vmt_count: int,
+                 clipped: int, end: int, vmt: VmtReading | None, vmt_new: bool):
+        self.tick, self.config, self.nums, self.units, self.tags = tick, config, nums, units, tags
+        self.steps, self.step_total, self.collisions, self.vmt_count = steps, step_total, collisions, vmt_count
+        self.clipped, self.end, self.vmt, self.vmt_new = clipped, end, vmt, vmt_new
+
+    def num(self, name: str) -> float:
+        return float(self.nums[_N[name]])
+
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        n = self.nums
+        return float(n[1]), float(n[2]), float(n[3])
+
+    @property
+    def activations(self) -> np.ndarray:
+        return self.units[0]
+
+    @property
+    def outputs(self) -> np.ndarray:
+        return self.units[1]
+
+    @property
+    def nbytes(self) -> int:
+        tags = sum(sys.getsizeof(k) + 8 * len(v) for k, v in self.tags.items()) if self.tags else 0
+        return self.nums.nbytes + self.units.nbytes + tags + _RECORD_OVERHEAD
+
+    def metrics(self) -> dict[str, Any]:
+        """The episode's metrics after this tick (``Metrics.as_dict`` and the controller's ``clipped_inputs``)."""
+        clear = self.num("min_clearance_m")
+        return {"reached_goal": _ENDS[self.end] == "goal", "collisions": self.collisions,
+                "time_s": round(self.num("time_s"), 4), "path_length_m": round(self.num("path_length_m"), 4),
+                "min_clearance_m": None if np.isinf(clear) else round(clear, 4),
+                "mean_speed_mps": round(self.num("mean_speed_mps"), 4), "vmt_count": self.vmt_count,
+                "clipped_inputs": self.clipped, "end": _ENDS[self.end]}
+
+
+_RECORD_OVERHEAD = 2 * 112 + 13 * 8 + 72  # the record's slots and its two arrays' headers, in bytes
+
+
+@dataclass(frozen=True, eq=False)
+class Keyframe:
+    """The exact state after ``tick``: copies of the env and the controller, and the next tick's observation.
+    Never run: a replay runs copies of it."""
+
+    tick: int
+    config: RunConfig
+    env: VehicleEnv
+    controller: NetworkController
+    obs: dict[str, Any]
+    nbytes: int
+
+
+@dataclass(frozen=True)
+class Mark:
+    tick: int
+    kind: str
+    text: str
+
+
+@dataclass
+class Recording:
+    """One episode's ticks: ``first_tick`` .. ``last_tick`` (tick 0 is the state after the reset)."""
+
+    seed: int
+    scenario: str
+    difficulty: str
+    terrain: Terrain
+    dt: float
+    capacity: int
+    ring: list = field(default_factory=list)
+    start: int = 0  # ring position of first_tick
+    first_tick: int = 0
+    count: int = 0
+    keyframes: list[Keyframe] = field(default_factory=list)
+    marks: list[Mark] = field(default_factory=list)
+    world_bytes: int = 0  # a keyframe's env, estimated once per recording (its shapes do not change)
+
+    @property
+    def last_tick(self) -> int:
+        return self.first_tick + self.count - 1
+
+
+def _copy_env(env: VehicleEnv) -> VehicleEnv:
+    """A copy of ``env`` that shares what never changes within an episode (terrain, planned field)."""
+    memo: dict[int, Any] = {id(env.terrain): env.terrain, id(env.settings): env.settings}
+    if env.field is not None:
+        memo[id(env.field)] = env.field
+    return copy.deepcopy(env, memo)
+
+
+def _copy_controller(ctl: NetworkController) -> NetworkController:
+    """A copy of ``ctl`` (its engine's state, held heading, counters) sharing the network and its compilation."""
+    memo: dict[int, Any] = {id(ctl.network): ctl.network, id(ctl.compiled): ctl.compiled,
+                            id(ctl.settings): ctl.settings}
+    hook, ctl.step_hook = ctl.step_hook, None
+    try:
+        return copy.deepcopy(ctl, memo)
+    finally:
+        ctl.step_hook = hook
+
+
+def _copy_obs(obs: dict[str, Any]) -> dict[str, Any]:
+    return {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in obs.items()}
+
+
+def _deep_size(obj: Any, seen: set[int] | None = None) -> int:
+    """Bytes held by ``obj`` and what it refers to (numpy arrays by their data), each object once."""
+    seen = set() if seen is None else seen
+    if id(obj) in seen:
+        return 0
+    seen.add(id(obj))
+    if isinstance(obj, np.ndarray):
+        return obj.nbytes + 112
+    size = sys.getsizeof(obj)
+    if isinstance(obj, dict):
+        size += sum(_deep_size(k, seen) + _deep_size(v, seen) for k, v in obj.items())
+    elif isinstance(obj, (list, tuple, set, frozenset)):
+        size += sum(_deep_size(v, seen) for v in obj)
+    elif hasattr(obj, "__dict__"):
+        size += _deep_size(vars(obj), seen)
+    return size
+
+
+def _world_size(env: VehicleEnv) -> int:
+    """A keyframe's env in bytes: the pymunk space as its copy holds it (its state), and the env's own fields."""
+    space = env.world.space
+    own = {k: v for k, v in vars(env).items() if k not in ("world", "_terrain", "_field", "settings")}
+    return _deep_size(space.__getstate__()) + _deep_size(own)
+
+
+class Recorder:
+    """Records every tick of the running episode (written by the runtime's thread; read from any thread)."""
+
+    def __init__(self, horizon_ticks: int, keyframe_every: int = KEYFRAME_EVERY):
+        if horizon_ticks < 1:
+            raise ValueError(f"Recorder.horizon_ticks: expected at least 1, got {horizon_ticks}")
+        self.horizon_ticks, self.keyframe_every = int(horizon_ticks), int(keyframe_every)
+        self._lock = threading.Lock()  # short: appends and reads of the ring, the keyframes and the marks
+        self._derive_lock = threading.Lock()  # one re-derivation of steps at a time
+        self._rec: Recording | None = None
+        self._force_keyframe = False
+        self._steps_cache: tuple[int, int, list] | None = None  # (recording id, tick, steps)
+
+    # --- writing (the runtime's thread) -------------------------------------------------------
+
+    def start(self, config: RunConfig, env: VehicleEnv, controller: NetworkController, obs: dict[str, Any],
+              scenario: str, difficulty: str) -> None:
+        """A new recording (a reset): tick ``env.tick`` (0) with its keyframe."""
+        rec = Recording(seed=env.seed, scenario=scenario, difficulty=difficulty, terrain=env.terrain,
+                        dt=env.settings.dt, capacity=self.horizon_ticks + 1, ring=[None] * (self.horizon_ticks + 1),
+                        first_tick=env.tick, world_bytes=_world_size(env))
+        with self._lock:
+            self._rec, self._steps_cache, self._force_keyframe = rec, None, False
+        self._keyframe(rec, config, env, controller, obs)
+        self._append(rec, self._record(config, env, controller, None, 0, bool(obs["vmt_new"])))
+
+    def before_tick(self, config: RunConfig, env: VehicleEnv, controller: NetworkController,
+                    obs: dict[str, Any]) -> None:
+        """Take a keyframe of the state the next tick starts from when one is due."""
+        rec = self._rec
+        if rec is None:
+            return
+        last = rec.keyframes[-1] if rec.keyframes else None
+        if last is None or self._force_keyframe or last.config.key != config.key \
+                or env.tick - last.tick >= self.keyframe_every:
+            self._keyframe(rec, config, env, controller, obs)
+
+    def after_tick(self, config: RunConfig, env: VehicleEnv, controller: NetworkController, action: np.ndarray,
+                   obs: dict[str, Any], steps: int, collisions_before: int) -> None:
+        """Record the tick just run (``obs``: what it observed at its end); mark a new collision, a VMT and
+        the episode's end."""
+        rec = self._rec
+        if rec is None:
+            return
+        r = self._record(config, env, controller, action, steps, bool(obs["vmt_new"]))
+        self._append(rec, r)
+        if r.collisions > collisions_before:
+            self.mark("collision", f"collision {r.collisions}", r.tick)
+        if r.vmt_new:
+            self.mark("vmt", f"VMT {r.vmt_count}: {int(r.vmt.blocked.sum())} of {r.vmt.blocked.size} blocked",
+                      r.tick)
+        if r.end:
+            self.mark("end", f"episode ended: {_ENDS[r.end]}", r.tick)
+
+    def mark(self, kind: str, text: str, tick: int | None = None) -> None:
+        """Mark the recording at ``tick`` (default: the last recorded tick, the state the mark applies to).
+        Kinds: ``edit``, ``undo``, ``redo``, ``clamp`` and others that change state (the next tick starts a
+        keyframe), and ``collision``, ``vmt``, ``end``, ``rewind``, which tell what happened."""
+        with self._lock:
+            rec = self._rec
+            if rec is None or rec.count == 0:
+                return
+            rec.marks.append(Mark(rec.last_tick if tick is None else int(tick), str(kind), str(text)))
+            if kind not in _EVENT_MARKS:
+                self._force_keyframe = True
+
+    def truncate(self, tick: int) -> None:
+        """Drop every tick, keyframe and mark after ``tick`` (a rewind)."""
+        with self._lock:
+            rec = self._rec
+            if rec is None:
+                return
+            self._check(rec, tick)
+            for t in range(tick + 1, rec.last_tick + 1):
+                rec.ring[(rec.start + t - rec.first_tick) % rec.capacity] = None
+            rec.count = tick - rec.first_tick + 1
+            rec.keyframes = [k for k in rec.keyframes if k.tick <= tick]
+            rec.marks = [m for m in rec.marks if m.tick <= tick]
+            self._steps_cache = None
+            self._force_keyframe = True
+
+    def _record(self, config: RunConfig, env: VehicleEnv, ctl: NetworkController, action: np.ndarray | None,
+                steps: int, vmt_new: bool) -> TickRecord:
+        e, m = ctl.engine, env.metrics
+        (x, y, a), (vx, vy) = env.pose, env.velocity
+        turn, speed = (0.0, 0.0) if action is None else (float(action[0]), float(action[1]))
+        nums = np.array([m.time_s, x, y, a, vx, vy, ctl.chosen_deg, ctl.speed_out, turn * 180.0,
+                         speed * env.vehicle.max_speed, m.path_length_m, m.min_clearance_m, m.mean_speed_mps])
+        units = np.empty((2, config.compiled.n_units), dtype=np.float32)
+        units[0], units[1] = e.activations, e.outputs
+        units.setflags(write=False)
+        nums.setflags(write=False)
+        tags = e.tags() or None
+        return TickRecord(env.tick, config, nums, units, tags, steps, e.steps, m.collisions, m.vmt_count,
+                          ctl.clipped_inputs, _ENDS.index(m.end), env.last_vmt, vmt_new)
+
+    def _append(self, rec: Recording, r: TickRecord) -> None:
+        with self._lock:
+            if rec is not self._rec:
+                return
+            if rec.count and r.tick != rec.last_tick + 1:  # a fault broke a tick half-way: go on from here
+                rec.ring = [None] * rec.capacity
+                rec.start, rec.first_tick, rec.count = 0, r.tick, 0
+                rec.keyframes = [k for k in rec.keyframes if k.tick == r.tick - 1]
+                rec.marks = []
+            if rec.count == rec.capacity:  # the horizon: the oldest tick goes
+                rec.ring[rec.start] = None
+                rec.start = (rec.start + 1) % rec.capacity
+                rec.first_tick += 1
+                rec.count -= 1
+                # Keep the latest keyframe at or before the first tick: going back to it starts there.
+                while len(rec.keyframes) > 1 and rec.keyframes[1].tick <= rec.first_tick - 1:
+                    rec.keyframes.pop(0)
+                if rec.marks and rec.marks[0].tick < rec.first_tick:
+                    rec.marks = [mk for mk in rec.marks if mk.tick >= rec.first_tick]
+            rec.ring[(rec.start + rec.count) % rec.capacity] = r
+            rec.count += 1
+
+    def _keyframe(self, rec: Recording, config: RunConfig, env: VehicleEnv, ctl: NetworkController,
+                  obs: dict[str, Any]) -> None:
+        ctl_copy = _copy_controller(ctl)
+        e = ctl_copy.engine
+        size = rec.world_bytes + sum(a.nbytes for a in (e._A, e._O, e._T, e._spare_A, e._spare_O)) + 2048
+        kf = Keyframe(env.tick, config, _copy_env(env), ctl_copy, _copy_obs(obs), size)
+        with self._lock:
+            if rec is not self._rec:
+                return
+            if rec.keyframes and rec.keyframes[-1].tick == kf.tick:
+                rec.keyframes.pop()  # never ran a tick: the newer state at the same tick replaces it
+            rec.keyframes.append(kf)
+            self._force_keyframe = False
+
+    # --- reading (any thread) -------------------------------------------------------------------
+
+    @property
+    def recording(self) -> Recording | None:
+        return self._rec
+
+    def _check(self, rec: Recording, tick: int) -> None:
+        if isinstance(tick, bool) or not isinstance(tick, (int, np.integer)) or rec.count == 0 \
+                or not rec.first_tick <= tick <= rec.last_tick:
+            raise RecordingError(f"tick {tick!r} is not recorded (the recording holds ticks "
+                                 f"{rec.first_tick} to {rec.last_tick})")
+
+    def get(self, tick: int) -> TickRecord:
+        """The record of ``tick``; ``RecordingError`` outside the recording."""
+        with self._lock:
+            rec = self._rec
+            if rec is None:
+                raise RecordingError("nothing is recorded")
+            self._check(rec, tick)
+            return rec.ring[(rec.start + tick - rec.first_tick) % rec.capacity]
+
+    def records(self, first: int, last: int) -> list[TickRecord]:
+        """The records of ticks ``first`` to ``last`` (both recorded)."""
+        with self._lock:
+            rec = self._rec
+            if rec is None:
+                raise RecordingError("nothing is recorded")
+            self._check(rec, first)
+            self._check(rec, last)
+            return [rec.ring[(rec.start + t - rec.first_tick) % rec.capacity] for t in range(first, last + 1)]
+
+    @property
+    def bytes(self) -> int:
+        """What the recording holds: its ticks, keyframes and marks, in bytes."""
+        with self._lock:
+            rec = self._rec
+            if rec is None:
+                return 0
+            ring = [rec.ring[(rec.start + k) % rec.capacity] for k in range(rec.count)]
+            keyframes, marks = list(rec.keyframes), list(rec.marks)
+        return (sum(r.nbytes for r in ring) + sum(k.nbytes for k in keyframes)
+                + sum(sys.getsizeof(m.text) + 64 for m in marks) + 8 * rec.capacity)
+
+    def info(self) -> dict[str, Any]:
+        """``{"first_tick", "last_tick", "dt", "bytes", "marks": [{"tick", "kind", "text"}]}``."""
+        rec = self._rec
+        if rec is None or rec.count == 0:
+            return {"first_tick": 0, "last_tick": -1, "dt": 0.0, "bytes": 0, "marks": []}
+        with self._lock:
+            first, last, marks = rec.first_tick, rec.last_tick, list(rec.marks)
+        return {"first_tick": first, "last_tick": last, "dt": rec.dt, "bytes": self.bytes,
+                "marks": [{"tick": m.tick, "kind": m.kind, "text": m.text} for m in marks]}
+
+    def keyframe_for(self, tick: int) -> Keyframe:
+        """The latest keyframe at or before ``tick``."""
+        with self._lock:
+            rec = self._rec
+            if rec is None:
+                raise RecordingError("nothing is recorded")
+            self._check(rec, tick)
+            best = None
+            for kf in rec.keyframes:
+                if kf.tick <= tick:
+                    best = kf
+            if best is None:
+                raise RecordingError(f"tick {tick}: no keyframe at or before it (the horizon dropped it)")
+            return best
+
+    def replay(self, tick: int) -> tuple[VehicleEnv, NetworkController, dict[str, Any], RunConfig]:
+        """New env and controller in the exact state after ``tick``, and the observation the next tick acts on
+        (copies: the caller owns them). Every replayed tick's pose is checked against the recording."""
+        kf = self.keyframe_for(tick)
+        env, ctl, obs = _copy_env(kf.env), _copy_controller(kf.controller), _copy_obs(kf.obs)
+        for t in range(kf.tick + 1, tick + 1):
+            obs = self._replay_tick(env, ctl, obs, self.get(t))
+        return env, ctl, obs, kf.config
+
+    @staticmethod
+    def _replay_tick(env: VehicleEnv, ctl: NetworkController, obs: dict[str, Any], want: TickRecord,
+                     on_step: Callable | None = None) -> dict[str, Any]:
+        ctl.step_hook = on_step
+        try:
+            obs = env.step(ctl.act(obs))[0]
+        finally:
+            ctl.step_hook = None
+        if env.tick != want.tick or env.pose != want.pose:
+            raise RecordingError(f"tick {want.tick} does not replay: pose {env.pose} where {want.pose} was recorded")
+        return obs
+
+    def steps(self, tick: int) -> list[tuple[int, np.ndarray, np.ndarray, dict[str, list[str]]]]:
+        """The network steps of ``tick``, re-derived: ``(step, activations, outputs, tags)`` per step, from
+        step 0 (the tick's inputs set, before its first step) to its last, which equals the recorded tick.
+        Tick 0 (the reset) has only step 0."""
+        rec = self._rec
+        want = self.get(tick)
+        with self._derive_lock:
+            cache = self._steps_cache
+            if cache is not None and cache[0] == id(rec) and cache[1] == tick:
+                return cache[2]
+            if tick == rec.first_tick and tick == 0:
+                out = [(0, want.activations.astype(np.float64), want.outputs.astype(np.float64), want.tags or {})]
+            else:
+                env, ctl, obs, _ = self.replay(tick - 1)
+                out = []
+                self._replay_tick(env, ctl, obs, want,
+                                  on_step=lambda e, k: out.append((k, e.activations, e.outputs, e.tags())))
+                last = out[-1]
+                if not (np.array_equal(last[2].astype(np.float32), want.outputs)
+                        and np.array_equal(last[1].astype(np.float32), want.activations)):
+                    raise RecordingError(f"tick {tick}: the re-derived steps do not end in the recorded state")
+            with self._lock:
+                if rec is self._rec:
+                    self._steps_cache = (id(rec), tick, out)
+            return out
+
+
+
+def trace_of(records: list[TickRecord], fmt: str) -> bytes:
+    """Tick records in the layout of ``run --trace`` (app/sim/trace.py): one column per unit that ran in any of
+    them, in order of first appearance (NaN where a unit did not exist)."""
+    ids: dict[str, int] = {}
+    cols_of: dict[int, np.ndarray] = {}  # per unit-id tuple (one per revision): its columns
+    for r in records:
+        key = id(r.config.unit_ids)
+        if key not in cols_of:
+            for uid in r.config.unit_ids:
+                ids.setdefault(uid, len(ids))
+            cols_of[key] = np.array([ids[u] for u in r.config.unit_ids], dtype=np.intp)
+    outputs = np.full((len(records), len(ids)), np.nan, dtype=np.float32)
+    for k, r in enumerate(records):
+        outputs[k, cols_of[id(r.config.unit_ids)]] = r.outputs
+    nums = np.array([r.nums for r in records]).reshape(len(records), len(_NUMS))
+    columns = {"tick": np.array([r.tick for r in records], dtype=np.int64),
+               "time_s": nums[:, _N["time_s"]], "x": nums[:, _N["x"]], "y": nums[:, _N["y"]],
+               "heading_rad": nums[:, _N["heading"]], "turn_cmd_deg": nums[:, _N["turn_cmd_deg"]],
+               "speed_cmd_mps": nums[:, _N["speed_cmd_mps"]],
+               "vmt_new": np.array([r.vmt_new for r in records], dtype=np.int8)}
+    return trace_bytes(fmt, columns, list(ids), outputs)
