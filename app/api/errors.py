@@ -13,7 +13,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.model import NetworkError, StoreError, error_path
 from app.model.io import problems_from_errors
-from app.runtime import EditError, PreconditionFailed
+from app.runtime import EditError, PreconditionFailed, RecordingError
 
 
 class ProblemOut(BaseModel):
@@ -29,7 +29,7 @@ class Problems(BaseModel):
 
 RESPONSES: dict[int | str, dict[str, Any]] = {code: {"model": Problems, "description": text} for code, text in (
     (400, "a Host header this server does not answer to"), (401, "the token is missing or wrong (off loopback)"),
-    (403, "a request from another origin"), (404, "no such unit, link, group or behavior"),
+    (403, "a request from another origin"), (404, "no such unit, link, group, behavior or recorded tick"),
     (412, "If-Match names a revision that is not the current one"), (413, "the body is over the size limit"),
     (422, "invalid: each problem with its path"), (507, "the save failed; the old file is as it was"))}
 
@@ -79,6 +79,10 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(EditError)
     async def _missing(request: Request, exc: EditError):
         return _answer(404, [(exc.path or request.url.path, str(exc))])
+
+    @app.exception_handler(RecordingError)
+    async def _not_recorded(request: Request, exc: RecordingError):
+        return _answer(404, [(request.url.path, str(exc))])
 
     @app.exception_handler(PreconditionFailed)
     async def _stale(request: Request, exc: PreconditionFailed):

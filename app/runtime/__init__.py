@@ -3,7 +3,8 @@
 from . import edits
 from .choices import RunChoices
 from .edits import Edit, EditBatch, EditError
+from .recorder import RecordingError
 from .runtime import PreconditionFailed, Runtime, SettingsError, Snapshot
 
-__all__ = ["Edit", "EditBatch", "EditError", "PreconditionFailed", "RunChoices", "Runtime", "SettingsError",
-           "Snapshot", "edits"]
+__all__ = ["Edit", "EditBatch", "EditError", "PreconditionFailed", "RecordingError", "RunChoices", "Runtime",
+           "SettingsError", "Snapshot", "edits"]

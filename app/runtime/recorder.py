@@ -245,7 +245,9 @@ class Recorder:
         with self._lock:
             self._rec, self._steps_cache, self._force_keyframe = rec, None, False
         self._keyframe(rec, config, env, controller, obs)
-        self._append(rec, self._record(config, env, controller, None, 0, bool(obs["vmt_new"])))
+        r = self._record(config, env, controller, None, 0, bool(obs["vmt_new"]))
+        self._append(rec, r)
+        self._mark_events(r, r.collisions)
 
     def before_tick(self, config: RunConfig, env: VehicleEnv, controller: NetworkController,
                     obs: dict[str, Any]) -> None:
@@ -267,6 +269,9 @@ class Recorder:
             return
         r = self._record(config, env, controller, action, steps, bool(obs["vmt_new"]))
         self._append(rec, r)
+        self._mark_events(r, collisions_before)
+
+    def _mark_events(self, r: TickRecord, collisions_before: int) -> None:
         if r.collisions > collisions_before:
             self.mark("collision", f"collision {r.collisions}", r.tick)
         if r.vmt_new:
@@ -443,8 +448,8 @@ class Recorder:
         return obs
 
     def steps(self, tick: int) -> list[tuple[int, np.ndarray, np.ndarray, dict[str, list[str]]]]:
-        """The network steps of ``tick``, re-derived: ``(step, activations, outputs, tags)`` per step, from
-        step 0 (the tick's inputs set, before its first step) to its last, which equals the recorded tick.
+        """The network steps of ``tick``, re-derived: ``(step, activations, outputs, tags)`` per step (float32),
+        from step 0 (the tick's inputs set, before its first step) to its last, which equals the recorded tick.
         Tick 0 (the reset) has only step 0."""
         rec = self._rec
         want = self.get(tick)
@@ -453,15 +458,14 @@ class Recorder:
             if cache is not None and cache[0] == id(rec) and cache[1] == tick:
                 return cache[2]
             if tick == rec.first_tick and tick == 0:
-                out = [(0, want.activations.astype(np.float64), want.outputs.astype(np.float64), want.tags or {})]
+                out = [(0, want.activations, want.outputs, want.tags or {})]
             else:
                 env, ctl, obs, _ = self.replay(tick - 1)
-                out = []
-                self._replay_tick(env, ctl, obs, want,
-                                  on_step=lambda e, k: out.append((k, e.activations, e.outputs, e.tags())))
+                out = []  # float32, as the ticks are kept: the last step equals its tick's record
+                self._replay_tick(env, ctl, obs, want, on_step=lambda e, k: out.append(
+                    (k, e.activations.astype(np.float32), e.outputs.astype(np.float32), e.tags())))
                 last = out[-1]
-                if not (np.array_equal(last[2].astype(np.float32), want.outputs)
-                        and np.array_equal(last[1].astype(np.float32), want.activations)):
+                if not (np.array_equal(last[2], want.outputs) and np.array_equal(last[1], want.activations)):
                     raise RecordingError(f"tick {tick}: the re-derived steps do not end in the recorded state")
             with self._lock:
                 if rec is self._rec:

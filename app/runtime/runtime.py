@@ -482,6 +482,7 @@ class Runtime:
             if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < len(steps):
                 raise RecordingError(f"tick {tick} has steps 0 to {len(steps) - 1}, not {step!r}")
             _, acts, outs, tags = steps[step]
+            acts, outs = acts.astype(np.float64), outs.astype(np.float64)
             if tick > rec_.recording.first_tick:
                 world = rec_.get(tick - 1)
             step_total = world.step_total + step
@@ -523,7 +524,7 @@ class Runtime:
         first = info["first_tick"] if first is None else first
         last = info["last_tick"] if last is None else last
         if first > last:
-            raise RecordingError(f"from {first} is after to {last}")
+            raise SettingsError(f"from: tick {first} is after to: tick {last}")
         return trace_of(self._recorder.records(first, last), fmt)
 
 
