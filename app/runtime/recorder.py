@@ -227,7 +227,9 @@ class Recorder:
     def __init__(self, horizon_ticks: int, keyframe_every: int = KEYFRAME_EVERY):
         if horizon_ticks < 1:
             raise ValueError(f"Recorder.horizon_ticks: expected at least 1, got {horizon_ticks}")
-        self.horizon_ticks, self.keyframe_every = int(horizon_ticks), int(keyframe_every)
+        # At least two keyframes within the horizon: the oldest ticks go a keyframe's interval at a time.
+        self.horizon_ticks, self.keyframe_every = int(horizon_ticks), max(1, min(int(keyframe_every),
+                                                                                 int(horizon_ticks) // 2))
         self._lock = threading.Lock()  # short: appends and reads of the ring, the keyframes and the marks
         self._derive_lock = threading.Lock()  # one re-derivation of steps at a time
         self._rec: Recording | None = None
@@ -331,16 +333,17 @@ class Recorder:
                 rec.start, rec.first_tick, rec.count = 0, r.tick, 0
                 rec.keyframes = [k for k in rec.keyframes if k.tick == r.tick - 1]
                 rec.marks = []
-            if rec.count == rec.capacity:  # the horizon: the oldest tick goes
-                rec.ring[rec.start] = None
-                rec.start = (rec.start + 1) % rec.capacity
-                rec.first_tick += 1
-                rec.count -= 1
-                # Keep the latest keyframe at or before the first tick: going back to it starts there.
-                while len(rec.keyframes) > 1 and rec.keyframes[1].tick <= rec.first_tick - 1:
-                    rec.keyframes.pop(0)
-                if rec.marks and rec.marks[0].tick < rec.first_tick:
-                    rec.marks = [mk for mk in rec.marks if mk.tick >= rec.first_tick]
+            if rec.count == rec.capacity:
+                # The horizon: the oldest ticks go, up to the next keyframe, so that the first tick kept is
+                # always a keyframe's and every tick kept can be gone back to.
+                until = rec.keyframes[1].tick if len(rec.keyframes) > 1 else rec.first_tick + 1
+                for _ in range(until - rec.first_tick):
+                    rec.ring[rec.start] = None
+                    rec.start = (rec.start + 1) % rec.capacity
+                rec.count -= until - rec.first_tick
+                rec.first_tick = until
+                rec.keyframes = [k for k in rec.keyframes if k.tick >= until]
+                rec.marks = [mk for mk in rec.marks if mk.tick >= until]
             rec.ring[(rec.start + rec.count) % rec.capacity] = r
             rec.count += 1
 
