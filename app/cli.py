@@ -282,6 +282,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
         result = bench_timed.run(seconds=seconds)
         print(json.dumps(result, indent=2) if args.json else bench_timed.format(result))
         return 0
+    if args.target == "record":
+        from app.bench import record as bench_record
+
+        result = bench_record.run()
+        print(json.dumps(result, indent=2) if args.json else bench_record.format(result))
+        return 0
     if args.target == "sim":
         from app.bench import sim as bench_sim
 
@@ -397,8 +403,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="another Host name the servers answer to (repeatable; loopback names always are)")
     sv.set_defaults(run=cmd_serve)
 
-    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui, soak")
-    b.add_argument("target", choices=["engine", "sim", "serve", "ui", "soak"])
+    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui, soak, record")
+    b.add_argument("target", choices=["engine", "sim", "serve", "ui", "soak", "record"])
     b.add_argument("--seconds", type=float, default=None,
                    help="bench serve: how long to load the API (default 20); bench ui: per case (default 10); "
                         "bench soak: how long (default 120)")

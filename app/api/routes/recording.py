@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Path, Query
-from fastapi.responses import Response
+from fastapi.responses import JSONResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..deps import RuntimeDep
@@ -79,15 +79,16 @@ def export(runtime: RuntimeDep, format: Literal["csv", "npz"] = "csv",
                     headers={"Content-Disposition": f'attachment; filename="recording.{format}"'})
 
 
+# Answered as built (plain floats, lists and strings), not validated again: 5,000 units a step add up.
 @router.get("/recording/ticks/{tick}", response_model=RecordedTick, summary="One recorded tick")
 def tick(tick: TickPath, runtime: RuntimeDep):
-    return runtime.recorded_tick(tick)
+    return JSONResponse(runtime.recorded_tick(tick))
 
 
 @router.get("/recording/ticks/{tick}/steps", response_model=list[RecordedStep],
             summary="The network steps of a recorded tick, re-derived from the recording")
 def steps(tick: TickPath, runtime: RuntimeDep):
-    return runtime.recorded_steps(tick)
+    return JSONResponse(runtime.recorded_steps(tick))
 
 
 @router.post("/sim/rewind", response_model=SimResult,
