@@ -248,6 +248,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
             raise UsageError(f"{flag}: {port} is not a port number")
     if not 0 < args.max_body_mb <= 1024:
         raise UsageError(f"--max-body-mb: expected a size from 0 to 1024 MB, got {args.max_body_mb}")
+    if not 0 < args.record_minutes <= 24 * 60:
+        raise UsageError(f"--record-minutes: expected simulated minutes from 0 to 1440, got {args.record_minutes}")
     if args.autosave_every < 0:
         raise UsageError(f"--autosave-every: expected 0 (off) or a number of changes, got {args.autosave_every}")
     from app.api.security import Access
@@ -265,7 +267,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     try:
         serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
               port=args.port, viser_port=args.viser_port, networks_dir=args.networks_dir, autosave_name=autosave,
-              autosave_every=args.autosave_every, access=access)
+              autosave_every=args.autosave_every, access=access, record_minutes=args.record_minutes)
     except OSError as exc:  # a port in use, an address not of this machine
         return _fail([str(exc)])
     return 0
@@ -399,6 +401,8 @@ def build_parser() -> argparse.ArgumentParser:
                          "autosave/ (default: ./networks if there is one, else ~/.local/share/finegrain/networks)")
     sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
     sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
+    sv.add_argument("--record-minutes", type=float, default=10.0,
+                    help="how much simulated time the recording keeps (the timeline, GET /api/recording)")
     sv.add_argument("--allowed-host", action="append", default=[],
                     help="another Host name the servers answer to (repeatable; loopback names always are)")
     sv.set_defaults(run=cmd_serve)

@@ -33,14 +33,15 @@ class LiveServer:
 
     def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
                  host: str = "127.0.0.1", port: int = 8000, viser_port: int = 8080, networks_dir: str = "networks",
-                 autosave_name: str | None = None, autosave_every: int = 5, access: Access | None = None):
+                 autosave_name: str | None = None, autosave_every: int = 5, access: Access | None = None,
+                 record_minutes: float = 10.0):
         import viser
 
         from app.ui.scene import LiveView
 
         self.access = access or Access.for_host(host)
         self.runtime = Runtime(network, seed=seed, scenario=scenario, difficulty=difficulty,
-                               store=NetworkStore(networks_dir)).start()
+                               store=NetworkStore(networks_dir), record_minutes=record_minutes).start()
         self.autosaver = (Autosaver(self.runtime, autosave_name, autosave_every).start()
                           if autosave_name and autosave_every else None)
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner names its private port: not for users

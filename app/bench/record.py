@@ -124,10 +124,14 @@ def run(ticks: int = TICKS, seed: int = 0) -> dict[str, Any]:
     return {"rows": [measure(name, net, ticks, seed) for name, net in cases]}
 
 
+def _times_of(row: dict[str, Any]) -> Callable[[str], str]:
+    return lambda key: f"{row[key]['median_ms']:.2f} ms [{row[key]['max_ms']:.2f}]"
+
+
 def format(result: dict[str, Any]) -> str:
     lines = ["recording every tick (medians; max in brackets)"]
     for r in result["rows"]:
-        ms = lambda key: f"{r[key]['median_ms']:.2f} ms [{r[key]['max_ms']:.2f}]"  # noqa: E731
+        ms = _times_of(r)
         lines += [
             f"{r['network']} ({r['units']} units, {r['ticks']} ticks):",
             f"  {r['bytes_per_tick'] / 1e3:.1f} KB per tick, {r['mb_per_minute']:.1f} MB per simulated minute",

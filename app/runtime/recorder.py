@@ -392,6 +392,12 @@ class Recorder:
             self._check(rec, last)
             return [rec.ring[(rec.start + t - rec.first_tick) % rec.capacity] for t in range(first, last + 1)]
 
+    def series(self, first: int, last: int) -> dict[str, np.ndarray]:
+        """The float64 numbers of ticks ``first`` to ``last`` by name (time_s, x, y, heading, chosen_deg,
+        speed_out, turn_cmd_deg, speed_cmd_mps, ...), one value a tick: plots and trails of the recording."""
+        nums = np.array([r.nums for r in self.records(first, last)]).reshape(-1, len(_NUMS))
+        return {name: nums[:, k] for k, name in enumerate(_NUMS)}
+
     @property
     def bytes(self) -> int:
         """What the recording holds: its ticks, keyframes and marks, in bytes."""

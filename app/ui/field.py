@@ -109,12 +109,16 @@ class FieldView:
         if time_s == 0.0 or (self._trail_xy and math.dist(self._trail_xy[-1], (x, y)) > 20.0):
             self._trail_xy = []
         if not self._trail_xy or math.dist(self._trail_xy[-1], (x, y)) > 0.5:
-            self._trail_xy = (self._trail_xy + [(x, y)])[-_TRAIL_POINTS:]
-            if len(self._trail_xy) >= 2:
-                t = np.array(self._trail_xy)
-                self._trail.points = _segments(t[:-1], t[1:], 0.01)
-            else:
-                self._trail.points = _HIDDEN
+            self.set_trail(self._trail_xy + [(x, y)])
+
+    def set_trail(self, xy: list[tuple[float, float]]) -> None:
+        """Show ``xy`` as where the vehicle went (a recorded tick's trail up to it); frames extend it."""
+        self._trail_xy = list(xy)[-_TRAIL_POINTS:]
+        if len(self._trail_xy) >= 2:
+            t = np.array(self._trail_xy)
+            self._trail.points = _segments(t[:-1], t[1:], 0.01)
+        else:
+            self._trail.points = _HIDDEN
 
     def _draw_vmt(self, vmt: dict | None) -> None:
         """The last VMT fan: each trajectory to its safe length, green when clear, red with a diamond at its end

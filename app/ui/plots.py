@@ -56,3 +56,9 @@ class TurnSpeedPlot:
         h = np.array(self._history)
         self._plot.data = (h[:, 0], h[:, 1], h[:, 2])
         return True
+
+    def show(self, times: np.ndarray, turns: np.ndarray, speeds: np.ndarray) -> None:
+        """Plot a recorded stretch instead (a scrubbed tick's last samples); live sampling starts over after."""
+        self._history = []
+        if len(times) >= 2:
+            self._plot.data = (times[-PLOT_SAMPLES:], turns[-PLOT_SAMPLES:], speeds[-PLOT_SAMPLES:])

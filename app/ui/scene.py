@@ -29,6 +29,7 @@ from .inspector import Inspector
 from .layout import top_view
 from .network_view import NetworkView
 from .plots import StatusLine, TurnSpeedPlot
+from .timeline import Timeline
 
 SAMPLE_EVERY = 5  # frames between plot samples: 4 Hz at 20 frames a second, enough to read, light on the wire
 
@@ -52,6 +53,7 @@ class LiveView:
             self.edit_controls = EditControls(gui, runtime)
             self.files = Files(gui, runtime, max_upload_bytes)
         self.status = StatusLine(gui)
+        self.timeline = Timeline(server, runtime)  # the recording: scrubbing, network steps, going back
         self.plot = TurnSpeedPlot(gui)
         self.field = FieldView(server)
         self.network = NetworkView(server, on_unit_click=self._unit_clicked, on_unit_drag=self._unit_dragged)
@@ -128,23 +130,36 @@ class LiveView:
 
     # --- frames (the one writer) ------------------------------------------------------------
 
-    def draw(self, snap: Snapshot) -> None:
-        """Draw every part of ``snap`` in one batch of messages."""
+    def draw(self, snap: Snapshot, replaying: bool = False, trail: list | None = None) -> None:
+        """Draw every part of ``snap`` in one batch of messages. ``replaying``: ``snap`` is a recorded tick (the
+        histories are not sampled from it); ``trail``: the vehicle's trail to show from now on."""
         with self._lock, self.server.atomic():
+            if trail is not None:
+                self.field.set_trail(trail)
             self.field.draw(snap)
             self.network.draw(snap)
             self.behaviors.draw(snap)
             self.edit_controls.draw(snap)
             self.run_controls.draw(snap)
             self.inspector.draw(snap)
+            self.timeline.draw(snap)
             self._frame += 1
-            if self._frame % SAMPLE_EVERY == 0:
+            if replaying and trail is not None:
+                self.status.draw(snap)
+                self._plot_recorded(snap.tick)
+            elif not replaying and self._frame % SAMPLE_EVERY == 0:
                 self.inspector.sample(snap)
                 if self.plot.sample(snap):
                     self.status.draw(snap)
 
+    def _plot_recorded(self, tick: int) -> None:
+        series = self.runtime.recorder.series(self.runtime.recording()["first_tick"], tick)
+        self.plot.show(series["time_s"], series["chosen_deg"], series["speed_out"])
+
     def _run(self) -> None:
         while not self._stop.is_set():
             t0 = time.monotonic()
-            self.draw(self.runtime.snapshot())
+            view = self.timeline.view()  # a recorded tick while scrubbing, else the present
+            live = view.snapshot is None
+            self.draw(self.runtime.snapshot() if live else view.snapshot, replaying=not live, trail=view.trail)
             self._stop.wait(max(0.0, self.period - (time.monotonic() - t0)))

@@ -30,7 +30,11 @@ SHARED_PANEL = [
     ("Button", "Undo"), ("Button", "Redo"), ("Button", "Add PURSUE GOAL"), ("Markdown", None),
     ("Button", "Export network JSON"),
     ("Text", "Save as"), ("Button", "Save"), ("UploadButton", "Import network JSON"),
-    ("UploadButton", "Add behavior from JSON"), ("Markdown", None), ("Folder", "Plot: chosen turn and speed"),
+    ("UploadButton", "Add behavior from JSON"), ("Markdown", None),
+    ("Folder", "Timeline"), ("Markdown", None), ("Slider", "Tick"), ("Html", None), ("Slider", "Network step"),
+    ("ButtonGroup", "Go"), ("Button", "Live"), ("Button", "Resume from here"),
+    ("Checkbox", "Slow motion (network steps)"), ("Button", "Export recording CSV"),
+    ("Button", "Export recording .npz"), ("Folder", "Plot: chosen turn and speed"),
     ("Uplot", None), ("Markdown", None),
 ]
 PER_BROWSER_FOLDERS = ["Selected unit", "Add unit", "Edit selected unit", "Add group", "Add link"]
@@ -80,7 +84,7 @@ def test_the_panel_shows_what_users_know_with_the_runtimes_choices(live):
                     and isinstance(m.get("props"), dict) and "order" in m["props"]), key=lambda m: m["props"]["order"])
     elements = [(m["type"][3:-len("Message")], m["props"].get("label")) for m in added]
     assert elements[:len(SHARED_PANEL)] == SHARED_PANEL
-    behaviors = [label for kind, label in elements if kind == "Checkbox"]
+    behaviors = [label for kind, label in elements if kind == "Checkbox" and label != "Slow motion (network steps)"]
     assert behaviors == [f"{b.label or b.id} (level {b.level})" for b in view.runtime.snapshot().network.behaviors]
     assert [label for kind, label in elements[len(SHARED_PANEL):] if kind == "Folder"] == PER_BROWSER_FOLDERS
     choices = view.runtime.choices()
