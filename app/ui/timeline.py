@@ -64,6 +64,40 @@ def trail_of(x: np.ndarray, y: np.ndarray) -> list[tuple[float, float]]:
     return pts[-TRAIL_POINTS:]
 
 
+_held_cameras: dict[int, tuple] = {}  # client id -> (camera before a burst of keys, its restore timer)
+_held_lock = threading.Lock()
+
+
+def _hold_camera(client: viser.ClientHandle) -> None:
+    """Put ``client``'s camera back where it was before a burst of timeline keys: viser's page also turns the
+    camera while an arrow key is held, and a timeline key must not move the view. The camera is taken at the
+    burst's first key and put back 0.5 s after its last."""
+    cam = client.camera
+    with _held_lock:
+        held = _held_cameras.get(client.client_id)
+        if held is not None:
+            held[1].cancel()
+        view = held[0] if held is not None else (cam.position, cam.look_at, cam.up_direction)
+
+        def restore() -> None:
+            with _held_lock:
+                _held_cameras.pop(client.client_id, None)
+            position, look_at, up = (np.asarray(v, dtype=np.float64) for v in view)
+            try:
+                with client.atomic():
+                    # viser drops a camera value equal to the one it last knew (the page may not have told it
+                    # about the turn yet): a step aside first, so that the real one is sent.
+                    client.camera.position = position + 0.05
+                    client.camera.position = position
+                    client.camera.look_at = look_at
+                    client.camera.up_direction = up
+            except Exception:  # noqa: BLE001  the browser left meanwhile: nothing to restore
+                pass
+        timer = threading.Timer(0.5, restore)
+        _held_cameras[client.client_id] = (view, timer)
+        timer.start()
+
+
 def strip_html(marks: list[dict], first: int, last: int, current: int | None) -> str:
     """The marker strip: one thin line per kind and bin, placed by tick; the tick shown as a dark caret."""
     span = max(1, last - first)
@@ -140,7 +174,11 @@ class Timeline:
 
     @staticmethod
     def _on_key(fn):
-        return lambda event: send(event.client, fn)  # viser gives a key's event its browser
+        def on_key(event) -> None:  # viser gives a key's event its browser
+            if event.client is not None:
+                _hold_camera(event.client)
+            send(event.client, fn)
+        return on_key
 
     # --- commands (viser's threads, tests) ------------------------------------------------------
 
