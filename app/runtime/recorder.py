@@ -21,8 +21,11 @@ controller (the engine's float64 state and tags in flight, the held heading),
 and the observation the next tick acts on. One is taken before the first tick
 of a recording, every ``keyframe_every`` ticks, and before any tick whose run
 configuration differs from the last keyframe's (an edit, an undo, a new
-arbitration, a rewind, a mark that changed state), so the ticks between two
-keyframes ran with one network. The state after tick N is the latest keyframe
+arbitration, a mark that changed state), so the ticks between two keyframes
+ran with one network. The run goes on in a copy of each keyframe's world
+(pymunk's copy does not keep all of its solver's state in contact, but copies
+of one copy step alike), and the schedule is fixed by tick number, so a run
+gone back to copies its world at the same ticks as the run it repeats. The state after tick N is the latest keyframe
 at or before N, replayed to N (``replay``); each replayed tick's pose is
 checked against the recording.
 
@@ -174,8 +177,10 @@ class Recording:
 
 
 def _copy_env(env: VehicleEnv) -> VehicleEnv:
-    """A copy of ``env`` that shares what never changes within an episode (terrain, planned field)."""
-    memo: dict[int, Any] = {id(env.terrain): env.terrain, id(env.settings): env.settings}
+    """A copy of ``env`` that shares what never changes within an episode (terrain, planned field); its world
+    is ``World.copy`` (fast away from obstacles, pymunk's own copy near them)."""
+    memo: dict[int, Any] = {id(env.terrain): env.terrain, id(env.settings): env.settings,
+                            id(env.world): env.world.copy()}
     if env.field is not None:
         memo[id(env.field)] = env.field
     return copy.deepcopy(env, memo)
@@ -253,13 +258,16 @@ class Recorder:
 
     def before_tick(self, config: RunConfig, env: VehicleEnv, controller: NetworkController,
                     obs: dict[str, Any]) -> None:
-        """Take a keyframe of the state the next tick starts from when one is due."""
+        """Take a keyframe of the state the next tick starts from when one is due (``env`` then runs on in a
+        copy of the keyframe's world; see ``_keyframe``)."""
         rec = self._rec
         if rec is None:
             return
         last = rec.keyframes[-1] if rec.keyframes else None
-        if last is None or self._force_keyframe or last.config.key != config.key \
-                or env.tick - last.tick >= self.keyframe_every:
+        # On a fixed schedule (every tick divisible by keyframe_every), so that a run gone back to takes its
+        # keyframes, and so its copies, at the same ticks as the run it repeats.
+        due = env.tick % self.keyframe_every == 0 and (last is None or last.tick != env.tick)
+        if last is None or due or self._force_keyframe or last.config.key != config.key:
             self._keyframe(rec, config, env, controller, obs)
 
     def after_tick(self, config: RunConfig, env: VehicleEnv, controller: NetworkController, action: np.ndarray,
@@ -307,7 +315,6 @@ class Recorder:
             rec.keyframes = [k for k in rec.keyframes if k.tick <= tick]
             rec.marks = [m for m in rec.marks if m.tick <= tick]
             self._steps_cache = None
-            self._force_keyframe = True
 
     def _record(self, config: RunConfig, env: VehicleEnv, ctl: NetworkController, action: np.ndarray | None,
                 steps: int, vmt_new: bool) -> TickRecord:
@@ -349,10 +356,14 @@ class Recorder:
 
     def _keyframe(self, rec: Recording, config: RunConfig, env: VehicleEnv, ctl: NetworkController,
                   obs: dict[str, Any]) -> None:
+        """Keep a copy of the state now. The run then goes on in a copy of the keyframe's world: pymunk's copy
+        does not keep every bit of its solver's state in contact (a copy and the world it came from part ways
+        by a few 1e-5 m), while copies of one copy step alike, so a replay runs what the run ran."""
         ctl_copy = _copy_controller(ctl)
         e = ctl_copy.engine
         size = rec.world_bytes + sum(a.nbytes for a in (e._A, e._O, e._T, e._spare_A, e._spare_O)) + 2048
         kf = Keyframe(env.tick, config, _copy_env(env), ctl_copy, _copy_obs(obs), size)
+        env.world = kf.env.world.copy()
         with self._lock:
             if rec is not self._rec:
                 return

@@ -9,6 +9,7 @@ hidden. One thread owns a world: pymunk objects are not thread-safe.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -18,6 +19,8 @@ import pymunk
 from .terrain import Terrain
 
 VEHICLE, OBSTACLE = 1, 2  # collision types and shape-filter categories
+# Closer than this to an obstacle, pymunk may still cache a contact (it keeps one a few steps after it ends).
+_FAST_COPY_CLEARANCE = 1.0  # m
 
 
 @dataclass(frozen=True)
@@ -119,6 +122,22 @@ class World:
     def speed(self) -> float:
         v = self.body.velocity
         return float(v.x * math.cos(self.body.angle) + v.y * math.sin(self.body.angle))
+
+    def copy(self) -> "World":
+        """A copy that steps exactly as this world does. Away from obstacles: the space rebuilt from the
+        terrain, in the same order, with the vehicle's state (fast); near one, where pymunk may hold cached
+        contacts: pymunk's own copy of the space, which keeps them."""
+        touching: list = []
+        self.body.each_arbiter(touching.append)
+        if touching or self.clearance() < _FAST_COPY_CLEARANCE:
+            return copy.deepcopy(self, {id(self.terrain): self.terrain, id(self.spec): self.spec})
+        new = World(self.terrain, self.spec, dt=self.dt, substeps=self.substeps)
+        for src, dst in ((self.body, new.body), (self.control, new.control)):
+            dst.position, dst.angle = src.position, src.angle
+            dst.velocity, dst.angular_velocity = src.velocity, src.angular_velocity
+            dst.force, dst.torque = src.force, src.torque
+        new.collisions, new.speed_cmd = self.collisions, self.speed_cmd
+        return new
 
     # --- driving --------------------------------------------------------------------------------
 

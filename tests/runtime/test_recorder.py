@@ -63,7 +63,8 @@ def test_going_back_across_contacts_repeats_them_bit_for_bit(paper):
     assert collisions and collisions[0] < 300
     first = _records(rt, 0, 320)
     end = rt.snapshot()
-    for back in (collisions[0] - 5, collisions[0] + 1):  # before the first contact, and in contact
+    # Before the first contact, in contact, and in contact after a keyframe taken in contact.
+    for back in (collisions[0] - 5, collisions[0] + 1, collisions[0] + 15):
         rt.rewind(back)
         assert rt.snapshot().tick == back and not rt.snapshot().playing
         rt.single_step(320 - back)
