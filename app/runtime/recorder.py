@@ -22,12 +22,13 @@ and the observation the next tick acts on. One is taken before the first tick
 of a recording, every ``keyframe_every`` ticks, and before any tick whose run
 configuration differs from the last keyframe's (an edit, an undo, a new
 arbitration, a mark that changed state), so the ticks between two keyframes
-ran with one network. The run goes on in a copy of each keyframe's world
-(pymunk's copy does not keep all of its solver's state in contact, but copies
-of one copy step alike), and the schedule is fixed by tick number, so a run
-gone back to copies its world at the same ticks as the run it repeats. The state after tick N is the latest keyframe
-at or before N, replayed to N (``replay``); each replayed tick's pose is
-checked against the recording.
+ran with one network. Near a contact the run goes on in a copy of the
+keyframe's world (there pymunk's copy does not keep all of its solver's state,
+but copies of one copy step alike; away from obstacles the world is rebuilt
+and steps exactly as the original), and the schedule is fixed by tick number,
+so a run gone back to copies its world at the same ticks as the run it repeats.
+The state after tick N is the latest keyframe at or before N, replayed to N
+(``replay``); each replayed tick's pose is checked against the recording.
 
 The network steps inside a tick are re-derived the same way: replay to the
 tick before, then run the tick's ``act`` one step at a time (the controller's
@@ -53,7 +54,7 @@ from app.sim.trace import trace_bytes
 from app.sim.world import VmtReading
 
 DEFAULT_RECORD_MINUTES = 10.0
-KEYFRAME_EVERY = 40  # ticks (2 s): one world copy per 40 ticks, a replay of at most 39 to go back
+KEYFRAME_EVERY = 50  # ticks (2.5 s): one world copy per 50 ticks, a replay of at most 49 to go back
 # Marks that tell what happened and change no state (every other kind forces a keyframe before the next tick).
 _EVENT_MARKS = frozenset({"collision", "vmt", "end", "rewind"})
 # Where each float64 of a tick is kept (TickRecord.nums).
@@ -180,7 +181,9 @@ def _copy_env(env: VehicleEnv) -> VehicleEnv:
     """A copy of ``env`` that shares what never changes within an episode (terrain, planned field); its world
     is ``World.copy`` (fast away from obstacles, pymunk's own copy near them)."""
     memo: dict[int, Any] = {id(env.terrain): env.terrain, id(env.settings): env.settings,
-                            id(env.world): env.world.copy()}
+                            id(env.world): env.world.copy(), id(env.vehicle): env.vehicle,
+                            # Replaced, never changed, when the fan changes; nothing samples them.
+                            id(env.observation_space): env.observation_space, id(env.action_space): env.action_space}
     if env.field is not None:
         memo[id(env.field)] = env.field
     return copy.deepcopy(env, memo)
@@ -356,14 +359,16 @@ class Recorder:
 
     def _keyframe(self, rec: Recording, config: RunConfig, env: VehicleEnv, ctl: NetworkController,
                   obs: dict[str, Any]) -> None:
-        """Keep a copy of the state now. The run then goes on in a copy of the keyframe's world: pymunk's copy
-        does not keep every bit of its solver's state in contact (a copy and the world it came from part ways
-        by a few 1e-5 m), while copies of one copy step alike, so a replay runs what the run ran."""
+        """Keep a copy of the state now. Near a contact the run then goes on in a copy of the keyframe's world:
+        there pymunk's copy does not keep every bit of its solver's state (a copy and the world it came from
+        part ways by about 1e-5 m), while copies of one copy step alike, so a replay runs what the run ran."""
         ctl_copy = _copy_controller(ctl)
         e = ctl_copy.engine
         size = rec.world_bytes + sum(a.nbytes for a in (e._A, e._O, e._T, e._spare_A, e._spare_O)) + 2048
+        near = env.world.near_contact()
         kf = Keyframe(env.tick, config, _copy_env(env), ctl_copy, _copy_obs(obs), size)
-        env.world = kf.env.world.copy()
+        if near:
+            env.world = kf.env.world.copy()
         with self._lock:
             if rec is not self._rec:
                 return

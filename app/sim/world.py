@@ -123,13 +123,19 @@ class World:
         v = self.body.velocity
         return float(v.x * math.cos(self.body.angle) + v.y * math.sin(self.body.angle))
 
-    def copy(self) -> "World":
-        """A copy that steps exactly as this world does. Away from obstacles: the space rebuilt from the
-        terrain, in the same order, with the vehicle's state (fast); near one, where pymunk may hold cached
-        contacts: pymunk's own copy of the space, which keeps them."""
+    def near_contact(self) -> bool:
+        """In contact with an obstacle, or close enough that pymunk may still cache one. Away from contact a
+        copy and this world step alike; near one only copies of one copy do (see ``copy``)."""
         touching: list = []
         self.body.each_arbiter(touching.append)
-        if touching or self.clearance() < _FAST_COPY_CLEARANCE:
+        return bool(touching) or self.clearance() < _FAST_COPY_CLEARANCE
+
+    def copy(self) -> "World":
+        """A copy of this world. Away from obstacles: the space rebuilt from the terrain, in the same order, with
+        the vehicle's state (fast), and it steps exactly as this world does. Near one, where pymunk may hold
+        cached contacts: pymunk's own copy of the space, which keeps them but not every bit of the solver's
+        state, so it may part ways with this world by about 1e-5 m; copies of one copy step alike."""
+        if self.near_contact():
             return copy.deepcopy(self, {id(self.terrain): self.terrain, id(self.spec): self.spec})
         new = World(self.terrain, self.spec, dt=self.dt, substeps=self.substeps)
         for src, dst in ((self.body, new.body), (self.control, new.control)):
