@@ -214,7 +214,8 @@ def test_cli_run_trace(tmp_path):
     data = np.load(tmp_path / "t.npz")
     assert data["outputs"].shape == (100, 168) and len(data["unit_ids"]) == 168
     header = (tmp_path / "t.csv").read_text().splitlines()[0].split(",")
-    assert header[:4] == ["time_s", "x", "y", "heading_rad"] and "speed" in header
+    assert header[:8] == ["tick", "time_s", "x", "y", "heading_rad", "turn_cmd_deg", "speed_cmd_mps", "vmt_new"]
+    assert header[8:] == list(data["unit_ids"]) and "speed" in header
 
 
 @pytest.mark.parametrize("args, words", [
