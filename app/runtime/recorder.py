@@ -239,7 +239,9 @@ class Recorder:
         self.horizon_ticks, self.keyframe_every = int(horizon_ticks), max(1, min(int(keyframe_every),
                                                                                  int(horizon_ticks) // 2))
         self._lock = threading.Lock()  # short: appends and reads of the ring, the keyframes and the marks
-        self._derive_lock = threading.Lock()  # one re-derivation of steps at a time
+        # One replay at a time (a rewind, a re-derivation of steps): copying a keyframe queries its pymunk space,
+        # and pymunk objects are not thread-safe.
+        self._derive_lock = threading.RLock()
         self._rec: Recording | None = None
         self._force_keyframe = False
         self._steps_cache: tuple[int, int, list] | None = None  # (recording id, tick, steps)
@@ -414,6 +416,20 @@ class Recorder:
         nums = np.array([r.nums for r in self.records(first, last)]).reshape(-1, len(_NUMS))
         return {name: nums[:, k] for k, name in enumerate(_NUMS)}
 
+    def unit_series(self, uid: str, first: int, last: int, every: int = 5) -> tuple[np.ndarray, ...]:
+        """Time, activation and output of unit ``uid`` at every ``every``-th tick from ``first`` to ``last``
+        (the ticks where it existed): a recorded stretch of the inspector's history plot."""
+        rows, col_of = [], {}
+        for r in self.records(first, last)[::-1][::every][::-1]:
+            key = id(r.config.unit_ids)
+            if key not in col_of:
+                col_of[key] = r.config.compiled.index.get(uid)
+            k = col_of[key]
+            if k is not None:
+                rows.append((r.nums[0], r.units[0, k], r.units[1, k]))
+        h = np.array(rows if len(rows) >= 2 else [(0.0, 0.0, 0.0)] * 2, dtype=np.float64)
+        return h[:, 0], h[:, 1], h[:, 2]
+
     @property
     def bytes(self) -> int:
         """What the recording holds: its ticks, keyframes and marks, in bytes."""
@@ -455,7 +471,8 @@ class Recorder:
         """New env and controller in the exact state after ``tick``, and the observation the next tick acts on
         (copies: the caller owns them). Every replayed tick's pose is checked against the recording."""
         kf = self.keyframe_for(tick)
-        env, ctl, obs = _copy_env(kf.env), _copy_controller(kf.controller), _copy_obs(kf.obs)
+        with self._derive_lock:
+            env, ctl, obs = _copy_env(kf.env), _copy_controller(kf.controller), _copy_obs(kf.obs)
         for t in range(kf.tick + 1, tick + 1):
             obs = self._replay_tick(env, ctl, obs, self.get(t))
         return env, ctl, obs, kf.config

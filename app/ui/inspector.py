@@ -121,6 +121,12 @@ class Inspector:
         for markdown, uid in self._shown(self._markdowns):
             markdown.content = describe(snap, uid)
 
+    def show_histories(self, history_of) -> None:
+        """Each browser's history plot from ``history_of(uid) -> (time, activation, output)`` instead (a
+        recorded stretch while the timeline shows a past tick); live samples take over again after."""
+        for plot, uid in self._shown(self._plots):
+            plot.data = history_of(uid)
+
     def sample(self, snap: Snapshot) -> None:
         """Keep every unit's values; redraw each browser's history plot when there is something new."""
         if self.history.sample(snap):

@@ -25,7 +25,7 @@ from .controls import BehaviorSwitches, EditControls, RunControls
 from .editor import Editors
 from .field import FieldView
 from .files import Files
-from .inspector import Inspector
+from .inspector import HISTORY, Inspector
 from .layout import top_view
 from .network_view import NetworkView
 from .plots import StatusLine, TurnSpeedPlot
@@ -153,8 +153,12 @@ class LiveView:
                     self.status.draw(snap)
 
     def _plot_recorded(self, tick: int) -> None:
-        series = self.runtime.recorder.series(self.runtime.recording()["first_tick"], tick)
+        """The plots from the recording, up to the tick shown: turn and speed, each browser's unit (75 s)."""
+        rec, first = self.runtime.recorder, self.runtime.recording()["first_tick"]
+        series = rec.series(first, tick)
         self.plot.show(series["time_s"], series["chosen_deg"], series["speed_out"])
+        start = max(first, tick - HISTORY * SAMPLE_EVERY)
+        self.inspector.show_histories(lambda uid: rec.unit_series(uid, start, tick, SAMPLE_EVERY))
 
     def _run(self) -> None:
         while not self._stop.is_set():

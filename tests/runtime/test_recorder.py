@@ -53,6 +53,10 @@ def test_a_tick_keeps_float64_poses_and_float32_unit_states(paper):
         assert getattr(snap, name) == getattr(live, name), name
     assert snap.network is live.network and snap.terrain is live.terrain and snap.field_arrows is live.field_arrows
     assert np.array_equal(snap.outputs, live.outputs.astype(np.float32).astype(np.float64))
+    t, a, o = rt.recorder.unit_series("speed", 0, 50, every=5)  # the inspector's plot of a recorded stretch
+    k = live.unit_ids.index("speed")
+    assert list(t) == [rt.recorder.get(tick).num("time_s") for tick in range(0, 51, 5)]
+    assert (a[-1], o[-1]) == (r.activations[k], r.outputs[k])
 
 
 def test_going_back_across_contacts_repeats_them_bit_for_bit(paper):
