@@ -366,7 +366,7 @@ class Recorder:
         part ways by about 1e-5 m), while copies of one copy step alike, so a replay runs what the run ran."""
         ctl_copy = _copy_controller(ctl)
         e = ctl_copy.engine
-        size = rec.world_bytes + sum(a.nbytes for a in (e._A, e._O, e._T, e._spare_A, e._spare_O)) + 2048
+        size = rec.world_bytes + sum(a.nbytes for a in vars(e).values() if isinstance(a, np.ndarray)) + 2048
         near = env.world.near_contact()
         kf = Keyframe(env.tick, config, _copy_env(env), ctl_copy, _copy_obs(obs), size)
         if near:
