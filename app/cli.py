@@ -270,19 +270,19 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     def record() -> None:
         x, y, a = env.pose
-        trace.append((env.metrics.time_s, x, y, a, controller.engine.outputs))
+        turn, speed = controller.last_action
+        trace.append((env.tick, env.metrics.time_s, x, y, a, turn * 180.0, speed * env.vehicle.max_speed,
+                      float(env.observation()["vmt_new"]), controller.engine.outputs))
 
     result = run_episode(env, controller, args.seed, on_step=record if args.trace else None)
     if args.trace:
+        from app.sim.trace import TRACE_COLUMNS, write_trace
+
         path = Path(args.trace)
-        ids = list(controller.compiled.unit_ids)
-        table = np.array([[t, x, y, a, *out] for t, x, y, a, out in trace])
-        if path.suffix == ".csv":
-            header = ",".join(["time_s", "x", "y", "heading_rad", *ids])
-            np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.6g")
-        else:
-            np.savez_compressed(path, time_s=table[:, 0], x=table[:, 1], y=table[:, 2], heading_rad=table[:, 3],
-                                outputs=table[:, 4:], unit_ids=np.array(ids))
+        table = np.array([row[:-1] for row in trace])
+        write_trace(path, "csv" if path.suffix == ".csv" else "npz",
+                    {c: table[:, k] for k, c in enumerate(TRACE_COLUMNS)}, list(controller.compiled.unit_ids),
+                    np.array([row[-1] for row in trace]))
     if args.json:
         print(json.dumps(result))
     else:
@@ -366,6 +366,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
             raise UsageError(f"{flag}: {port} is not a port number")
     if not 0 < args.max_body_mb <= 1024:
         raise UsageError(f"--max-body-mb: expected a size from 0 to 1024 MB, got {args.max_body_mb}")
+    if not 0 < args.record_minutes <= 24 * 60:
+        raise UsageError(f"--record-minutes: expected simulated minutes from 0 to 1440, got {args.record_minutes}")
     if args.autosave_every < 0:
         raise UsageError(f"--autosave-every: expected 0 (off) or a number of changes, got {args.autosave_every}")
     from app.api.security import Access
@@ -384,7 +386,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     try:
         serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
               port=args.port, viser_port=args.viser_port, networks_dir=args.networks_dir, autosave_name=autosave,
-              autosave_every=args.autosave_every, access=access)
+              autosave_every=args.autosave_every, access=access, record_minutes=args.record_minutes)
     except OSError as exc:  # a port in use, an address not of this machine
         return _fail([str(exc)])
     return 0
@@ -400,6 +402,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
             raise UsageError("--seconds must be positive")
         result = bench_timed.run(seconds=seconds)
         print(json.dumps(result, indent=2) if args.json else bench_timed.format(result))
+        return 0
+    if args.target == "record":
+        from app.bench import record as bench_record
+
+        result = bench_record.run()
+        print(json.dumps(result, indent=2) if args.json else bench_record.format(result))
         return 0
     if args.target == "sim":
         from app.bench import sim as bench_sim
@@ -539,13 +547,15 @@ def build_parser() -> argparse.ArgumentParser:
                          "autosave/ (default: ./networks if there is one, else ~/.local/share/finegrain/networks)")
     sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
     sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
+    sv.add_argument("--record-minutes", type=float, default=10.0,
+                    help="how much simulated time the recording keeps (the timeline, GET /api/recording)")
     sv.add_argument("--allowed-host", action="append", default=[],
                     help="another Host name the servers answer to (repeatable; loopback names always are)")
     _engine_flag(sv)
     sv.set_defaults(run=cmd_serve)
 
-    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui, soak")
-    b.add_argument("target", choices=["engine", "sim", "serve", "ui", "soak"])
+    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui, soak, record")
+    b.add_argument("target", choices=["engine", "sim", "serve", "ui", "soak", "record"])
     b.add_argument("--seconds", type=float, default=None,
                    help="bench serve: how long to load the API (default 20); bench ui: per case (default 10); "
                         "bench soak: how long (default 120)")

@@ -21,7 +21,7 @@ from app.runtime import Runtime, SettingsError
 
 from . import errors
 from .docs import install_offline_docs
-from .routes import edits, network, sim
+from .routes import edits, network, recording, sim
 from .security import Access, BodyLimit, Guard
 
 STATIC = static_dir()
@@ -46,7 +46,7 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     app.state.runtime, app.state.ui_url = runtime, ui_url
     install_offline_docs(app)  # /docs and /redoc from package data, not a CDN
     errors.install(app)
-    routers = (network.router, edits.router, sim.router)
+    routers = (network.router, edits.router, sim.router, recording.router)
     for router in routers:
         app.include_router(router)
     app.state.routes = [route for router in routers for route in router.routes]

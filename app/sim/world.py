@@ -9,6 +9,7 @@ hidden. One thread owns a world: pymunk objects are not thread-safe.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -18,6 +19,8 @@ import pymunk
 from .terrain import Terrain
 
 VEHICLE, OBSTACLE = 1, 2  # collision types and shape-filter categories
+# Closer than this to an obstacle, pymunk may still cache a contact (it keeps one a few steps after it ends).
+_FAST_COPY_CLEARANCE = 1.0  # m
 
 
 @dataclass(frozen=True)
@@ -119,6 +122,28 @@ class World:
     def speed(self) -> float:
         v = self.body.velocity
         return float(v.x * math.cos(self.body.angle) + v.y * math.sin(self.body.angle))
+
+    def near_contact(self) -> bool:
+        """In contact with an obstacle, or close enough that pymunk may still cache one. Away from contact a
+        copy and this world step alike; near one only copies of one copy do (see ``copy``)."""
+        touching: list = []
+        self.body.each_arbiter(touching.append)
+        return bool(touching) or self.clearance() < _FAST_COPY_CLEARANCE
+
+    def copy(self) -> "World":
+        """A copy of this world. Away from obstacles: the space rebuilt from the terrain, in the same order, with
+        the vehicle's state (fast), and it steps exactly as this world does. Near one, where pymunk may hold
+        cached contacts: pymunk's own copy of the space, which keeps them but not every bit of the solver's
+        state, so it may part ways with this world by about 1e-5 m; copies of one copy step alike."""
+        if self.near_contact():
+            return copy.deepcopy(self, {id(self.terrain): self.terrain, id(self.spec): self.spec})
+        new = World(self.terrain, self.spec, dt=self.dt, substeps=self.substeps)
+        for src, dst in ((self.body, new.body), (self.control, new.control)):
+            dst.position, dst.angle = src.position, src.angle
+            dst.velocity, dst.angular_velocity = src.velocity, src.angular_velocity
+            dst.force, dst.torque = src.force, src.torque
+        new.collisions, new.speed_cmd = self.collisions, self.speed_cmd
+        return new
 
     # --- driving --------------------------------------------------------------------------------
 
