@@ -83,6 +83,15 @@ class Engine:
         self._tag_bit = np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))
         self.steps = 0
         self.clipped_inputs = 0  # input values outside [-1, 1] that were clipped
+        # What each unit's last update used (for explaining a held value): the step of that update
+        # (-1: none since this engine began) and, per link in file order, the source output it read.
+        self._updated_at = np.full(n, -1, dtype=np.int64)
+        self._used = np.zeros(c.link_source.size)
+        self._quiet_links = c.compute_ungated.take(c.link_target).nonzero()[0]
+        self._arrived = np.zeros((c.n_words, n), dtype=np.uint64)  # tags received since clear_arrivals()
+        # Clamped units: held at a value every step. ``_stream``: a clamped input's last value from its stream.
+        self._clamp_idx, self._clamp_val = np.zeros(0, dtype=np.intp), np.zeros(0)
+        self._stream: dict[int, float] = {}
         if state:
             self._import_state(state)
 
@@ -124,6 +133,10 @@ class Engine:
         self._T[:, idx] = _ZERO
         self._T[self._tag_word[idx], idx] = self._tag_bit[idx]
         self._emitting = np.concatenate((self._emitting, idx))
+        if self._clamp_idx.size:  # a clamped input keeps its value; the stream's is kept for its release
+            for k in np.flatnonzero(np.isin(idx, self._clamp_idx)).tolist():
+                self._stream[int(idx[k])] = float(a[k])
+            self._A[self._clamp_idx] = self._O[self._clamp_idx] = self._clamp_val
 
     # --- stepping --------------------------------------------------------------------
 
@@ -145,6 +158,7 @@ class Engine:
         c = self.compiled
         keep = self._tag_pass()
         new_A, new_O = self._spare_A, self._spare_O
+        self._note_updates(keep)
 
         # Values: O_i * W_ij on every link, reduced per target by its activation class.
         if c.gather_once:  # small networks: one gather for all classes saves calls
@@ -177,9 +191,23 @@ class Engine:
         # Units that do not update (inputs, gated units without their tag) keep their state.
         new_A[keep] = self._A[keep]
         new_O[keep] = self._O[keep]
+        if self._clamp_idx.size:
+            new_A[self._clamp_idx] = new_O[self._clamp_idx] = self._clamp_val
         self._A, self._spare_A = new_A, self._A
         self._O, self._spare_O = new_O, self._O
         self.steps += 1
+
+    def _note_updates(self, keep: np.ndarray) -> None:
+        """Before the value pass: the units that update in this step, and the outputs their links read."""
+        c = self.compiled
+        if keep is c.quiet_keep:  # no tag in flight: the ungated compute units, whose links are known
+            upd, links = c.compute_ungated, self._quiet_links
+        else:
+            upd = np.ones(c.n_units, dtype=bool)
+            upd[keep] = False
+            links = upd.take(c.link_target).nonzero()[0]
+        self._updated_at[upd] = self.steps + 1
+        self._used[links] = self._O.take(c.link_source.take(links))
 
     def _tag_pass(self) -> np.ndarray:
         """Move tags one link; return the units that keep their state in this step."""
@@ -200,6 +228,7 @@ class Engine:
         if c.wta is not None:
             self._join_wta_groups(update, received)
         keep = (~update).nonzero()[0]
+        self._arrived |= received
         received[:, keep] = _ZERO  # a unit that does not update emits nothing: the tag stops there
         self._T = received
         self._emitting = (received[0] != 0 if c.n_words == 1 else received.any(axis=0)).nonzero()[0]
@@ -297,10 +326,13 @@ class Engine:
         return np.unique(self._emitting)
 
     def tags_of(self, i: int) -> frozenset[str]:
+        return self._tag_names_of(self._T[:, i])
+
+    def _tag_names_of(self, words: np.ndarray) -> frozenset[str]:
         names = self.compiled.tag_names
         out = []
         for w in range(self.compiled.n_words):
-            word = int(self._T[w, i])
+            word = int(words[w])
             while word:
                 b = (word & -word).bit_length() - 1
                 out.append(names[64 * w + b])
@@ -324,6 +356,79 @@ class Engine:
             return self.compiled.index[unit_id]
         except KeyError:
             raise EngineError(f"no unit has the id {unit_id!r}") from None
+
+    # --- explaining: what the last update of each unit used, and what arrived ------------------
+
+    @property
+    def updated_at(self) -> np.ndarray:
+        """Per unit, the step (``steps`` after it) at which it last updated; -1 for inputs and for units
+        that have not updated since this engine began (a copy)."""
+        return self._updated_at.copy()
+
+    def last_contributions(self) -> np.ndarray:
+        """Per link in file order, ``O_i * W_ij`` as the target's last update read it (0 before one; 0 from a
+        unit of a disabled behavior). For a ``sum`` unit they add up to its activation before clipping."""
+        c = self.compiled
+        w = np.where(c.disabled.take(c.link_source), 0.0, c.link_weight) if c.disabled_units.size else c.link_weight
+        return self._used * w
+
+    def arrived_tags(self, i: int) -> frozenset[str]:
+        """The tags that reached unit ``i`` along a forward link since ``clear_arrivals`` (whether or not the
+        unit updated on them)."""
+        return self._tag_names_of(self._arrived[:, i])
+
+    def clear_arrivals(self) -> None:
+        self._arrived.fill(0)
+
+    # --- clamps: a unit held at a value ----------------------------------------------------------
+
+    @property
+    def clamps(self) -> dict[int, float]:
+        """Clamped units by index, with their values."""
+        return dict(zip(self._clamp_idx.tolist(), self._clamp_val.tolist(), strict=True))
+
+    def clamp(self, index: int, value: float) -> None:
+        """Hold unit ``index``'s activation and output at ``value`` (in [-1, 1]) from now on, whatever its links
+        and its stream say. Tags are not changed by holding: a compute unit passes on what it receives as it
+        would; a clamped input emits its tag now (so that gated units downstream take the value) and whenever
+        its stream sets it, carrying the clamped value."""
+        i = self._unit_index(index)
+        v = _finite(f"clamp of {self.compiled.unit_ids[i]!r}", value)
+        if not -1.0 <= v <= 1.0:
+            raise EngineError(f"clamp of {self.compiled.unit_ids[i]!r}: expected a value from -1 to 1, got {v!r}")
+        if self.compiled.is_input[i] and i not in self._stream:
+            self._stream[i] = float(self._A[i])
+        held = self.clamps
+        held[i] = v
+        self._clamp_idx = np.array(list(held), dtype=np.intp)
+        self._clamp_val = np.array(list(held.values()), dtype=np.float64)
+        self._A[i] = self._O[i] = v
+        if self.compiled.is_input[i]:
+            self._emit(i)
+
+    def release(self, index: int) -> None:
+        """Let unit ``index`` go: an input takes its stream's last value again and emits its tag (so the
+        network takes it up as a new reading); a compute unit is computed again at its next update."""
+        i = self._unit_index(index)
+        held = self.clamps
+        if held.pop(i, None) is None:
+            return
+        self._clamp_idx = np.array(list(held), dtype=np.intp)
+        self._clamp_val = np.array(list(held.values()), dtype=np.float64)
+        if self.compiled.is_input[i]:
+            self._A[i] = self._O[i] = self._stream.pop(i, 0.0)
+            self._emit(i)
+
+    def _unit_index(self, index: int) -> int:
+        n = self.compiled.n_units
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or not 0 <= index < n:
+            raise EngineError(f"no unit has the index {index!r}")
+        return int(index)
+
+    def _emit(self, i: int) -> None:
+        self._T[:, i] = _ZERO
+        self._T[self._tag_word[i], i] = self._tag_bit[i]
+        self._emitting = np.concatenate((self._emitting, np.array([i], dtype=np.intp)))
 
     # --- state carried across a recompile ------------------------------------------------
 
