@@ -20,7 +20,7 @@ from app.resources import static_dir
 from app.runtime import Runtime, SettingsError
 
 from . import errors
-from .routes import edits, network, sim
+from .routes import breakpoints, clamps, edits, explain, faults, network, sim
 from .security import Access, BodyLimit, Guard
 
 STATIC = static_dir()
@@ -43,7 +43,8 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
                   description="The running behavior network (format v1) and its vehicle simulation.")
     app.state.runtime, app.state.ui_url = runtime, ui_url
     errors.install(app)
-    routers = (network.router, edits.router, sim.router)
+    routers = (network.router, edits.router, sim.router, explain.router, clamps.router, faults.router,
+               breakpoints.router)
     for router in routers:
         app.include_router(router)
     app.state.routes = [route for router in routers for route in router.routes]

@@ -48,10 +48,11 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 def _body_path(loc: tuple[Any, ...]) -> str:
     """``('body', 'edits', 1, 'patch_link', 'weight')`` -> ``edits[1].weight`` (the union's tag dropped);
     a body's own fields keep their ``body.`` prefix."""
+    from app.runtime import BREAKPOINT_KINDS
     from app.runtime.edits import EDIT_OPS
 
-    parts = tuple(p for k, p in enumerate(loc) if not (k and isinstance(p, str) and p in EDIT_OPS
-                                                       and isinstance(loc[k - 1], int)))
+    parts = tuple(p for k, p in enumerate(loc) if not (k and isinstance(p, str) and (
+        (p in EDIT_OPS and isinstance(loc[k - 1], int)) or (p in BREAKPOINT_KINDS and loc[:k] == ("body",)))))
     if parts[:2] == ("body", "edits"):
         parts = parts[1:]
     return error_path(parts)

@@ -1,9 +1,13 @@
 """The one thread that owns the engine and the world: commands in, immutable snapshots out."""
 
 from . import edits
+from .breakpoints import KINDS as BREAKPOINT_KINDS
+from .breakpoints import Breakpoint
 from .choices import RunChoices
 from .edits import Edit, EditBatch, EditError
-from .runtime import PreconditionFailed, Runtime, SettingsError, Snapshot
+from .explain import DecisionState, explain, function_text, update_state
+from .runtime import Faults, PreconditionFailed, Runtime, SettingsError, Snapshot
 
-__all__ = ["Edit", "EditBatch", "EditError", "PreconditionFailed", "RunChoices", "Runtime", "SettingsError",
+__all__ = ["BREAKPOINT_KINDS", "Breakpoint", "DecisionState", "Faults", "explain", "function_text", "update_state",
+           "Edit", "EditBatch", "EditError", "PreconditionFailed", "RunChoices", "Runtime", "SettingsError",
            "Snapshot", "edits"]

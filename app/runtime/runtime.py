@@ -32,10 +32,13 @@ from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, SPEED_FACTOR_
 from app.sim.controller import NetworkController
 from app.sim.env import VehicleEnv
 from app.sim.episode import EpisodeSettings
+from app.sim.faults import Faults
 from app.sim.scenarios import world_problems
 from app.sim.terrain import Terrain
 
+from . import experiment
 from .edits import BaseEdit, EditError, apply_edits, describe
+from .explain import explain
 from .undo import Entry, UndoLog, difference
 from .choices import RUN_CHOICES, RunChoices
 
@@ -89,6 +92,14 @@ class Snapshot:
     recent_changes: tuple[str, ...] = ()  # the undo log's last few entries, newest first
     next_redo: str | None = None  # what redo would do
     wall_time: float = field(default_factory=time.time)
+    # Explaining and experimenting (experiment.py): what each unit's last update used, clamps, faults, breakpoints.
+    updated_at: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # per unit: step, -1 none
+    updated_tick: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # per unit: its tick
+    last_contributions: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per link: O*W at that update
+    clamps: dict[str, float] = field(default_factory=dict)  # unit id -> the value it is held at
+    sim_faults: dict[str, Any] = field(default_factory=dict)  # the injected faults (app/sim/faults.py), as set
+    breakpoints: tuple[dict[str, Any], ...] = ()
+    paused_by: dict[str, Any] | None = None  # the breakpoint that paused the run: id, kind, tick, text
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -102,6 +113,7 @@ class Snapshot:
             "vmt": self.vmt, "metrics": self.metrics, "chosen_turn_deg": self.chosen_deg,
             "speed_command": self.speed_command, "drivable": self.drivable, "problems": list(self.problems),
             "overruns": self.overruns, "faults": self.faults, "last_fault": self.last_fault,
+            "clamps": dict(self.clamps), "sim_faults": self.sim_faults, "paused_by": self.paused_by,
         }
 
 
@@ -137,6 +149,7 @@ class Runtime:
         self.faults = 0
         self.last_fault: str | None = None
         self.ticks_run = 0
+        self._lab = experiment.Lab()
         self._snapshot = self._make_snapshot()
 
     # --- lifecycle --------------------------------------------------------------------------
@@ -235,6 +248,8 @@ class Runtime:
 
     def _set_playing(self, on: bool) -> None:
         self._playing = on
+        if on:
+            self._lab.paused_by = None
         self._next_tick = time.monotonic()
         self._publish()
 
@@ -244,6 +259,8 @@ class Runtime:
             self._playing = False
             for _ in range(ticks):
                 self._tick()
+                if self._lab.broke:
+                    break
             self._publish()
             return self._snapshot
         return self._call(run)
@@ -259,6 +276,7 @@ class Runtime:
                 self._settings = replace(self._settings, **changes)
             self._obs, _ = self._env.reset(seed=self._seed, options=changes)
             self._controller.reset()
+            self._lab.new_engine(self, episode=True)
             self._publish()
         self._call(run)
 
@@ -314,6 +332,8 @@ class Runtime:
                 due = int((time.monotonic() - self._next_tick) / interval) + 1
                 for _ in range(min(due, _MAX_CATCH_UP)):
                     self._tick()
+                    if not self._playing:  # a breakpoint (or the episode's end) paused the run at this tick
+                        break
                 self._next_tick += due * interval
                 if due > _MAX_CATCH_UP:
                     self.overruns += 1
@@ -333,6 +353,7 @@ class Runtime:
         self.ticks_run += 1
         if terminated or truncated:
             self._playing = False
+        self._lab.after_tick(self)
 
     def _publish(self) -> None:
         self._snapshot = self._make_snapshot()
@@ -343,6 +364,7 @@ class Runtime:
         when it has GRADIENT FIELD inputs). A network that does not compile changes nothing."""
         compiled = compile_network(network, arbitration=arbitration)  # CompileError: nothing changed
         self._controller.use(network, compiled, Engine(compiled, state=self._controller.engine.export_state()))
+        self._lab.new_engine(self)
         self._env.set_headings(self._controller.headings_deg)
         self._env.set_pursue_goal(self._controller.pursues_goal)
         self._obs = self._env.observation()
@@ -379,6 +401,7 @@ class Runtime:
             field_arrows=self._arrows_of(env.field),
             recent_changes=tuple(e.text for e in self._log.undo[:-_RECENT - 1:-1]),
             next_redo=self._log.redo[-1].text if self._log.redo else None,
+            **self._lab.snapshot_fields(self),
         )
 
     def _arrows_of(self, field) -> np.ndarray | None:
@@ -407,6 +430,49 @@ class Runtime:
             net, rev = self.network()
             self.store.save(name, net)
         return {"path": path.relative_to(self.store.root).as_posix(), "revision": rev}
+
+    # --- explaining and experimenting (experiment.py): not part of the network file ---------------------
+
+    def explain(self, tick: int | None = None) -> dict[str, Any]:
+        """The decision at ``tick`` (default: now) by its votes (``explain.explain``). Only the current tick
+        is known here (``LookupError`` otherwise); a recording can hand ``explain`` any state it kept."""
+        snap = self._snapshot
+        if tick is not None and tick != snap.tick:
+            raise LookupError(f"tick {tick} is not recorded (the current tick is {snap.tick})")
+        return explain(snap)
+
+    def clamp(self, unit_id: str, value: float) -> None:
+        """Hold ``unit_id`` at ``value`` (in [-1, 1]) until released, across recompiles and resets."""
+        self._call(lambda: (self._lab.clamp(self, unit_id, value), self._publish()))
+
+    def release(self, unit_id: str) -> None:
+        """Let a clamped unit go (an input takes up its stream again)."""
+        self._call(lambda: (self._lab.release(self, unit_id), self._publish()))
+
+    def sim_faults(self) -> Faults:
+        return self._call(lambda: self._env.faults)
+
+    def set_sim_faults(self, faults: Faults) -> Faults:
+        """Inject ``faults`` from the next tick on (ValueError for a ray the fan lacks: nothing changed)."""
+        def run() -> Faults:
+            self._env.set_faults(faults)  # the env keeps them across resets
+            self._publish()
+            return faults
+        return self._call(run)
+
+    def add_breakpoint(self, bp) -> int:
+        """Pause the run at the first tick after which ``bp`` (a ``breakpoints.Breakpoint``) holds; its id."""
+        return self._call(lambda: self._publish_after(self._lab.add_breakpoint(self, bp)))
+
+    def breakpoints(self) -> list[dict[str, Any]]:
+        return self._call(self._lab.breakpoints.listed)
+
+    def remove_breakpoint(self, bp_id: int) -> None:
+        self._call(lambda: self._publish_after(self._lab.remove_breakpoint(bp_id)))
+
+    def _publish_after(self, result: Any) -> Any:
+        self._publish()
+        return result
 
 
 def _check_settings(speed_factor=None, arbitration=None, scenario=None, difficulty=None) -> None:

@@ -49,6 +49,7 @@ from gymnasium import spaces
 
 from . import ENV_ID  # noqa: F401  (registered in app/sim/__init__.py)
 from .episode import EpisodeSettings, Metrics
+from .faults import FaultInjector, Faults
 from .planner import GradientField
 from .scenarios import make_terrain
 from .terrain import FIELD, Terrain
@@ -74,6 +75,8 @@ class VehicleEnv(gymnasium.Env):
         self.action_space = spaces.Box(np.array([-1.0, 0.0]), np.array([1.0, 1.0]), dtype=np.float64)
         self._set_fan(headings_deg)
         self.world: World | None = None
+        self._fx = FaultInjector()
+        self.set_faults(self.settings.faults or Faults())
 
     def _set_fan(self, headings_deg: Sequence[float]) -> None:
         self._headings = tuple(float(h) for h in headings_deg)
@@ -160,6 +163,7 @@ class VehicleEnv(gymnasium.Env):
         self._terrain = make_terrain(s.scenario, seed, s.difficulty)
         # The generator of every random draw of this episode (VMT dropout and noise), seeded as it always was.
         self._np_random, self._np_random_seed = np.random.default_rng([seed, 7]), seed
+        self._fx.reset(seed)
         self._seed = seed
         self.world = World(self._terrain, self.vehicle, dt=s.dt, substeps=s.substeps)
         self._field = GradientField(self._terrain) if s.pursue_goal else None
@@ -187,7 +191,8 @@ class VehicleEnv(gymnasium.Env):
         s, w, m = self.settings, self.world, self._metrics
         x0, y0, a0 = w.pose
         collisions = w.collisions
-        w.drive(a0 + turn * math.pi, speed * self.vehicle.max_speed)
+        turn_scale, turn_bias, speed_scale = self._fx.motor()
+        w.drive(a0 + turn * math.pi, speed * speed_scale * self.vehicle.max_speed, turn_scale, turn_bias)
         x1, y1, _ = w.pose
         moved = math.hypot(x1 - x0, y1 - y0)
         self._tick += 1
@@ -268,8 +273,10 @@ class VehicleEnv(gymnasium.Env):
         s = self.settings
         self._vmt_new = False
         if self._headings and self._tick % s.vmt_every == 0 \
-                and not (s.vmt_dropout and self.np_random.random() < s.vmt_dropout):
+                and not (s.vmt_dropout and self.np_random.random() < s.vmt_dropout) and not self._fx.lost():
             self._take_vmt()
+        if self._fx.faults.vmt_delay_ticks:
+            self._receive(self._fx.arrived(self._tick))
 
     def _take_vmt(self, count: bool = True) -> None:
         s = self.settings
@@ -277,12 +284,36 @@ class VehicleEnv(gymnasium.Env):
         dist = r.distance
         if s.vmt_noise:
             dist = np.clip(dist + self.np_random.normal(0.0, s.vmt_noise, dist.size), 0.0, s.sensor_range)
-        self._length, self._blocked = np.asarray(dist, dtype=np.float64), r.blocked.astype(np.int8)
-        self._last_vmt = r
+        blocked = r.blocked
+        if self._fx.faults.any:  # what the vehicle senses is what is shown
+            dist, blocked = self._fx.reading(dist, r.blocked, s.sensor_range)
+            r = replace(r, distance=dist, blocked=blocked)
+        sent = (r, np.asarray(dist, dtype=np.float64), blocked.astype(np.int8), count)
+        if self._fx.faults.vmt_delay_ticks:
+            self._fx.send(self._tick, sent)
+        else:
+            self._receive(sent)
+
+    def _receive(self, sent) -> None:
+        """A VMT reaches the vehicle: what it senses from now on (one sent before the fan changed is lost)."""
+        if sent is None or len(sent[0].headings_deg) != len(self._headings):
+            return
+        self._last_vmt, self._length, self._blocked, count = sent
         self._vmt_new = True
         if count:
             self._metrics.vmt_count += 1
             self._since_vmt = 0.0
+
+    # --- faults (app/sim/faults.py): dead, stuck and noisy rays, lost and late VMTs, a faulty motor ----------
+
+    @property
+    def faults(self) -> Faults:
+        return self._fx.faults
+
+    def set_faults(self, faults: Faults) -> None:
+        """Inject ``faults`` from now on (the next VMT and the next drive); ValueError for rays the fan lacks."""
+        faults.check_fan(len(self._headings))
+        self._fx.set(faults)
 
     def _check_end(self) -> tuple[bool, bool]:
         """(terminated, truncated), with the end recorded in the metrics."""

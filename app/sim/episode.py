@@ -16,6 +16,8 @@ from typing import Any, Protocol
 
 from app.model.constants import DEFAULT_ARBITRATION
 
+from .faults import Faults
+
 
 @dataclass(frozen=True)
 class EpisodeSettings:
@@ -37,6 +39,7 @@ class EpisodeSettings:
     pursue_goal: bool = True  # the gradient field is observed and the goal ends the episode; else wander
     collision_penalty: float = 10.0  # reward lost per new contact with an obstacle
     goal_reward: float = 10.0  # reward on reaching the goal
+    faults: Faults | None = None  # injected faults (app/sim/faults.py); None: none
 
 
 @dataclass

@@ -122,12 +122,13 @@ class World:
 
     # --- driving --------------------------------------------------------------------------------
 
-    def drive(self, target_heading: float, speed: float) -> None:
+    def drive(self, target_heading: float, speed: float, turn_scale: float = 1.0, turn_bias: float = 0.0) -> None:
         """Turn toward ``target_heading`` (rad) at a limited rate and drive at ``speed`` (m/s,
-        limited by max speed and acceleration) for one control period."""
+        limited by max speed and acceleration) for one control period. A faulty motor scales the
+        turn rate by ``turn_scale`` and adds ``turn_bias`` (rad/s)."""
         s = self.spec
         err = math.atan2(math.sin(target_heading - self.body.angle), math.cos(target_heading - self.body.angle))
-        omega = max(-s.max_turn_rate, min(s.max_turn_rate, s.turn_gain * err))
+        omega = max(-s.max_turn_rate, min(s.max_turn_rate, s.turn_gain * err)) * turn_scale + turn_bias
         want = max(0.0, min(s.max_speed, speed))
         dv = max(-s.max_brake * self.dt, min(s.max_accel * self.dt, want - self.speed_cmd))
         self.speed_cmd += dv

@@ -30,7 +30,8 @@ def test_every_request_body_is_a_named_schema_with_properties(client):
             if "requestBody" not in op:
                 continue
             schema = op["requestBody"]["content"]["application/json"]["schema"]
-            refs = [schema] if "$ref" in schema else [s for s in schema.get("anyOf", []) if "$ref" in s]
+            union = schema.get("anyOf", []) + schema.get("oneOf", [])  # oneOf: a discriminated union
+            refs = [schema] if "$ref" in schema else [s for s in union if "$ref" in s]
             assert refs, f"{method} {path}: a bare body {schema}"
             for ref in refs:
                 name = ref["$ref"].rsplit("/", 1)[1]
