@@ -151,7 +151,27 @@ def _episode_settings(args: argparse.Namespace, arbitration: str):
     if not args.max_time > 0:
         raise UsageError("--max-time must be a positive number of seconds")
     return EpisodeSettings(scenario=args.scenario, difficulty=args.difficulty, arbitration=arbitration,
-                           max_time=args.max_time, steps_per_tick=args.steps_per_tick, gradient=args.gradient)
+                           max_time=args.max_time, steps_per_tick=args.steps_per_tick, gradient=args.gradient,
+                           faults=_faults(args.faults) if args.faults else None)
+
+
+def _faults(path: str):
+    """The faults of a JSON file (``app/sim/faults.py``'s ``Faults``); each problem names its field."""
+    from pydantic import ValidationError
+
+    from app.sim.faults import Faults
+
+    try:
+        raw = Path(path).read_bytes()
+    except OSError as exc:
+        raise _Problems([f"{path}: cannot read: {exc.strerror}"]) from None
+    try:
+        return Faults.model_validate(parse_json(raw, what="faults file"))
+    except NetworkError as err:
+        raise _Problems([f"{path}: {line}" for line in err.lines()]) from None
+    except ValidationError as err:
+        raise _Problems([f"{path}: {'.'.join(map(str, e['loc'])) or '(file)'}: {e['msg']}" for e in err.errors()]) \
+            from None
 
 
 def _episode(args: argparse.Namespace, arbitration: str):
@@ -164,6 +184,8 @@ def _episode(args: argparse.Namespace, arbitration: str):
         return network_episode(net, settings)
     except NetworkMismatch as exc:
         raise UsageError(f"{args.network}: {exc}") from None
+    except ValueError as exc:  # faults naming rays that the network's fan lacks
+        raise UsageError(f"--faults: {exc}") from None
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -357,6 +379,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--gradient", choices=["direction", "per_heading"], default="direction",
                        help="GRADIENT FIELD inputs: agreement with the field's direction, or each heading's "
                             "own decrease of cost-to-go (the paper's planned improvement)")
+        p.add_argument("--faults", metavar="FILE.json", default=None,
+                       help="inject faults (dead, stuck, noisy rays; lost or delayed VMTs; a faulty motor): "
+                            "a JSON object of the fields of GET /api/sim/faults")
 
     r = sub.add_parser("run", help="one headless episode of the vehicle; prints its metrics")
     episode_flags(r)

@@ -26,7 +26,7 @@ from .episode import EpisodeSettings, run_episode
 
 METRIC_KEYS = ("reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m", "mean_speed_mps",
                "vmt_count", "clipped_inputs", "end")
-COLUMNS = ("network", "arbitration", "scenario", "difficulty", "seed", *METRIC_KEYS, "error")
+COLUMNS = ("network", "arbitration", "scenario", "difficulty", "faults", "seed", *METRIC_KEYS, "error")
 
 
 def run_one(network_path: str, settings: dict[str, Any], seed: int, policy: str | None = None) -> dict[str, Any]:
@@ -34,7 +34,8 @@ def run_one(network_path: str, settings: dict[str, Any], seed: int, policy: str 
     (``module:callable``, a factory called with the env) drives instead of the network."""
     s = EpisodeSettings(**settings)
     row: dict[str, Any] = {"network": policy or Path(network_path).name, "arbitration": s.arbitration,
-                           "scenario": s.scenario, "difficulty": s.difficulty, "seed": seed}
+                           "scenario": s.scenario, "difficulty": s.difficulty, "seed": seed,
+                           "faults": s.faults.model_dump_json(exclude_defaults=True) if s.faults else ""}
     try:
         if policy:
             env = VehicleEnv(s)
