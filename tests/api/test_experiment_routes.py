@@ -2,24 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
-
-import pytest
-from fastapi.testclient import TestClient
-
-from app.api.app import create_app
-from app.model import load_network
-from app.runtime import Runtime
-
-PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
-
-
-@pytest.fixture()
-def client():
-    rt = Runtime(load_network(PAPER), playing=False)
-    with TestClient(create_app(rt), base_url="http://127.0.0.1") as c:
-        yield c
-
 
 def test_explain_now_and_404_for_a_tick_not_recorded(client):
     client.post("/api/sim/step", json={"ticks": 12})
