@@ -93,7 +93,7 @@ class BehaviorSwitches:
         return lambda event: send(event.client, lambda: self.set_enabled(behavior_id, bool(box.value)))
 
 
-def _plain(text: str) -> str:
+def plain(text: str) -> str:
     """Text shown as is in markdown (ids such as cul_de_sac keep their underscores)."""
     return "".join("\\" + c if c in "\\`*_{}[]<>()#+-.!|" else c for c in text)
 
@@ -119,9 +119,9 @@ class EditControls:
         if key == self._shown:
             return
         self._shown = key
-        lines = [f"{'undo' if k == 0 else 'then'}: {_plain(text)}" for k, text in enumerate(snap.recent_changes)]
+        lines = [f"{'undo' if k == 0 else 'then'}: {plain(text)}" for k, text in enumerate(snap.recent_changes)]
         if snap.next_redo:
-            lines.insert(0, f"redo: {_plain(snap.next_redo)}")
+            lines.insert(0, f"redo: {plain(snap.next_redo)}")
         self._history.content = "  \n".join(lines) if lines else "*no edits yet*"
 
     def add_pursue_goal(self) -> None:

@@ -25,7 +25,7 @@ from .layout import SCALE, layout
 
 RADIUS = 0.45  # layout units: the circle of |output| = 1
 POSITIVE, NEGATIVE, OUTLINE = (30, 110, 220), (220, 60, 40), (170, 170, 170)
-GATED, WINNER = (120, 60, 160), (230, 170, 0)
+GATED, WINNER, CLAMPED = (120, 60, 160), (230, 170, 0), (0, 170, 170)
 LINK_POS, LINK_NEG, LINK_BACK = np.array([40, 150, 70]), np.array([200, 70, 60]), np.array([150, 90, 200])
 TAG_COLORS = [(230, 120, 0), (0, 160, 200), (200, 0, 120), (110, 170, 0), (120, 80, 220), (0, 120, 120)]
 
@@ -116,14 +116,18 @@ class NetworkView:
         self._winner = scene.add_batched_meshes_simple(
             "/network/winner", *_ring(0.85), batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.04],
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=WINNER, **common)
-        self._handles += [outline, pad, self._disc, self._ring, self._winner]
+        # A clamped unit (held at a value, an experiment setting) has a thick teal ring inside its outline.
+        self._clamped = scene.add_batched_meshes_simple(
+            "/network/clamped", *_ring(0.7), batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.05],
+            batched_scales=np.zeros(n, dtype=np.float32), batched_colors=CLAMPED, **common)
+        self._handles += [outline, pad, self._disc, self._ring, self._winner, self._clamped]
         click, drag = self.on_unit_click, self.on_unit_drag
         for h in (pad, outline):
             if click is not None:
                 h.on_click(lambda event: click(event.client, event.instance_index))
             if drag is not None:
                 h.on_drag(lambda event: drag(event.client, event.instance_index, event.phase, event.end_position))
-        self._meshes = (outline, pad, self._disc, self._ring, self._winner)
+        self._meshes = (outline, pad, self._disc, self._ring, self._winner, self._clamped)
         self._moves = {}
         index = net.unit_index()
         if net.links:
@@ -166,7 +170,7 @@ class NetworkView:
             for i, xy in moves.items():
                 if i < len(self.positions):
                     self.positions[i] = xy
-            for h, z in zip(self._meshes, (0.05, 0.03, 0.07, 0.07, 0.09), strict=True):
+            for h, z in zip(self._meshes, (0.05, 0.03, 0.07, 0.07, 0.09, 0.10), strict=True):
                 h.batched_positions = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
         o = np.asarray(snap.outputs)
         size = (SCALE * RADIUS * np.abs(o)).astype(np.float32)
@@ -177,6 +181,11 @@ class NetworkView:
             top = members[int(np.argmax(np.asarray(snap.activations)[members]))]
             win[top] = SCALE * RADIUS * 1.15
         self._winner.batched_scales = win
+        held = np.zeros(len(o), dtype=np.float32)
+        for uid in snap.clamps:
+            if uid in self._index:
+                held[self._index[uid]] = SCALE * RADIUS * 0.8
+        self._clamped.batched_scales = held
         pts, cols = [], []
         for uid, tags in snap.tags.items():
             at = self._index.get(uid)
@@ -196,6 +205,7 @@ class NetworkView:
         swatch = lambda c: f"<span style='color:rgb{c}'>&#9679;</span>"  # noqa: E731
         tags = " ".join(f"{swatch(TAG_COLORS[k % len(TAG_COLORS)])} {t}" for k, t in enumerate(self.tag_names))
         return (f"{swatch(POSITIVE)} output > 0 (filled) &nbsp; {swatch(NEGATIVE)} output < 0 (ring) &nbsp; "
-                f"{swatch(GATED)} gated &nbsp; {swatch(WINNER)} wta winner  \ntags in flight: {tags or 'none'}  \n"
+                f"{swatch(GATED)} gated &nbsp; {swatch(WINNER)} wta winner &nbsp; {swatch(CLAMPED)} clamped"
+                f"  \ntags in flight: {tags or 'none'}  \n"
                 f"links: {swatch(tuple(map(int, LINK_POS)))} positive {swatch(tuple(map(int, LINK_NEG)))} negative "
                 f"{swatch(tuple(map(int, LINK_BACK)))} back")

@@ -18,7 +18,9 @@ def status(snap: Snapshot) -> str:
             f"chosen turn {snap.chosen_deg:+.0f} deg, speed {snap.speed_command:.2f}  \n"
             f"collisions {m['collisions']}, VMTs {m['vmt_count']}, {m['end']}"
             + ("" if snap.drivable else "  \n*not drivable:* " + "; ".join(snap.problems))
-            + (f"  \n*{snap.faults} fault(s), the run paused:* {snap.last_fault}" if snap.faults else ""))
+            + (f"  \n*{snap.faults} fault(s), the run paused:* {snap.last_fault}" if snap.faults else "")
+            + (f"  \n**paused by breakpoint #{snap.paused_by['id']} ({snap.paused_by['kind']}):** "
+               f"{snap.paused_by['text']}" if snap.paused_by else ""))
 
 
 class StatusLine:

@@ -22,7 +22,9 @@ import viser
 from app.runtime import Runtime, Snapshot
 
 from .controls import BehaviorSwitches, EditControls, RunControls
+from .decision import DecisionView
 from .editor import Editors
+from .experiment import BreakpointControls, FaultControls, PauseNotice
 from .field import FieldView
 from .files import Files
 from .inspector import Inspector
@@ -56,7 +58,13 @@ class LiveView:
         self.field = FieldView(server)
         self.network = NetworkView(server, on_unit_click=self._unit_clicked, on_unit_drag=self._unit_dragged)
         self.network.add_legend()
-        self.inspector = Inspector()
+        # Explaining and experimenting, below the legend: the decision view, breakpoints, faults.
+        self.decision = DecisionView(server, gui)
+        self.breakpoints = BreakpointControls(gui, runtime)
+        self.fault_controls = FaultControls(gui, runtime)
+        self.pause_notice = PauseNotice(server)
+        self._paused_status: dict | None = None  # the paused_by the status line shows
+        self.inspector = Inspector(runtime)
         self.editors = Editors(runtime)
         server.scene.on_click()(self._canvas_click)
         self._frame = 0
@@ -137,10 +145,15 @@ class LiveView:
             self.edit_controls.draw(snap)
             self.run_controls.draw(snap)
             self.inspector.draw(snap)
+            self.breakpoints.draw(snap)
+            self.fault_controls.draw(snap)
+            self.pause_notice.draw(snap)
             self._frame += 1
+            self.decision.draw(snap, text=self._frame % SAMPLE_EVERY == 0)
             if self._frame % SAMPLE_EVERY == 0:
                 self.inspector.sample(snap)
-                if self.plot.sample(snap):
+                if self.plot.sample(snap) or snap.paused_by != self._paused_status:
+                    self._paused_status = snap.paused_by
                     self.status.draw(snap)
 
     def _run(self) -> None:

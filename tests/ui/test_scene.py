@@ -33,6 +33,17 @@ SHARED_PANEL = [
     ("UploadButton", "Add behavior from JSON"), ("Markdown", None), ("Folder", "Plot: chosen turn and speed"),
     ("Uplot", None), ("Markdown", None),
 ]
+LEGEND = len(SHARED_PANEL) - 1
+SHARED_PANEL += [  # explaining and experimenting
+    ("Folder", "Decision"), ("Checkbox", "Show the decision fan"), ("Markdown", None), ("Folder", "Breakpoints"),
+    ("Button", "Break when the turn changes"), ("Button", "Break on a collision"), ("Slider", "Stood still for (s)"),
+    ("Button", "Break when stopped"), ("Dropdown", "Behavior"), ("Button", "Break when its votes flip the winner"),
+    ("Button", "Remove all breakpoints"), ("Markdown", None), ("Folder", "Faults"),
+    ("Text", "Dead rays, blocked at 0 m"), ("Text", "Dead rays, clear"), ("Text", "Stuck rays"),
+    ("Slider", "Range noise (m)"), ("Slider", "VMT dropout"), ("Slider", "VMT delay (ticks)"),
+    ("Slider", "Turn rate scale"), ("Slider", "Turn bias (deg/s)"), ("Slider", "Speed scale"),
+    ("Button", "Apply faults"), ("Button", "Clear faults"),
+]
 PER_BROWSER_FOLDERS = ["Selected unit", "Add unit", "Edit selected unit", "Add group", "Add link"]
 
 
@@ -80,7 +91,7 @@ def test_the_panel_shows_what_users_know_with_the_runtimes_choices(live):
                     and isinstance(m.get("props"), dict) and "order" in m["props"]), key=lambda m: m["props"]["order"])
     elements = [(m["type"][3:-len("Message")], m["props"].get("label")) for m in added]
     assert elements[:len(SHARED_PANEL)] == SHARED_PANEL
-    behaviors = [label for kind, label in elements if kind == "Checkbox"]
+    behaviors = [label for kind, label in elements if kind == "Checkbox" and label != "Show the decision fan"]
     assert behaviors == [f"{b.label or b.id} (level {b.level})" for b in view.runtime.snapshot().network.behaviors]
     assert [label for kind, label in elements[len(SHARED_PANEL):] if kind == "Folder"] == PER_BROWSER_FOLDERS
     choices = view.runtime.choices()
@@ -90,7 +101,7 @@ def test_the_panel_shows_what_users_know_with_the_runtimes_choices(live):
     slider = next(m["props"] for m in added if m["type"] == "GuiSliderMessage")
     assert (slider["min"], slider["max"]) == choices.speed_factor_range
     # The legend, last of the shared panel, follows the network: it names the paper network's tags.
-    legend = added[len(SHARED_PANEL) - 1]["props"]["_markdown"]
+    legend = added[LEGEND]["props"]["_markdown"]
     assert "wta winner" in legend and all(tag in legend for tag in view.network.tag_names)
 
 
