@@ -83,11 +83,17 @@ class Engine:
         self._tag_bit = np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))
         self.steps = 0
         self.clipped_inputs = 0  # input values outside [-1, 1] that were clipped
-        # What each unit's last update used (for explaining a held value): the step of that update
-        # (-1: none since this engine began) and, per link in file order, the source output it read.
-        self._updated_at = np.full(n, -1, dtype=np.int64)
-        self._used = np.zeros(c.link_source.size)
-        self._quiet_links = c.compute_ungated.take(c.link_target).nonzero()[0]
+        # What each unit's last update read (for explaining a held value). Ungated compute units update every
+        # step, so the outputs before the last step are theirs; gated units keep the step of their last update
+        # and, per link into them, the source output it read.
+        self._prev_O = np.zeros(n)
+        gated = np.zeros(n, dtype=bool)
+        gated[c.gated_units] = True
+        self._gated_links = gated.take(c.link_target).nonzero()[0]  # file-order links into gated units
+        self._gated_link_source = c.link_source.take(self._gated_links)
+        self._gated_link_target = c.link_target.take(self._gated_links)
+        self._gated_at = np.full(c.gated_units.size, -1, dtype=np.int64)
+        self._used = np.zeros(self._gated_links.size)
         self._arrived = np.zeros((c.n_words, n), dtype=np.uint64)  # tags received since clear_arrivals()
         # Clamped units: held at a value every step. ``_stream``: a clamped input's last value from its stream.
         self._clamp_idx, self._clamp_val = np.zeros(0, dtype=np.intp), np.zeros(0)
@@ -200,14 +206,14 @@ class Engine:
     def _note_updates(self, keep: np.ndarray) -> None:
         """Before the value pass: the units that update in this step, and the outputs their links read."""
         c = self.compiled
-        if keep is c.quiet_keep:  # no tag in flight: the ungated compute units, whose links are known
-            upd, links = c.compute_ungated, self._quiet_links
-        else:
-            upd = np.ones(c.n_units, dtype=bool)
-            upd[keep] = False
-            links = upd.take(c.link_target).nonzero()[0]
-        self._updated_at[upd] = self.steps + 1
-        self._used[links] = self._O.take(c.link_source.take(links))
+        np.copyto(self._prev_O, self._O)
+        if keep is c.quiet_keep or not c.gated_units.size:  # no gated unit updates
+            return
+        upd = np.ones(c.n_units, dtype=bool)
+        upd[keep] = False
+        self._gated_at[upd.take(c.gated_units)] = self.steps + 1
+        links = upd.take(self._gated_link_target).nonzero()[0]
+        self._used[links] = self._O.take(self._gated_link_source.take(links))
 
     def _tag_pass(self) -> np.ndarray:
         """Move tags one link; return the units that keep their state in this step."""
@@ -363,14 +369,21 @@ class Engine:
     def updated_at(self) -> np.ndarray:
         """Per unit, the step (``steps`` after it) at which it last updated; -1 for inputs and for units
         that have not updated since this engine began (a copy)."""
-        return self._updated_at.copy()
+        c = self.compiled
+        out = np.full(c.n_units, -1, dtype=np.int64)
+        if self.steps:
+            out[c.compute_ungated] = self.steps
+        out[c.gated_units] = self._gated_at
+        return out
 
     def last_contributions(self) -> np.ndarray:
         """Per link in file order, ``O_i * W_ij`` as the target's last update read it (0 before one; 0 from a
         unit of a disabled behavior). For a ``sum`` unit they add up to its activation before clipping."""
         c = self.compiled
         w = np.where(c.disabled.take(c.link_source), 0.0, c.link_weight) if c.disabled_units.size else c.link_weight
-        return self._used * w
+        used = self._prev_O.take(c.link_source) if self.steps else np.zeros(c.link_source.size)
+        used[self._gated_links] = self._used
+        return used * w
 
     def arrived_tags(self, i: int) -> frozenset[str]:
         """The tags that reached unit ``i`` along a forward link since ``clear_arrivals`` (whether or not the
