@@ -57,12 +57,14 @@ class NetworkController:
     """Drives the vehicle with a behavior network. Observes the env's VMT, movement and gradient field;
     acts through CHOSEN TURN and SPEED."""
 
-    def __init__(self, network: Network, settings: EpisodeSettings | None = None, strict: bool = True):
+    def __init__(self, network: Network, settings: EpisodeSettings | None = None, strict: bool = True,
+                 engine_backend: str | None = None):
         """``strict``: refuse a network the vehicle cannot drive (``NetworkMismatch``). Otherwise (the live
         server, where a network is built while it runs) such a network still steps with the inputs it
-        has, and the vehicle stands still until it can be driven."""
+        has, and the vehicle stands still until it can be driven. ``engine_backend``: of the engines it
+        makes (``Engine``'s ``backend``; None: $FINEGRAIN_ENGINE, else auto)."""
         settings = settings if settings is not None else EpisodeSettings()
-        self.settings, self.strict = settings, strict
+        self.settings, self.strict, self.engine_backend = settings, strict, engine_backend
         # Called in ``act`` with (engine, 0) once the inputs are set, then after every network step with (engine,
         # its number from 1); None: settle at once.
         self.step_hook: Callable[[Engine, int], None] | None = None
@@ -90,7 +92,7 @@ class NetworkController:
         self._gradient = _group_index(network, c, "gradient_field")
         self._movement = np.array([ids["movement"]], dtype=np.intp) if "movement" in ids else None
         self._speed = ids.get("speed")
-        self.engine = engine if engine is not None else Engine(c)
+        self.engine = engine if engine is not None else Engine(c, backend=self.engine_backend)
 
     @property
     def drivable(self) -> bool:
@@ -103,7 +105,7 @@ class NetworkController:
 
     def reset(self) -> None:
         """A new episode: a fresh engine, no held turn."""
-        self.engine = Engine(self.compiled)
+        self.engine = Engine(self.compiled, backend=self.engine_backend)
         self._target: float | None = None  # held heading to turn to (rad, in the observation's frame)
         self.chosen_deg = 0.0
         self.speed_out = 0.0

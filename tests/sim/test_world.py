@@ -12,8 +12,8 @@ import pytest
 
 from app.resources import networks_dir
 from app.sim.env import VehicleEnv
-from app.sim.scenarios import make_terrain
 from app.sim.episode import EpisodeSettings
+from app.sim.scenarios import make_terrain
 from app.sim.terrain import Rock, Terrain, Wall
 from app.sim.world import World
 

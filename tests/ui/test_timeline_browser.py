@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.test_ui_browser import ARGS, ARTIFACTS, CHROMIUM, _screen, _serve, _until
+from .test_browser import ARGS, ARTIFACTS, CHROMIUM, _screen, _serve, _until
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")]
