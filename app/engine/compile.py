@@ -8,10 +8,11 @@ once here, so that a step is a fixed, short sequence of array operations.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
-from app.model import Network
+from app.model import Network, Tanh
 from app.model.constants import ARBITRATIONS
 
 from .segments import SegmentReduce, plan_segments
@@ -27,7 +28,7 @@ class OutputOp:
 
     fn: str
     units: np.ndarray
-    params: dict[str, np.ndarray]
+    params: dict[str, np.ndarray | bool]  # piecewise's "safe" is a flag
 
 
 @dataclass(frozen=True)
@@ -79,7 +80,7 @@ def _priority(net: Network, disabled: np.ndarray) -> PriorityArbitration:
     index = net.unit_index()
     fusion = [index[u.id] for u in net.group_units(gid)]
     col_of = {u: k for k, u in enumerate(fusion)}
-    group_behavior = {g.id: g.behavior for g in net.groups}
+    group_behavior: dict[str | None, str | None] = {g.id: g.behavior for g in net.groups}  # by a unit's group
     by_id = {b.id: b for b in net.behaviors}
     links = [(index[link.source], col_of[index[link.target]], link.weight) for link in net.links
              if index[link.target] in col_of]
@@ -240,6 +241,7 @@ def search_nodes(net: Network) -> np.ndarray:
     first: dict[str, int] = {}
     for i, u in enumerate(net.units):
         if u.activation == "wta" and not u.is_input:
+            assert u.group is not None  # validated: a wta unit belongs to a group
             node[i] = first.setdefault(u.group, i)
     return node
 
@@ -294,7 +296,8 @@ def _output_ops(net: Network) -> tuple[OutputOp, ...]:
             ops.append(OutputOp(fn, np.array(idx, dtype=np.intp),
                                 {k: np.array([getattr(o, k) for o in outs], float) for k in ("theta", "high", "low")}))
         elif fn == "tanh":
-            ops.append(OutputOp(fn, np.array(idx, dtype=np.intp), {"gain": np.array([o.gain for o in outs], float)}))
+            ops.append(OutputOp(fn, np.array(idx, dtype=np.intp),
+                                {"gain": np.array([cast(Tanh, o).gain for o in outs], float)}))
         else:
             ops.extend(_piecewise_ops(idx, outs))
     return tuple(ops)
@@ -315,12 +318,14 @@ def _piecewise_ops(idx: list[int], outs: list) -> list[OutputOp]:
     xs = np.ascontiguousarray(np.array([[p[0] for p in pts] for pts in pad], float).T)
     ys = np.ascontiguousarray(np.array([[p[1] for p in pts] for pts in pad], float).T)
     last = np.array([len(o.points) - 2 for o in outs], dtype=np.intp)
-    params = {"xs": xs, "ys": ys, "last": last, "flat": np.arange(len(outs), dtype=np.intp), "safe": safe}
+    params: dict[str, np.ndarray | bool] = {"xs": xs, "ys": ys, "last": last,
+                                            "flat": np.arange(len(outs), dtype=np.intp), "safe": safe}
     return [OutputOp("piecewise", np.array(idx, dtype=np.intp), params)]
 
 
 def _wta_groups(net: Network) -> WtaGroups | None:
-    members = [(u.group, i) for i, u in enumerate(net.units) if not u.is_input and u.activation == "wta"]
+    # cast: validated, a wta unit belongs to a group
+    members = [(cast(str, u.group), i) for i, u in enumerate(net.units) if not u.is_input and u.activation == "wta"]
     if not members:
         return None
     group_order = {g: k for k, g in enumerate(dict.fromkeys(g for g, _ in members))}
@@ -354,7 +359,7 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
     is_input = np.array([u.is_input for u in net.units], dtype=bool)
 
     disabled_behaviors = {b.id for b in net.behaviors if not b.enabled}
-    group_behavior = {g.id: g.behavior for g in net.groups}
+    group_behavior: dict[str | None, str | None] = {g.id: g.behavior for g in net.groups}  # by a unit's group
     disabled = np.array([group_behavior.get(u.group) in disabled_behaviors for u in net.units], dtype=bool)
 
     tag_names = tuple(sorted(net.input_tags()))

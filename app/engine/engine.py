@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -23,7 +23,7 @@ _ZERO = np.uint64(0)
 # Hot-path calls go to ufuncs and array methods directly: numpy's Python wrappers
 # (np.clip, np.flatnonzero, np.repeat, ...) cost a few microseconds each, which is most
 # of a step at a few hundred units.
-_clip = np._core.umath.clip
+_clip = np._core.umath.clip  # type: ignore[attr-defined]  # numpy's stubs omit np._core
 # Below this share of forward links carrying tags, tags are pushed from their emitters only.
 _SPARSE_TAG_SHARE = 0.25
 # Up to this many distinct tags in flight, the sparse push ORs one tag at a time (faster than ufunc.at).
@@ -187,7 +187,7 @@ class Engine:
         if self._kernel is not None:
             return self._run_kernel(limit, until_quiet=True)
         k = 0
-        while k < limit and self._emitting.size:
+        while k < limit and self._emitters().size:
             self._step()
             k += 1
         return k
@@ -196,6 +196,7 @@ class Engine:
         """Up to ``steps`` steps in one kernel call (``until_quiet``: stop when no unit emits)."""
         if steps <= 0 or (until_quiet and not self._live):
             return 0
+        assert self._kernel is not None
         k, self._live = self._kernel.run(steps, until_quiet, self._live, self._A, self._O, self._T,
                                          self._spare_A, self._spare_O, self._spare_T, self._todo)
         if k % 2:  # the state ended in the spares
@@ -208,7 +209,8 @@ class Engine:
 
     def _emitters(self) -> np.ndarray:
         if self._emitting is None:
-            self._emitting = (self._T[0] != 0 if self.compiled.n_words == 1 else self._T.any(axis=0)).nonzero()[0]
+            # numpy's stubs type any(axis=0) as possibly a scalar
+            self._emitting = (self._T[0] != 0 if self.compiled.n_words == 1 else self._T.any(axis=0)).nonzero()[0]  # type: ignore[misc]
         return self._emitting
 
     def _step(self) -> None:
@@ -255,6 +257,7 @@ class Engine:
         """Move tags one link; return the units that keep their state in this step."""
         c = self.compiled
         received = self._received_tags()
+        assert self._emitting is not None  # the numpy engine always holds its emitters
         if received is None:
             if self._emitting.size:
                 self._T.fill(0)
@@ -272,11 +275,13 @@ class Engine:
         keep = (~update).nonzero()[0]
         received[:, keep] = _ZERO  # a unit that does not update emits nothing: the tag stops there
         self._T = received
-        self._emitting = (received[0] != 0 if c.n_words == 1 else received.any(axis=0)).nonzero()[0]
+        # numpy's stubs type any(axis=0) as possibly a scalar
+        self._emitting = (received[0] != 0 if c.n_words == 1 else received.any(axis=0)).nonzero()[0]  # type: ignore[misc]
         return keep
 
     def _winner_take_all(self, new_A: np.ndarray) -> None:
         g = self.compiled.wta
+        assert g is not None
         score = new_A[g.units]
         best = np.maximum.reduceat(score, g.starts)
         # Ties go to the lowest group index: the first position holding the group's best.
@@ -287,6 +292,7 @@ class Engine:
     def _priority(self, new_A: np.ndarray) -> None:
         """Replace the fusion group's sums by the command of the highest-ranked active behavior."""
         p = self.compiled.priority
+        assert p is not None
         prefs, _, winner = _priority_command(p, self._O)
         new_A[p.fusion_units] = 0.0
         if winner is not None:
@@ -307,13 +313,14 @@ class Engine:
     def _join_wta_groups(self, update: np.ndarray, received: np.ndarray) -> None:
         """A group's wta units update together and pass on the union of what they received."""
         g = self.compiled.wta
+        assert g is not None
         update[g.units] = np.logical_or.reduceat(update[g.units], g.starts)[g.segment]
         for row in received:
             row[g.units] = np.bitwise_or.reduceat(row[g.units], g.starts)[g.segment]
 
     def _received_tags(self) -> np.ndarray | None:
         """``In_j`` for every unit as (words, n) bitsets, or None when no tag is in flight."""
-        src = self._emitting
+        src = self._emitters()
         if src.size == 0:
             return None
         c = self.compiled
@@ -474,4 +481,5 @@ def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, 
     return (1.0 - t) * y0 + t * y1
 
 
-_OUTPUT = {"threshold": _threshold, "tanh": _tanh, "piecewise": _piecewise, "interp": _interp}
+_OUTPUT: dict[str, Callable[..., np.ndarray]] = {"threshold": _threshold, "tanh": _tanh, "piecewise": _piecewise,
+                                                  "interp": _interp}

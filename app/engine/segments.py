@@ -74,6 +74,7 @@ class SegmentReduce:
 
     def reduce_gathered(self, x: np.ndarray, out: np.ndarray) -> None:
         """The reduceat layout on values already gathered for the whole shared array."""
+        assert self.starts is not None  # called only when every plan has the reduceat layout
         out[self.targets] = self.ufunc.reduceat(x[self.lo : self.hi], self.starts)
 
 
