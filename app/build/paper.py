@@ -23,7 +23,7 @@ from typing import Any
 
 from app.model import Network, merge_fragment_data, validate_network
 
-from .builder import NetworkBuilder
+from .builder import NetworkBuilder, Side
 
 LENGTH, OBSTACLE, MOVEMENT, GRADIENT = "length", "obstacle", "movement", "gradient"
 LEVEL1_BEHAVIORS = ("trajectory_selection", "trajectory_speed", "adjust_speed")
@@ -123,7 +123,8 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     b.one_to_all(movement, safe_traj, w.movement)
     # Figure 10: a neighbor more hazardous than this heading activates UNSAFE ... NEIGHBOR
     # (relu of this heading's SAFE TRAJECTORY minus the neighbor's); edge headings have none.
-    for side, group in (("left", left), ("right", right)):
+    sides: tuple[tuple[Side, list[str]], ...] = (("left", left), ("right", right))
+    for side, group in sides:
         off = 1 if side == "left" else -1
         for i in range(k):
             if 0 <= i + off < k:

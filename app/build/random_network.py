@@ -82,7 +82,7 @@ def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: i
     # reads mostly from the layer below, near its own place in it, so tags die out in about
     # `depth` steps after an input is set.
     group_of = np.repeat(np.arange(n_groups), group_size)
-    is_input = np.isin(group_of, sorted(input_groups))
+    input_unit = np.isin(group_of, sorted(input_groups))
     compute_groups = [g for g in range(n_groups) if g not in input_groups]
     layer_of_group = np.zeros(n_groups, dtype=np.int64)
     layer_of_group[compute_groups] = 1 + np.arange(len(compute_groups)) * depth // max(1, len(compute_groups))
@@ -92,7 +92,7 @@ def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: i
     for m in members:
         place[m] = np.arange(m.size) / max(1, m.size)
     is_wta = np.array([u.get("activation") == "wta" for u in units])
-    compute = np.flatnonzero(~is_input)
+    compute = np.flatnonzero(~input_unit)
     pairs = np.zeros(0, dtype=np.int64)
     for _ in range(8):  # draw until there are enough distinct (source, target) pairs
         tgt = compute[rng.integers(0, compute.size, size=n_links)]
