@@ -23,11 +23,12 @@ PAPER = default_network()
 def run(seeds: list[int], network: Path = PAPER) -> dict[str, Any]:
     env, controller = network_episode(load_network(network), EpisodeSettings())
     world_time = {"vmt": 0.0, "drive": 0.0}
-    rows = []
+    rows: list[dict[str, Any]] = []
     for seed in seeds:
         obs, info = env.reset(seed=seed)
         controller.reset()
         w = env.world
+        assert w is not None  # set by reset
         vmt, drive = w.vmt, w.drive
 
         def timed(fn, key):
@@ -40,7 +41,7 @@ def run(seeds: list[int], network: Path = PAPER) -> dict[str, Any]:
             return inner
 
         # Wrap this episode's world (not the class) to time sensing and physics apart from the network.
-        w.vmt, w.drive = timed(vmt, "vmt"), timed(drive, "drive")
+        w.vmt, w.drive = timed(vmt, "vmt"), timed(drive, "drive")  # type: ignore[method-assign]  # on purpose
         t0 = time.perf_counter()
         done = False
         while not done:

@@ -79,7 +79,7 @@ class NetworkController:
         c = compiled
         ids = c.index
         self.network, self.compiled, self.problems = network, c, problems
-        self.headings_deg = tuple(float(h) for h in network.meta["headings_deg"]) if not problems else ()
+        self.headings_deg = tuple(float(h) for h in (network.meta or {})["headings_deg"]) if not problems else ()
         self._length = _group_index(network, c, "length")
         self._obstacle = _group_index(network, c, "obstacle")
         self._chosen = _group_index(network, c, "chosen_turn")

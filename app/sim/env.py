@@ -108,16 +108,19 @@ class VehicleEnv(gymnasium.Env):
     @property
     def pose(self) -> tuple[float, float, float]:
         """x (m), y (m), heading (rad, not wrapped)."""
+        assert self.world is not None, "VehicleEnv: reset() first"
         return self.world.pose
 
     @property
     def velocity(self) -> tuple[float, float]:
+        assert self.world is not None, "VehicleEnv: reset() first"
         v = self.world.body.velocity
         return float(v.x), float(v.y)
 
     @property
     def speed(self) -> float:
         """Forward speed, m/s."""
+        assert self.world is not None, "VehicleEnv: reset() first"
         return self.world.speed
 
     @property
@@ -169,7 +172,7 @@ class VehicleEnv(gymnasium.Env):
         pos = self.world.pose[:2]
         self._goal_dist = self._best_goal = math.dist(pos, self._terrain.goal)
         self._best_at = 0.0
-        self._last_vmt = None
+        self._last_vmt: VmtReading | None = None
         k = len(self._headings)
         self._length, self._blocked = np.zeros(k), np.zeros(k, dtype=np.int8)
         self._sense()
@@ -213,8 +216,10 @@ class VehicleEnv(gymnasium.Env):
     def observation(self) -> dict[str, Any]:
         """What the vehicle senses now (what ``reset`` or the last ``step`` returned), as new arrays."""
         s = self.settings
+        assert self.world is not None
         x, y, a = self.world.pose
         if self._pursuing and self._headings:
+            assert self._field is not None  # pursuing: the field is planned
             g = (self._field.desirability((x, y), a, self._headings) if s.gradient == "per_heading"
                  else self._field.agreement((x, y), a, self._headings))
         else:
@@ -273,6 +278,7 @@ class VehicleEnv(gymnasium.Env):
 
     def _take_vmt(self, count: bool = True) -> None:
         s = self.settings
+        assert self.world is not None
         r = self.world.vmt(self._headings, s.sensor_range)
         dist = r.distance
         if s.vmt_noise:
@@ -287,6 +293,7 @@ class VehicleEnv(gymnasium.Env):
     def _check_end(self) -> tuple[bool, bool]:
         """(terminated, truncated), with the end recorded in the metrics."""
         s, m = self.settings, self._metrics
+        assert self.world is not None
         pos = self.world.pose[:2]
         if self._pursuing and math.dist(pos, self._terrain.goal) <= s.goal_radius:
             m.reached_goal, m.end = True, "goal"

@@ -72,8 +72,9 @@ def run_episode(env, policy: Policy, seed: int | None = None, options: dict[str,
     """Reset ``env`` with ``seed``, let ``policy`` act until the episode is terminated or truncated, and
     return its metrics (``Metrics.as_dict`` with what the policy adds). ``on_step`` is called after each step."""
     obs, info = env.reset(seed=seed, options=options)
-    if callable(getattr(policy, "reset", None)):
-        policy.reset()
+    reset = getattr(policy, "reset", None)  # optional, so not in the Protocol
+    if callable(reset):
+        reset()
     while True:
         obs, _reward, terminated, truncated, info = env.step(policy.act(obs))
         if on_step is not None:
@@ -81,6 +82,7 @@ def run_episode(env, policy: Policy, seed: int | None = None, options: dict[str,
         if terminated or truncated:
             break
     metrics = dict(info["metrics"])
-    if callable(getattr(policy, "episode_metrics", None)):
-        metrics.update(policy.episode_metrics())
+    episode_metrics = getattr(policy, "episode_metrics", None)
+    if callable(episode_metrics):
+        metrics.update(episode_metrics())
     return metrics

@@ -132,8 +132,8 @@ class GradientField:
         r = self.grid.resolution
         step = max(1, round(spacing / r))
         ny, nx = self.cost_field.shape
-        i, j = np.meshgrid(np.arange(step // 2, ny, step), np.arange(step // 2, nx, step), indexing="ij")
-        i, j = i.ravel(), j.ravel()
+        rows, cols = np.meshgrid(np.arange(step // 2, ny, step), np.arange(step // 2, nx, step), indexing="ij")
+        i, j = rows.ravel(), cols.ravel()
         ok = np.isfinite(self.cost_field[i, j])
         i, j = i[ok], j[ok]
         return np.c_[(j + 0.5) * r, (i + 0.5) * r, self._dx[i, j], self._dy[i, j]]

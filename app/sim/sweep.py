@@ -197,9 +197,10 @@ def _parse_optional_float(text: str) -> float | None:
 
 
 # How each metric column reads back from the CSV (a column not listed stays text; a failed episode: None).
-_READ = {"reached_goal": _parse_bool, "collisions": int, "time_s": float, "path_length_m": float,
-         "min_clearance_m": _parse_optional_float, "mean_speed_mps": float, "vmt_count": int,
-         "clipped_inputs": int, "end": str, "seed": int}
+_READ: dict[str, Callable[[str], Any]] = {
+    "reached_goal": _parse_bool, "collisions": int, "time_s": float, "path_length_m": float,
+    "min_clearance_m": _parse_optional_float, "mean_speed_mps": float, "vmt_count": int,
+    "clipped_inputs": int, "end": str, "seed": int}
 
 
 class ResultsError(ValueError):

@@ -77,6 +77,10 @@ def _polygon(rng: np.random.Generator, center: np.ndarray, radius: float) -> tup
                  for a, r in zip(angles, radii, strict=True))
 
 
+def _point(p: np.ndarray) -> tuple[float, float]:
+    return float(p[0]), float(p[1])
+
+
 def _ends(rng: np.random.Generator,
           size: tuple[float, float]) -> tuple[tuple[float, float, float], tuple[float, float]]:
     w, h = size
@@ -111,7 +115,7 @@ def _draw(rng: np.random.Generator, d: Difficulty, size: tuple[float, float]) ->
             off = 0.5 * length * np.array([math.cos(ang), math.sin(ang)])
             a, b = c - off, c + off
             if _segment_clear_of_ends(a, b, start, goal):
-                walls.append(Wall(tuple(map(float, a)), tuple(map(float, b)), 1.0, known=k < d.walls))
+                walls.append(Wall(_point(a), _point(b), 1.0, known=k < d.walls))
                 break
     for _ in range(d.dead_ends):
         # A cul-de-sac: a U of three walls opening toward the start (known only in part).
@@ -124,9 +128,9 @@ def _draw(rng: np.random.Generator, d: Difficulty, size: tuple[float, float]) ->
             v = np.array([-u[1], u[0]])
             depth, half = 10.0, 6.0
             back_a, back_b = c - half * v, c + half * v
-            walls.append(Wall(tuple(map(float, back_a)), tuple(map(float, back_b)), 1.0, known=True))
-            walls.append(Wall(tuple(map(float, back_a)), tuple(map(float, back_a + depth * u)), 1.0, known=False))
-            walls.append(Wall(tuple(map(float, back_b)), tuple(map(float, back_b + depth * u)), 1.0, known=False))
+            walls.append(Wall(_point(back_a), _point(back_b), 1.0, known=True))
+            walls.append(Wall(_point(back_a), _point(back_a + depth * u), 1.0, known=False))
+            walls.append(Wall(_point(back_b), _point(back_b + depth * u), 1.0, known=False))
             break
     rocks: list[Rock] = []
     while len(rocks) < d.rocks:
