@@ -73,7 +73,7 @@ class Access:
 def _own_names() -> set[str]:
     names = {socket.gethostname()}
     try:
-        names |= {info[4][0] for info in socket.getaddrinfo(socket.gethostname(), None)}
+        names |= {str(info[4][0]) for info in socket.getaddrinfo(socket.gethostname(), None)}
     except OSError:
         pass
     return names

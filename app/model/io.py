@@ -119,7 +119,9 @@ def _locate(text: str, stop: int | None = None, container: bool = False) -> tupl
         return out
 
     while True:
-        i = _SPACE.match(text, i).end()
+        space = _SPACE.match(text, i)
+        assert space is not None  # the pattern matches the empty string
+        i = space.end()
         if i >= n:
             return n, path(), None
         ch, top = text[i], (stack[-1] if stack else None)
@@ -142,7 +144,7 @@ def _locate(text: str, stop: int | None = None, container: bool = False) -> tupl
             i += 1
         elif ch == '"':
             try:
-                value, end = json.decoder.scanstring(text, i + 1)
+                value, end = json.decoder.scanstring(text, i + 1)  # type: ignore[attr-defined]  # typeshed omits it
             except ValueError:
                 return i, path(), None
             if top is not None and len(top) == 3 and top[2]:

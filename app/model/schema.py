@@ -122,7 +122,8 @@ OutputFunction = Annotated[
     Union[Identity, Linear, Threshold, Tanh, Relu, Piecewise], Field(discriminator="fn")
 ]
 OUTPUT_FUNCTIONS = ("identity", "linear", "threshold", "tanh", "relu", "piecewise")
-ACTIVATIONS = ("sum", "product", "max", "min", "wta")
+Activation = Literal["sum", "product", "max", "min", "wta"]
+ACTIVATIONS: tuple[Activation, ...] = ("sum", "product", "max", "min", "wta")
 
 
 # --- the network's objects ----------------------------------------------------------
@@ -153,7 +154,7 @@ class Unit(_Strict):
     id: UnitId
     kind: Literal["input", "compute"] = "compute"
     group: Text | None = None
-    activation: Literal["sum", "product", "max", "min", "wta"] | None = None
+    activation: Activation | None = None
     output: OutputFunction | None = None
     update_on: Annotated[list[Text], Field(min_length=1, max_length=MAX_UPDATE_ON)] | None = None
     tag: Text | None = None

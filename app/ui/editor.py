@@ -83,7 +83,8 @@ class ClientEditor:
         """Clicks on units select one for editing and fill the link's source, then its target."""
         self.selected_id = unit_id
         self.selected.content = f"**{unit_id}**"
-        (self.source if self._next_end == "source" else self.target).value = unit_id
+        # viser defines a method between value's getter and setter, so mypy sees the property as read-only
+        (self.source if self._next_end == "source" else self.target).value = unit_id  # type: ignore[misc]
         self._next_end = "target" if self._next_end == "source" else "source"
 
     def add_unit(self) -> None:
