@@ -13,7 +13,7 @@ import os
 import re
 import sys
 from pathlib import Path
-from typing import Sequence
+from typing import NoReturn, Sequence
 
 from app.model import (
     Fragment,
@@ -451,7 +451,7 @@ def _parse_size(text: str) -> tuple[int, int]:
 
 
 class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # one line and exit 2, as argparse does, without usage noise
+    def error(self, message: str) -> NoReturn:  # one line and exit 2, as argparse does, without usage noise
         self.exit(2, f"error: {self.prog}: {message}\n")
 
 

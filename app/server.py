@@ -86,7 +86,7 @@ def serve(network: Network, autosave_every: int = 5, **kw) -> None:
     if live.access.token:
         print("  off loopback: mutating API calls and the UI need this token "
               "(?token=... or Authorization: Bearer ...)", flush=True)
-    if live.autosaver is not None:
+    if live.autosaver is not None and live.runtime.store is not None:  # an autosaver has a store
         print(f"  autosave: every {autosave_every} changes to {live.runtime.store.resolve(live.autosaver.name)}",
               flush=True)
     sys.stdout.flush()

@@ -10,6 +10,7 @@ import msgspec
 import viser
 import websockets
 import zstandard
+from websockets.typing import Origin, Subprotocol
 
 from app.ui.layout import FIELD_M, top_view
 
@@ -32,9 +33,10 @@ def free_port() -> int:
 async def viser_browser(port: int, origin: str | None = None, cookie: str | None = None, camera: bool = True):
     """A websocket to the viser page at ``port`` with viser's subprotocol (and, with ``camera``, its first
     camera message sent), as the page's own script opens it."""
-    async with websockets.connect(f"ws://127.0.0.1:{port}", origin=origin, max_size=None,
+    async with websockets.connect(f"ws://127.0.0.1:{port}", origin=None if origin is None else Origin(origin),
+                                  max_size=None,
                                   additional_headers={"Cookie": cookie} if cookie else {},
-                                  subprotocols=[f"viser-v{viser.__version__}"]) as ws:
+                                  subprotocols=[Subprotocol(f"viser-v{viser.__version__}")]) as ws:
         if camera:
             await ws.send(CAMERA)
         yield ws

@@ -64,7 +64,8 @@ def _measure(engine: Engine, groups: list[np.ndarray], load: str, steps: int, rn
     """Median seconds of one step and of the CSR product timed right after it (so both see
     the same machine), and the mean share of units emitting a tag after a step."""
     csr = _csr_matvec(engine.compiled)
-    step_times, csr_times, emitting = [], [], []
+    csr_times: list[int] = []  # filled by _time_csr
+    step_times, emitting = [], []
     all_inputs = np.concatenate(groups)
     for k in range(steps):
         if load == "worst":
@@ -162,7 +163,8 @@ def run_file(path: str, seed: int = 0, ticks: int | None = None, backends=BACKEN
     rows = []
     for engine, first_step_s in _engines(compiled, backends):
         rng = np.random.default_rng(seed)
-        step, settle, csr_times, settle_steps = [], [], [], []
+        csr_times: list[int] = []  # filled by _time_csr
+        step, settle, settle_steps = [], [], []
         for _ in range(ticks):
             engine.set_input_array(inputs, rng.uniform(-1, 1, inputs.size))
             t0 = time.perf_counter_ns()

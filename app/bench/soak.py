@@ -51,7 +51,7 @@ def rss_mb() -> float:
 
 
 class _Tally:
-    def __init__(self):
+    def __init__(self) -> None:
         self.lock = threading.Lock()
         self.by_kind: Counter = Counter()
         self.statuses: Counter = Counter()
@@ -188,7 +188,7 @@ def run(seconds: float = 120.0, http_clients: int = 3, seed: int = 0, max_body: 
     time.sleep(2.0)  # the UI drew its first frames
     start = {"rss_mb": rss_mb(), "threads": threading.active_count(),
              "scene_nodes": len(live.viser.scene._handle_from_node_name), "ticks": runtime.ticks_run}
-    tally, ui = _Tally(), Counter()
+    tally, ui = _Tally(), Counter[str]()
     stop = threading.Event()
     stalls = {"max_snapshot_age_s": 0.0}
     rss_timeline: list[tuple[float, float]] = []

@@ -20,6 +20,8 @@ class Autosaver:
     def __init__(self, runtime: Runtime, name: str, every: int = 5, poll_s: float = 0.5):
         if every < 1:
             raise ValueError(f"autosave every: expected at least 1 change, got {every}")
+        if runtime.store is None:
+            raise ValueError("autosave: the runtime has no networks folder (saving is off)")
         runtime.store.resolve(name)  # a bad name fails now, at start-up
         self.runtime, self.name, self.every, self.poll_s = runtime, name, every, poll_s
         self.saved_revision = runtime.snapshot().revision

@@ -12,7 +12,7 @@ for the undo history.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Annotated, Any, Literal, Union
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter
 
@@ -41,6 +41,9 @@ class Body(BaseModel):
 
 class BaseEdit(Body):
     """One change of the network, as data; each subclass has an ``op`` literal, its tag in the union."""
+
+    if TYPE_CHECKING:  # declared for mypy only: a pydantic field here would precede each subclass's fields
+        op: str
 
     @property
     def op_name(self) -> str:

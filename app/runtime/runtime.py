@@ -131,7 +131,8 @@ class Runtime:
         self._obs, _ = self._env.reset(seed=seed)
         self._controller.reset()
         self._refresh_structure()
-        self._arrows_field, self._arrows = None, None  # the gradient field last sampled as arrows, and its arrows
+        self._arrows_field = None  # the gradient field last sampled as arrows, and its arrows
+        self._arrows: np.ndarray | None = None
         self._queue: queue.Queue = queue.Queue()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="finegrain-runtime", daemon=True)
@@ -256,7 +257,8 @@ class Runtime:
         def run() -> None:
             if seed is not None:
                 self._seed = seed
-            changes = {k: v for k, v in (("scenario", scenario), ("difficulty", difficulty)) if v is not None}
+            changes: dict[str, Any] = {k: v for k, v in (("scenario", scenario), ("difficulty", difficulty))
+                                       if v is not None}
             if changes:
                 self._settings = replace(self._settings, **changes)
             self._obs, _ = self._env.reset(seed=self._seed, options=changes)
