@@ -156,7 +156,8 @@ class Runtime:
         self._obs, _ = self._env.reset(seed=seed)
         self._controller.reset()
         self._refresh_structure()
-        self._arrows_field, self._arrows = None, None  # the gradient field last sampled as arrows, and its arrows
+        self._arrows_field = None  # the gradient field last sampled as arrows, and its arrows
+        self._arrows: np.ndarray | None = None
         self._config: RunConfig | None = None  # the recorder's view of what runs now (see _run_config)
         self._recorder = Recorder(max(1, round(record_minutes * 60 / self._settings.dt)))
         self._start_recording()
@@ -291,7 +292,8 @@ class Runtime:
         def run() -> None:
             if seed is not None:
                 self._seed = seed
-            changes = {k: v for k, v in (("scenario", scenario), ("difficulty", difficulty)) if v is not None}
+            changes: dict[str, Any] = {k: v for k, v in (("scenario", scenario), ("difficulty", difficulty))
+                                       if v is not None}
             if changes:
                 self._settings = replace(self._settings, **changes)
             self._obs, _ = self._env.reset(seed=self._seed, options=changes)

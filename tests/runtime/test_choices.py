@@ -56,5 +56,6 @@ def test_the_state_names_the_engine_backend_in_use():
 
     rt = Runtime(load_network(default_network()), playing=False)
     state = rt.snapshot().as_dict()
-    assert state["engine_backend"] in ("numpy", "compiled")
-    assert state["engine_backend"] == Engine(rt.snapshot().network).backend
+    # The live runtime runs numpy's engine (clamps and explanations need it) unless told otherwise.
+    assert state["engine_backend"] == "numpy"
+    assert Engine(rt.snapshot().network, backend="numpy").backend == "numpy"
