@@ -262,6 +262,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.target in ("serve", "ui", "soak"):
         import importlib
 
+        if args.target == "ui" and args.browser:
+            from app.bench import ui_browser
+
+            row = ui_browser.measure(seconds=8.0 if args.seconds is None else args.seconds)
+            print(json.dumps(row, indent=2) if args.json else ui_browser.format(row))
+            return 0
         bench_timed = importlib.import_module(f"app.bench.{args.target}")
         seconds = {"serve": 20.0, "ui": 10.0, "soak": 120.0}[args.target] if args.seconds is None else args.seconds
         if not seconds > 0:
@@ -390,6 +396,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print the results as JSON")
     b.add_argument("--sizes", help="comma-separated UNITS/LINKS (default 400/2000,10000/100000,100000/1000000)")
     b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--browser", action="store_true",
+                   help="bench ui: frames per second chromium renders (software WebGL, 1280x720), paused and playing")
     b.set_defaults(run=cmd_bench)
     return p
 

@@ -5,7 +5,8 @@ viser 1.1 answers any ``Host`` header and accepts a websocket from any
 loopback port only, and the port users open is this ASGI app: it checks the
 Host header, the Origin and (off loopback) the token for the page and for the
 websocket, then passes bytes through unchanged (HTTP GETs of viser's page
-and assets, and the websocket both ways). Opening the page with ``?token=``
+and assets, and the websocket both ways; the page itself is titled Finegrain). Opening
+the page with ``?token=``
 sets a same-site cookie, so the page's own assets and websocket carry it.
 """
 
@@ -18,6 +19,7 @@ import websockets
 
 from .security import COOKIE, Access, Guard, presented_token, reply
 
+VISER_TITLE, TITLE = b"<title>Viser</title>", b"<title>Finegrain</title>"  # the browser tab's name
 _HOP = {"connection", "keep-alive", "transfer-encoding", "content-length", "upgrade", "host"}
 
 
@@ -42,13 +44,17 @@ class _Proxy:
         raw = scope.get("raw_path") or scope["path"].encode("latin-1")
         url = httpx.URL(self.client.base_url, raw_path=raw + (b"?" + scope["query_string"] if scope["query_string"]
                                                               else b""))
-        headers = [(k, v) for k, v in scope["headers"] if k.decode("latin-1").lower() not in _HOP]
+        page = scope["path"] in ("/", "/index.html")
+        headers = [(k, v) for k, v in scope["headers"] if k.decode("latin-1").lower() not in _HOP
+                   and not (page and k.lower() == b"accept-encoding")]  # the page plain: its title is ours
         try:  # the body as viser sent it (gzip stays gzip): raw bytes, not decoded
             r = await self.client.send(self.client.build_request(scope["method"], url, headers=headers), stream=True)
             body = b"".join([chunk async for chunk in r.aiter_raw()])
             await r.aclose()
         except httpx.HTTPError as exc:
             return await reply(send, 502, f"the UI server did not answer: {exc}")
+        if page:
+            body = body.replace(VISER_TITLE, TITLE, 1)
         out = [(k.encode("latin-1"), v.encode("latin-1")) for k, v in r.headers.multi_items()
                if k.lower() not in _HOP]
         if scope["method"] == "HEAD" or r.status_code in (204, 304) or r.status_code < 200:

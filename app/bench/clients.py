@@ -11,11 +11,11 @@ import viser
 import websockets
 import zstandard
 
-from app.ui.layout import FIELD_M, top_view
+from app.ui.camera import top_view
 
 # viser counts a client as connected (and runs the UI's per-browser setup) after its first camera message:
-# the camera the UI gives a browser on the usual field.
-_VIEW = top_view((FIELD_M, FIELD_M))
+# a camera from above the usual field (its exact place does not matter to what the server sends).
+_VIEW = top_view((0.0, 0.0, 250.0, 100.0))
 CAMERA = msgspec.msgpack.encode({
     "type": "ViewerCameraMessage", "wxyz": (1.0, 0.0, 0.0, 0.0), "position": _VIEW.position, "fov": _VIEW.fov,
     "near": 0.01, "far": 1000.0, "image_height": 800, "image_width": 1400, "look_at": _VIEW.look_at,

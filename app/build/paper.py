@@ -60,7 +60,9 @@ def headings(k: int = 15, span_deg: float = 70.0) -> list[float]:
 
 
 def _row(hs: list[float], y: float) -> list[list[float]]:
-    return [[float(i - (len(hs) - 1) / 2), y] for i in range(len(hs))]
+    """Layout positions of a place-coded row: the first heading (the rightmost turn, -span) on the right, so that
+    left turns (positive headings) are drawn on the left, as users read them."""
+    return [[float((len(hs) - 1) / 2 - i), y] for i in range(len(hs))]
 
 
 def _labels(hs: list[float]) -> list[str]:

@@ -121,6 +121,7 @@ class Runtime:
         self._log = UndoLog()
         self._episode = Episode(network, self._settings, strict=False)
         self._episode.reset(seed)
+        self._steps_before = 0  # network steps of this episode run by engines replaced since (edits)
         self._refresh_structure()
         self._arrows_field, self._arrows = None, None  # the gradient field last sampled as arrows, and its arrows
         self._queue: queue.Queue = queue.Queue()
@@ -193,7 +194,9 @@ class Runtime:
 
     def _install(self, new: Network) -> None:
         """Run ``new`` from now on (state carried over)."""
+        steps = self._episode.engine.steps
         self._episode.replace_network(new)  # raises before anything changed
+        self._steps_before += steps  # a new engine counts from 0: the episode's count goes on
         self._refresh_structure()
         self._network = new
         self._revision += 1
@@ -227,6 +230,9 @@ class Runtime:
         self._call(lambda: self._set_playing(False))
 
     def _set_playing(self, on: bool) -> None:
+        if on and self._episode.metrics.end != "running":  # Play after the end: a new episode of the same seed
+            self._episode.reset(self._seed)
+            self._steps_before = 0
         self._playing = on
         self._next_tick = time.monotonic()
         self._publish()
@@ -252,6 +258,7 @@ class Runtime:
                 self._settings = replace(self._settings, **changes)
                 self._episode.settings = self._settings
             self._episode.reset(self._seed)
+            self._steps_before = 0
             self._publish()
         self._call(run)
 
@@ -264,7 +271,9 @@ class Runtime:
             if speed_factor is not None:
                 self._speed = float(speed_factor)
             if arbitration is not None and arbitration != self._settings.arbitration:
+                steps = self._episode.engine.steps
                 self._episode.replace_network(self._network, arbitration=arbitration)
+                self._steps_before += steps
                 self._settings = self._episode.settings
             self._publish()
             return self._settings_dict()
@@ -347,7 +356,8 @@ class Runtime:
         acts.setflags(write=False)
         outs.setflags(write=False)
         return Snapshot(
-            revision=self._revision, time_s=ep.metrics.time_s, tick=ep.tick, step=e.steps, playing=self._playing,
+            revision=self._revision, time_s=ep.metrics.time_s, tick=ep.tick, step=self._steps_before + e.steps,
+            playing=self._playing,
             speed_factor=self._speed, arbitration=self._settings.arbitration, seed=self._seed,
             scenario=self._settings.scenario, difficulty=self._settings.difficulty,
             unit_ids=ep.compiled.unit_ids, activations=acts, outputs=outs, tags=e.tags(), pose=ep.world.pose,

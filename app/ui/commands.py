@@ -11,6 +11,8 @@ from pydantic import ValidationError
 from app.model import NetworkError
 from app.model.io import problems_from_validation_error
 
+SHOWN_PROBLEMS = 3  # lines of a refusal's notification; the count of the rest follows
+
 
 def notify_refused(client: viser.ClientHandle | None, what: str, exc: Exception) -> None:
     """Show ``client`` why ``what`` was refused (the paths of what is wrong); nothing changed."""
@@ -18,7 +20,11 @@ def notify_refused(client: viser.ClientHandle | None, what: str, exc: Exception)
         return
     if isinstance(exc, ValidationError):  # a form's field that an edit model refused
         exc = NetworkError(problems_from_validation_error(exc))
-    body = "\n".join(exc.lines()[:8]) if isinstance(exc, NetworkError) else str(exc)
+    lines = exc.lines() if isinstance(exc, NetworkError) else [str(exc)]
+    shown = lines[:SHOWN_PROBLEMS]
+    if len(lines) > len(shown):  # one readable message, not a clipped wall of the same error
+        shown.append(f"(and {len(lines) - len(shown)} more)")
+    body = "\n".join(shown)
     client.add_notification(title=f"{what}: refused, nothing changed", body=body, color="red", auto_close_seconds=8.0)
 
 

@@ -15,6 +15,7 @@ import viser
 from app.runtime import Runtime, Snapshot, edits
 
 from .commands import send
+from .text import plain
 
 
 class RunControls:
@@ -93,11 +94,6 @@ class BehaviorSwitches:
         return lambda event: send(event.client, lambda: self.set_enabled(behavior_id, bool(box.value)))
 
 
-def _plain(text: str) -> str:
-    """Text shown as is in markdown (ids such as cul_de_sac keep their underscores)."""
-    return "".join("\\" + c if c in "\\`*_{}[]<>()#+-.!|" else c for c in text)
-
-
 class EditControls:
     """Undo, redo, and a behavior added from its template (PURSUE GOAL, with the network's own headings)."""
 
@@ -105,7 +101,8 @@ class EditControls:
         self.runtime = runtime
         gui.add_button("Undo").on_click(lambda event: send(event.client, runtime.undo))
         gui.add_button("Redo").on_click(lambda event: send(event.client, runtime.redo))
-        gui.add_button("Add PURSUE GOAL").on_click(lambda event: send(event.client, self.add_pursue_goal))
+        self.template = gui.add_button("Add PURSUE GOAL", hint="the template, with the network's own headings")
+        self.template.on_click(lambda event: send(event.client, self.add_pursue_goal, "add PURSUE GOAL"))
         self._history = gui.add_markdown("*no edits yet*")
         self._shown: tuple | None = None
 
@@ -114,14 +111,18 @@ class EditControls:
         return self._history.content
 
     def draw(self, snap: Snapshot) -> None:
-        """The last few changes beside Undo and Redo: what undo and redo would do."""
+        """The last few changes beside Undo and Redo: what undo and redo would do. The template's button is off
+        while the network has that behavior."""
+        has = any(b.id == "pursue_goal" for b in snap.network.behaviors)
+        if self.template.disabled != has:
+            self.template.disabled = has
         key = (snap.recent_changes, snap.next_redo)
         if key == self._shown:
             return
         self._shown = key
-        lines = [f"{'undo' if k == 0 else 'then'}: {_plain(text)}" for k, text in enumerate(snap.recent_changes)]
+        lines = [f"{'undo' if k == 0 else 'then'}: {plain(text)}" for k, text in enumerate(snap.recent_changes)]
         if snap.next_redo:
-            lines.insert(0, f"redo: {_plain(snap.next_redo)}")
+            lines.insert(0, f"redo: {plain(snap.next_redo)}")
         self._history.content = "  \n".join(lines) if lines else "*no edits yet*"
 
     def add_pursue_goal(self) -> None:

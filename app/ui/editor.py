@@ -1,5 +1,5 @@
-"""Per-browser editing forms: add a unit where the user clicked, add a link by clicking two units, move a unit
-by dragging it.
+"""Per-browser editing forms: add a unit where the user clicked (its group and id proposed), add a link by typing
+its ends, change the selected unit (its output and activation in one edit), move a unit by dragging it.
 
 Each browser has its own forms and its own picks (viser's ``client.gui``);
 every change goes to the runtime as an edit, and a refused edit is shown to
@@ -10,13 +10,16 @@ from __future__ import annotations
 
 import threading
 
+import numpy as np
 import viser
 
-from app.model import ACTIVATIONS, OUTPUT_FUNCTIONS, Group, Link, Unit
+from app.model import ACTIVATIONS, OUTPUT_FUNCTIONS, Group, Link, Network, Unit
 from app.runtime import Runtime, edits
 
 from .commands import send
-from .layout import to_layout
+from .layout import layout, to_layout
+from .text import numbers, plain
+from .wiring import NEW_WEIGHT, parse_weight
 
 
 def _output_fn(fn: str, x: float) -> dict:
@@ -39,7 +42,6 @@ class ClientEditor:
         self.client, self.runtime = client, runtime
         self.position: list[float] | None = None  # layout position of the last click on the canvas
         self.selected_id: str | None = None
-        self._next_end = "source"
         gui = client.gui
         with gui.add_folder("Add unit", expand_by_default=False):
             self.unit_id = gui.add_text("Unit id", initial_value="")
@@ -48,43 +50,42 @@ class ClientEditor:
             self.activation = gui.add_dropdown("Activation", ACTIVATIONS, initial_value="sum")
             self.output = gui.add_dropdown("Output", OUTPUT_FUNCTIONS, initial_value="identity")
             self.param = gui.add_number("Output gain / theta", initial_value=1.0, step=0.05)
-            self.where = gui.add_markdown("*placed where you last clicked in the scene*")
+            self.where = gui.add_markdown("*click the ground where it goes: its group and id are proposed*")
             gui.add_button("Add unit").on_click(lambda _: self.add_unit())
         with gui.add_folder("Edit selected unit", expand_by_default=False):
             self.selected = gui.add_markdown("*click a unit first*")
             self.new_output = gui.add_dropdown("New output", OUTPUT_FUNCTIONS, initial_value="identity")
             self.gain = gui.add_number("gain / theta", initial_value=1.0, step=0.05)
-            gui.add_button("Set output function").on_click(lambda _: self.set_output())
             self.new_activation = gui.add_dropdown("New activation", ACTIVATIONS, initial_value="sum")
-            gui.add_button("Set activation function").on_click(lambda _: self.set_activation())
-            gui.add_button("Delete unit").on_click(lambda _: self.delete_unit())
+            gui.add_button("Apply to selected unit").on_click(lambda _: self.apply_unit())
+            gui.add_button("Delete unit", color="red").on_click(lambda _: self.delete_unit())
         with gui.add_folder("Add group", expand_by_default=False):
             self.group_id = gui.add_text("Group id", initial_value="")
             self.group_label = gui.add_text("Group label", initial_value="")
             gui.add_button("Add group").on_click(lambda _: self.add_group())
         with gui.add_folder("Add link", expand_by_default=False):
-            self.source = gui.add_text("Source", initial_value="", hint="click a unit, then another")
+            self.source = gui.add_text("Source", initial_value="", hint="a unit id (or Shift-drag between units)")
             self.target = gui.add_text("Target", initial_value="")
-            self.weight = gui.add_number("Weight", initial_value=0.5, min=-1.0, max=1.0, step=0.05)
+            self.weight = gui.add_text("Weight", initial_value=f"{NEW_WEIGHT:g}", hint="a number from -1 to 1")
             gui.add_button("Add link").on_click(lambda _: self.add_link())
-            gui.add_button("Set link weight").on_click(lambda _: self.set_link_weight())
-            gui.add_button("Delete link").on_click(lambda _: self.delete_link())
 
-    def canvas_click(self, ray_origin, ray_direction) -> None:
-        """Remember where on the ground (z = 0) the user clicked, in layout units."""
-        if ray_origin is None or ray_direction is None or abs(ray_direction[2]) < 1e-9:
-            return
-        t = -ray_origin[2] / ray_direction[2]
-        x, y = ray_origin[0] + t * ray_direction[0], ray_origin[1] + t * ray_direction[1]
-        self.position = to_layout((x, y))
-        self.where.content = f"*at layout position {self.position}*"
+    def canvas_click(self, xy, net: Network) -> None:
+        """Remember where on the ground the user clicked (world ``xy``, as layout units) and propose the new unit's
+        group (the nearest unit's) and id (the next free one)."""
+        self.position = to_layout(xy)
+        self.where.content = f"*at layout position {numbers(self.position)}*"
+        positions = layout(net)
+        group = None
+        if len(positions):
+            near = net.units[int(np.argmin(np.linalg.norm(positions - np.asarray(xy), axis=1)))]
+            group = near.group
+        self.group.value = group or ""
+        self.unit_id.value = next_free_id(net, group or "unit")
 
     def unit_clicked(self, unit_id: str) -> None:
-        """Clicks on units select one for editing and fill the link's source, then its target."""
+        """A click on a unit selects it for editing (and proposes it as a typed link's source)."""
         self.selected_id = unit_id
-        self.selected.content = f"**{unit_id}**"
-        (self.source if self._next_end == "source" else self.target).value = unit_id
-        self._next_end = "target" if self._next_end == "source" else "source"
+        self.selected.content = f"**{plain(unit_id)}**"
 
     def add_unit(self) -> None:
         unit: dict = {"id": self.unit_id.value.strip(), "kind": self.kind.value}
@@ -98,33 +99,23 @@ class ClientEditor:
         self._edit(f"unit {unit['id']!r}", lambda: edits.AddUnit(unit=Unit.model_validate(unit)))
 
     def add_link(self) -> None:
-        link = {"source": self.source.value.strip(), "target": self.target.value.strip(),
-                "weight": float(self.weight.value)}
-        self._edit(f"link {link['source']} -> {link['target']}", lambda: edits.AddLink(link=Link.model_validate(link)))
-
-    def set_link_weight(self) -> None:
-        s, t, w = self.source.value.strip(), self.target.value.strip(), float(self.weight.value)
-        self._edit(f"link {s} -> {t}", lambda: edits.PatchLink(source=s, target=t, weight=w))
-
-    def delete_link(self) -> None:
         s, t = self.source.value.strip(), self.target.value.strip()
-        self._edit(f"link {s} -> {t}", lambda: edits.DeleteLink(source=s, target=t))
+        self._edit(f"link {s} -> {t}", lambda: edits.AddLink(link=Link.model_validate(
+            {"source": s, "target": t, "weight": parse_weight(self.weight.value)})))
 
     def _edit(self, what: str, build) -> None:
         """Build the edit from the form (a bad field is refused like a bad edit) and apply it."""
         send(self.client, lambda: self.runtime.apply(build()), what)
 
-    def set_output(self) -> None:
-        """Replace the selected unit's output function (its main parameter from the number field)."""
+    def apply_unit(self) -> None:
+        """Set the selected unit's output function (its main parameter from the number field) and activation
+        function: one edit, both fields or neither."""
         uid, out = self.selected_id, _output_fn(self.new_output.value, float(self.gain.value))
+        fn = self.new_activation.value
         if uid is None:
             return
-        self._edit(f"unit {uid!r}", lambda: edits.PatchUnit.model_validate({"unit": uid, "output": out}))
-
-    def set_activation(self) -> None:
-        uid, fn = self.selected_id, self.new_activation.value
-        if uid is not None:
-            self._edit(f"unit {uid!r}", lambda: edits.PatchUnit(unit=uid, activation=fn))
+        self._edit(f"unit {uid!r}", lambda: edits.PatchUnit.model_validate(
+            {"unit": uid, "output": out, "activation": fn}))
 
     def delete_unit(self) -> None:
         uid = self.selected_id
@@ -141,6 +132,17 @@ class ClientEditor:
         if self.group_label.value.strip():
             group["label"] = self.group_label.value.strip()
         self._edit(f"group {group['id']!r}", lambda: edits.AddGroup(group=Group.model_validate(group)))
+
+
+def next_free_id(net: Network, stem: str) -> str:
+    """``stem.N`` with the first N not taken by a unit of ``net`` (``stem`` alone when it is free)."""
+    taken = {u.id for u in net.units}
+    if stem not in taken:
+        return stem
+    k = 0
+    while f"{stem}.{k}" in taken:
+        k += 1
+    return f"{stem}.{k}"
 
 
 class Editors:

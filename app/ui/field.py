@@ -1,8 +1,12 @@
 """The field in the viser scene: terrain, goal, vehicle and its trail, the VMT fan, the gradient field, the heading.
 
 The terrain is drawn once per episode (a snapshot's terrain is immutable: a
-new one means a reset); each frame moves the vehicle and rewrites only the
-overlays whose data changed. Called from the UI's one writer thread.
+new one means a reset): the ground, one batched mesh of flat discs for all
+the rocks (a top view needs no cylinders; one draw call), a box per wall.
+Each frame moves the vehicle and rewrites only the overlays whose data
+changed, and a pose is re-sent only when it moved by more than a few
+centimetres or a degree (less is not a pixel at the fitted view), so a paused
+or stopped vehicle costs no render. Called from the UI's one writer thread.
 """
 
 from __future__ import annotations
@@ -15,10 +19,13 @@ import viser
 
 from app.runtime import Snapshot
 
+from .shapes import disc
+
 KNOWN, UNKNOWN, VEHICLE, GOAL = (70, 70, 70), (235, 140, 30), (30, 90, 200), (210, 30, 30)
 TRAIL, VMT_CLEAR, VMT_BLOCKED = (90, 140, 230), (60, 170, 90), (220, 50, 40)
 FIELD, HEADING, GROUND = (110, 110, 170), (20, 20, 20), (235, 235, 225)
 _TRAIL_POINTS = 400
+POSE_M = 0.1  # a pose is re-sent when it moved this much (a third of a pixel at the fitted view) or a degree
 _HIDDEN = np.full((1, 2, 3), -1000.0, dtype=np.float32)  # a line-segments node with nothing to show
 _FLAT: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False)  # flat, no shadow stripes
 
@@ -60,6 +67,8 @@ class FieldView:
         self._heading = scene.add_arrows("/heading", _HIDDEN, HEADING, shaft_radius=0.2, head_radius=0.6,
                                          head_length=1.2)
         self._trail_xy: list[tuple[float, float]] = []
+        self._pose_key: tuple | None = None  # the quantized pose drawn
+        self._heading_key: tuple | None = None
         self._vmt_key: list | None = None  # the pose of the VMT drawn
         self._field_key: np.ndarray | None = None  # the arrows drawn
 
@@ -69,18 +78,24 @@ class FieldView:
             self._draw_terrain(snap.terrain)
             self._terrain = snap.terrain
         x, y, a = snap.pose
-        self._vehicle.position = (x, y, 0.3)
-        self._vehicle.wxyz = _yaw(a)
+        key = (round(x / POSE_M), round(y / POSE_M), round(math.degrees(a)))
+        if key != self._pose_key:
+            self._pose_key = key
+            self._vehicle.position = (x, y, 0.3)
+            self._vehicle.wxyz = _yaw(a)
         self._draw_trail(x, y, snap.time_s)
         self._draw_vmt(snap.vmt)
         if snap.field_arrows is not self._field_key:
             self._field_key = snap.field_arrows
             self._field.points = _HIDDEN if snap.field_arrows is None else _arrows(snap.field_arrows)
-        # The chosen heading, its length by the speed command.
-        h = a + math.radians(snap.chosen_deg)
-        length = 1.5 + 8.0 * max(0.0, snap.speed_command)
-        self._heading.points = _segments(np.array([[x, y]]), np.array([[x + length * math.cos(h),
-                                                                         y + length * math.sin(h)]]), 0.7)
+        # The chosen heading, its length by the speed command (quantized like the pose).
+        heading = (key, round(snap.chosen_deg), round(20 * max(0.0, snap.speed_command)))
+        if heading != self._heading_key:
+            self._heading_key = heading
+            h = a + math.radians(snap.chosen_deg)
+            length = 1.5 + 8.0 * max(0.0, snap.speed_command)
+            self._heading.points = _segments(np.array([[x, y]]), np.array([[x + length * math.cos(h),
+                                                                             y + length * math.sin(h)]]), 0.7)
 
     def _draw_terrain(self, terrain) -> None:
         scene = self.server.scene
@@ -90,10 +105,15 @@ class FieldView:
         w, h = terrain.size
         self._obstacles.append(scene.add_box("/terrain/ground", color=GROUND, dimensions=(w, h, 0.05),
                                              position=(w / 2, h / 2, -0.05), **_FLAT))
-        for i, rock in enumerate(terrain.rocks):
-            self._obstacles.append(scene.add_cylinder(
-                f"/terrain/rock_{i}", radius=rock.radius, height=1.0, color=KNOWN if rock.known else UNKNOWN,
-                position=(rock.center[0], rock.center[1], 0.5), **_FLAT))
+        if terrain.rocks:
+            n = len(terrain.rocks)
+            v, f = disc(24)
+            self._obstacles.append(scene.add_batched_meshes_simple(
+                "/terrain/rocks", v, f, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)).astype(np.float32),
+                batched_positions=np.array([(r.center[0], r.center[1], 0.02) for r in terrain.rocks], np.float32),
+                batched_scales=np.array([r.radius for r in terrain.rocks], np.float32),
+                batched_colors=np.array([KNOWN if r.known else UNKNOWN for r in terrain.rocks], np.uint8),
+                lod="off", **_FLAT))
         for i, wall in enumerate(terrain.walls):
             a, b = np.array(wall.a), np.array(wall.b)
             length = float(np.linalg.norm(b - a))

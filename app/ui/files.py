@@ -1,8 +1,11 @@
 """Network files from the shared panel: export (a download), save under the server's networks folder, import a
-network, add a behavior from a fragment file.
+network, add a behavior from a fragment file; and the offer to keep or discard edits the server resumed.
 
-An upload is read only up to the server's body limit; a file that does not
-validate is refused with its paths, and the running network stays as it was.
+Save proposes ``my-NAME.json`` (never a shipped network's name) and asks
+that browser before it replaces an existing file. An upload is read only up
+to the server's body limit; a file that does not validate is refused with
+its paths (one notification), and the running network stays as it was; an
+accepted one is confirmed.
 """
 
 from __future__ import annotations
@@ -14,7 +17,31 @@ import viser
 from app.model import Network, NetworkError, Problem, dump_network, parse_json, parse_network
 from app.runtime import Runtime, edits
 
-from .commands import notify_refused
+from .commands import notify_refused, send
+from .text import plain
+
+
+def default_save_name(net: Network) -> str:
+    """The name Save proposes: ``my-NAME.json``, never the name of a network the project ships."""
+    stem = "".join(c if c.isalnum() or c in "-_" else "-" for c in (net.name or "network")).strip("-") or "network"
+    return f"my-{stem}.json"
+
+
+class ResumeOffer:
+    """When ``serve`` resumed from its autosave: says so at the top of the panel, with Keep and Discard (back to
+    the network the server was started with: one undoable change)."""
+
+    def __init__(self, gui: viser.GuiApi, runtime: Runtime, note: str, original: Network):
+        self.runtime, self.original = runtime, original
+        with gui.add_folder("Resumed from the autosave") as self._folder:
+            gui.add_markdown(plain(note))
+            keep, discard = gui.add_button("Keep these edits"), gui.add_button("Discard them", color="red")
+        keep.on_click(lambda event: self._folder.remove() if event.client is not None else None)
+        discard.on_click(lambda event: send(event.client, self.discard, "discard the autosaved edits"))
+
+    def discard(self) -> None:
+        self.runtime.apply(edits.ReplaceNetwork(network=self.original))
+        self._folder.remove()
 
 
 class Files:
@@ -23,9 +50,9 @@ class Files:
     def __init__(self, gui: viser.GuiApi, runtime: Runtime, max_upload_bytes: int):
         self.runtime, self.max_upload_bytes = runtime, max_upload_bytes
         gui.add_button("Export network JSON").on_click(lambda event: self.export(event.client))
-        save_name = gui.add_text("Save as", initial_value=f"{runtime.snapshot().network.name or 'mine'}.json",
+        save_name = gui.add_text("Save as", initial_value=default_save_name(runtime.snapshot().network),
                                  hint="a .json file name under the server's networks folder")
-        gui.add_button("Save").on_click(lambda event: self.save(event.client, save_name.value.strip()))
+        gui.add_button("Save").on_click(lambda event: self.save_or_ask(event.client, save_name.value.strip()))
         upload = gui.add_upload_button("Import network JSON", mime_type="application/json")
         upload.on_upload(lambda event: self._on_upload(event, "imported", self._read_network, self.replace_network))
         fragment = gui.add_upload_button("Add behavior from JSON", mime_type="application/json",
@@ -37,6 +64,28 @@ class Files:
         net, _ = self.runtime.network()
         if client is not None:
             client.send_file_download("network.json", dump_network(net).encode(), save_immediately=True)
+
+    def exists(self, name: str) -> bool:
+        """Whether ``name`` is a file in the networks folder already (False for a name the store refuses)."""
+        store = self.runtime.store
+        try:
+            return store is not None and store.resolve(name).exists()
+        except ValueError:
+            return False
+
+    def save_or_ask(self, client: viser.ClientHandle | None, name: str) -> None:
+        """Save, or first ask ``client`` whether to replace the file that is there."""
+        if client is None:
+            return
+        if not self.exists(name):
+            self.save(client, name)
+            return
+        with client.gui.add_modal(f"Replace {name}?") as modal:
+            client.gui.add_markdown(f"**{plain(name)}** exists in the networks folder. Replace it with the running "
+                                    "network? (The old file is kept as a .bak.)")
+            replace, cancel = client.gui.add_button("Replace", color="red"), client.gui.add_button("Cancel")
+        replace.on_click(lambda _: (modal.close(), self.save(client, name)))
+        cancel.on_click(lambda _: modal.close())
 
     def save(self, client: viser.ClientHandle | None, name: str) -> None:
         try:
@@ -76,3 +125,7 @@ class Files:
             apply(read(upload.content))
         except (NetworkError, ValueError) as exc:
             notify_refused(event.client, f"{upload.name} was not {done}", exc)
+            return
+        if event.client is not None:
+            event.client.add_notification(title=f"{upload.name} {done}", body="one undoable change (Ctrl+Z)",
+                                          color="green", auto_close_seconds=4.0)

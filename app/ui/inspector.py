@@ -16,6 +16,8 @@ import viser
 
 from app.runtime import Snapshot
 
+from .text import plain
+
 HISTORY = 300  # samples of every unit kept for the selected-unit plot: 75 s at 4 Hz
 
 
@@ -25,23 +27,24 @@ def describe(snap: Snapshot, uid: str) -> str:
     net = snap.network
     units = {u.id: (i, u) for i, u in enumerate(net.units)}
     if uid not in units:
-        return f"*unit {uid!r} is gone*"
+        return f"*unit {plain(uid)} is gone*"
     i, u = units[uid]
     groups = {g.id: g for g in net.groups}
     behavior = groups[u.group].behavior if u.group in groups else None
     o = np.asarray(snap.outputs)
-    lines = [f"**{uid}** ({u.kind})", f"group {u.group or '-'}, behavior {behavior or '-'}"]
+    lines = [f"**{plain(uid)}** ({u.kind})", f"group {plain(u.group or '-')}, behavior {plain(behavior or '-')}"]
     if u.is_input:
         lines.append(f"emits tag `{u.emitted_tag}`")
     else:
         out = u.output_fn.model_dump(exclude_unset=True)
         lines.append(f"activation `{u.activation_fn}`, output `{out}`")
-        lines.append(f"update_on {u.update_on or 'always'}")
-    lines.append(f"A = {snap.activations[i]:+.3f}, O = {o[i]:+.3f}, tags {snap.tags.get(uid, [])}")
+        lines.append(f"update\\_on {plain(', '.join(u.update_on)) if u.update_on else 'always'}")
+    tags = plain(", ".join(snap.tags.get(uid, []))) or "none"
+    lines.append(f"A = {snap.activations[i]:+.3f}, O = {o[i]:+.3f}, tags {tags}")
     incoming = [(link.source, link.weight) for link in net.links if link.target == uid]
     if incoming:
         lines.append("| from | weight | O*W now |\n| --- | --- | --- |")
-        lines[-1] += "".join(f"\n| {s} | {w:+.3f} | {o[units[s][0]] * w:+.3f} |" for s, w in incoming[:20])
+        lines[-1] += "".join(f"\n| {plain(s)} | {w:+.3f} | {o[units[s][0]] * w:+.3f} |" for s, w in incoming[:20])
     return "  \n".join(lines)
 
 

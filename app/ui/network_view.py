@@ -1,18 +1,20 @@
-"""The network in the viser scene: activation circles, links, tags in flight, group labels.
+"""The network in the viser scene: activation circles, links, tags in flight, group and heading labels.
 
 Laid out beside the field by ``layout`` (each unit's ``position``; units
 without one get a row per group, in order). Each unit is an
 activation circle whose diameter shows |output|: a filled disc when the
-output is positive, an open ring when it is negative. Discs and rings are
-two batched meshes whose per-instance scales are updated each frame; links
-are one line-segments node re-sent only when the network changes; tags in
-flight are one point cloud with a color per tag. Gated units have a square
-marker, the winner of each ``wta`` group a gold outline.
+output is positive, an open ring when it is negative, over a light base disc
+(purple: gated; gold: the winner of its ``wta`` group) that takes the clicks
+and drags. Three batched meshes in all; the scales are quantized (1/32 of the
+full circle) so that a frame re-sends them only when a circle visibly
+changes (viser skips an array equal to the last one sent). Links are one
+line-segments node re-sent only when the network changes; tags in flight are
+one point cloud with a color per tag. Group labels sit left of their rows,
+heading labels (degrees, left turns on the left) under the choice columns.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
@@ -22,43 +24,30 @@ from app.model import Network
 from app.runtime import Snapshot
 
 from .layout import SCALE, layout
+from .shapes import disc, ring
+from .text import plain
+
+WIRE_MODIFIER = "shift"  # a drag from a unit with this key held draws a link to where it is released
 
 RADIUS = 0.45  # layout units: the circle of |output| = 1
-POSITIVE, NEGATIVE, OUTLINE = (30, 110, 220), (220, 60, 40), (170, 170, 170)
-GATED, WINNER = (120, 60, 160), (230, 170, 0)
+STEPS = 32  # circle sizes shown: |output| rounded to 1/32 (a pixel or less at the default zoom)
+POSITIVE, NEGATIVE, BASE = (30, 110, 220), (220, 60, 40), (222, 222, 222)
+GATED, WINNER = (190, 160, 215), (240, 190, 40)
 LINK_POS, LINK_NEG, LINK_BACK = np.array([40, 150, 70]), np.array([200, 70, 60]), np.array([150, 90, 200])
 TAG_COLORS = [(230, 120, 0), (0, 160, 200), (200, 0, 120), (110, 170, 0), (120, 80, 220), (0, 120, 120)]
-
-
-def _disc(segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
-    a = np.linspace(0, 2 * math.pi, segments, endpoint=False)
-    v = np.vstack([[0, 0, 0], np.c_[np.cos(a), np.sin(a), np.zeros(segments)]]).astype(np.float32)
-    f = np.array([[0, 1 + i, 1 + (i + 1) % segments] for i in range(segments)], dtype=np.uint32)
-    return v, f
-
-
-def _ring(inner: float = 0.78, segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
-    a = np.linspace(0, 2 * math.pi, segments, endpoint=False)
-    outer = np.c_[np.cos(a), np.sin(a), np.zeros(segments)]
-    v = np.vstack([outer, inner * outer]).astype(np.float32)
-    f = []
-    for i in range(segments):
-        j = (i + 1) % segments
-        f += [[i, j, segments + i], [j, segments + j, segments + i]]
-    return v, np.array(f, dtype=np.uint32)
 
 
 class NetworkView:
     """Draws the network part of each snapshot. Called from the UI's one writer thread."""
 
-    def __init__(self, server: viser.ViserServer, on_unit_click=None, on_unit_drag=None):
+    def __init__(self, server: viser.ViserServer, on_unit_click=None, on_unit_drag=None, on_unit_wire=None):
         self.server = server
-        self.on_unit_click, self.on_unit_drag = on_unit_click, on_unit_drag
+        self.on_unit_click, self.on_unit_drag, self.on_unit_wire = on_unit_click, on_unit_drag, on_unit_wire
         self._moves: dict[int, tuple[float, float]] = {}  # unit index -> world (x, y) while being dragged
         self._network: Network | None = None
         self._index: dict[str, int] = {}
         self._handles: list = []
-        self._legend: viser.GuiMarkdownHandle | None = None
+        self._legend: Any = None  # where the legend goes (anything with a ``content``)
         self.positions = np.zeros((0, 2))
         self.tag_names: list[str] = []
 
@@ -71,9 +60,14 @@ class NetworkView:
         """Whether the scene shows ``network`` (the very object: each revision is a new one)."""
         return network is self._network
 
-    def add_legend(self) -> None:
-        """Place the legend (colors, tags in flight) here in the shared panel; it follows each new network."""
-        self._legend = self.server.gui.add_markdown(self.legend() if self._network is not None else "")
+    def legend_to(self, target: Any) -> None:
+        """Write the legend (colors, tags in flight) into ``target.content``; it follows each new network."""
+        self._legend = target
+
+    @property
+    def index(self) -> dict[str, int]:
+        """Unit id -> index in ``positions``, for the network drawn."""
+        return self._index
 
     def rebuild(self, snap: Snapshot) -> None:
         """Lay out and create the nodes for a new network (an edit, an import, an undo)."""
@@ -95,35 +89,30 @@ class NetworkView:
             return
         p3 = np.c_[self.positions, np.full(n, 0.05)].astype(np.float32)
         wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (n, 1))
-        disc_v, disc_f = _disc()
-        ring_v, ring_f = _ring()
-        common: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False)
-        outline = scene.add_batched_meshes_simple(
-            "/network/outline", *_ring(0.9), batched_wxyzs=wxyz, batched_positions=p3,
-            batched_scales=np.full(n, SCALE * RADIUS, dtype=np.float32),
-            batched_colors=np.array([GATED if g else OUTLINE for g in snap.gated], dtype=np.uint8), **common)
-        # A click anywhere on a unit's circle (its outline or a transparent pad) selects it.
-        pad = scene.add_batched_meshes_simple(
-            "/network/pad", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3 - [0, 0, 0.02],
-            batched_scales=np.full(n, SCALE * RADIUS, dtype=np.float32), batched_colors=(255, 255, 255),
-            opacity=0.02, **common)
+        disc_v, disc_f = disc()
+        ring_v, ring_f = ring()
+        common: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False, lod="off")
+        # The base disc: the whole circle takes clicks and drags; its color marks gated units and wta winners.
+        self._gated_colors = np.array([GATED if g else BASE for g in snap.gated], dtype=np.uint8)
+        self._base = scene.add_batched_meshes_simple(
+            "/network/base", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3,
+            batched_scales=np.full(n, SCALE * RADIUS, dtype=np.float32), batched_colors=self._gated_colors, **common)
         self._disc = scene.add_batched_meshes_simple(
             "/network/positive", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=POSITIVE, **common)
         self._ring = scene.add_batched_meshes_simple(
             "/network/negative", ring_v, ring_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=NEGATIVE, **common)
-        self._winner = scene.add_batched_meshes_simple(
-            "/network/winner", *_ring(0.85), batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.04],
-            batched_scales=np.zeros(n, dtype=np.float32), batched_colors=WINNER, **common)
-        self._handles += [outline, pad, self._disc, self._ring, self._winner]
-        click, drag = self.on_unit_click, self.on_unit_drag
-        for h in (pad, outline):
-            if click is not None:
-                h.on_click(lambda event: click(event.client, event.instance_index))
-            if drag is not None:
-                h.on_drag(lambda event: drag(event.client, event.instance_index, event.phase, event.end_position))
-        self._meshes = (outline, pad, self._disc, self._ring, self._winner)
+        self._handles += [self._base, self._disc, self._ring]
+        click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
+        if click is not None:
+            self._base.on_click(lambda event: click(event.client, event.instance_index))
+        if drag is not None:
+            self._base.on_drag(lambda event: drag(event.client, event.instance_index, event.phase, event.end_position))
+        if wire is not None:
+            self._base.on_drag("left", modifier=WIRE_MODIFIER)(
+                lambda event: wire(event.client, event.instance_index, event.phase, event.end_position))
+        self._meshes = (self._base, self._disc, self._ring)
         self._moves = {}
         index = net.unit_index()
         if net.links:
@@ -142,9 +131,14 @@ class NetworkView:
         for g in net.groups:
             members = [i for i, u in enumerate(net.units) if u.group == g.id]
             if members:
-                x, y = self.positions[members].min(axis=0)
-                self._handles.append(scene.add_label(f"/network/labels/{g.id}", g.label or g.id,
-                                                     position=(x - SCALE * 0.6, y, 0.2)))
+                x = self.positions[members, 0].min()
+                y = float(np.median(self.positions[members, 1]))
+                self._handles.append(scene.add_label(
+                    f"/network/labels/{g.id}", g.label or g.id, position=(x - SCALE * 0.7, y, 0.2),
+                    anchor="center-right", font_screen_scale=0.8))
+        for k, (x, y, text) in enumerate(heading_labels(net, self.positions)):
+            self._handles.append(scene.add_label(f"/network/headings/{k}", text, position=(x, y, 0.2),
+                                                 anchor="top-center", font_screen_scale=0.8))
         self._tags = scene.add_point_cloud("/network/tags", points=np.zeros((1, 3), dtype=np.float32),
                                            colors=np.zeros((1, 3), dtype=np.uint8), point_size=SCALE * 0.35,
                                            point_shape="circle")
@@ -166,17 +160,16 @@ class NetworkView:
             for i, xy in moves.items():
                 if i < len(self.positions):
                     self.positions[i] = xy
-            for h, z in zip(self._meshes, (0.05, 0.03, 0.07, 0.07, 0.09), strict=True):
+            for h, z in zip(self._meshes, (0.05, 0.07, 0.07), strict=True):
                 h.batched_positions = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
         o = np.asarray(snap.outputs)
-        size = (SCALE * RADIUS * np.abs(o)).astype(np.float32)
+        size = (SCALE * RADIUS / STEPS * np.round(STEPS * np.clip(np.abs(o), 0.0, 1.0))).astype(np.float32)
         self._disc.batched_scales = np.where(o > 0, size, 0).astype(np.float32)
         self._ring.batched_scales = np.where(o < 0, size, 0).astype(np.float32)
-        win = np.zeros(len(o), dtype=np.float32)
+        colors = self._gated_colors.copy()
         for members in self._wta_groups.values():
-            top = members[int(np.argmax(np.asarray(snap.activations)[members]))]
-            win[top] = SCALE * RADIUS * 1.15
-        self._winner.batched_scales = win
+            colors[members[int(np.argmax(np.asarray(snap.activations)[members]))]] = WINNER
+        self._base.batched_colors = colors
         pts, cols = [], []
         for uid, tags in snap.tags.items():
             at = self._index.get(uid)
@@ -194,8 +187,28 @@ class NetworkView:
 
     def legend(self) -> str:
         swatch = lambda c: f"<span style='color:rgb{c}'>&#9679;</span>"  # noqa: E731
-        tags = " ".join(f"{swatch(TAG_COLORS[k % len(TAG_COLORS)])} {t}" for k, t in enumerate(self.tag_names))
-        return (f"{swatch(POSITIVE)} output > 0 (filled) &nbsp; {swatch(NEGATIVE)} output < 0 (ring) &nbsp; "
-                f"{swatch(GATED)} gated &nbsp; {swatch(WINNER)} wta winner  \ntags in flight: {tags or 'none'}  \n"
+        tags = " ".join(f"{swatch(TAG_COLORS[k % len(TAG_COLORS)])} {plain(t)}" for k, t in enumerate(self.tag_names))
+        return (f"{swatch(POSITIVE)} output > 0 (filled) &nbsp; {swatch(NEGATIVE)} output < 0 (ring)  \n"
+                f"{swatch(GATED)} gated (update\\_on) &nbsp; {swatch(WINNER)} wta winner  \n"
                 f"links: {swatch(tuple(map(int, LINK_POS)))} positive {swatch(tuple(map(int, LINK_NEG)))} negative "
-                f"{swatch(tuple(map(int, LINK_BACK)))} back")
+                f"{swatch(tuple(map(int, LINK_BACK)))} back  \ntags in flight: {tags or 'none'}")
+
+
+def heading_labels(net: Network, positions: np.ndarray) -> list[tuple[float, float, str]]:
+    """(x, y, text) of the heading labels: the degrees of every other column of the network's choice group
+    (``meta.arbitration.fusion_group``, one unit per ``meta.headings_deg``), under the lowest unit of the column,
+    and a line that says which side is left."""
+    meta = net.meta or {}
+    headings = meta.get("headings_deg")
+    group = (meta.get("arbitration") or {}).get("fusion_group")
+    members = [i for i, u in enumerate(net.units) if u.group == group] if group else []
+    if not isinstance(headings, list) or len(members) != len(headings) or len(members) < 2:
+        return []
+    bottom = positions[:, 1].min() - SCALE * 0.55
+    out = [(float(positions[i, 0]), float(bottom), f"{h:+g}°" if h else "0°")
+           for k, (i, h) in enumerate(zip(members, headings, strict=True)) if k % 2 == 0 or k == len(members) - 1]
+    xs = positions[members, 0]
+    left_first = headings[int(np.argmin(xs))] > headings[int(np.argmax(xs))]
+    side = "◀ left turns (+)        right turns (−) ▶" if left_first else "◀ right turns (−)        left turns (+) ▶"
+    out.append((float(xs.mean()), float(bottom - SCALE * 0.6), side))
+    return out

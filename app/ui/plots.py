@@ -22,13 +22,22 @@ def status(snap: Snapshot) -> str:
 
 
 class StatusLine:
-    """One markdown line under the controls, shared by all browsers."""
+    """One markdown line under the controls, shared by all browsers: redrawn at once when the run's state
+    changes (a command: reset, play, pause, an edit, a setting), else with the plot's samples."""
 
     def __init__(self, gui: viser.GuiApi):
         self._markdown = gui.add_markdown("")
+        self._key: tuple | None = None
 
-    def draw(self, snap: Snapshot) -> None:
-        self._markdown.content = status(snap)
+    def draw(self, snap: Snapshot, sample: bool) -> None:
+        key = (snap.revision, snap.seed, snap.scenario, snap.difficulty, snap.playing, snap.arbitration,
+               snap.speed_factor, snap.metrics.get("end"), snap.faults, snap.drivable, snap.tick == 0)
+        if key == self._key and not sample:
+            return
+        self._key = key
+        text = status(snap)
+        if text != self._markdown.content:
+            self._markdown.content = text
 
 
 class TurnSpeedPlot:

@@ -8,22 +8,23 @@ import numpy as np
 
 from app.model import load_network, network_to_data, parse_network
 from app.resources import default_network
-from app.ui.layout import CAMERA_X, FIELD_M, GAP_M, HALF_ROW, ORIGIN, SCALE, layout, to_layout, top_view
+from app.ui.camera import REF_ASPECT, content_bounds, top_view
+from app.ui.layout import FIELD_M, GAP_M, HALF_ROW, ORIGIN, SCALE, layout, to_layout
 
 
 def test_the_network_sits_right_of_the_field_and_the_camera_frames_both():
     paper = layout(load_network(default_network()))
-    assert paper[:, 0].min() == FIELD_M + GAP_M  # the first column: GAP_M right of the field
-    view = top_view((FIELD_M, FIELD_M))
-    assert view.look_at == (CAMERA_X, FIELD_M / 2, 0.0) and view.position[:2] == view.look_at[:2]
-    assert view.up_direction == (0.0, 1.0, 0.0) and view.position[2] > 0
-    # The camera centre users know (127 m): computed from the layout, not typed where it is used.
-    assert CAMERA_X == 127.0
-    # At 1400x800 the field's left edge and every unit of the paper network are in view.
-    half_h = view.half_height_m()
-    half_w = half_h * 1400 / 800
-    assert CAMERA_X - half_w < 0.0 and paper[:, 0].max() < CAMERA_X + half_w
-    assert np.all(np.abs(paper[:, 1] - FIELD_M / 2) < half_h)
+    assert paper[:, 0].min() == FIELD_M + GAP_M  # the first column: GAP_M right of the field (the labels' room)
+    bounds = content_bounds((FIELD_M, FIELD_M), paper)
+    for aspect in (REF_ASPECT, 0.6, 1.2, 2.0):  # the canvas of 1280x720 and of taller and wider windows
+        view = top_view(bounds, aspect)
+        assert view.position[:2] == view.look_at[:2] and view.up_direction == (0.0, 1.0, 0.0)
+        w, h = 1000 * aspect, 1000
+        for x, y in [(0, 0), (FIELD_M, FIELD_M), *paper]:  # the field's corners and every unit on the canvas
+            px, py = view.project((x, y), w, h)
+            assert 0 <= px <= w and 0 <= py <= h, (aspect, x, y)
+    # Every canvas at least as wide as the reference gets the very same view (Reset View returns to it).
+    assert top_view(bounds, 1.5) == top_view(bounds, REF_ASPECT) != top_view(bounds, 0.6)
 
 
 def test_a_units_position_and_its_place_in_the_scene_are_one_map():

@@ -24,16 +24,18 @@ UI = Path(__file__).resolve().parents[2] / "app" / "ui"
 
 # The shared panel as users know it: (kind of element, label), top to bottom (None: no label).
 SHARED_PANEL = [
+    ("Markdown", None), ("Button", "Run again"),  # the episode's end: hidden while it runs
     ("Folder", "Run"), ("Button", "Play"), ("Button", "Pause"), ("Button", "Step"), ("Number", "Seed"),
     ("Dropdown", "Scenario"), ("Dropdown", "Difficulty"), ("Button", "Reset"), ("Slider", "Speed factor"),
-    ("Dropdown", "Arbitration"), ("Folder", "Behaviors (levels of competence)"), ("Folder", "Edits"),
+    ("Dropdown", "Arbitration"), ("Markdown", None), ("Html", None), ("Folder", "Legend"), ("Markdown", None),
+    ("Folder", "Behaviors (levels of competence)"), ("Folder", "Edits"),
     ("Button", "Undo"), ("Button", "Redo"), ("Button", "Add PURSUE GOAL"), ("Markdown", None),
     ("Button", "Export network JSON"),
     ("Text", "Save as"), ("Button", "Save"), ("UploadButton", "Import network JSON"),
-    ("UploadButton", "Add behavior from JSON"), ("Markdown", None), ("Folder", "Plot: chosen turn and speed"),
-    ("Uplot", None), ("Markdown", None),
+    ("UploadButton", "Add behavior from JSON"), ("Folder", "Plot: chosen turn and speed"), ("Uplot", None),
 ]
-PER_BROWSER_FOLDERS = ["Selected unit", "Add unit", "Edit selected unit", "Add group", "Add link"]
+LEGEND_AT = 15  # the legend's markdown, near the top
+PER_BROWSER_FOLDERS = ["Link", "Selected unit", "Add unit", "Edit selected unit", "Add group", "Add link"]
 
 
 @pytest.fixture
@@ -80,7 +82,7 @@ def test_the_panel_shows_what_users_know_with_the_runtimes_choices(live):
                     and isinstance(m.get("props"), dict) and "order" in m["props"]), key=lambda m: m["props"]["order"])
     elements = [(m["type"][3:-len("Message")], m["props"].get("label")) for m in added]
     assert elements[:len(SHARED_PANEL)] == SHARED_PANEL
-    behaviors = [label for kind, label in elements if kind == "Checkbox"]
+    behaviors = [label for kind, label in elements if kind == "Checkbox" and "(level" in label]
     assert behaviors == [f"{b.label or b.id} (level {b.level})" for b in view.runtime.snapshot().network.behaviors]
     assert [label for kind, label in elements[len(SHARED_PANEL):] if kind == "Folder"] == PER_BROWSER_FOLDERS
     choices = view.runtime.choices()
@@ -89,8 +91,8 @@ def test_the_panel_shows_what_users_know_with_the_runtimes_choices(live):
     assert options["Arbitration"] == choices.arbitrations
     slider = next(m["props"] for m in added if m["type"] == "GuiSliderMessage")
     assert (slider["min"], slider["max"]) == choices.speed_factor_range
-    # The legend, last of the shared panel, follows the network: it names the paper network's tags.
-    legend = added[len(SHARED_PANEL) - 1]["props"]["_markdown"]
+    # The legend, near the top of the shared panel, follows the network: it names the paper network's tags.
+    legend = added[LEGEND_AT]["props"]["_markdown"]
     assert "wta winner" in legend and all(tag in legend for tag in view.network.tag_names)
 
 
