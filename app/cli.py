@@ -226,6 +226,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _resume(network_path: str, autosave: Path, network):
+    """(what to say, the network ``--network`` gave, the autosaved network) when the autosave of ``--network`` is
+    newer than its file and differs from it; None otherwise (an autosave that does not load is said and left)."""
+    import time
+
+    source = Path(network_path)
+    if not autosave.exists() or (source.exists() and autosave.stat().st_mtime <= source.stat().st_mtime):
+        return None
+    try:
+        saved = load_network(autosave)
+    except NetworkError as err:
+        print(f"finegrain: {autosave}: not resumed: {'; '.join(err.lines()[:3])}", file=sys.stderr, flush=True)
+        return None
+    if saved == network:
+        return None
+    when = time.strftime("%Y-%m-%d %H:%M", time.localtime(autosave.stat().st_mtime))
+    return (f"resumed from the autosave {autosave} ({when}), newer than {network_path}; "
+            "start with --fresh to ignore it", network, saved)
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from app.server import serve
 
@@ -242,17 +262,22 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     autosave = f"autosave/{Path(args.network).stem}.json"
     try:
-        NetworkStore(args.networks_dir).resolve(autosave)
+        autosave_path = NetworkStore(args.networks_dir).resolve(autosave)
     except StoreError as exc:
         raise UsageError(f"--network: cannot autosave it: {exc}") from None
     network, notes = load_or_recover(args.network)
     for line in notes:  # the server starts anyway: on the backup, or an empty network
         print(f"finegrain: {line}", file=sys.stderr, flush=True)
+    resumed = None if args.fresh else _resume(args.network, autosave_path, network)
+    if resumed is not None:
+        print(f"finegrain: {resumed[0]}", file=sys.stderr, flush=True)
+        network = resumed[2]
     access = Access.for_host(args.host, tuple(args.allowed_host), int(args.max_body_mb * 1024 * 1024))
     try:
         serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
               port=args.port, viser_port=args.viser_port, networks_dir=args.networks_dir, autosave_name=autosave,
-              autosave_every=args.autosave_every, access=access)
+              autosave_every=args.autosave_every, access=access,
+              resumed=None if resumed is None else resumed[:2])
     except OSError as exc:  # a port in use, an address not of this machine
         return _fail([str(exc)])
     return 0
@@ -382,6 +407,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the folder saves go to (POST /api/network/save, the UI's Save); autosaves go to its "
                          "autosave/ (default: ./networks if there is one, else ~/.local/share/finegrain/networks)")
     sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
+    sv.add_argument("--fresh", action="store_true",
+                    help="start on --network even when its autosave is newer (by default the server resumes from it)")
     sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
     sv.add_argument("--allowed-host", action="append", default=[],
                     help="another Host name the servers answer to (repeatable; loopback names always are)")

@@ -33,10 +33,11 @@ class LiveServer:
 
     def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
                  host: str = "127.0.0.1", port: int = 8000, viser_port: int = 8080, networks_dir: str = "networks",
-                 autosave_name: str | None = None, autosave_every: int = 5, access: Access | None = None):
+                 autosave_name: str | None = None, autosave_every: int = 5, access: Access | None = None,
+                 resumed: tuple[str, Network] | None = None):
         import viser
 
-        from app.ui.scene import LiveView
+        from app.ui.scene import LiveView, Resumed
 
         self.access = access or Access.for_host(host)
         self.runtime = Runtime(network, seed=seed, scenario=scenario, difficulty=difficulty,
@@ -45,7 +46,8 @@ class LiveServer:
                           if autosave_name and autosave_every else None)
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner names its private port: not for users
             self.viser = viser.ViserServer(host="127.0.0.1", port=0, label="finegrain", verbose=False)
-        self.view = LiveView(self.viser, self.runtime, max_upload_bytes=self.access.max_body_bytes).start()
+        self.view = LiveView(self.viser, self.runtime, max_upload_bytes=self.access.max_body_bytes,
+                             resumed=None if resumed is None else Resumed(*resumed)).start()
         self.gate = uvicorn.Server(uvicorn.Config(
             viser_gate(self.viser.get_port(), self.access), host=host, port=viser_port, log_level="warning",
             lifespan="off", ws="websockets-sansio", timeout_graceful_shutdown=1))  # open browsers do not hold a stop

@@ -107,7 +107,10 @@ def test_save_through_the_api_is_atomic_and_stays_in_the_folder(runtime, tmp_pat
         assert r.status_code == 200 and r.json() == {"path": "mine.json", "revision": 0}
         assert load_network(tmp_path / "mine.json") == load_network(PAPER)
         c.delete("/api/units/speed")
-        assert c.post("/api/network/save", json={"path": "mine.json"}).json()["revision"] == 1
+        r = c.post("/api/network/save", json={"path": "mine.json"})  # it exists: replaced only when asked
+        assert r.status_code == 409 and r.json()["detail"][0]["path"] == "body.overwrite"
+        assert load_network(tmp_path / "mine.json") == load_network(PAPER)
+        assert c.post("/api/network/save", json={"path": "mine.json", "overwrite": True}).json()["revision"] == 1
         assert load_network(backup_of(tmp_path / "mine.json")) == load_network(PAPER)
         for bad in ("../out.json", "/tmp/out.json", "sub/../../out.json", "x.py"):
             r = c.post("/api/network/save", json={"path": bad})

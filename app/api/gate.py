@@ -13,6 +13,7 @@ sets a same-site cookie, so the page's own assets and websocket carry it.
 from __future__ import annotations
 
 import asyncio
+import gzip
 
 import httpx
 import websockets
@@ -27,6 +28,7 @@ class _Proxy:
     def __init__(self, upstream_port: int, access: Access):
         self.base = f"127.0.0.1:{upstream_port}"
         self.access = access
+        self._page: tuple[bytes, bytes] | None = None  # viser's page as sent, and as we send it
         # No kept-alive connections to viser: an idle one would hold up viser's stop for its close timeout.
         self.client = httpx.AsyncClient(base_url=f"http://{self.base}", timeout=30.0,
                                         limits=httpx.Limits(max_keepalive_connections=0))
@@ -45,16 +47,15 @@ class _Proxy:
         url = httpx.URL(self.client.base_url, raw_path=raw + (b"?" + scope["query_string"] if scope["query_string"]
                                                               else b""))
         page = scope["path"] in ("/", "/index.html")
-        headers = [(k, v) for k, v in scope["headers"] if k.decode("latin-1").lower() not in _HOP
-                   and not (page and k.lower() == b"accept-encoding")]  # the page plain: its title is ours
+        headers = [(k, v) for k, v in scope["headers"] if k.decode("latin-1").lower() not in _HOP]
         try:  # the body as viser sent it (gzip stays gzip): raw bytes, not decoded
             r = await self.client.send(self.client.build_request(scope["method"], url, headers=headers), stream=True)
             body = b"".join([chunk async for chunk in r.aiter_raw()])
             await r.aclose()
         except httpx.HTTPError as exc:
             return await reply(send, 502, f"the UI server did not answer: {exc}")
-        if page:
-            body = body.replace(VISER_TITLE, TITLE, 1)
+        if page and r.status_code == 200:
+            body = self._titled(body, r.headers.get("content-encoding", "identity"))
         out = [(k.encode("latin-1"), v.encode("latin-1")) for k, v in r.headers.multi_items()
                if k.lower() not in _HOP]
         if scope["method"] == "HEAD" or r.status_code in (204, 304) or r.status_code < 200:
@@ -67,6 +68,14 @@ class _Proxy:
             out.append((b"set-cookie", f"{COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict".encode()))
         await send({"type": "http.response.start", "status": r.status_code, "headers": out})
         await send({"type": "http.response.body", "body": body})
+
+    def _titled(self, body: bytes, encoding: str) -> bytes:
+        """viser's page with our title in the browser's tab (gzip stays gzip; computed once per page)."""
+        if self._page is None or self._page[0] != body:
+            plain = gzip.decompress(body) if encoding == "gzip" else body
+            titled = plain.replace(VISER_TITLE, TITLE, 1)
+            self._page = (body, gzip.compress(titled) if encoding == "gzip" else titled)
+        return self._page[1]
 
     async def _websocket(self, scope, receive, send):
         await receive()  # websocket.connect

@@ -118,7 +118,7 @@ def _http_client(base: str, seed: int, stop: threading.Event, tally: _Tally, beh
                 tally.record(op, r)
                 r, op = c.post("/api/sim/play"), "play"
             elif op == "save":
-                r = c.post("/api/network/save", json={"path": f"soak-{seed}.json"})
+                r = c.post("/api/network/save", json={"path": f"soak-{seed}.json", "overwrite": True})
             elif op == "invalid":
                 op, r = _invalid(c, rng, max_body)
             else:

@@ -103,5 +103,6 @@ def measure(seconds: float = 8.0, width: int = 1280, height: int = 720) -> dict[
 
 
 def format(row: dict[str, Any]) -> str:
-    return (f"chromium, software WebGL, {row['viewport']}, paper network: {row['fps_paused']:.1f} fps paused, "
-            f"{row['fps_paused_zooming']:.1f} fps paused while zooming, {row['fps_playing']:.1f} fps playing ({row['seconds']:g} s each; target: at least 15 fps playing)")
+    return (f"chromium, software WebGL, {row['viewport']}, paper network ({row['seconds']:g} s each):\n"
+            f"  {row['fps_paused']:.1f} fps paused, {row['fps_paused_zooming']:.1f} fps paused while zooming, "
+            f"{row['fps_playing']:.1f} fps playing (target: at least 15 fps playing)")

@@ -15,6 +15,7 @@ heading labels (degrees, left turns on the left) under the choice columns.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -46,15 +47,17 @@ class NetworkView:
         self._moves: dict[int, tuple[float, float]] = {}  # unit index -> world (x, y) while being dragged
         self._network: Network | None = None
         self._index: dict[str, int] = {}
-        self._handles: list = []
+        self._meshes: tuple = ()  # base, positive and negative discs, one instance per unit
+        self._capacity = 0  # their instances: at least one per unit, the rest hidden (scale 0)
+        self._links: Any = None
+        self._labels: list = []
+        self._labels_shown: list | None = None
+        self._tags = server.scene.add_point_cloud("/network/tags", points=np.full((1, 3), -1000.0, np.float32),
+                                                  colors=np.zeros((1, 3), dtype=np.uint8), point_size=SCALE * 0.35,
+                                                  point_shape="circle")
         self._legend: Any = None  # where the legend goes (anything with a ``content``)
         self.positions = np.zeros((0, 2))
         self.tag_names: list[str] = []
-
-    def _clear(self) -> None:
-        for h in self._handles:
-            h.remove()
-        self._handles = []
 
     def shows(self, network: Network) -> bool:
         """Whether the scene shows ``network`` (the very object: each revision is a new one)."""
@@ -70,11 +73,13 @@ class NetworkView:
         return self._index
 
     def rebuild(self, snap: Snapshot) -> None:
-        """Lay out and create the nodes for a new network (an edit, an import, an undo)."""
-        self._clear()
+        """Lay out a new network (an edit, an import, an undo) and update the nodes in place: the unit meshes are
+        made anew only when the number of units changed, the labels only when they changed, the links keep
+        their node. (Removing and re-adding viser's instanced meshes within a few frames, as quick edits did,
+        left its client drawing a mesh whose instance-index attribute was not bound yet: the WebGL
+        GL_INVALID_OPERATION errors in the console.)"""
         net = snap.network
         self._network = net
-        scene = self.server.scene
         self.positions = layout(net)
         self.tag_names = sorted({u.emitted_tag for u in net.units if u.is_input})
         if self._legend is not None:
@@ -85,25 +90,54 @@ class NetworkView:
         for i, u in enumerate(net.units):
             if u.activation == "wta":
                 self._wta_groups.setdefault(u.group, []).append(i)
-        if n == 0:
+        self._gated_colors = np.array([GATED if g else BASE for g in snap.gated], dtype=np.uint8).reshape(-1, 3)
+        self._moves = {}
+        if n > self._capacity or (n == 0) != (self._capacity == 0):
+            self._build_units(capacity(n))
+        elif n:
+            self._place_units()
+            self._base.batched_scales = self._pad(np.full(n, SCALE * RADIUS, dtype=np.float32), 0.0)
+            self._base.batched_colors = self._pad(self._gated_colors, 0)
+        self._draw_links(snap)
+        self._draw_labels(net)
+
+    def _pad(self, values: np.ndarray, fill) -> np.ndarray:
+        """Per-unit ``values`` for every instance: the instances past the last unit get ``fill``."""
+        out = np.full((self._capacity, *values.shape[1:]), fill, dtype=values.dtype)
+        out[:len(values)] = values
+        return out
+
+    def _place_units(self) -> None:
+        """Every mesh's instances at their units (the spare ones far below the ground)."""
+        for h, z in zip(self._meshes, (0.05, 0.07, 0.07), strict=True):
+            p3 = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
+            h.batched_positions = self._pad(p3, -1000.0)
+
+    def _build_units(self, cap: int) -> None:
+        for h in self._meshes:
+            h.remove()
+        self._meshes, self._capacity = (), cap
+        if cap == 0:
             return
-        p3 = np.c_[self.positions, np.full(n, 0.05)].astype(np.float32)
-        wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (n, 1))
+        scene = self.server.scene
+        n = len(self.positions)
+        p3 = self._pad(np.c_[self.positions, np.full(n, 0.05)].astype(np.float32), -1000.0)
+        wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (cap, 1))
+        n = cap
         disc_v, disc_f = disc()
         ring_v, ring_f = ring()
         common: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False, lod="off")
         # The base disc: the whole circle takes clicks and drags; its color marks gated units and wta winners.
-        self._gated_colors = np.array([GATED if g else BASE for g in snap.gated], dtype=np.uint8)
         self._base = scene.add_batched_meshes_simple(
             "/network/base", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3,
-            batched_scales=np.full(n, SCALE * RADIUS, dtype=np.float32), batched_colors=self._gated_colors, **common)
+            batched_scales=self._pad(np.full(len(self.positions), SCALE * RADIUS, dtype=np.float32), 0.0),
+            batched_colors=self._pad(self._gated_colors, 0), **common)
         self._disc = scene.add_batched_meshes_simple(
             "/network/positive", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=POSITIVE, **common)
         self._ring = scene.add_batched_meshes_simple(
             "/network/negative", ring_v, ring_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=NEGATIVE, **common)
-        self._handles += [self._base, self._disc, self._ring]
         click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
         if click is not None:
             self._base.on_click(lambda event: click(event.client, event.instance_index))
@@ -113,8 +147,10 @@ class NetworkView:
             self._base.on_drag("left", modifier=WIRE_MODIFIER)(
                 lambda event: wire(event.client, event.instance_index, event.phase, event.end_position))
         self._meshes = (self._base, self._disc, self._ring)
-        self._moves = {}
-        index = net.unit_index()
+
+    def _draw_links(self, snap: Snapshot) -> None:
+        """All links as one line-segments node (kept; its points and colors replaced)."""
+        net, index = snap.network, self._index
         if net.links:
             src = np.array([index[link.source] for link in net.links])
             tgt = np.array([index[link.target] for link in net.links])
@@ -126,23 +162,30 @@ class NetworkView:
             # Shade by the size of the weight: faint for small, full for |w| = 1.
             shade = (255 - (255 - base) * (0.35 + 0.65 * np.abs(w))[:, None]).astype(np.uint8)
             colors = np.repeat(shade[:, None, :], 2, axis=1)
-            self._handles.append(scene.add_line_segments("/network/links", pts, colors, thickness=1.5,
-                                                         thickness_units="screen"))
+        else:
+            pts, colors = np.full((1, 2, 3), -1000.0, dtype=np.float32), np.zeros((1, 2, 3), dtype=np.uint8)
+        if self._links is None:
+            self._links = self.server.scene.add_line_segments("/network/links", pts, colors, thickness=1.5,
+                                                              thickness_units="screen")
+        else:
+            self._links.points, self._links.colors = pts, colors
+
+    def _draw_labels(self, net: Network) -> None:
+        """Group labels beside their rows, heading labels under the columns: re-made only when they changed."""
+        labels = []
         for g in net.groups:
             members = [i for i, u in enumerate(net.units) if u.group == g.id]
             if members:
-                x = self.positions[members, 0].min()
-                y = float(np.median(self.positions[members, 1]))
-                self._handles.append(scene.add_label(
-                    f"/network/labels/{g.id}", g.label or g.id, position=(x - SCALE * 0.7, y, 0.2),
-                    anchor="center-right", font_screen_scale=0.8))
-        for k, (x, y, text) in enumerate(heading_labels(net, self.positions)):
-            self._handles.append(scene.add_label(f"/network/headings/{k}", text, position=(x, y, 0.2),
-                                                 anchor="top-center", font_screen_scale=0.8))
-        self._tags = scene.add_point_cloud("/network/tags", points=np.zeros((1, 3), dtype=np.float32),
-                                           colors=np.zeros((1, 3), dtype=np.uint8), point_size=SCALE * 0.35,
-                                           point_shape="circle")
-        self._handles.append(self._tags)
+                labels.append((f"/network/labels/{g.id}", g.label or g.id, *_label_place(self.positions, members)))
+        labels += [(f"/network/headings/{k}", text, x, y, "top-center")
+                   for k, (x, y, text) in enumerate(heading_labels(net, self.positions))]
+        if labels == self._labels_shown:
+            return
+        for h in self._labels:
+            h.remove()
+        self._labels_shown = labels
+        self._labels = [self.server.scene.add_label(name, text, position=(x, y, 0.2), anchor=anchor,
+                                                    font_screen_scale=0.8) for name, text, x, y, anchor in labels]
 
     def preview_move(self, index: int, world_xy: tuple[float, float]) -> None:
         """Show a unit being dragged at ``world_xy`` until the edit that moves it arrives (drawn by the next
@@ -160,16 +203,15 @@ class NetworkView:
             for i, xy in moves.items():
                 if i < len(self.positions):
                     self.positions[i] = xy
-            for h, z in zip(self._meshes, (0.05, 0.07, 0.07), strict=True):
-                h.batched_positions = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
+            self._place_units()
         o = np.asarray(snap.outputs)
         size = (SCALE * RADIUS / STEPS * np.round(STEPS * np.clip(np.abs(o), 0.0, 1.0))).astype(np.float32)
-        self._disc.batched_scales = np.where(o > 0, size, 0).astype(np.float32)
-        self._ring.batched_scales = np.where(o < 0, size, 0).astype(np.float32)
+        self._disc.batched_scales = self._pad(np.where(o > 0, size, 0).astype(np.float32), 0.0)
+        self._ring.batched_scales = self._pad(np.where(o < 0, size, 0).astype(np.float32), 0.0)
         colors = self._gated_colors.copy()
         for members in self._wta_groups.values():
             colors[members[int(np.argmax(np.asarray(snap.activations)[members]))]] = WINNER
-        self._base.batched_colors = colors
+        self._base.batched_colors = self._pad(colors, 0)
         pts, cols = [], []
         for uid, tags in snap.tags.items():
             at = self._index.get(uid)
@@ -192,6 +234,24 @@ class NetworkView:
                 f"{swatch(GATED)} gated (update\\_on) &nbsp; {swatch(WINNER)} wta winner  \n"
                 f"links: {swatch(tuple(map(int, LINK_POS)))} positive {swatch(tuple(map(int, LINK_NEG)))} negative "
                 f"{swatch(tuple(map(int, LINK_BACK)))} back  \ntags in flight: {tags or 'none'}")
+
+
+def capacity(n: int) -> int:
+    """Instances of the unit meshes for ``n`` units: room to grow (a power of two, at least 64), so that adding
+    units does not re-make them."""
+    return 0 if n == 0 else max(64, 1 << math.ceil(math.log2(n * 1.25)))
+
+
+def _label_place(positions: np.ndarray, members: list[int]) -> tuple[float, float, Any]:
+    """Where a group's label goes: left of its row, or above it when other units sit left of it in the same row
+    (MOVEMENT beside SAFE TRAJECTORY), so that it never covers a circle."""
+    x0, x1 = positions[members, 0].min(), positions[members, 0].max()
+    y = float(np.median(positions[members, 1]))
+    others = np.delete(positions, members, axis=0)
+    crowded = len(others) and np.any((np.abs(others[:, 1] - y) < SCALE * 0.5) & (others[:, 0] < x0))
+    if crowded:
+        return float((x0 + x1) / 2), float(positions[members, 1].max() + SCALE * 0.5), "bottom-center"
+    return float(x0 - SCALE * 0.7), y, "center-right"
 
 
 def heading_labels(net: Network, positions: np.ndarray) -> list[tuple[float, float, str]]:

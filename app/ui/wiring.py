@@ -67,7 +67,7 @@ def nearest_link(net: Network, positions: np.ndarray, xy, within: float = NEAR_L
     return k if dist[k] <= within else None
 
 
-def nearest_unit(positions: np.ndarray, xy, within: float = SCALE * 0.5) -> int | None:
+def nearest_unit(positions: np.ndarray, xy, within: float = SCALE * 0.45) -> int | None:
     """The index of the unit whose circle holds ``xy``, if any."""
     if not len(positions):
         return None

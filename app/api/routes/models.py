@@ -29,6 +29,7 @@ class History(BaseModel):
 class SaveBody(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
     path: str = Field(min_length=1, max_length=255, description="a .json file name under the networks folder")
+    overwrite: bool = Field(default=False, description="replace the file if it exists (else 409, nothing written)")
 
 
 class Saved(BaseModel):

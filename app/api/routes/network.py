@@ -33,8 +33,12 @@ async def put_network(request: Request, runtime: RuntimeDep, expected: IfMatch) 
 
 
 @router.post("/network/save", response_model=Saved,
-             summary="Save the running network under the networks folder (atomic; the old file kept as .bak)")
+             summary="Save the running network under the networks folder (atomic; the old file kept as .bak)",
+             responses={409: {"description": "the file exists and `overwrite` is not true: nothing written"}})
 def save_network(body: SaveBody, runtime: RuntimeDep):
+    if not body.overwrite and runtime.store is not None and runtime.store.resolve(body.path).exists():
+        return JSONResponse(status_code=409, content={"detail": [{"path": "body.overwrite", "message": (
+            f"{body.path} exists: send \"overwrite\": true to replace it (the old file is kept as .bak)")}]})
     try:
         return runtime.save(body.path)
     except OSError as exc:  # the disk refused (full, read-only): the old file is as it was

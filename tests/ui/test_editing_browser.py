@@ -1,0 +1,323 @@
+"""Editing as people expect, in a real headless browser (Debian chromium, Playwright) against a real `serve`:
+the 2D view comes back, the panels cover no unit, links are wired by dragging or in link mode, a typed -0.6
+is -0.6, the keys work, a finished episode says so and runs again, nothing is lost."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+from tests.test_ui_browser import ARGS, ARTIFACTS, CHROMIUM, ROOT, SAVES, _field, _network, _serve, _state, _until
+
+pytestmark = [pytest.mark.slow,
+              pytest.mark.skipif(not __import__("pathlib").Path(CHROMIUM).exists(), reason="no Debian chromium")]
+
+
+def _post(api: int, path: str, body: dict | None = None, method: str = "POST") -> dict:
+    req = urllib.request.Request(f"http://127.0.0.1:{api}{path}", method=method,
+                                 data=json.dumps(body or {}).encode(), headers={"Content-Type": "application/json"})
+    return json.load(urllib.request.urlopen(req, timeout=10))
+
+
+class Page:
+    """One browser page on the UI, with the console's errors collected."""
+
+    def __init__(self, pw, ui: int, width: int = 1280, height: int = 720):
+        self.browser = pw.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        self.page = self.browser.new_page(viewport={"width": width, "height": height})
+        self.errors: list[str] = []
+        self.page.on("console", self._console)
+        self.page.goto(f"http://127.0.0.1:{ui}/")
+        self.page.get_by_role("button", name="Pause").wait_for(timeout=60000)
+        close = self.page.get_by_role("button", name="Close the tour")
+        close.wait_for(timeout=20000)  # a first visit: the tour opens
+        close.click()
+        self.page.wait_for_timeout(1500)
+
+    def _console(self, msg) -> None:
+        # Chromium's note on viser's own wheel and touch listeners is not an error of the page's.
+        if (msg.type == "error" or "GL_INVALID" in msg.text) and "inside passive event listener" not in msg.text:
+            self.errors.append(msg.text)
+
+    def canvas(self) -> dict:
+        return self.page.locator("canvas[data-engine]").first.bounding_box()  # three.js's (uPlot's are canvases too)
+
+    def screen(self, net: dict, unit_id: str, view=None) -> tuple[float, float]:
+        """Where a unit is on the page, from the UI's own camera fit for this canvas."""
+        xy = _world(net)[[u["id"] for u in net["units"]].index(unit_id)]
+        return self.project(xy, view)
+
+    def project(self, xy, view=None) -> tuple[float, float]:
+        box = self.canvas()
+        view = view or _view(box)
+        px, py = view.project(xy, box["width"], box["height"])
+        return box["x"] + px, box["y"] + py
+
+    def shot(self, name: str):
+        """The canvas as a grey-level array (and saved in test-artifacts)."""
+        from PIL import Image
+
+        path = ARTIFACTS / name
+        self.page.screenshot(path=str(path), clip=self.canvas())
+        return np.asarray(Image.open(path).convert("L"), dtype=np.float32)
+
+    def key(self, combo: str) -> None:
+        self.page.keyboard.press(combo)
+
+    def close(self) -> None:
+        self.browser.close()
+
+
+def _world(net: dict) -> np.ndarray:
+    from app.model import parse_network
+    from app.ui.layout import layout
+
+    return layout(parse_network(json.dumps(net)))
+
+
+_START: dict = {}  # the network each server started with: the camera is fitted to it
+
+
+def _view(box: dict):
+    from app.ui.camera import content_bounds, top_view
+    from app.ui.layout import FIELD_M
+
+    return top_view(content_bounds((FIELD_M, FIELD_M), _world(_START["net"])), box["width"] / box["height"])
+
+
+@pytest.fixture(scope="module")
+def pw():
+    from playwright.sync_api import sync_playwright
+
+    ARTIFACTS.mkdir(exist_ok=True)
+    with sync_playwright() as p:
+        yield p
+
+
+@pytest.fixture(scope="module")
+def server():
+    proc, api, ui = _serve("--scenario", "open", "--autosave-every", "0")
+    _post(api, "/api/sim/pause")
+    _START["net"] = _network(api)
+    yield api, ui
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(10)
+
+
+def _diff(a: np.ndarray, b: np.ndarray, block: int = 8) -> float:
+    """Mean grey-level difference of two shots in blocks of ``block`` pixels: the same view drawn twice differs
+    only in sub-pixel edges (viser changes its pixel ratio as it measures its frame rate), a moved view in whole
+    blocks."""
+    h, w = (min(a.shape[0], b.shape[0]) // block) * block, (min(a.shape[1], b.shape[1]) // block) * block
+    blocks = lambda x: x[:h, :w].reshape(h // block, block, w // block, block).mean(axis=(1, 3))  # noqa: E731
+    return float(np.mean(np.abs(blocks(a) - blocks(b))))
+
+
+def test_top_view_and_reset_view_return_to_the_first_view(pw, server):
+    api, ui = server
+    p = Page(pw, ui)
+    try:
+        assert p.page.title() == "Finegrain"
+        p.page.wait_for_timeout(1500)
+        first = p.shot("ui-first-view-1280.png")
+        box = p.canvas()
+        # A left drag on empty ground (above the network) tilts the view into 3D.
+        x, y = box["x"] + box["width"] * 0.5, box["y"] + 30
+        p.page.mouse.move(x, y)
+        p.page.mouse.down()
+        for k in range(12):
+            p.page.mouse.move(x + 10 * k, y + 15 * k)
+            p.page.wait_for_timeout(30)
+        p.page.mouse.up()
+        p.page.wait_for_timeout(1500)
+        tilted = p.shot("ui-tilted.png")
+        assert _diff(tilted, first) > 2.0, _diff(tilted, first)  # the view changed
+        p.key("t")
+        p.page.wait_for_timeout(2500)
+        back = p.shot("ui-top-view-again.png")
+        assert _diff(back, first) < 0.5, (_diff(back, first), _diff(tilted, first))
+        # Tilt again, then viser's own Reset View (in its settings): the same first view.
+        p.page.mouse.move(x, y)
+        p.page.mouse.down()
+        for k in range(12):
+            p.page.mouse.move(x - 10 * k, y + 15 * k)
+            p.page.wait_for_timeout(30)
+        p.page.mouse.up()
+        p.page.wait_for_timeout(1000)
+        p.page.locator("svg.tabler-icon-adjustments").first.click()
+        p.page.get_by_role("button", name="Reset View").click()
+        p.page.wait_for_timeout(2500)
+        p.page.locator("svg.tabler-icon-adjustments, svg.tabler-icon-arrow-back").first.click()
+        reset = p.shot("ui-reset-view.png")
+        assert _diff(reset, first) < 0.5, _diff(reset, first)
+        assert not p.errors, p.errors
+    finally:
+        p.close()
+
+
+@pytest.mark.parametrize("size", [(1280, 720), (1920, 1080)])
+def test_the_panels_cover_no_unit(pw, server, size):
+    api, ui = server
+    p = Page(pw, ui, *size)
+    try:
+        p.page.wait_for_timeout(1500)
+        p.page.screenshot(path=str(ARTIFACTS / f"ui-{size[0]}x{size[1]}.png"))
+        box = p.canvas()
+        play = p.page.get_by_role("button", name="Play").bounding_box()
+        tab = p.page.get_by_role("tab", name="Selection").bounding_box()
+        assert play["x"] + play["width"] <= box["x"]  # the shared panel is left of the canvas
+        assert box["x"] + box["width"] <= tab["x"]  # the browser's own panel right of it
+        net = _network(api)
+        for uid in [u["id"] for u in net["units"]]:
+            x, y = p.screen(net, uid)
+            assert box["x"] + 5 <= x <= box["x"] + box["width"] - 5 and box["y"] + 5 <= y <= box["y"] + box["height"] - 5, \
+                (uid, x, y, box)
+        for corner in ((0, 0), (100, 100)):  # and the field
+            x, y = p.project(corner)
+            assert box["x"] <= x <= box["x"] + box["width"] and box["y"] <= y <= box["y"] + box["height"]
+    finally:
+        p.close()
+
+
+def _drag(page, a, b, steps: int = 10) -> None:
+    page.mouse.move(*a)
+    page.mouse.down()
+    for k in range(1, steps + 1):
+        page.mouse.move(a[0] + (b[0] - a[0]) * k / steps, a[1] + (b[1] - a[1]) * k / steps)
+        page.wait_for_timeout(40)
+    page.mouse.up()
+
+
+def _clickable_link(net: dict) -> tuple[tuple[str, str], np.ndarray]:
+    """A link and a point on its line that is off every unit and clearly nearest to that link (world metres)."""
+    from app.model import parse_network
+    from app.ui.wiring import nearest_link
+
+    model, world = parse_network(json.dumps(net)), _world(net)
+    index = model.unit_index()
+    best = None
+    for k, lk in enumerate(model.links):
+        for t in (0.3, 0.5, 0.7):
+            xy = world[index[lk.source]] * (1 - t) + world[index[lk.target]] * t
+            off = np.linalg.norm(world - xy, axis=1).min()
+            if nearest_link(model, world, xy) == k and (best is None or off > best[0]):
+                best = (off, (lk.source, lk.target), xy)
+    assert best is not None and best[0] > 5.0
+    return best[1], best[2]
+
+
+def _links(api: int) -> set[tuple[str, str]]:
+    return {(lk["source"], lk["target"]) for lk in _network(api)["links"]}
+
+
+def test_wiring_by_shift_drag_and_in_link_mode_after_an_inspect_click(pw, server):
+    api, ui = server
+    p = Page(pw, ui)
+    try:
+        net = _network(api)
+        assert ("movement", "speed") not in _links(api)
+        p.page.keyboard.down("Shift")
+        _drag(p.page, p.screen(net, "movement"), p.screen(net, "speed"))
+        p.page.keyboard.up("Shift")
+        _until(lambda: ("movement", "speed") in _links(api))
+        assert ("movement", "speed") in _links(api)
+        p.page.get_by_text("movement → speed").wait_for(timeout=10000)  # the new link is selected
+        # An inspect click first, then link mode: source, then target (the inspect click used up nothing).
+        p.page.mouse.click(*p.screen(net, "obstacle.3"))
+        p.page.get_by_text("obstacle.3 (input)").wait_for(timeout=10000)
+        p.key("l")
+        p.page.get_by_text("click the source unit").wait_for(timeout=10000)
+        p.page.mouse.click(*p.screen(net, "speed"))
+        p.page.get_by_text("from speed, click the target unit").wait_for(timeout=10000)
+        p.page.mouse.click(*p.screen(net, "chosen_turn.2"))
+        _until(lambda: ("speed", "chosen_turn.2") in _links(api))
+        assert ("speed", "chosen_turn.2") in _links(api) and ("obstacle.3", "speed") not in _links(api)
+        # Esc cancels a pending end.
+        p.page.mouse.click(*p.screen(net, "speed"))
+        p.page.get_by_text("from speed, click the target unit").wait_for(timeout=10000)
+        p.key("Escape")
+        p.page.get_by_text("click the source unit").wait_for(timeout=10000)
+        p.page.screenshot(path=str(ARTIFACTS / "ui-wired.png"))
+        assert not p.errors, p.errors
+    finally:
+        p.close()
+
+
+def test_a_selected_links_typed_weight_minus_0_6_is_stored_and_delete_removes_it(pw, server):
+    api, ui = server
+    p = Page(pw, ui)
+    try:
+        net = _network(api)
+        end, at = _clickable_link(net)
+        weight = lambda: next(lk["weight"] for lk in _network(api)["links"]  # noqa: E731
+                              if (lk["source"], lk["target"]) == end)
+        p.page.mouse.click(*p.project(at))
+        p.page.get_by_text(f"{end[0]} → {end[1]}").wait_for(timeout=10000)
+        typed = _field(p.page, "Weight (typed)")
+        typed.fill("")
+        typed.press_sequentially("-0.6", delay=60)  # as a user types it: "-", "-0", "-0.", "-0.6"
+        _until(lambda: weight() == -0.6)
+        assert weight() == -0.6
+        p.page.get_by_role("button", name="Delete link").click()
+        _until(lambda: end not in _links(api))
+        assert end not in _links(api)
+        p.key("Control+z")  # undo brings it back, weight and all
+        _until(lambda: end in _links(api))
+        assert weight() == -0.6
+        assert not p.errors, p.errors
+    finally:
+        p.close()
+
+
+def test_ctrl_z_undoes_and_space_plays_and_pauses(pw, server):
+    api, ui = server
+    p = Page(pw, ui)
+    try:
+        before = _network(api)
+        _post(api, "/api/units", {"id": "probe"})
+        rev = _state(api)["revision"]
+        p.key("Control+z")
+        _until(lambda: _state(api)["revision"] > rev)
+        assert _network(api) == before
+        p.key("Control+Shift+z")
+        _until(lambda: "probe" in [u["id"] for u in _network(api)["units"]])
+        assert "probe" in [u["id"] for u in _network(api)["units"]]
+        p.key("Control+z")
+        _until(lambda: _network(api) == before)
+        assert not _state(api)["playing"]
+        p.key(" ")
+        _until(lambda: _state(api)["playing"])
+        assert _state(api)["playing"]
+        p.page.get_by_text("(playing").first.wait_for(timeout=10000)  # the status line follows at once
+        p.key(" ")
+        _until(lambda: not _state(api)["playing"])
+        assert not _state(api)["playing"]
+        p.page.get_by_text("(paused").first.wait_for(timeout=10000)
+        assert not p.errors, p.errors
+    finally:
+        p.close()
+
+
+def test_no_console_errors_during_an_edit_session(pw, server):
+    """Unit and link edits, a move, an undo: no WebGL error (or any other) in the console."""
+    api, ui = server
+    p = Page(pw, ui)
+    try:
+        net = _network(api)
+        p.page.mouse.click(*p.screen(net, "speed"))
+        _post(api, "/api/units", {"id": "probe2", "position": [9.0, 6.0]})
+        _post(api, "/api/links", {"source": "speed", "target": "probe2", "weight": -0.5})
+        p.page.wait_for_timeout(1500)
+        _drag(p.page, p.screen(_network(api), "probe2"), p.screen(_network(api), "movement"))
+        p.page.wait_for_timeout(1500)
+        _post(api, "/api/undo")
+        p.page.wait_for_timeout(2000)
+        assert not p.errors, p.errors
+    finally:
+        p.close()
