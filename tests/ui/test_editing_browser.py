@@ -13,7 +13,8 @@ import urllib.request
 import numpy as np
 import pytest
 
-from tests.test_ui_browser import ARGS, ARTIFACTS, CHROMIUM, ROOT, SAVES, _field, _network, _serve, _state, _until
+from tests.test_ui_browser import ARGS, ARTIFACTS, CHROMIUM, SAVES, _field, _network, _serve, _state, _until
+from tests.test_ui_browser import pw  # noqa: F401 -- the module's Playwright, a fixture
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not __import__("pathlib").Path(CHROMIUM).exists(), reason="no Debian chromium")]
@@ -89,15 +90,6 @@ def _view(box: dict):
     from app.ui.layout import FIELD_M
 
     return top_view(content_bounds((FIELD_M, FIELD_M), _world(_START["net"])), box["width"] / box["height"])
-
-
-@pytest.fixture(scope="module")
-def pw():
-    from playwright.sync_api import sync_playwright
-
-    ARTIFACTS.mkdir(exist_ok=True)
-    with sync_playwright() as p:
-        yield p
 
 
 @pytest.fixture(scope="module")
@@ -321,3 +313,107 @@ def test_no_console_errors_during_an_edit_session(pw, server):
         assert not p.errors, p.errors
     finally:
         p.close()
+
+
+def _stop(proc) -> str:
+    proc.send_signal(signal.SIGTERM)
+    try:
+        return proc.communicate(timeout=15)[1]
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        return proc.communicate()[1]
+
+
+def test_a_finished_episode_says_how_it_ended_and_runs_again(pw):  # noqa: F811
+    proc, api, ui = _serve("--scenario", "open", "--autosave-every", "0")
+    try:
+        _post(api, "/api/sim/settings", {"speed_factor": 10}, "PUT")
+        _until(lambda: _state(api)["metrics"]["end"] != "running", 90)
+        state = _state(api)
+        assert state["metrics"]["end"] == "goal" and not state["playing"]
+        p = Page(pw, ui)  # a browser that opens the page after the end
+        try:
+            p.page.get_by_text("Episode over: reached the goal at").wait_for(timeout=10000)
+            p.page.screenshot(path=str(ARTIFACTS / "ui-episode-over.png"))
+            p.key(" ")  # Play (Space) after the end: a new episode of the same seed
+            _until(lambda: _state(api)["metrics"]["end"] == "running" and _state(api)["playing"])
+            again = _state(api)
+            assert again["playing"] and again["seed"] == state["seed"] and again["time_s"] < state["time_s"]
+            p.page.get_by_text("Episode over").wait_for(state="hidden", timeout=10000)
+            _until(lambda: _state(api)["metrics"]["end"] != "running", 90)
+            p.page.get_by_role("button", name="Run again").click()
+            _until(lambda: _state(api)["metrics"]["end"] == "running" and _state(api)["playing"])
+            assert _state(api)["playing"] and _state(api)["time_s"] < state["time_s"]
+        finally:
+            p.close()
+    finally:
+        _stop(proc)
+
+
+def test_save_over_an_existing_file_asks_first(pw, server):  # noqa: F811
+    api, ui = server
+    p = Page(pw, ui)
+    try:
+        name = _field(p.page, "Save as")
+        assert name.input_value() == "my-paper.json"  # never a shipped network's name
+        target = SAVES / "asked.json"
+        target.write_text("{}")
+        name.fill("asked.json")
+        name.press("Enter")
+        p.page.get_by_role("button", name="Save", exact=True).click()
+        p.page.get_by_text("Replace asked.json?").wait_for(timeout=10000)
+        p.page.get_by_role("button", name="Cancel").click()
+        p.page.wait_for_timeout(1000)
+        assert target.read_text() == "{}"  # nothing written
+        p.page.get_by_role("button", name="Save", exact=True).click()
+        p.page.get_by_role("button", name="Replace").click()
+        p.page.get_by_text("saved asked.json").wait_for(timeout=10000)
+        assert json.loads(target.read_text()) == _network(api)
+    finally:
+        p.close()
+
+
+def test_a_refused_upload_shows_one_refusal_and_no_success(pw, server, tmp_path):  # noqa: F811
+    api, ui = server
+    p = Page(pw, ui)
+    try:
+        bad = tmp_path / "dupes.json"
+        net = _network(api)
+        bad.write_text(json.dumps({**net, "units": net["units"] + net["units"][:8]}))  # eight duplicate ids
+        p.page.locator("input[type=file]").first.set_input_files(str(bad))
+        p.page.get_by_text("dupes.json was not imported").wait_for(timeout=20000)
+        p.page.wait_for_timeout(1500)
+        assert p.page.get_by_text("File uploaded successfully").filter(visible=True).count() == 0
+        assert p.page.get_by_text("more)").count() == 1  # the first problems, then how many more: one message
+        p.page.screenshot(path=str(ARTIFACTS / "ui-refused-upload.png"))
+        assert _network(api) == net
+    finally:
+        p.close()
+
+
+def test_a_restarted_server_resumes_from_its_autosave_and_the_page_offers_to_discard(pw, tmp_path):  # noqa: F811
+    folder = tmp_path / "saves"
+    args = ("--networks-dir", str(folder), "--autosave-every", "1", "--scenario", "open")
+    proc, api, ui = _serve(*args)
+    _post(api, "/api/units", {"id": "kept_edit"})
+    _until(lambda: (folder / "autosave" / "paper.json").exists())
+    _stop(proc)
+    proc, api, ui = _serve(*args)
+    try:
+        assert "kept_edit" in [u["id"] for u in _network(api)["units"]]
+        p = Page(pw, ui)
+        try:
+            p.page.get_by_text("Resumed from the autosave", exact=True).wait_for(timeout=10000)
+            p.page.get_by_role("button", name="Discard them").click()
+            _until(lambda: "kept_edit" not in [u["id"] for u in _network(api)["units"]])
+            assert "kept_edit" not in [u["id"] for u in _network(api)["units"]]
+        finally:
+            p.close()
+    finally:
+        err = _stop(proc)
+    assert "resumed from the autosave" in err
+    proc, api, ui = _serve(*args, "--fresh")  # the discard was autosaved; --fresh ignores the autosave anyway
+    try:
+        assert "kept_edit" not in [u["id"] for u in _network(api)["units"]]
+    finally:
+        assert "resumed" not in _stop(proc)
