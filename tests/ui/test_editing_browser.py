@@ -9,15 +9,15 @@ import signal
 import subprocess
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+from tests import test_ui_browser
 from tests.test_ui_browser import ARGS, ARTIFACTS, CHROMIUM, SAVES, _field, _network, _serve, _state, _until
-from tests.test_ui_browser import pw  # noqa: F401 -- the module's Playwright, a fixture
 
-pytestmark = [pytest.mark.slow,
-              pytest.mark.skipif(not __import__("pathlib").Path(CHROMIUM).exists(), reason="no Debian chromium")]
+pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="no Debian chromium")]
 
 
 def _post(api: int, path: str, body: dict | None = None, method: str = "POST") -> dict:
@@ -82,6 +82,7 @@ def _world(net: dict) -> np.ndarray:
     return layout(parse_network(json.dumps(net)))
 
 
+pw = test_ui_browser.pw  # the browser tests' Playwright fixture, shared
 _START: dict = {}  # the network each server started with: the camera is fitted to it
 
 
@@ -168,8 +169,8 @@ def test_the_panels_cover_no_unit(pw, server, size):
         net = _network(api)
         for uid in [u["id"] for u in net["units"]]:
             x, y = p.screen(net, uid)
-            assert box["x"] + 5 <= x <= box["x"] + box["width"] - 5 and box["y"] + 5 <= y <= box["y"] + box["height"] - 5, \
-                (uid, x, y, box)
+            left, top, right, bottom = box["x"], box["y"], box["x"] + box["width"], box["y"] + box["height"]
+            assert left + 5 <= x <= right - 5 and top + 5 <= y <= bottom - 5, (uid, x, y, box)
         for corner in ((0, 0), (100, 100)):  # and the field
             x, y = p.project(corner)
             assert box["x"] <= x <= box["x"] + box["width"] and box["y"] <= y <= box["y"] + box["height"]
@@ -324,7 +325,7 @@ def _stop(proc) -> str:
         return proc.communicate()[1]
 
 
-def test_a_finished_episode_says_how_it_ended_and_runs_again(pw):  # noqa: F811
+def test_a_finished_episode_says_how_it_ended_and_runs_again(pw):
     proc, api, ui = _serve("--scenario", "open", "--autosave-every", "0")
     try:
         _post(api, "/api/sim/settings", {"speed_factor": 10}, "PUT")
@@ -350,7 +351,7 @@ def test_a_finished_episode_says_how_it_ended_and_runs_again(pw):  # noqa: F811
         _stop(proc)
 
 
-def test_save_over_an_existing_file_asks_first(pw, server):  # noqa: F811
+def test_save_over_an_existing_file_asks_first(pw, server):
     api, ui = server
     p = Page(pw, ui)
     try:
@@ -373,7 +374,7 @@ def test_save_over_an_existing_file_asks_first(pw, server):  # noqa: F811
         p.close()
 
 
-def test_a_refused_upload_shows_one_refusal_and_no_success(pw, server, tmp_path):  # noqa: F811
+def test_a_refused_upload_shows_one_refusal_and_no_success(pw, server, tmp_path):
     api, ui = server
     p = Page(pw, ui)
     try:
@@ -391,7 +392,7 @@ def test_a_refused_upload_shows_one_refusal_and_no_success(pw, server, tmp_path)
         p.close()
 
 
-def test_a_restarted_server_resumes_from_its_autosave_and_the_page_offers_to_discard(pw, tmp_path):  # noqa: F811
+def test_a_restarted_server_resumes_from_its_autosave_and_the_page_offers_to_discard(pw, tmp_path):
     folder = tmp_path / "saves"
     args = ("--networks-dir", str(folder), "--autosave-every", "1", "--scenario", "open")
     proc, api, ui = _serve(*args)
