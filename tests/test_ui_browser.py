@@ -36,6 +36,7 @@ def _state(api: int) -> dict:
 
 
 SAVES = Path(tempfile.mkdtemp(prefix="finegrain-ui-saves-"))  # saves and autosaves of these tests go here
+_START: dict = {}  # api port -> the network the server started with (its camera is fitted to it)
 
 
 def _serve(*extra: str):
@@ -57,6 +58,7 @@ def _serve(*extra: str):
 @pytest.fixture(scope="module")
 def server():
     proc, api, ui = _serve()
+    _START[api] = _network(api)  # the camera is fitted to the network the server started with
     yield api, ui
     proc.send_signal(signal.SIGTERM)
     proc.wait(10)
@@ -67,6 +69,7 @@ def _open(p, ui: int):
     pg = browser.new_page(viewport={"width": 1400, "height": 800}, accept_downloads=True)
     pg.goto(f"http://127.0.0.1:{ui}/")
     pg.get_by_role("button", name="Pause").wait_for(timeout=30000)
+    pg.get_by_role("button", name="Close the tour").click(timeout=20000)  # a first visit opens the tour
     return browser, pg
 
 
@@ -110,7 +113,9 @@ def _type(page, label: str, text: str) -> None:
 
 
 def _expand(page, folder: str, label: str) -> None:
-    """Open a form folder unless it is open already (the page is shared by the tests of this module)."""
+    """Open a form folder of the Edit tab unless it is open already (the page is shared by the tests here)."""
+    if not _field(page, label).is_visible():
+        page.get_by_role("tab", name="Edit").click()
     if not _field(page, label).is_visible():
         page.get_by_text(folder, exact=True).first.click()
         _field(page, label).wait_for(state="visible", timeout=10000)
@@ -237,18 +242,17 @@ def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):
 
 
 def _screen(page, api: int, unit_id: str) -> tuple[float, float]:
-    """Where a unit's circle is on the page, from the camera the UI sets on connect (top-down, 30 degrees)."""
+    """Where a unit's circle is on the page, from the camera the UI fits to the page's canvas (top-down)."""
     from app.model import parse_network
-    from app.ui.layout import FIELD_M, layout, top_view
+    from app.ui.camera import content_bounds, top_view
+    from app.ui.layout import FIELD_M, layout
 
+    start = parse_network(json.dumps(_START[api]))
     net = parse_network(json.dumps(_network(api)))
-    x, y = layout(net)[net.unit_index()[unit_id]]
-    box = page.locator("canvas").first.bounding_box()
-    view = top_view((FIELD_M, FIELD_M))  # the terrain's size (every scenario's)
-    cx, cy, _ = view.look_at
-    half = view.half_height_m()
-    return (box["x"] + box["width"] / 2 + (x - cx) / (half * box["width"] / box["height"]) * box["width"] / 2,
-            box["y"] + box["height"] / 2 - (y - cy) / half * box["height"] / 2)
+    box = page.locator("canvas[data-engine]").first.bounding_box()
+    view = top_view(content_bounds((FIELD_M, FIELD_M), layout(start)), box["width"] / box["height"])
+    x, y = view.project(layout(net)[net.unit_index()[unit_id]], box["width"], box["height"])
+    return box["x"] + x, box["y"] + y
 
 
 def test_each_browser_has_its_own_selection_and_unit_history(pw, page, server):
@@ -256,6 +260,7 @@ def test_each_browser_has_its_own_selection_and_unit_history(pw, page, server):
     other_browser, other = _open(pw, server[1])
     try:
         for pg, uid in ((page, "speed"), (other, "chosen_safe_path_value")):
+            pg.get_by_role("tab", name="Selection").click()  # the inspector's tab (the forms' may be open)
             pg.mouse.click(*_screen(pg, api, uid))
         page.get_by_text("speed (compute)").wait_for(timeout=10000)
         other.get_by_text("chosen_safe_path_value (compute)").wait_for(timeout=10000)
@@ -290,7 +295,7 @@ def test_run_fields_follow_a_change_made_through_the_api(page, server):
         headers={"Content-Type": "application/json"}), timeout=5)
 
 
-def test_dragging_a_unit_moves_it_and_setting_a_link_weight(page, server):
+def test_dragging_a_unit_moves_it(page, server):
     api = server[0]
     before = {u["id"]: u for u in _network(api)["units"]}["speed"]["position"]
     x, y = _screen(page, api, "speed")
@@ -303,18 +308,7 @@ def test_dragging_a_unit_moves_it_and_setting_a_link_weight(page, server):
     _until(lambda: {u["id"]: u for u in _network(api)["units"]}["speed"]["position"] != before)
     after = {u["id"]: u for u in _network(api)["units"]}["speed"]["position"]
     assert after[0] < before[0] and after[1] < before[1], (before, after)  # left and down on the page
-    _expand(page, "Add link", "Source")
-    link = next(lk for lk in _network(api)["links"] if lk["target"] == "speed")
-    _type(page, "Source", link["source"])
-    _type(page, "Target", "speed")
-    weight = _field(page, "Weight")
-    weight.fill("-0.35")
-    weight.press("Enter")
-    page.get_by_role("button", name="Set link weight").click()
-    _until(lambda: next(lk for lk in _network(api)["links"]
-                        if lk["source"] == link["source"] and lk["target"] == "speed")["weight"] == -0.35)
-    assert next(lk for lk in _network(api)["links"]
-                if lk["source"] == link["source"] and lk["target"] == "speed")["weight"] == -0.35
+    # A selected link's weight (slider, typed text) and delete: tests/ui/test_editing_browser.py.
 
 
 def test_save_from_the_page_writes_the_running_network_and_refuses_a_path_out(page, server):

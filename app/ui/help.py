@@ -89,8 +89,10 @@ class ClientHelp:
         """Open the tour unless this browser dismissed it before (asked off the connect thread)."""
         def ask() -> None:
             try:
-                seen = self.client.local_storage.get_item(TOUR_SEEN, timeout=3.0)
-            except Exception:  # noqa: BLE001 -- a browser that left or does not answer: no tour
+                seen = self.client.local_storage.get_item(TOUR_SEEN, timeout=15.0)
+            except TimeoutError:  # a browser too busy to answer: the tour, as on a first visit
+                seen = None
+            except Exception:  # noqa: BLE001 -- a browser that left: nothing to show
                 return
             if not seen:
                 self.open_tour()
