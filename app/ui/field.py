@@ -38,10 +38,16 @@ def _segments(a: np.ndarray, b: np.ndarray, z: float) -> np.ndarray:
     return np.stack([np.c_[a, np.full(n, z)], np.c_[b, np.full(n, z)]], axis=1).astype(np.float32)
 
 
-def _arrows(arrows: np.ndarray, length: float = 2.5) -> np.ndarray:
-    """Gradient samples (x, y, dx, dy) as arrows centred on their points."""
-    p, d = arrows[:, :2] - arrows[:, 2:] * length / 2, arrows[:, 2:] * length
-    return _segments(p, p + d, 0.02)
+def _arrows(arrows: np.ndarray, length: float = 2.5, z: float = 0.02) -> np.ndarray:
+    """Arrows (x, y, dx, dy; unit directions) centred on their points, as three line segments each: the shaft and
+    the two strokes of its head. (viser's arrow meshes, a cone and a cylinder each, cost a third of a software
+    render for the field's 400 arrows; lines cost next to nothing.)"""
+    d = arrows[:, 2:]
+    tail, tip = arrows[:, :2] - d * length / 2, arrows[:, :2] + d * length / 2
+    side = np.c_[-d[:, 1], d[:, 0]]
+    back = tip - d * length * 0.35
+    return np.concatenate([_segments(tail, tip, z), _segments(tip, back + side * length * 0.22, z),
+                           _segments(tip, back - side * length * 0.22, z)])
 
 
 def _yaw(angle: float) -> tuple[float, float, float, float]:
@@ -63,9 +69,8 @@ class FieldView:
         self._vmt = scene.add_line_segments("/vmt/fan", _HIDDEN, VMT_CLEAR, thickness=1.5, **lines)
         self._vmt_hits = scene.add_point_cloud("/vmt/hits", points=_HIDDEN[0, :1], colors=VMT_BLOCKED,
                                                point_size=0.8, point_shape="diamond")
-        self._field = scene.add_arrows("/field", _HIDDEN, FIELD, shaft_radius=0.08, head_radius=0.3, head_length=0.7)
-        self._heading = scene.add_arrows("/heading", _HIDDEN, HEADING, shaft_radius=0.2, head_radius=0.6,
-                                         head_length=1.2)
+        self._field = scene.add_line_segments("/field", _HIDDEN, FIELD, thickness=1.0, **lines)
+        self._heading = scene.add_line_segments("/heading", _HIDDEN, HEADING, thickness=3.0, **lines)
         self._trail_xy: list[tuple[float, float]] = []
         self._pose_key: tuple | None = None  # the quantized pose drawn
         self._heading_key: tuple | None = None
@@ -94,8 +99,8 @@ class FieldView:
             self._heading_key = heading
             h = a + math.radians(snap.chosen_deg)
             length = 1.5 + 8.0 * max(0.0, snap.speed_command)
-            self._heading.points = _segments(np.array([[x, y]]), np.array([[x + length * math.cos(h),
-                                                                             y + length * math.sin(h)]]), 0.7)
+            c, sn = math.cos(h), math.sin(h)
+            self._heading.points = _arrows(np.array([[x + c * length / 2, y + sn * length / 2, c, sn]]), length, 0.7)
 
     def _draw_terrain(self, terrain) -> None:
         scene = self.server.scene
