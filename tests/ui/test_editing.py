@@ -18,8 +18,8 @@ from app.ui.text import numbers, plain
 from app.ui.wiring import nearest_link, nearest_unit, parse_weight
 
 
-@pytest.mark.parametrize("text, value", [("-0.6", -0.6), ("-.6", -0.6), (" +1 ", 1.0), ("0", 0.0), ("\u22120.25", -0.25),
-                                         ("-1", -1.0), ("5e-1", 0.5)])
+@pytest.mark.parametrize("text, value", [("-0.6", -0.6), ("-.6", -0.6), (" +1 ", 1.0), ("0", 0.0),
+                                         ("\u22120.25", -0.25), ("-1", -1.0), ("5e-1", 0.5)])
 def test_a_typed_weight_keeps_its_sign(text, value):
     assert parse_weight(text) == value
 
