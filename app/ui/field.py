@@ -23,7 +23,7 @@ from .shapes import disc
 
 KNOWN, UNKNOWN, VEHICLE, GOAL = (70, 70, 70), (235, 140, 30), (30, 90, 200), (210, 30, 30)
 TRAIL, VMT_CLEAR, VMT_BLOCKED = (90, 140, 230), (60, 170, 90), (220, 50, 40)
-FIELD, HEADING, GROUND = (110, 110, 170), (20, 20, 20), (235, 235, 225)
+FIELD, HEADING, GROUND = (165, 165, 210), (20, 20, 20), (235, 235, 225)
 _TRAIL_POINTS = 400
 POSE_M = 0.1  # a pose is re-sent when it moved this much (a third of a pixel at the fitted view) or a degree
 _HIDDEN = np.full((1, 2, 3), -1000.0, dtype=np.float32)  # a line-segments node with nothing to show

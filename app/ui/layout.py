@@ -16,7 +16,7 @@ import numpy as np
 from app.model import Network
 
 FIELD_M = 100.0  # the side of the field the network is placed beside (every scenario's terrain)
-GAP_M = 40.0  # between the field's right edge and the network's first column: room for the group labels
+GAP_M = 50.0  # between the field's right edge and the network's first column: room for the group labels
 SCALE = 6.0  # metres per layout unit
 HALF_ROW = 7.0  # layout x of a row's columns: -HALF_ROW .. +HALF_ROW (the paper's 15 headings)
 ORIGIN = np.array([FIELD_M + GAP_M + SCALE * HALF_ROW, 8.0])  # world position of layout (0, 0)

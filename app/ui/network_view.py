@@ -28,6 +28,7 @@ from .layout import SCALE, layout
 from .shapes import disc, ring
 from .text import plain
 
+LABEL_SCALE = 0.75  # labels a little smaller than viser's default: a row is 15 px apart at 1280x720
 WIRE_MODIFIER = "shift"  # a drag from a unit with this key held draws a link to where it is released
 
 RADIUS = 0.45  # layout units: the circle of |output| = 1
@@ -185,7 +186,7 @@ class NetworkView:
             h.remove()
         self._labels_shown = labels
         self._labels = [self.server.scene.add_label(name, text, position=(x, y, 0.2), anchor=anchor,
-                                                    font_screen_scale=0.8) for name, text, x, y, anchor in labels]
+                                                    font_screen_scale=LABEL_SCALE) for name, text, x, y, anchor in labels]
 
     def preview_move(self, index: int, world_xy: tuple[float, float]) -> None:
         """Show a unit being dragged at ``world_xy`` until the edit that moves it arrives (drawn by the next
