@@ -112,3 +112,30 @@ def test_console_script_is_installed():
     assert exe.exists(), "pip install -e . installs the finegrain console script beside python"
     r = subprocess.run([str(exe), "schema", "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_serve_resumes_from_an_autosave_newer_than_its_network_file(tmp_path):
+    import os
+
+    from app.cli import _resume
+    from app.model import Unit, load_network
+    from app.model.store import NetworkStore
+    from app.runtime import edits
+    from app.runtime.edits import apply_edits
+
+    source = tmp_path / "mine.json"
+    from app.resources import default_network
+
+    source.write_text(default_network().read_text())
+    net = load_network(source)
+    autosave = tmp_path / "autosave" / "mine.json"
+    assert _resume(str(source), autosave, net) is None  # no autosave yet
+    edited, _ = apply_edits(net, [edits.AddUnit(unit=Unit(id="kept"))])
+    NetworkStore(tmp_path).save("autosave/mine.json", edited)
+    os.utime(source, (1_000_000, 1_000_000))  # the network file is older than its autosave
+    note, original, resumed = _resume(str(source), autosave, net)
+    assert "resumed from the autosave" in note and "--fresh" in note
+    assert original == net and "kept" in [u.id for u in resumed.units]
+    os.utime(source, None)  # the network file is newer now: it wins
+    os.utime(autosave, (1_000_000, 1_000_000))
+    assert _resume(str(source), autosave, net) is None
