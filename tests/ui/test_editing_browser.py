@@ -262,6 +262,13 @@ def test_a_selected_links_typed_weight_minus_0_6_is_stored_and_delete_removes_it
         p.key("Control+z")  # undo brings it back, weight and all
         _until(lambda: end in _links(api))
         assert weight() == -0.6
+        p.page.mouse.click(*p.project(at))  # selected again, the Delete key removes it too
+        p.page.get_by_text(f"{end[0]} → {end[1]}").wait_for(timeout=10000)
+        p.key("Delete")
+        _until(lambda: end not in _links(api))
+        assert end not in _links(api)
+        p.key("Control+z")
+        _until(lambda: end in _links(api))
         assert not p.errors, p.errors
     finally:
         p.close()
