@@ -51,12 +51,12 @@ class TopView:
 
 def content_bounds(field_size: tuple[float, float], units_xy: np.ndarray) -> tuple[float, float, float, float]:
     """(x min, y min, x max, y max) in metres of what the view must show: the field and every unit's circle, with
-    the heading labels under the rows."""
+    the heading labels under the rows and room on the right for a label centred over the last unit."""
     w, h = field_size
     lo, hi = np.array([0.0, 0.0]), np.array([w, h])
     if len(units_xy):
         lo = np.minimum(lo, units_xy.min(axis=0) - [SCALE * 0.6, LABEL_ROOM_M])
-        hi = np.maximum(hi, units_xy.max(axis=0) + SCALE * 0.6)
+        hi = np.maximum(hi, units_xy.max(axis=0) + [SCALE * 2.0, SCALE * 0.6])  # right: a label over the last unit
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
 
 

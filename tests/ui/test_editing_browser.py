@@ -153,7 +153,7 @@ def test_top_view_and_reset_view_return_to_the_first_view(pw, server):
         p.close()
 
 
-@pytest.mark.parametrize("size", [(1280, 720), (1920, 1080)])
+@pytest.mark.parametrize("size", [(1280, 720), (1920, 1080), (1280, 1024)])  # the last: a canvas taller than wide
 def test_the_panels_cover_no_unit(pw, server, size):
     api, ui = server
     p = Page(pw, ui, *size)
