@@ -379,6 +379,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 0
 
 
+def _resume(network_path: str, autosave: Path, network):
+    """(what to say, the network ``--network`` gave, the autosaved network) when the autosave of ``--network`` is
+    newer than its file and differs from it; None otherwise (an autosave that does not load is said and left)."""
+    import time
+
+    source = Path(network_path)
+    if not autosave.exists() or (source.exists() and autosave.stat().st_mtime <= source.stat().st_mtime):
+        return None
+    try:
+        saved = load_network(autosave)
+    except NetworkError as err:
+        print(f"finegrain: {autosave}: not resumed: {'; '.join(err.lines()[:3])}", file=sys.stderr, flush=True)
+        return None
+    if saved == network:
+        return None
+    when = time.strftime("%Y-%m-%d %H:%M", time.localtime(autosave.stat().st_mtime))
+    return (f"resumed from the autosave {autosave} ({when}), newer than {network_path}; "
+            "start with --fresh to ignore it", network, saved)
+
+
 def cmd_serve(args: argparse.Namespace) -> int:
     from app.server import serve
 
@@ -397,12 +417,16 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     autosave = f"autosave/{Path(args.network).stem}.json"
     try:
-        NetworkStore(args.networks_dir).resolve(autosave)
+        autosave_path = NetworkStore(args.networks_dir).resolve(autosave)
     except StoreError as exc:
         raise UsageError(f"--network: cannot autosave it: {exc}") from None
     network, notes = load_or_recover(args.network)
     for line in notes:  # the server starts anyway: on the backup, or an empty network
         print(f"finegrain: {line}", file=sys.stderr, flush=True)
+    resumed = None if args.fresh else _resume(args.network, autosave_path, network)
+    if resumed is not None:
+        print(f"finegrain: {resumed[0]}", file=sys.stderr, flush=True)
+        network = resumed[2]
     _use_engine(args)
     from app.runtime.runtime import live_backend
 
@@ -412,7 +436,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
     try:
         serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
               port=args.port, viser_port=args.viser_port, networks_dir=args.networks_dir, autosave_name=autosave,
-              autosave_every=args.autosave_every, access=access, record_minutes=args.record_minutes)
+              autosave_every=args.autosave_every, access=access, record_minutes=args.record_minutes,
+              resumed=None if resumed is None else resumed[:2])
     except OSError as exc:  # a port in use, an address not of this machine
         return _fail([str(exc)])
     return 0
@@ -422,6 +447,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.target in ("serve", "ui", "soak"):
         import importlib
 
+        if args.target == "ui" and args.browser:
+            from app.bench import ui_browser
+
+            row = ui_browser.measure(seconds=8.0 if args.seconds is None else args.seconds)
+            print(json.dumps(row, indent=2) if args.json else ui_browser.format(row))
+            return 0
         bench_timed = importlib.import_module(f"app.bench.{args.target}")
         seconds = {"serve": 20.0, "ui": 10.0, "soak": 120.0}[args.target] if args.seconds is None else args.seconds
         if not seconds > 0:
@@ -575,6 +606,8 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the folder saves go to (POST /api/network/save, the UI's Save); autosaves go to its "
                          "autosave/ (default: ./networks if there is one, else ~/.local/share/finegrain/networks)")
     sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
+    sv.add_argument("--fresh", action="store_true",
+                    help="start on --network even when its autosave is newer (by default the server resumes from it)")
     sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
     sv.add_argument("--record-minutes", type=float, default=10.0,
                     help="how much simulated time the recording keeps (the timeline, GET /api/recording)")
@@ -594,6 +627,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--network", help="bench engine: time this network file (load, compile, step, settle)")
     _engine_flag(b, "bench engine: both side by side unless one is named")
+    b.add_argument("--browser", action="store_true",
+                   help="bench ui: frames per second chromium renders (software WebGL, 1280x720), paused and playing")
     b.set_defaults(run=cmd_bench)
     return p
 

@@ -5,19 +5,22 @@ viser 1.1 answers any ``Host`` header and accepts a websocket from any
 loopback port only, and the port users open is this ASGI app: it checks the
 Host header, the Origin and (off loopback) the token for the page and for the
 websocket, then passes bytes through unchanged (HTTP GETs of viser's page
-and assets, and the websocket both ways). Opening the page with ``?token=``
+and assets, and the websocket both ways; the page itself is titled Finegrain). Opening
+the page with ``?token=``
 sets a same-site cookie, so the page's own assets and websocket carry it.
 """
 
 from __future__ import annotations
 
 import asyncio
+import gzip
 
 import httpx
 import websockets
 
 from .security import COOKIE, Access, Guard, presented_token, refuse, reply
 
+VISER_TITLE, TITLE = b"<title>Viser</title>", b"<title>Finegrain</title>"  # the browser tab's name
 _HOP = {"connection", "keep-alive", "transfer-encoding", "content-length", "upgrade", "host"}
 
 
@@ -25,6 +28,7 @@ class _Proxy:
     def __init__(self, upstream_port: int, access: Access):
         self.base = f"127.0.0.1:{upstream_port}"
         self.access = access
+        self._page: tuple[bytes, bytes] | None = None  # viser's page as sent, and as we send it
         # No kept-alive connections to viser: an idle one would hold up viser's stop for its close timeout.
         self.client = httpx.AsyncClient(base_url=f"http://{self.base}", timeout=30.0,
                                         limits=httpx.Limits(max_keepalive_connections=0))
@@ -42,6 +46,7 @@ class _Proxy:
         raw = scope.get("raw_path") or scope["path"].encode("latin-1")
         url = httpx.URL(self.client.base_url, raw_path=raw + (b"?" + scope["query_string"] if scope["query_string"]
                                                               else b""))
+        page = scope["path"] in ("/", "/index.html")
         headers = [(k, v) for k, v in scope["headers"] if k.decode("latin-1").lower() not in _HOP]
         try:  # the body as viser sent it (gzip stays gzip): raw bytes, not decoded
             r = await self.client.send(self.client.build_request(scope["method"], url, headers=headers), stream=True)
@@ -49,6 +54,8 @@ class _Proxy:
             await r.aclose()
         except httpx.HTTPError as exc:
             return await reply(send, 502, f"the UI server did not answer: {exc}")
+        if page and r.status_code == 200:
+            body = self._titled(body, r.headers.get("content-encoding", "identity"))
         out = [(k.encode("latin-1"), v.encode("latin-1")) for k, v in r.headers.multi_items()
                if k.lower() not in _HOP]
         if scope["method"] == "HEAD" or r.status_code in (204, 304) or r.status_code < 200:
@@ -61,6 +68,14 @@ class _Proxy:
             out.append((b"set-cookie", f"{COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict".encode()))
         await send({"type": "http.response.start", "status": r.status_code, "headers": out})
         await send({"type": "http.response.body", "body": body})
+
+    def _titled(self, body: bytes, encoding: str) -> bytes:
+        """viser's page with our title in the browser's tab (gzip stays gzip; computed once per page)."""
+        if self._page is None or self._page[0] != body:
+            plain = gzip.decompress(body) if encoding == "gzip" else body
+            titled = plain.replace(VISER_TITLE, TITLE, 1)
+            self._page = (body, gzip.compress(titled) if encoding == "gzip" else titled)
+        return self._page[1]
 
     async def _websocket(self, scope, receive, send):
         await receive()  # websocket.connect

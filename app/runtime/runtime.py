@@ -155,6 +155,7 @@ class Runtime:
                                headings_deg=self._controller.headings_deg)
         self._obs, _ = self._env.reset(seed=seed)
         self._controller.reset()
+        self._steps_before = 0  # network steps of this episode run by engines replaced since (edits)
         self._refresh_structure()
         self._arrows_field = None  # the gradient field last sampled as arrows, and its arrows
         self._arrows: np.ndarray | None = None
@@ -233,7 +234,9 @@ class Runtime:
 
     def _install(self, new: Network) -> None:
         """Run ``new`` from now on (state carried over)."""
+        steps = self._controller.engine.steps
         self._recompile(new, self._settings.arbitration)  # raises before anything changed
+        self._steps_before += steps  # a new engine counts from 0: the episode's count goes on
         self._refresh_structure()
         self._network = new
         self._revision += 1
@@ -268,6 +271,9 @@ class Runtime:
         self._call(lambda: self._set_playing(False))
 
     def _set_playing(self, on: bool) -> None:
+        if on and self._episode.metrics.end != "running":  # Play after the end: a new episode of the same seed
+            self._episode.reset(self._seed)
+            self._steps_before = 0
         self._playing = on
         if on:
             self._lab.paused_by = None
@@ -300,6 +306,7 @@ class Runtime:
             self._controller.reset()
             self._lab.new_engine(self, episode=True)
             self._start_recording()
+            self._steps_before = 0
             self._publish()
         self._call(run)
 
@@ -312,8 +319,10 @@ class Runtime:
             if speed_factor is not None:
                 self._speed = float(speed_factor)
             if arbitration is not None and arbitration != self._settings.arbitration:
+                steps = self._controller.engine.steps
                 self._recompile(self._network, arbitration)
                 self._settings = replace(self._settings, arbitration=arbitration)
+                self._steps_before += steps
             self._publish()
             return self._settings_dict()
         out = self._call(run)
@@ -417,7 +426,8 @@ class Runtime:
         acts.setflags(write=False)
         outs.setflags(write=False)
         return Snapshot(
-            revision=self._revision, time_s=m.time_s, tick=env.tick, step=e.steps, playing=self._playing,
+            revision=self._revision, time_s=m.time_s, tick=env.tick, step=self._steps_before + e.steps,
+            playing=self._playing,
             speed_factor=self._speed, arbitration=self._settings.arbitration, seed=self._seed,
             scenario=self._settings.scenario, difficulty=self._settings.difficulty,
             unit_ids=ctl.compiled.unit_ids, activations=acts, outputs=outs, tags=e.tags(), pose=env.pose,

@@ -1,8 +1,12 @@
 """The field in the viser scene: terrain, goal, vehicle and its trail, the VMT fan, the gradient field, the heading.
 
 The terrain is drawn once per episode (a snapshot's terrain is immutable: a
-new one means a reset); each frame moves the vehicle and rewrites only the
-overlays whose data changed. Called from the UI's one writer thread.
+new one means a reset): the ground, one batched mesh of flat discs for all
+the rocks (a top view needs no cylinders; one draw call), a box per wall.
+Each frame moves the vehicle and rewrites only the overlays whose data
+changed, and a pose is re-sent only when it moved by more than a few
+centimetres or a degree (less is not a pixel at the fitted view), so a paused
+or stopped vehicle costs no render. Called from the UI's one writer thread.
 """
 
 from __future__ import annotations
@@ -15,10 +19,13 @@ import viser
 
 from app.runtime import Snapshot
 
+from .shapes import disc
+
 KNOWN, UNKNOWN, VEHICLE, GOAL = (70, 70, 70), (235, 140, 30), (30, 90, 200), (210, 30, 30)
 TRAIL, VMT_CLEAR, VMT_BLOCKED = (90, 140, 230), (60, 170, 90), (220, 50, 40)
-FIELD, HEADING, GROUND = (110, 110, 170), (20, 20, 20), (235, 235, 225)
+FIELD, HEADING, GROUND = (165, 165, 210), (20, 20, 20), (235, 235, 225)
 _TRAIL_POINTS = 400
+POSE_M = 0.1  # a pose is re-sent when it moved this much (a third of a pixel at the fitted view) or a degree
 _HIDDEN = np.full((1, 2, 3), -1000.0, dtype=np.float32)  # a line-segments node with nothing to show
 _FLAT: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False)  # flat, no shadow stripes
 
@@ -31,10 +38,16 @@ def _segments(a: np.ndarray, b: np.ndarray, z: float) -> np.ndarray:
     return np.stack([np.c_[a, np.full(n, z)], np.c_[b, np.full(n, z)]], axis=1).astype(np.float32)
 
 
-def _arrows(arrows: np.ndarray, length: float = 2.5) -> np.ndarray:
-    """Gradient samples (x, y, dx, dy) as arrows centred on their points."""
-    p, d = arrows[:, :2] - arrows[:, 2:] * length / 2, arrows[:, 2:] * length
-    return _segments(p, p + d, 0.02)
+def _arrows(arrows: np.ndarray, length: float = 2.5, z: float = 0.02) -> np.ndarray:
+    """Arrows (x, y, dx, dy; unit directions) centred on their points, as three line segments each: the shaft and
+    the two strokes of its head. (viser's arrow meshes, a cone and a cylinder each, cost a third of a software
+    render for the field's 400 arrows; lines cost next to nothing.)"""
+    d = arrows[:, 2:]
+    tail, tip = arrows[:, :2] - d * length / 2, arrows[:, :2] + d * length / 2
+    side = np.c_[-d[:, 1], d[:, 0]]
+    back = tip - d * length * 0.35
+    return np.concatenate([_segments(tail, tip, z), _segments(tip, back + side * length * 0.22, z),
+                           _segments(tip, back - side * length * 0.22, z)])
 
 
 def _yaw(angle: float) -> tuple[float, float, float, float]:
@@ -56,10 +69,11 @@ class FieldView:
         self._vmt = scene.add_line_segments("/vmt/fan", _HIDDEN, VMT_CLEAR, thickness=1.5, **lines)
         self._vmt_hits = scene.add_point_cloud("/vmt/hits", points=_HIDDEN[0, :1], colors=VMT_BLOCKED,
                                                point_size=0.8, point_shape="diamond")
-        self._field = scene.add_arrows("/field", _HIDDEN, FIELD, shaft_radius=0.08, head_radius=0.3, head_length=0.7)
-        self._heading = scene.add_arrows("/heading", _HIDDEN, HEADING, shaft_radius=0.2, head_radius=0.6,
-                                         head_length=1.2)
+        self._field = scene.add_line_segments("/field", _HIDDEN, FIELD, thickness=1.0, **lines)
+        self._heading = scene.add_line_segments("/heading", _HIDDEN, HEADING, thickness=3.0, **lines)
         self._trail_xy: list[tuple[float, float]] = []
+        self._pose_key: tuple | None = None  # the quantized pose drawn
+        self._heading_key: tuple | None = None
         self._vmt_key: list | None = None  # the pose of the VMT drawn
         self._field_key: np.ndarray | None = None  # the arrows drawn
 
@@ -69,18 +83,24 @@ class FieldView:
             self._draw_terrain(snap.terrain)
             self._terrain = snap.terrain
         x, y, a = snap.pose
-        self._vehicle.position = (x, y, 0.3)
-        self._vehicle.wxyz = _yaw(a)
+        key = (round(x / POSE_M), round(y / POSE_M), round(math.degrees(a)))
+        if key != self._pose_key:
+            self._pose_key = key
+            self._vehicle.position = (x, y, 0.3)
+            self._vehicle.wxyz = _yaw(a)
         self._draw_trail(x, y, snap.time_s)
         self._draw_vmt(snap.vmt)
         if snap.field_arrows is not self._field_key:
             self._field_key = snap.field_arrows
             self._field.points = _HIDDEN if snap.field_arrows is None else _arrows(snap.field_arrows)
-        # The chosen heading, its length by the speed command.
-        h = a + math.radians(snap.chosen_deg)
-        length = 1.5 + 8.0 * max(0.0, snap.speed_command)
-        self._heading.points = _segments(np.array([[x, y]]), np.array([[x + length * math.cos(h),
-                                                                         y + length * math.sin(h)]]), 0.7)
+        # The chosen heading, its length by the speed command (quantized like the pose).
+        heading = (key, round(snap.chosen_deg), round(20 * max(0.0, snap.speed_command)))
+        if heading != self._heading_key:
+            self._heading_key = heading
+            h = a + math.radians(snap.chosen_deg)
+            length = 1.5 + 8.0 * max(0.0, snap.speed_command)
+            c, sn = math.cos(h), math.sin(h)
+            self._heading.points = _arrows(np.array([[x + c * length / 2, y + sn * length / 2, c, sn]]), length, 0.7)
 
     def _draw_terrain(self, terrain) -> None:
         scene = self.server.scene
@@ -90,10 +110,15 @@ class FieldView:
         w, h = terrain.size
         self._obstacles.append(scene.add_box("/terrain/ground", color=GROUND, dimensions=(w, h, 0.05),
                                              position=(w / 2, h / 2, -0.05), **_FLAT))
-        for i, rock in enumerate(terrain.rocks):
-            self._obstacles.append(scene.add_cylinder(
-                f"/terrain/rock_{i}", radius=rock.radius, height=1.0, color=KNOWN if rock.known else UNKNOWN,
-                position=(rock.center[0], rock.center[1], 0.5), **_FLAT))
+        if terrain.rocks:
+            n = len(terrain.rocks)
+            v, f = disc(24)
+            self._obstacles.append(scene.add_batched_meshes_simple(
+                "/terrain/rocks", v, f, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)).astype(np.float32),
+                batched_positions=np.array([(r.center[0], r.center[1], 0.02) for r in terrain.rocks], np.float32),
+                batched_scales=np.array([r.radius for r in terrain.rocks], np.float32),
+                batched_colors=np.array([KNOWN if r.known else UNKNOWN for r in terrain.rocks], np.uint8),
+                lod="off", **_FLAT))
         for i, wall in enumerate(terrain.walls):
             a, b = np.array(wall.a), np.array(wall.b)
             length = float(np.linalg.norm(b - a))

@@ -19,7 +19,7 @@ from app.runtime import Breakpoint, Runtime, Snapshot, function_text, update_sta
 from app.runtime.explain import contributions_of
 
 from .commands import send
-from .controls import plain
+from .text import plain
 
 _breakpoint = TypeAdapter(Breakpoint).validate_python
 HISTORY = 300  # samples of every unit kept for the selected-unit plot: 75 s at 4 Hz
@@ -32,7 +32,7 @@ def describe(snap: Snapshot, uid: str) -> str:
     net = snap.network
     units = {u.id: (i, u) for i, u in enumerate(net.units)}
     if uid not in units:
-        return f"*unit {uid!r} is gone*"
+        return f"*unit {plain(uid)} is gone*"
     i, u = units[uid]
     groups = {g.id: g for g in net.groups}
     behavior = groups[u.group].behavior if u.group in groups else None
@@ -42,7 +42,8 @@ def describe(snap: Snapshot, uid: str) -> str:
         lines.append(f"emits tag `{u.emitted_tag}`")
     else:
         lines.append(f"activation `{u.activation_fn}`, output `{function_text(u)}`")
-    lines.append(f"A = {snap.activations[i]:+.3f}, O = {o[i]:+.3f}, tags {snap.tags.get(uid, [])}")
+    tags = plain(", ".join(snap.tags.get(uid, []))) or "none"
+    lines.append(f"A = {snap.activations[i]:+.3f}, O = {o[i]:+.3f}, tags {tags}")
     known = len(snap.updated_at) == len(units)
     if known:
         state = update_state(snap, uid)

@@ -1,13 +1,16 @@
-"""The network in the viser scene: activation circles, links, tags in flight, group labels.
+"""The network in the viser scene: activation circles, links, tags in flight, group and heading labels.
 
 Laid out beside the field by ``layout`` (each unit's ``position``; units
 without one get a row per group, in order). Each unit is an
 activation circle whose diameter shows |output|: a filled disc when the
-output is positive, an open ring when it is negative. Discs and rings are
-two batched meshes whose per-instance scales are updated each frame; links
-are one line-segments node re-sent only when the network changes; tags in
-flight are one point cloud with a color per tag. Gated units have a square
-marker, the winner of each ``wta`` group a gold outline.
+output is positive, an open ring when it is negative, over a light base disc
+(purple: gated; gold: the winner of its ``wta`` group) that takes the clicks
+and drags. Three batched meshes in all; the scales are quantized (1/32 of the
+full circle) so that a frame re-sends them only when a circle visibly
+changes (viser skips an array equal to the last one sent). Links are one
+line-segments node re-sent only when the network changes; tags in flight are
+one point cloud with a color per tag. Group labels sit left of their rows,
+heading labels (degrees, left turns on the left) under the choice columns.
 """
 
 from __future__ import annotations
@@ -22,65 +25,62 @@ from app.model import Network
 from app.runtime import Snapshot
 
 from .layout import SCALE, layout
+from .shapes import disc, ring
+from .text import plain
+
+LABEL_SCALE = 0.75  # labels a little smaller than viser's default: a row is 15 px apart at 1280x720
+WIRE_MODIFIER = "shift"  # a drag from a unit with this key held draws a link to where it is released
 
 RADIUS = 0.45  # layout units: the circle of |output| = 1
-POSITIVE, NEGATIVE, OUTLINE = (30, 110, 220), (220, 60, 40), (170, 170, 170)
-GATED, WINNER, CLAMPED = (120, 60, 160), (230, 170, 0), (0, 170, 170)
+STEPS = 32  # circle sizes shown: |output| rounded to 1/32 (a pixel or less at the default zoom)
+POSITIVE, NEGATIVE, BASE = (30, 110, 220), (220, 60, 40), (222, 222, 222)
+GATED, WINNER, CLAMPED = (190, 160, 215), (240, 190, 40), (0, 170, 170)
 LINK_POS, LINK_NEG, LINK_BACK = np.array([40, 150, 70]), np.array([200, 70, 60]), np.array([150, 90, 200])
 TAG_COLORS = [(230, 120, 0), (0, 160, 200), (200, 0, 120), (110, 170, 0), (120, 80, 220), (0, 120, 120)]
-
-
-def _disc(segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
-    a = np.linspace(0, 2 * math.pi, segments, endpoint=False)
-    v = np.vstack([[0, 0, 0], np.c_[np.cos(a), np.sin(a), np.zeros(segments)]]).astype(np.float32)
-    f = np.array([[0, 1 + i, 1 + (i + 1) % segments] for i in range(segments)], dtype=np.uint32)
-    return v, f
-
-
-def _ring(inner: float = 0.78, segments: int = 32) -> tuple[np.ndarray, np.ndarray]:
-    a = np.linspace(0, 2 * math.pi, segments, endpoint=False)
-    outer = np.c_[np.cos(a), np.sin(a), np.zeros(segments)]
-    v = np.vstack([outer, inner * outer]).astype(np.float32)
-    f = []
-    for i in range(segments):
-        j = (i + 1) % segments
-        f += [[i, j, segments + i], [j, segments + j, segments + i]]
-    return v, np.array(f, dtype=np.uint32)
 
 
 class NetworkView:
     """Draws the network part of each snapshot. Called from the UI's one writer thread."""
 
-    def __init__(self, server: viser.ViserServer, on_unit_click=None, on_unit_drag=None):
+    def __init__(self, server: viser.ViserServer, on_unit_click=None, on_unit_drag=None, on_unit_wire=None):
         self.server = server
-        self.on_unit_click, self.on_unit_drag = on_unit_click, on_unit_drag
+        self.on_unit_click, self.on_unit_drag, self.on_unit_wire = on_unit_click, on_unit_drag, on_unit_wire
         self._moves: dict[int, tuple[float, float]] = {}  # unit index -> world (x, y) while being dragged
         self._network: Network | None = None
         self._index: dict[str, int] = {}
-        self._handles: list = []
-        self._legend: viser.GuiMarkdownHandle | None = None
+        self._meshes: tuple = ()  # base, positive and negative discs, one instance per unit
+        self._capacity = 0  # their instances: at least one per unit, the rest hidden (scale 0)
+        self._links: Any = None
+        self._labels: list = []
+        self._labels_shown: list | None = None
+        self._tags = server.scene.add_point_cloud("/network/tags", points=np.full((1, 3), -1000.0, np.float32),
+                                                  colors=np.zeros((1, 3), dtype=np.uint8), point_size=SCALE * 0.35,
+                                                  point_shape="circle")
+        self._legend: Any = None  # where the legend goes (anything with a ``content``)
         self.positions = np.zeros((0, 2))
         self.tag_names: list[str] = []
-
-    def _clear(self) -> None:
-        for h in self._handles:
-            h.remove()
-        self._handles = []
 
     def shows(self, network: Network) -> bool:
         """Whether the scene shows ``network`` (the very object: each revision is a new one)."""
         return network is self._network
 
-    def add_legend(self) -> None:
-        """Place the legend (colors, tags in flight) here in the shared panel; it follows each new network."""
-        self._legend = self.server.gui.add_markdown(self.legend() if self._network is not None else "")
+    def legend_to(self, target: Any) -> None:
+        """Write the legend (colors, tags in flight) into ``target.content``; it follows each new network."""
+        self._legend = target
+
+    @property
+    def index(self) -> dict[str, int]:
+        """Unit id -> index in ``positions``, for the network drawn."""
+        return self._index
 
     def rebuild(self, snap: Snapshot) -> None:
-        """Lay out and create the nodes for a new network (an edit, an import, an undo)."""
-        self._clear()
+        """Lay out a new network (an edit, an import, an undo) and update the nodes in place: the unit meshes are
+        made anew only when the number of units changed, the labels only when they changed, the links keep
+        their node. (Removing and re-adding viser's instanced meshes within a few frames, as quick edits did,
+        left its client drawing a mesh whose instance-index attribute was not bound yet: the WebGL
+        GL_INVALID_OPERATION errors in the console.)"""
         net = snap.network
         self._network = net
-        scene = self.server.scene
         self.positions = layout(net)
         self.tag_names = sorted({u.emitted_tag for u in net.units if u.is_input})
         if self._legend is not None:
@@ -91,45 +91,67 @@ class NetworkView:
         for i, u in enumerate(net.units):
             if u.activation == "wta":
                 self._wta_groups.setdefault(u.group, []).append(i)
-        if n == 0:
+        self._gated_colors = np.array([GATED if g else BASE for g in snap.gated], dtype=np.uint8).reshape(-1, 3)
+        self._moves = {}
+        if n > self._capacity or (n == 0) != (self._capacity == 0):
+            self._build_units(capacity(n))
+        elif n:
+            self._place_units()
+            self._base.batched_scales = self._pad(np.full(n, SCALE * RADIUS, dtype=np.float32), 0.0)
+            self._base.batched_colors = self._pad(self._gated_colors, 0)
+        self._draw_links(snap)
+        self._draw_labels(net)
+
+    def _pad(self, values: np.ndarray, fill) -> np.ndarray:
+        """Per-unit ``values`` for every instance: the instances past the last unit get ``fill``."""
+        out = np.full((self._capacity, *values.shape[1:]), fill, dtype=values.dtype)
+        out[:len(values)] = values
+        return out
+
+    def _place_units(self) -> None:
+        """Every mesh's instances at their units (the spare ones far below the ground)."""
+        for h, z in zip(self._meshes, (0.05, 0.07, 0.07), strict=True):
+            p3 = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
+            h.batched_positions = self._pad(p3, -1000.0)
+
+    def _build_units(self, cap: int) -> None:
+        for h in self._meshes:
+            h.remove()
+        self._meshes, self._capacity = (), cap
+        if cap == 0:
             return
-        p3 = np.c_[self.positions, np.full(n, 0.05)].astype(np.float32)
-        wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (n, 1))
-        disc_v, disc_f = _disc()
-        ring_v, ring_f = _ring()
-        common: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False)
-        outline = scene.add_batched_meshes_simple(
-            "/network/outline", *_ring(0.9), batched_wxyzs=wxyz, batched_positions=p3,
-            batched_scales=np.full(n, SCALE * RADIUS, dtype=np.float32),
-            batched_colors=np.array([GATED if g else OUTLINE for g in snap.gated], dtype=np.uint8), **common)
-        # A click anywhere on a unit's circle (its outline or a transparent pad) selects it.
-        pad = scene.add_batched_meshes_simple(
-            "/network/pad", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3 - [0, 0, 0.02],
-            batched_scales=np.full(n, SCALE * RADIUS, dtype=np.float32), batched_colors=(255, 255, 255),
-            opacity=0.02, **common)
+        scene = self.server.scene
+        n = len(self.positions)
+        p3 = self._pad(np.c_[self.positions, np.full(n, 0.05)].astype(np.float32), -1000.0)
+        wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (cap, 1))
+        n = cap
+        disc_v, disc_f = disc()
+        ring_v, ring_f = ring()
+        common: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False, lod="off")
+        # The base disc: the whole circle takes clicks and drags; its color marks gated units and wta winners.
+        self._base = scene.add_batched_meshes_simple(
+            "/network/base", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3,
+            batched_scales=self._pad(np.full(len(self.positions), SCALE * RADIUS, dtype=np.float32), 0.0),
+            batched_colors=self._pad(self._gated_colors, 0), **common)
         self._disc = scene.add_batched_meshes_simple(
             "/network/positive", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=POSITIVE, **common)
         self._ring = scene.add_batched_meshes_simple(
             "/network/negative", ring_v, ring_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=NEGATIVE, **common)
-        self._winner = scene.add_batched_meshes_simple(
-            "/network/winner", *_ring(0.85), batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.04],
-            batched_scales=np.zeros(n, dtype=np.float32), batched_colors=WINNER, **common)
-        # A clamped unit (held at a value, an experiment setting) has a thick teal ring inside its outline.
-        self._clamped = scene.add_batched_meshes_simple(
-            "/network/clamped", *_ring(0.7), batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.05],
-            batched_scales=np.zeros(n, dtype=np.float32), batched_colors=CLAMPED, **common)
-        self._handles += [outline, pad, self._disc, self._ring, self._winner, self._clamped]
-        click, drag = self.on_unit_click, self.on_unit_drag
-        for h in (pad, outline):
-            if click is not None:
-                h.on_click(lambda event: click(event.client, event.instance_index))
-            if drag is not None:
-                h.on_drag(lambda event: drag(event.client, event.instance_index, event.phase, event.end_position))
-        self._meshes = (outline, pad, self._disc, self._ring, self._winner, self._clamped)
-        self._moves = {}
-        index = net.unit_index()
+        click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
+        if click is not None:
+            self._base.on_click(lambda event: click(event.client, event.instance_index))
+        if drag is not None:
+            self._base.on_drag(lambda event: drag(event.client, event.instance_index, event.phase, event.end_position))
+        if wire is not None:
+            self._base.on_drag("left", modifier=WIRE_MODIFIER)(
+                lambda event: wire(event.client, event.instance_index, event.phase, event.end_position))
+        self._meshes = (self._base, self._disc, self._ring)
+
+    def _draw_links(self, snap: Snapshot) -> None:
+        """All links as one line-segments node (kept; its points and colors replaced)."""
+        net, index = snap.network, self._index
         if net.links:
             src = np.array([index[link.source] for link in net.links])
             tgt = np.array([index[link.target] for link in net.links])
@@ -141,18 +163,31 @@ class NetworkView:
             # Shade by the size of the weight: faint for small, full for |w| = 1.
             shade = (255 - (255 - base) * (0.35 + 0.65 * np.abs(w))[:, None]).astype(np.uint8)
             colors = np.repeat(shade[:, None, :], 2, axis=1)
-            self._handles.append(scene.add_line_segments("/network/links", pts, colors, thickness=1.5,
-                                                         thickness_units="screen"))
+        else:
+            pts, colors = np.full((1, 2, 3), -1000.0, dtype=np.float32), np.zeros((1, 2, 3), dtype=np.uint8)
+        if self._links is None:
+            self._links = self.server.scene.add_line_segments("/network/links", pts, colors, thickness=1.5,
+                                                              thickness_units="screen")
+        else:
+            self._links.points, self._links.colors = pts, colors
+
+    def _draw_labels(self, net: Network) -> None:
+        """Group labels beside their rows, heading labels under the columns: re-made only when they changed."""
+        labels = []
         for g in net.groups:
             members = [i for i, u in enumerate(net.units) if u.group == g.id]
             if members:
-                x, y = self.positions[members].min(axis=0)
-                self._handles.append(scene.add_label(f"/network/labels/{g.id}", g.label or g.id,
-                                                     position=(x - SCALE * 0.6, y, 0.2)))
-        self._tags = scene.add_point_cloud("/network/tags", points=np.zeros((1, 3), dtype=np.float32),
-                                           colors=np.zeros((1, 3), dtype=np.uint8), point_size=SCALE * 0.35,
-                                           point_shape="circle")
-        self._handles.append(self._tags)
+                labels.append((f"/network/labels/{g.id}", g.label or g.id, *_label_place(self.positions, members)))
+        labels += [(f"/network/headings/{k}", text, x, y, "top-center")
+                   for k, (x, y, text) in enumerate(heading_labels(net, self.positions))]
+        if labels == self._labels_shown:
+            return
+        for h in self._labels:
+            h.remove()
+        self._labels_shown = labels
+        self._labels = [self.server.scene.add_label(name, text, position=(x, y, 0.2), anchor=anchor,
+                                                    font_screen_scale=LABEL_SCALE)
+                        for name, text, x, y, anchor in labels]
 
     def preview_move(self, index: int, world_xy: tuple[float, float]) -> None:
         """Show a unit being dragged at ``world_xy`` until the edit that moves it arrives (drawn by the next
@@ -170,22 +205,18 @@ class NetworkView:
             for i, xy in moves.items():
                 if i < len(self.positions):
                     self.positions[i] = xy
-            for h, z in zip(self._meshes, (0.05, 0.03, 0.07, 0.07, 0.09, 0.10), strict=True):
-                h.batched_positions = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
+            self._place_units()
         o = np.asarray(snap.outputs)
-        size = (SCALE * RADIUS * np.abs(o)).astype(np.float32)
-        self._disc.batched_scales = np.where(o > 0, size, 0).astype(np.float32)
-        self._ring.batched_scales = np.where(o < 0, size, 0).astype(np.float32)
-        win = np.zeros(len(o), dtype=np.float32)
+        size = (SCALE * RADIUS / STEPS * np.round(STEPS * np.clip(np.abs(o), 0.0, 1.0))).astype(np.float32)
+        self._disc.batched_scales = self._pad(np.where(o > 0, size, 0).astype(np.float32), 0.0)
+        self._ring.batched_scales = self._pad(np.where(o < 0, size, 0).astype(np.float32), 0.0)
+        colors = self._gated_colors.copy()
         for members in self._wta_groups.values():
-            top = members[int(np.argmax(np.asarray(snap.activations)[members]))]
-            win[top] = SCALE * RADIUS * 1.15
-        self._winner.batched_scales = win
-        held = np.zeros(len(o), dtype=np.float32)
-        for uid in snap.clamps:
+            colors[members[int(np.argmax(np.asarray(snap.activations)[members]))]] = WINNER
+        for uid in snap.clamps:  # a clamped unit (held at a value: an experiment setting) is teal
             if uid in self._index:
-                held[self._index[uid]] = SCALE * RADIUS * 0.8
-        self._clamped.batched_scales = held
+                colors[self._index[uid]] = CLAMPED
+        self._base.batched_colors = self._pad(colors, 0)
         pts, cols = [], []
         for uid, tags in snap.tags.items():
             at = self._index.get(uid)
@@ -203,9 +234,47 @@ class NetworkView:
 
     def legend(self) -> str:
         swatch = lambda c: f"<span style='color:rgb{c}'>&#9679;</span>"  # noqa: E731
-        tags = " ".join(f"{swatch(TAG_COLORS[k % len(TAG_COLORS)])} {t}" for k, t in enumerate(self.tag_names))
-        return (f"{swatch(POSITIVE)} output > 0 (filled) &nbsp; {swatch(NEGATIVE)} output < 0 (ring) &nbsp; "
-                f"{swatch(GATED)} gated &nbsp; {swatch(WINNER)} wta winner &nbsp; {swatch(CLAMPED)} clamped"
-                f"  \ntags in flight: {tags or 'none'}  \n"
+        tags = " ".join(f"{swatch(TAG_COLORS[k % len(TAG_COLORS)])} {plain(t)}" for k, t in enumerate(self.tag_names))
+        return (f"{swatch(POSITIVE)} output > 0 (filled) &nbsp; {swatch(NEGATIVE)} output < 0 (ring)  \n"
+                f"{swatch(GATED)} gated (update\\_on) &nbsp; {swatch(WINNER)} wta winner &nbsp; "
+                f"{swatch(CLAMPED)} clamped  \n"
                 f"links: {swatch(tuple(map(int, LINK_POS)))} positive {swatch(tuple(map(int, LINK_NEG)))} negative "
-                f"{swatch(tuple(map(int, LINK_BACK)))} back")
+                f"{swatch(tuple(map(int, LINK_BACK)))} back  \ntags in flight: {tags or 'none'}")
+
+
+def capacity(n: int) -> int:
+    """Instances of the unit meshes for ``n`` units: room to grow (a power of two, at least 64), so that adding
+    units does not re-make them."""
+    return 0 if n == 0 else max(64, 1 << math.ceil(math.log2(n * 1.25)))
+
+
+def _label_place(positions: np.ndarray, members: list[int]) -> tuple[float, float, Any]:
+    """Where a group's label goes: left of its row, or above it when other units sit left of it in the same row
+    (MOVEMENT beside SAFE TRAJECTORY), so that it never covers a circle."""
+    x0, x1 = positions[members, 0].min(), positions[members, 0].max()
+    y = float(np.median(positions[members, 1]))
+    others = np.delete(positions, members, axis=0)
+    crowded = len(others) and np.any((np.abs(others[:, 1] - y) < SCALE * 0.5) & (others[:, 0] < x0))
+    if crowded:
+        return float((x0 + x1) / 2), float(positions[members, 1].max() + SCALE * 0.5), "bottom-center"
+    return float(x0 - SCALE * 0.7), y, "center-right"
+
+
+def heading_labels(net: Network, positions: np.ndarray) -> list[tuple[float, float, str]]:
+    """(x, y, text) of the heading labels: the degrees of every other column of the network's choice group
+    (``meta.arbitration.fusion_group``, one unit per ``meta.headings_deg``), under the lowest unit of the column,
+    and a line that says which side is left."""
+    meta = net.meta or {}
+    headings = meta.get("headings_deg")
+    group = (meta.get("arbitration") or {}).get("fusion_group")
+    members = [i for i, u in enumerate(net.units) if u.group == group] if group else []
+    if not isinstance(headings, list) or len(members) != len(headings) or len(members) < 2:
+        return []
+    bottom = positions[:, 1].min() - SCALE * 0.55
+    out = [(float(positions[i, 0]), float(bottom), f"{h:+g}°" if h else "0°")
+           for k, (i, h) in enumerate(zip(members, headings, strict=True)) if k % 2 == 0 or k == len(members) - 1]
+    xs = positions[members, 0]
+    left_first = headings[int(np.argmin(xs))] > headings[int(np.argmax(xs))]
+    side = "◀ left turns (+)        right turns (−) ▶" if left_first else "◀ right turns (−)        left turns (+) ▶"
+    out.append((float(xs.mean()), float(bottom - SCALE * 0.6), side))
+    return out

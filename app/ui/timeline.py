@@ -164,8 +164,8 @@ class Timeline:
         keys = (("Back one tick", "arrowleft", None, lambda: self.move(-1)),
                 ("Forward one tick", "arrowright", None, lambda: self.move(1)),
                 ("Back one second", "arrowleft", "shift", lambda: self.move(-second)),
-                ("Forward one second", "arrowright", "shift", lambda: self.move(second)),
-                ("Play or pause", "space", None, self.play_pause))
+                ("Forward one second", "arrowright", "shift", lambda: self.move(second)))
+        # Space is the page's play/pause (app/ui/keys.py), which asks ``play_pause`` here.
         self.commands = []
         for label, key, modifier, fn in keys:
             command = gui.add_command(label, hotkey=key, modifier=modifier)
