@@ -271,9 +271,8 @@ class Runtime:
         self._call(lambda: self._set_playing(False))
 
     def _set_playing(self, on: bool) -> None:
-        if on and self._episode.metrics.end != "running":  # Play after the end: a new episode of the same seed
-            self._episode.reset(self._seed)
-            self._steps_before = 0
+        if on and self._env.ended:  # Play after the end: a new episode of the same seed
+            self._new_episode({})
         self._playing = on
         if on:
             self._lab.paused_by = None
@@ -302,13 +301,17 @@ class Runtime:
                                        if v is not None}
             if changes:
                 self._settings = replace(self._settings, **changes)
-            self._obs, _ = self._env.reset(seed=self._seed, options=changes)
-            self._controller.reset()
-            self._lab.new_engine(self, episode=True)
-            self._start_recording()
-            self._steps_before = 0
+            self._new_episode(changes)
             self._publish()
         self._call(run)
+
+    def _new_episode(self, options: dict[str, Any]) -> None:
+        """Episode ``self._seed`` from its start (``options``: a new scenario or difficulty), and its recording."""
+        self._obs, _ = self._env.reset(seed=self._seed, options=options)
+        self._controller.reset()
+        self._lab.new_engine(self, episode=True)
+        self._start_recording()
+        self._steps_before = 0
 
     def settings(self, speed_factor: float | None = None, arbitration: str | None = None, seed: int | None = None,
                  scenario: str | None = None, difficulty: str | None = None) -> dict[str, Any]:

@@ -14,6 +14,7 @@ from app.bench.clients import free_port
 from app.model import load_network
 from app.resources import default_network
 from app.runtime import Runtime
+from app.ui import keys
 from app.ui.scene import LiveView
 from app.ui.timeline import strip_html, trail_of
 
@@ -49,7 +50,10 @@ def test_scrubbing_draws_the_recorded_tick_and_pauses(live):
     assert t.tick_slider.value == 25 and t.tick_slider.max == 60
     # The network view shows the recorded outputs: disc sizes from the recorded tick.
     o = rt.recorder.get(25).outputs.astype(np.float64)
-    assert np.allclose(view.network._disc.batched_scales, np.where(o > 0, 2.7 * np.abs(o), 0), atol=1e-6)
+    from app.ui.network_view import RADIUS, SCALE, STEPS
+
+    shown = SCALE * RADIUS / STEPS * np.round(STEPS * np.clip(np.abs(o), 0, 1))  # sizes are quantized
+    assert np.allclose(view.network._disc.batched_scales[:o.size], np.where(o > 0, shown, 0), atol=1e-6)
     assert len(view.field._trail_xy) >= 2 and view.field._trail_xy[-1] == pytest.approx(snap.pose[:2], abs=0.5)
     t.move(-1)
     assert _frame(view).tick == 24
@@ -83,8 +87,8 @@ def test_keys_play_pause_and_slow_motion(live):
     rt.single_step(50)
     t = view.timeline
     labels = {c.label: c for c in t.commands}
-    assert {"Back one tick", "Forward one tick", "Back one second", "Forward one second", "Play or pause"} == \
-        set(labels)
+    assert {"Back one tick", "Forward one tick", "Back one second", "Forward one second"} == set(labels)
+    assert any(k.action == "play_pause" and k.hotkey == "space" for k in keys.KEYS)  # Space: the page's, below
     t.move(-20)  # shift+left from live: one second back from the last tick
     assert t.shown_tick == 30
     t.play_pause()  # while replaying: live, playing
