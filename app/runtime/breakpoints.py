@@ -102,10 +102,10 @@ class Breakpoints:
 
     def __init__(self) -> None:
         self._ids = itertools.count(1)
-        self._all: dict[int, BaseModel] = {}
+        self._all: dict[int, Breakpoint] = {}
         self._seen: dict[int, object] = {}  # per breakpoint: the value, turn or count after the last tick
 
-    def add(self, bp: BaseModel, facts: TickFacts) -> int:
+    def add(self, bp: Breakpoint, facts: TickFacts) -> int:
         """Set ``bp``, armed from the state ``facts`` describes (a value already above does not fire)."""
         i = next(self._ids)
         self._all[i] = bp
@@ -159,13 +159,13 @@ def _fires(bp: BaseModel, before: object, now: object, f: TickFacts) -> str | No
     """Why ``bp`` fires after this tick, or None."""
     if isinstance(bp, TurnChanges) and before is not None and now != before:
         return f"the chosen turn changed from {before:+g} to {now:+g} deg at tick {f.tick}"
-    if isinstance(bp, UnitAbove) and before is not None and before <= bp.value < now:
+    if isinstance(bp, UnitAbove) and isinstance(before, float) and isinstance(now, float) and before <= bp.value < now:
         return f"{bp.unit}'s {bp.of} rose above {bp.value:g} ({before:+.3f} to {now:+.3f}) at tick {f.tick}"
-    if isinstance(bp, UnitBelow) and before is not None and before >= bp.value > now:
+    if isinstance(bp, UnitBelow) and isinstance(before, float) and isinstance(now, float) and before >= bp.value > now:
         return f"{bp.unit}'s {bp.of} fell below {bp.value:g} ({before:+.3f} to {now:+.3f}) at tick {f.tick}"
-    if isinstance(bp, Collision) and before is not None and now > before:
+    if isinstance(bp, Collision) and isinstance(before, int) and isinstance(now, int) and now > before:
         return f"collision {now} began at tick {f.tick}"
-    if isinstance(bp, Stopped) and now[1] and not (isinstance(before, tuple) and before[1]):
+    if isinstance(bp, Stopped) and isinstance(now, tuple) and now[1] and not (isinstance(before, tuple) and before[1]):
         return f"the vehicle has stood still for {f.time_s - now[0]:.2f} s (since t = {now[0]:.2f} s) at tick {f.tick}"
     if isinstance(bp, TagArrives) and bp.tag in f.arrived(bp.unit):
         return f"tag {bp.tag!r} arrived at {bp.unit} at tick {f.tick}"

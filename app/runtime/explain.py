@@ -25,19 +25,30 @@ _CHAIN_DEPTH = 12
 
 
 class DecisionState(Protocol):
-    """What ``explain`` reads (a ``Snapshot`` has all of it)."""
+    """What ``explain`` reads (a ``Snapshot`` has all of it); read-only, so frozen dataclasses satisfy it."""
 
-    tick: int
-    step: int
-    arbitration: str
-    network: Network
-    unit_ids: tuple[str, ...]
-    activations: np.ndarray
-    outputs: np.ndarray
-    updated_at: np.ndarray  # per unit: engine step of its last update (-1: not since the engine began)
-    updated_tick: np.ndarray  # per unit: the control tick of that step (-1: not known)
-    last_contributions: np.ndarray  # per link in file order: O_i * W_ij as its target's last update read it
-    clamps: dict[str, float]
+    @property
+    def tick(self) -> int: ...
+    @property
+    def step(self) -> int: ...
+    @property
+    def arbitration(self) -> str: ...
+    @property
+    def network(self) -> Network: ...
+    @property
+    def unit_ids(self) -> tuple[str, ...]: ...
+    @property
+    def activations(self) -> np.ndarray: ...
+    @property
+    def outputs(self) -> np.ndarray: ...
+    @property
+    def updated_at(self) -> np.ndarray: ...  # per unit: engine step of its last update (-1: not since the engine began)
+    @property
+    def updated_tick(self) -> np.ndarray: ...  # per unit: the control tick of that step (-1: not known)
+    @property
+    def last_contributions(self) -> np.ndarray: ...  # per link in file order: O_i * W_ij at its target's last update
+    @property
+    def clamps(self) -> dict[str, float]: ...
 
 
 @dataclass(frozen=True)
@@ -61,8 +72,8 @@ def _structure(net: Network) -> _Structure:
     incoming: list[list[int]] = [[] for _ in net.units]
     for k, link in enumerate(net.links):
         incoming[index[link.target]].append(k)
-    s = _Structure(index, tuple(groups.get(u.group) or NO_BEHAVIOR for u in net.units),
-                   tuple(tuple(x) for x in incoming))
+    behavior_of = tuple((groups.get(u.group) if u.group is not None else None) or NO_BEHAVIOR for u in net.units)
+    s = _Structure(index, behavior_of, tuple(tuple(x) for x in incoming))
     if len(_CACHE) > 8:
         _CACHE.clear()
     _CACHE[id(net)] = (net, s)
@@ -108,7 +119,8 @@ def explain(state: DecisionState) -> dict[str, Any]:
     s = _structure(net)
     fusion = [u.id for u in net.group_units(group)]
     chosen = [u.id for u in net.group_units(choice)]
-    heads = meta.get("headings_deg") if isinstance(meta.get("headings_deg"), list) else []
+    heads_deg = meta.get("headings_deg")
+    heads: list[Any] = heads_deg if isinstance(heads_deg, list) else []
     a = np.asarray(state.activations)
     behaviors = sorted({b for uid in fusion for b in votes_of(state, uid)},
                        key=lambda b: (b == NO_BEHAVIOR, b))
@@ -156,7 +168,9 @@ def explain_unit(state: DecisionState, uid: str) -> dict[str, Any]:
     contribution that decided each unit (the largest; for a ``product``, the smallest factor)."""
     net, s = state.network, _structure(state.network)
     a, o = np.asarray(state.activations), np.asarray(state.outputs)
-    chain, seen, at = [], set(), uid
+    chain: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    at: str | None = uid
     while at is not None and at not in seen and len(chain) < _CHAIN_DEPTH:
         seen.add(at)
         i = s.index[at]
