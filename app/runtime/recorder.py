@@ -180,6 +180,7 @@ class Recording:
 def _copy_env(env: VehicleEnv) -> VehicleEnv:
     """A copy of ``env`` that shares what never changes within an episode (terrain, planned field); its world
     is ``World.copy`` (fast away from obstacles, pymunk's own copy near them)."""
+    assert env.world is not None, "VehicleEnv: reset() first"
     memo: dict[int, Any] = {id(env.terrain): env.terrain, id(env.settings): env.settings,
                             id(env.world): env.world.copy(), id(env.vehicle): env.vehicle,
                             # Replaced, never changed, when the fan changes; nothing samples them.
@@ -224,6 +225,7 @@ def _deep_size(obj: Any, seen: set[int] | None = None) -> int:
 
 def _world_size(env: VehicleEnv) -> int:
     """A keyframe's env in bytes: the pymunk space as its copy holds it (its state), and the env's own fields."""
+    assert env.world is not None, "VehicleEnv: reset() first"
     space = env.world.space
     own = {k: v for k, v in vars(env).items() if k not in ("world", "_terrain", "_field", "settings")}
     return _deep_size(space.__getstate__()) + _deep_size(own)
@@ -290,6 +292,7 @@ class Recorder:
         if r.collisions > collisions_before:
             self.mark("collision", f"collision {r.collisions}", r.tick)
         if r.vmt_new:
+            assert r.vmt is not None  # a new reading is the env's last one
             self.mark("vmt", f"VMT {r.vmt_count}: {int(r.vmt.blocked.sum())} of {r.vmt.blocked.size} blocked",
                       r.tick)
         if r.end:
@@ -367,9 +370,11 @@ class Recorder:
         ctl_copy = _copy_controller(ctl)
         e = ctl_copy.engine
         size = rec.world_bytes + sum(a.nbytes for a in vars(e).values() if isinstance(a, np.ndarray)) + 2048
+        assert env.world is not None, "VehicleEnv: reset() first"
         near = env.world.near_contact()
         kf = Keyframe(env.tick, config, _copy_env(env), ctl_copy, _copy_obs(obs), size)
         if near:
+            assert kf.env.world is not None  # _copy_env copied the world
             env.world = kf.env.world.copy()
         with self._lock:
             if rec is not self._rec:
@@ -495,6 +500,7 @@ class Recorder:
         Tick 0 (the reset) has only step 0."""
         rec = self._rec
         want = self.get(tick)
+        assert rec is not None  # get() raised otherwise
         with self._derive_lock:
             cache = self._steps_cache
             if cache is not None and cache[0] == id(rec) and cache[1] == tick:

@@ -369,6 +369,7 @@ class Runtime:
         env, ctl = self._env, self._controller
         config = self._run_config()
         self._recorder.before_tick(config, env, ctl, self._obs)  # a keyframe when one is due
+        assert env.world is not None, "VehicleEnv: reset() first"
         steps, collisions = ctl.engine.steps, env.world.collisions
         try:
             action = ctl.act(self._obs)
@@ -512,6 +513,8 @@ class Runtime:
         was when the tick's network ran (after the tick before)."""
         rec_ = self._recorder
         r = world = rec_.get(tick)
+        rec = rec_.recording
+        assert rec is not None  # get() raised otherwise
         acts, outs, tags = r.activations.astype(np.float64), r.outputs.astype(np.float64), r.tags or {}
         step_total = r.step_total
         if step is not None:
@@ -520,12 +523,12 @@ class Runtime:
                 raise RecordingError(f"tick {tick} has steps 0 to {len(steps) - 1}, not {step!r}")
             _, acts, outs, tags = steps[step]
             acts, outs = acts.astype(np.float64), outs.astype(np.float64)
-            if tick > rec_.recording.first_tick:
+            if tick > rec.first_tick:
                 world = rec_.get(tick - 1)
             step_total = world.step_total + step
         for a in (acts, outs):
             a.setflags(write=False)
-        c, rec, now = r.config, rec_.recording, self._snapshot
+        c, now = r.config, self._snapshot
         return Snapshot(
             revision=c.revision, time_s=world.num("time_s"), tick=tick, step=step_total, playing=self._playing,
             speed_factor=self._speed, arbitration=c.arbitration, seed=rec.seed, scenario=rec.scenario,
@@ -543,7 +546,9 @@ class Runtime:
         there; with the same network the run repeats the recording bit for bit). Returns the tick."""
         def run() -> int:
             env, ctl, obs, config = self._recorder.replay(tick)  # RecordingError: nothing changed
-            last = self._recorder.recording.last_tick
+            rec = self._recorder.recording
+            assert rec is not None  # replay() raised otherwise
+            last = rec.last_tick
             self._env, self._controller, self._obs = env, ctl, obs
             if (config.revision, config.arbitration) != (self._revision, self._settings.arbitration):
                 self._recompile(self._network, self._settings.arbitration)  # the units' state carried over
@@ -578,11 +583,17 @@ class Runtime:
     def clamp(self, unit_id: str, value: float) -> None:
         """Hold ``unit_id`` at ``value`` (in [-1, 1]) until released, across recompiles and resets."""
         self._needs_numpy("a clamp")
-        self._call(lambda: (self._lab.clamp(self, unit_id, value), self._publish()))
+        def run() -> None:
+            self._lab.clamp(self, unit_id, value)
+            self._publish()
+        self._call(run)
 
     def release(self, unit_id: str) -> None:
         """Let a clamped unit go (an input takes up its stream again)."""
-        self._call(lambda: (self._lab.release(self, unit_id), self._publish()))
+        def run() -> None:
+            self._lab.release(self, unit_id)
+            self._publish()
+        self._call(run)
 
     def sim_faults(self) -> Faults:
         return self._call(lambda: self._env.faults)
@@ -605,7 +616,10 @@ class Runtime:
         return self._call(self._lab.breakpoints.listed)
 
     def remove_breakpoint(self, bp_id: int) -> None:
-        self._call(lambda: self._publish_after(self._lab.remove_breakpoint(bp_id)))
+        def run() -> None:
+            self._lab.remove_breakpoint(bp_id)
+            self._publish()
+        self._call(run)
 
     def _needs_numpy(self, what: str) -> None:
         if self._controller.engine.backend != "numpy":
