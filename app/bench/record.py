@@ -62,7 +62,8 @@ def measure(name: str, network: Network, ticks: int = TICKS, seed: int = 0, tria
     rt = Runtime(network, seed=seed, playing=False)
     rec = rt.recorder
     spent: list[float] = []
-    rec.before_tick, rec.after_tick = _timed(rec.before_tick, spent), _timed(rec.after_tick, spent)
+    rec.before_tick = _timed(rec.before_tick, spent)  # type: ignore[method-assign]  # on purpose
+    rec.after_tick = _timed(rec.after_tick, spent)  # type: ignore[method-assign]  # on purpose
     start_bytes = rt.recording()["bytes"]
     t0 = time.perf_counter()
     rt.single_step(ticks)
@@ -81,7 +82,9 @@ def measure(name: str, network: Network, ticks: int = TICKS, seed: int = 0, tria
         back.append(time.perf_counter() - t0)
         rt.single_step(ticks - target)  # the recording is whole again for the next trial
     client = TestClient(create_app(rt), base_url="http://127.0.0.1")
-    served, steps_first, steps_cached = [], [], []
+    served: list[float] = []
+    steps_first: list[float] = []
+    steps_cached: list[float] = []
     for _ in range(trials):
         t = int(rng.integers(1, ticks))
         t0 = time.perf_counter()
@@ -109,6 +112,7 @@ def measure(name: str, network: Network, ticks: int = TICKS, seed: int = 0, tria
     finally:
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
+    assert rec.recording is not None  # recorded since the runtime began
     return {"network": name, "units": len(network.units), "ticks": ticks,
             "bytes_per_tick": per_tick_bytes, "mb_per_minute": per_tick_bytes * 60 / info["dt"] / 1e6,
             "tick_ms": tick_s * 1e3, "recording_ms_per_tick": recording_s / ticks * 1e3,

@@ -518,7 +518,7 @@ class Engine:
     def _emit(self, i: int) -> None:
         self._T[:, i] = _ZERO
         self._T[self._tag_word[i], i] = self._tag_bit[i]
-        self._emitting = np.concatenate((self._emitting, np.array([i], dtype=np.intp)))
+        self._emitting = np.concatenate((self._emitters(), np.array([i], dtype=np.intp)))
 
     # --- state carried across a recompile ------------------------------------------------
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import io
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -41,7 +41,8 @@ def write_trace(out: str | Path | BinaryIO, fmt: str, columns: Mapping[str, np.n
     n = len(columns["tick"])
     outputs = np.asarray(outputs).reshape(n, len(unit_ids))
     if fmt == "npz":
-        arrays = {c: np.asarray(columns[c]) for c in TRACE_COLUMNS}
+        # Any: mypy cannot tell these keys from savez's own keywords (allow_pickle)
+        arrays: dict[str, Any] = {c: np.asarray(columns[c]) for c in TRACE_COLUMNS}
         np.savez_compressed(out, **arrays, outputs=outputs, unit_ids=np.array(list(unit_ids), dtype=str))
         return
     table = np.column_stack([np.asarray(columns[c], dtype=np.float64) for c in TRACE_COLUMNS]
