@@ -6,6 +6,7 @@ from __future__ import annotations
 import viser
 from pydantic import TypeAdapter
 
+from app.model import Network
 from app.runtime import Breakpoint, Faults, Runtime, Snapshot
 
 from .commands import send
@@ -51,7 +52,7 @@ class BreakpointControls:
             gui.add_button("Remove all breakpoints").on_click(lambda event: send(event.client, self.remove_all))
             self._list = gui.add_markdown("*no breakpoints*")
         self._shown: tuple | None = None
-        self._network = None
+        self._network: Network | None = None
 
     def _add(self, gui: viser.GuiApi, label: str, body) -> None:
         gui.add_button(label).on_click(
@@ -115,12 +116,16 @@ class FaultControls:
         if snap.sim_faults == self._shown or not snap.sim_faults:
             return
         self._shown = f = dict(snap.sim_faults)
-        self.dead_blocked.value = ", ".join(map(str, f["dead_blocked"]))
-        self.dead_clear.value = ", ".join(map(str, f["dead_clear"]))
-        self.stuck.value = ", ".join(map(str, f["stuck"]))
-        self.noise.value, self.dropout.value, self.delay.value = f["range_noise_m"], f["dropout"], f["vmt_delay_ticks"]
-        self.turn_scale.value, self.turn_bias.value = f["turn_scale"], f["turn_bias_deg_s"]
-        self.speed_scale.value = f["speed_scale"]
+        rays = {k: ", ".join(map(str, f[k])) for k in ("dead_blocked", "dead_clear", "stuck")}
+        self.dead_blocked.value = rays["dead_blocked"]  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.dead_clear.value = rays["dead_clear"]  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.stuck.value = rays["stuck"]  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.noise.value = f["range_noise_m"]  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.dropout.value = f["dropout"]  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.delay.value = f["vmt_delay_ticks"]  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.turn_scale.value = f["turn_scale"]  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.turn_bias.value = f["turn_bias_deg_s"]  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.speed_scale.value = f["speed_scale"]  # type: ignore[misc]  # viser: setter hidden from mypy
 
 
 class PauseNotice:

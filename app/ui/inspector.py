@@ -15,6 +15,7 @@ import numpy as np
 import viser
 from pydantic import TypeAdapter
 
+from app.model import Network
 from app.runtime import Breakpoint, Runtime, Snapshot, function_text, update_state
 from app.runtime.explain import contributions_of
 
@@ -180,7 +181,7 @@ class UnitExperiment:
         self.tag = gui.add_dropdown("Tag", tuple(tags), initial_value=tags[0])
         gui.add_button("Break when the tag arrives").on_click(
             lambda event: send(event.client, lambda: self._break("tag_arrives"), "breakpoint"))
-        self._network = None
+        self._network: Network | None = None
 
     def _unit(self) -> str:
         uid = self._selected()

@@ -178,5 +178,5 @@ class LiveView:
             t0 = time.monotonic()
             view = self.timeline.view()  # a recorded tick while scrubbing, else the present
             live = view.snapshot is None
-            self.draw(self.runtime.snapshot() if live else view.snapshot, replaying=not live, trail=view.trail)
+            self.draw(view.snapshot or self.runtime.snapshot(), replaying=not live, trail=view.trail)
             self._stop.wait(max(0.0, self.period - (time.monotonic() - t0)))

@@ -29,7 +29,9 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import viser
@@ -161,7 +163,8 @@ class Timeline:
         self.csv_button.on_click(lambda e: send(e.client, lambda: self.export(e.client, "csv"), "export"))
         self.npz_button.on_click(lambda e: send(e.client, lambda: self.export(e.client, "npz"), "export"))
         second = max(1, round(1.0 / (runtime.recording()["dt"] or 0.05)))
-        keys = (("Back one tick", "arrowleft", None, lambda: self.move(-1)),
+        keys: tuple[tuple[str, Literal["arrowleft", "arrowright", "space"], Literal["shift"] | None,
+                          Callable[[], object]], ...] = (("Back one tick", "arrowleft", None, lambda: self.move(-1)),
                 ("Forward one tick", "arrowright", None, lambda: self.move(1)),
                 ("Back one second", "arrowleft", "shift", lambda: self.move(-second)),
                 ("Forward one second", "arrowright", "shift", lambda: self.move(second)),
@@ -217,6 +220,7 @@ class Timeline:
         if self.shown_tick is None:
             self.show(self._range()[1])
         tick = self.shown_tick
+        assert tick is not None  # show() set it
         n = self.runtime.recorder.get(tick).steps
         with self._lock:
             self._step = min(max(int(step), 0), n)
@@ -317,7 +321,7 @@ class Timeline:
             tick, step, slow = self._tick, self._step, self._slow
         self._frame += 1
         replaying = tick is not None
-        if replaying:
+        if tick is not None:
             n = self.runtime.recorder.get(tick).steps
             at = "end" if step is None else f"{step} of {n}"
             self.indicator.content = (f"**replaying tick {tick}** (t = {snap.time_s:.2f} s, network step {at})  \n"
@@ -339,7 +343,7 @@ class Timeline:
         self._shown = key
         self.tick_slider.max = max(last, first + 1)
         self.tick_slider.min = first
-        self.tick_slider.value = current
+        self.tick_slider.value = current  # type: ignore[misc]  # viser: setter hidden from mypy
         self.step_slider.max = max(n, 1)
-        self.step_slider.value = n if step is None else step
+        self.step_slider.value = n if step is None else step  # type: ignore[misc]  # viser: setter hidden from mypy
         self.strip.content = strip_html(info["marks"], first, last, current if replaying else None)
