@@ -79,8 +79,8 @@ class ClientEditor:
         if len(positions):
             near = net.units[int(np.argmin(np.linalg.norm(positions - np.asarray(xy), axis=1)))]
             group = near.group
-        self.group.value = group or ""
-        self.unit_id.value = next_free_id(net, group or "unit")
+        self.group.value = group or ""  # type: ignore[misc]  # viser: setter hidden from mypy
+        self.unit_id.value = next_free_id(net, group or "unit")  # type: ignore[misc]  # viser: setter hidden from mypy
 
     def unit_clicked(self, unit_id: str) -> None:
         """A click on a unit selects it for editing (and proposes it as a typed link's source)."""

@@ -84,7 +84,10 @@ class Files:
             client.gui.add_markdown(f"**{plain(name)}** exists in the networks folder. Replace it with the running "
                                     "network? (The old file is kept as a .bak.)")
             replace, cancel = client.gui.add_button("Replace", color="red"), client.gui.add_button("Cancel")
-        replace.on_click(lambda _: (modal.close(), self.save(client, name)))
+        def replace_it(_event) -> None:
+            modal.close()
+            self.save(client, name)
+        replace.on_click(replace_it)
         cancel.on_click(lambda _: modal.close())
 
     def save(self, client: viser.ClientHandle | None, name: str) -> None:

@@ -8,6 +8,7 @@ local storage (viser's ``client.local_storage``).
 from __future__ import annotations
 
 import threading
+from typing import Any
 
 import viser
 
@@ -78,7 +79,7 @@ class ClientHelp:
 
     def __init__(self, client: viser.ClientHandle):
         self.client = client
-        self._tour = None  # the tour's floating window while it is open
+        self._tour: Any = None  # the tour's floating window (viser's panel handle) while it is open
         self._step = 0
         gui = client.gui
         gui.add_markdown(HELP)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import viser
 
@@ -46,15 +47,21 @@ KEYS: tuple[Key, ...] = (
 )
 
 
-def register(gui: viser.GuiApi, actions: dict[str, Callable[[viser.ClientHandle], None]]) -> list:
+def _trigger(action: Callable[[viser.ClientHandle | None], object], label: str) -> Callable[[Any], None]:
+    """What a key does: ``action`` for the browser that pressed it, a refusal shown to that browser."""
+    def on_trigger(event: Any) -> None:
+        send(event.client, lambda: action(event.client), label.lower())
+    return on_trigger
+
+
+def register(gui: viser.GuiApi, actions: dict[str, Callable[[viser.ClientHandle | None], object]]) -> list:
     """Add every command of ``KEYS`` to the palette with its hotkey; each runs ``actions[key.action](client)``."""
     handles = []
     for key in KEYS:
         handle = gui.add_command(key.label, description=key.description, hotkey=key.hotkey,  # type: ignore[arg-type]
                                  modifier=key.modifier)  # type: ignore[arg-type]
         action = actions[key.action]
-        handle.on_trigger(lambda event, action=action, label=key.label:
-                          send(event.client, lambda: action(event.client), label.lower()))
+        handle.on_trigger(_trigger(action, key.label))
         handles.append(handle)
     return handles
 

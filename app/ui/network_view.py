@@ -16,7 +16,7 @@ heading labels (degrees, left turns on the left) under the choice columns.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import viser
@@ -29,7 +29,7 @@ from .shapes import disc, ring
 from .text import plain
 
 LABEL_SCALE = 0.75  # labels a little smaller than viser's default: a row is 15 px apart at 1280x720
-WIRE_MODIFIER = "shift"  # a drag from a unit with this key held draws a link to where it is released
+WIRE_MODIFIER: Literal["shift"] = "shift"  # a drag from a unit with this key held draws a link to where it is released
 
 RADIUS = 0.45  # layout units: the circle of |output| = 1
 STEPS = 32  # circle sizes shown: |output| rounded to 1/32 (a pixel or less at the default zoom)

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import viser
@@ -105,10 +106,11 @@ class LiveView:
         self.editors = Editors(runtime)
         self.wirings = Wirings(runtime)
         self._helps: dict[int, ClientHelp] = {}
-        self.keys = keys.register(gui, {
+        actions: dict[str, Callable[[viser.ClientHandle | None], object]] = {
             "undo": lambda _: runtime.undo(), "redo": lambda _: runtime.redo(), "play_pause": self._play_pause,
             "step": lambda _: runtime.single_step(), "top_view": self.top_view, "link_mode": self._link_mode,
-            "delete": self._delete_selection, "escape": self._escape, "help": self._help})
+            "delete": self._delete_selection, "escape": self._escape, "help": self._help}
+        self.keys = keys.register(gui, actions)
         self._view = self._fit(runtime.snapshot())
         camera.set_initial(server, self._view)
         scene.on_click()(self._canvas_click)
@@ -149,7 +151,7 @@ class LiveView:
         with self._lock:
             self._helps[client.client_id] = help_
         help_.first_visit()
-        fitted = []
+        fitted: list[bool] = []
 
         def fit_once(_cam) -> None:  # a canvas narrower than the reference one: the view moves back to fit
             if not fitted and camera.client_aspect(client) < camera.REF_ASPECT - 0.01:

@@ -157,7 +157,7 @@ class ClientWiring:
         return done
 
     def toggle_mode(self) -> None:
-        self.mode.value = not self.mode.value
+        self.mode.value = not self.mode.value  # type: ignore[misc]  # viser: setter hidden from mypy
         self._mode_changed(None)
 
     def _mode_changed(self, _client) -> None:
@@ -256,8 +256,8 @@ class ClientWiring:
             for field in (self.slider, self.text, self.delete):
                 field.disabled = link is None
             if weight is not None:
-                self.slider.value = round(float(weight), 2)
-                self.text.value = f"{weight:g}"
+                self.slider.value = round(float(weight), 2)  # type: ignore[misc]  # viser: setter hidden from mypy
+                self.text.value = f"{weight:g}"  # type: ignore[misc]  # viser: setter hidden from mypy
         self._place(self._unit_ring, index.get(unit) if unit else None, positions, "unit")
         self._place(self._source_ring, index.get(source) if source else None, positions, "source")
         segs = []

@@ -59,7 +59,8 @@ def test_a_changed_file_is_detected(tmp_path):
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / rel).write_text(text)
     assert stale_files(tmp_path) == []
-    (tmp_path / "paper.json").write_text((tmp_path / "paper.json").read_text().replace('"weight": 0.4', '"weight": 0.41', 1))
+    text = (tmp_path / "paper.json").read_text()
+    (tmp_path / "paper.json").write_text(text.replace('"weight": 0.4', '"weight": 0.41', 1))
     assert stale_files(tmp_path) == ["paper.json"]
 
 
@@ -75,7 +76,8 @@ def test_level1_part_of_paper_equals_paper_level1():
 
 
 def test_pursue_goal_fragment_added_to_level1_gives_paper():
-    merged = merge_fragment(load_network(NETWORKS / "paper_level1.json"), load_fragment(NETWORKS / "behaviors" / "pursue_goal.json"))
+    merged = merge_fragment(load_network(NETWORKS / "paper_level1.json"),
+                            load_fragment(NETWORKS / "behaviors" / "pursue_goal.json"))
     expected = load_network(NETWORKS / "paper.json")
     for key in ("behaviors", "groups", "units", "links"):
         assert getattr(merged, key) == getattr(expected, key)
@@ -96,7 +98,8 @@ def test_names_and_headings_follow_the_contract():
         "gradient_field": "pursue_goal", "follow_gradient": "pursue_goal",
     }
     units = {u.id: u for u in net.units}
-    for g in ("length", "obstacle", "safe_trajectory", "turn_choices", "chosen_turn", "gradient_field", "follow_gradient"):
+    for g in ("length", "obstacle", "safe_trajectory", "turn_choices", "chosen_turn", "gradient_field",
+              "follow_gradient"):
         assert [u.id for u in net.group_units(g)] == [f"{g}.{k}" for k in range(K)]
     for uid in ("movement", "chosen_safe_path_value", "speed"):
         assert units[uid].group == uid
@@ -105,8 +108,8 @@ def test_names_and_headings_follow_the_contract():
     assert units["turn_choices.3"].update_on == ["length", "obstacle"]
     assert units["chosen_turn.0"].activation == "wta"
     assert units["chosen_safe_path.0"].activation == "product"
-    assert all(l.weight < 0 for l in net.links if l.source == "movement")
-    assert {l.target for l in net.links if l.source == "movement"} == {f"safe_trajectory.{k}" for k in range(K)}
+    assert all(link.weight < 0 for link in net.links if link.source == "movement")
+    assert {link.target for link in net.links if link.source == "movement"} == {f"safe_trajectory.{k}" for k in range(K)}
 
 
 @pytest.mark.parametrize("k, span", [(5, 40), (9, 60), (21, 90)])
@@ -216,7 +219,7 @@ def test_figure_10_unsafe_neighbor_moves_the_preference_away():
 @st.composite
 def vmts(draw, corridor: bool):
     lengths = draw(st.lists(st.floats(0.0, 1.0), min_size=K, max_size=K))
-    obstacles = [float(draw(st.booleans())) if l < 1.0 else 0.0 for l in lengths]
+    obstacles = [float(draw(st.booleans())) if length < 1.0 else 0.0 for length in lengths]
     clear = draw(st.integers(1 if corridor else 0, K - 2 if corridor else K - 1))
     for k in ([clear - 1, clear, clear + 1] if corridor else [clear]):
         lengths[k], obstacles[k] = 1.0, 0.0

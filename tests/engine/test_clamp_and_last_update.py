@@ -16,7 +16,7 @@ def _gated() -> Engine:
         "units": [{"id": "a", "kind": "input", "tag": "a"}, {"id": "b", "kind": "input", "tag": "b"},
                   {"id": "s", "kind": "compute", "update_on": ["a"]}, {"id": "t", "kind": "compute"}],
         "links": [{"source": "a", "target": "s", "weight": 0.5}, {"source": "b", "target": "s", "weight": 1.0},
-                  {"source": "s", "target": "t", "weight": 1.0}]}))
+                  {"source": "s", "target": "t", "weight": 1.0}]}), backend="numpy")  # clamps: numpy
 
 
 def test_a_held_unit_reports_the_contributions_of_its_last_update():
