@@ -109,7 +109,8 @@ def test_names_and_headings_follow_the_contract():
     assert units["chosen_turn.0"].activation == "wta"
     assert units["chosen_safe_path.0"].activation == "product"
     assert all(link.weight < 0 for link in net.links if link.source == "movement")
-    assert {link.target for link in net.links if link.source == "movement"} == {f"safe_trajectory.{k}" for k in range(K)}
+    moved = {link.target for link in net.links if link.source == "movement"}
+    assert moved == {f"safe_trajectory.{k}" for k in range(K)}
 
 
 @pytest.mark.parametrize("k, span", [(5, 40), (9, 60), (21, 90)])
