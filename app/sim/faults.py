@@ -27,7 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 class Faults(BaseModel):
     """What is wrong with the vehicle. Every field defaults to "nothing wrong"."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)  # as the format
 
     dead_blocked: list[int] = Field(default=[], description="rays (heading index k) that read blocked at 0 m")
     dead_clear: list[int] = Field(default=[], description="rays that read clear: the full range, not blocked")
