@@ -40,10 +40,12 @@ SAVES = Path(tempfile.mkdtemp(prefix="finegrain-ui-saves-"))  # saves and autosa
 _START: dict = {}  # api port -> the network the server started with (its camera is fitted to it)
 
 
-def _serve(*extra: str):
+def _serve(*extra: str, fresh: bool = True):
+    """A real ``serve``; ``fresh``: not resumed from an autosave an earlier test left in SAVES."""
     api, ui = _free_port(), _free_port()
     proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui),
-                             "--networks-dir", str(SAVES), "--max-body-mb", "1", *extra],
+                             "--networks-dir", str(SAVES), "--max-body-mb", "1",
+                             *(["--fresh"] if fresh else []), *extra],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
@@ -53,13 +55,13 @@ def _serve(*extra: str):
             break
         except OSError:
             time.sleep(0.3)
+    _START[api] = _network(api)  # the camera is fitted to the network the server started with
     return proc, api, ui
 
 
 @pytest.fixture(scope="module")
 def server():
     proc, api, ui = _serve()
-    _START[api] = _network(api)  # the camera is fitted to the network the server started with
     yield api, ui
     proc.send_signal(signal.SIGTERM)
     proc.wait(10)

@@ -401,11 +401,11 @@ def test_a_refused_upload_shows_one_refusal_and_no_success(pw, server, tmp_path)
 def test_a_restarted_server_resumes_from_its_autosave_and_the_page_offers_to_discard(pw, tmp_path):
     folder = tmp_path / "saves"
     args = ("--networks-dir", str(folder), "--autosave-every", "1", "--scenario", "open")
-    proc, api, ui = _serve(*args)
+    proc, api, ui = _serve(*args, fresh=False)
     _post(api, "/api/units", {"id": "kept_edit"})
     _until(lambda: (folder / "autosave" / "paper.json").exists())
     _stop(proc)
-    proc, api, ui = _serve(*args)
+    proc, api, ui = _serve(*args, fresh=False)
     try:
         assert "kept_edit" in [u["id"] for u in _network(api)["units"]]
         p = Page(pw, ui)
