@@ -173,22 +173,26 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     env, controller = _episode(args, args.arbitration)
     trace: list = []
+    max_speed = env.vehicle.max_speed
 
     def record() -> None:
+        # What drove the vehicle this tick: the network's chosen turn and its SPEED times the maximum speed.
         x, y, a = env.pose
-        trace.append((env.metrics.time_s, x, y, a, controller.engine.outputs))
+        trace.append((env.metrics.time_s, x, y, a, controller.chosen_deg, controller.action[1] * max_speed,
+                      controller.engine.outputs))
 
     result = run_episode(env, controller, args.seed, on_step=record if args.trace else None)
     if args.trace:
         path = Path(args.trace)
         ids = list(controller.compiled.unit_ids)
-        table = np.array([[t, x, y, a, *out] for t, x, y, a, out in trace])
+        columns = ["time_s", "x", "y", "heading_rad", "turn_cmd_deg", "speed_cmd_mps"]
+        table = np.array([[*row[:-1], *row[-1]] for row in trace])
+        n = len(columns)
         if path.suffix == ".csv":
-            header = ",".join(["time_s", "x", "y", "heading_rad", *ids])
-            np.savetxt(path, table, delimiter=",", header=header, comments="", fmt="%.6g")
+            np.savetxt(path, table, delimiter=",", header=",".join([*columns, *ids]), comments="", fmt="%.6g")
         else:
-            np.savez_compressed(path, time_s=table[:, 0], x=table[:, 1], y=table[:, 2], heading_rad=table[:, 3],
-                                outputs=table[:, 4:], unit_ids=np.array(ids))
+            np.savez_compressed(path, **{c: table[:, i] for i, c in enumerate(columns)}, outputs=table[:, n:],
+                                unit_ids=np.array(ids), max_speed_mps=max_speed)
     if args.json:
         print(json.dumps(result))
     else:
@@ -226,11 +230,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
                         ray_address=args.ray_address, progress=lambda row: bar.update(1), policy=args.policy)
     sw.write_csv(rows, out)
     print(f"wrote {len(rows)} rows to {out}")
-    print(f"{'network':<20} {'arbitration':<11} {'episodes':>8} {'success':>8} {'w/ coll.':>8} {'median t':>9} "
-          f"{'median path':>11}  ends")
+    print(f"{'network':<20} {'arbitration':<11} {'episodes':>8} {'success':>8} {'95 % interval':>14} "
+          f"{'w/ coll.':>8} {'median t':>9} {'median path':>11} {'/shortest':>9} {'open still':>10}  ends")
     for s_ in sw.summarize(rows):
+        lo, hi = s_['success_ci95']
         print(f"{s_['network']:<20} {s_['arbitration']:<11} {s_['episodes']:>8} {s_['success_rate'] * 100:>7.1f}% "
-              f"{s_['with_collisions']:>8} {s_['median_time_s']:>8.1f}s {s_['median_path_m']:>10.1f}m  {s_['ends']}")
+              f"{lo * 100:>6.1f}-{hi * 100:>5.1f}% {s_['with_collisions']:>8} {s_['median_time_s']:>8.1f}s "
+              f"{s_['median_path_m']:>10.1f}m {s_['median_path_ratio']:>9.2f} {s_['max_open_standstill_s']:>9.1f}s  "
+              f"{s_['ends']}")
     for row in rows:
         if row["error"]:
             print(f"error: seed {row['seed']} ({row['arbitration']}): {row['error']}", file=sys.stderr)
@@ -363,7 +370,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION)
     r.add_argument("--json", action="store_true")
-    r.add_argument("--trace", help="write the trajectory and every unit's output per tick (.npz, or .csv)")
+    r.add_argument("--trace", help="write per tick the trajectory, the commands (turn_cmd_deg, speed_cmd_mps) "
+                                   "and every unit's output (.npz, or .csv)")
     r.set_defaults(run=cmd_run)
 
     w = sub.add_parser("sweep", help="many episodes in parallel; CSV, summary table and plot")

@@ -89,14 +89,16 @@ def test_names_and_headings_follow_the_contract():
         "length": None, "obstacle": None, "movement": "adjust_speed",
         "safe_trajectory": "trajectory_selection", "unsafe_left_neighbor": "trajectory_selection",
         "unsafe_right_neighbor": "trajectory_selection", "safe_path": "trajectory_selection",
+        "unsafe_path": "trajectory_selection", "no_safe_path": "trajectory_selection",
         "turn_choices": None, "chosen_turn": None, "chosen_safe_path": "trajectory_speed",
-        "chosen_safe_path_value": "trajectory_speed", "speed": "trajectory_speed",
+        "chosen_safe_path_value": "trajectory_speed", "safe_speed": "trajectory_speed",
+        "turn_speed": "trajectory_speed", "ahead_speed": "trajectory_speed", "speed": "trajectory_speed",
         "gradient_field": "pursue_goal", "follow_gradient": "pursue_goal",
     }
     units = {u.id: u for u in net.units}
     for g in ("length", "obstacle", "safe_trajectory", "turn_choices", "chosen_turn", "gradient_field", "follow_gradient"):
         assert [u.id for u in net.group_units(g)] == [f"{g}.{k}" for k in range(K)]
-    for uid in ("movement", "chosen_safe_path_value", "speed"):
+    for uid in ("movement", "chosen_safe_path_value", "safe_speed", "turn_speed", "ahead_speed", "speed"):
         assert units[uid].group == uid
     tags = {u.emitted_tag for u in net.units if u.is_input}
     assert tags == {"length", "obstacle", "movement", "gradient"}

@@ -212,9 +212,25 @@ def test_cli_run_trace(tmp_path):
         r = cli("run", "--seed", "1", "--max-time", "5", "--trace", str(tmp_path / name))
         assert r.returncode == 0, r.stderr
     data = np.load(tmp_path / "t.npz")
-    assert data["outputs"].shape == (100, 168) and len(data["unit_ids"]) == 168
+    n_units = len(load_network(NETWORKS / "paper.json").units)
+    assert data["outputs"].shape == (100, n_units) and len(data["unit_ids"]) == n_units
     header = (tmp_path / "t.csv").read_text().splitlines()[0].split(",")
-    assert header[:4] == ["time_s", "x", "y", "heading_rad"] and "speed" in header
+    assert header[:6] == ["time_s", "x", "y", "heading_rad", "turn_cmd_deg", "speed_cmd_mps"] and "speed" in header
+
+
+def test_the_commands_are_exactly_the_networks_outputs(tmp_path):
+    """All control is in the network: the speed command is SPEED x the maximum speed at every tick, the turn
+    command the CHOSEN TURN's heading."""
+    r = cli("run", "--seed", "184", "--max-time", "20", "--trace", str(tmp_path / "t.npz"))
+    assert r.returncode == 0, r.stderr
+    data = np.load(tmp_path / "t.npz")
+    ids = list(data["unit_ids"])
+    out = data["outputs"]
+    np.testing.assert_array_equal(data["speed_cmd_mps"], out[:, ids.index("speed")] * float(data["max_speed_mps"]))
+    chosen = out[:, [ids.index(f"chosen_turn.{k}") for k in range(15)]]
+    np.testing.assert_array_equal(data["turn_cmd_deg"], np.arange(-70, 71, 10)[chosen.argmax(axis=1)])
+    assert (chosen.sum(axis=1) == 1).all()
+    assert data["speed_cmd_mps"].min() < 1 and data["speed_cmd_mps"].max() > 3  # it slows for turns and goes
 
 
 @pytest.mark.parametrize("args, words", [

@@ -37,18 +37,42 @@ class PaperWeights:
     movement: float = -1.0  # MOVEMENT -> SAFE TRAJECTORY: distance travelled is no longer ahead
     neighbor_self: float = 1.0  # SAFE TRAJECTORY k -> UNSAFE ... NEIGHBOR k
     neighbor_other: float = -1.0  # SAFE TRAJECTORY of the neighbor -> UNSAFE ... NEIGHBOR k
+    # UNSAFE ... NEIGHBOR's output saturates at this hazard: two blocked neighbors of a clear heading
+    # cost it 2 x 0.5 x 0.6 = 0.6 and leave a SAFE PATH of 0.4 (uncapped, 0.5 + 0.5 cancelled it).
+    neighbor_cap: float = 0.6
     neighbor_penalty: float = -0.5  # UNSAFE ... NEIGHBOR -> SAFE PATH, each side
     safe_path: float = 1.0  # SAFE TRAJECTORY -> SAFE PATH
+    # SAFE PATH at or below this is no way: UNSAFE PATH vetoes the heading in TURN CHOICES and SPEED is 0.
+    unsafe_at: float = 0.05
+    unsafe_veto: float = -1.0  # UNSAFE PATH -> TURN CHOICES: below any heading that is not vetoed
+    no_way: float = -1.0  # NO SAFE PATH -> TURN CHOICES of every heading but the hard right turn: turn round
+    # UNSAFE PATH straight ahead -> TURN CHOICES of the right half: pass an obstacle dead ahead on the right
+    # (a fixed side, so that the choice does not swing from side to side as the vehicle turns). Less than
+    # 0.6 x 0.05 - 0.4 - (0.6 x 0.05 + 0.4 - 1) = 0.2: a vetoed heading still loses to any other.
+    pass_right: float = 0.15
     fuse_trajectory: float = 0.6  # SAFE PATH -> TURN CHOICES
     fuse_goal: float = 0.4  # FOLLOW GRADIENT -> TURN CHOICES (the two sum to 1: TURN CHOICES never clips)
     # SAFE TRAJECTORY's output: as its activation when safe, and -1 (a veto) for a trajectory
     # blocked close by (activation -0.3 or less: an obstacle within 30 % of the range).
     safe_points: tuple[tuple[float, float], ...] = ((-1.0, -1.0), (-0.05, -1.0), (0.05, 0.05), (1.0, 1.0))
-    # SPEED as a function of CHOSEN SAFE PATH VALUE: stop below 0.05, full speed from 0.6.
-    speed_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.0, 0.0), (0.02, 0.15), (0.6, 1.0), (1.0, 1.0))
+    # SAFE SPEED as a function of CHOSEN SAFE PATH VALUE: 0 up to ``unsafe_at``, then at once a creep
+    # (0.15 of the maximum speed: no speed that tends to 0 while the path is safe), full speed from 0.6.
+    speed_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.05, 0.0), (0.0501, 0.15), (0.6, 1.0),
+                                                     (1.0, 1.0))
+    # TURN SPEED: the speed allowed for the chosen turn, 1 straight ahead, falling by ``turn_slow`` per
+    # 10 degrees of turn, never below ``turn_floor`` (the vehicle still moves while it turns hard).
+    turn_slow: float = 0.15
+    turn_floor: float = 0.1
+    # AHEAD SPEED as a function of SAFE TRAJECTORY straight ahead: the vehicle moves along its present
+    # heading while it turns, so it does not move forward into an obstacle close ahead (vetoed: -1).
+    ahead_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.0, 0.0), (0.02, 0.1), (0.25, 1.0), (1.0, 1.0))
     # FOLLOW GRADIENT as a function of the agreement cos(divergence): flat near agreement,
     # steeper as the divergence grows (see networks/README.md).
     follow_points: tuple[tuple[float, float], ...] = ((-1.0, -1.0), (0.0, -0.5), (0.5, 0.2), (0.866, 0.8), (1.0, 1.0))
+
+    def turn_speed(self, heading_deg: float) -> float:
+        """CHOSEN TURN k -> TURN SPEED: the speed allowed while turning ``heading_deg``."""
+        return round(max(self.turn_floor, 1.0 - self.turn_slow * abs(heading_deg) / 10.0), 6)
 
 
 def headings(k: int = 15, span_deg: float = 70.0) -> list[float]:
@@ -97,12 +121,21 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     safe_traj = b.place_coded("safe_trajectory", k, group_label="SAFE TRAJECTORY", behavior="trajectory_selection",
                               output={"fn": "piecewise", "points": [list(p) for p in w.safe_points]},
                               labels=lab, positions=_row(hs, 2.0))
+    cap = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [w.neighbor_cap, w.neighbor_cap],
+                                         [1.0, w.neighbor_cap]]}
     left = b.place_coded("unsafe_left_neighbor", k, group_label="UNSAFE LEFT NEIGHBOR",
-                         behavior="trajectory_selection", output={"fn": "relu"}, labels=lab, positions=_row(hs, 3.0))
+                         behavior="trajectory_selection", output=cap, labels=lab, positions=_row(hs, 3.0))
     right = b.place_coded("unsafe_right_neighbor", k, group_label="UNSAFE RIGHT NEIGHBOR",
-                          behavior="trajectory_selection", output={"fn": "relu"}, labels=lab, positions=_row(hs, 4.0))
+                          behavior="trajectory_selection", output=cap, labels=lab, positions=_row(hs, 4.0))
     safe_path = b.place_coded("safe_path", k, group_label="SAFE PATH", behavior="trajectory_selection", labels=lab,
                               positions=_row(hs, 5.0))
+    # UNSAFE PATH k is 1 when SAFE PATH k is at most ``unsafe_at`` (its activation is -SAFE PATH).
+    unsafe = b.place_coded("unsafe_path", k, group_label="UNSAFE PATH", behavior="trajectory_selection",
+                           output={"fn": "threshold", "theta": -w.unsafe_at, "high": 1.0, "low": 0.0}, labels=lab,
+                           positions=_row(hs, 5.5))
+    # NO SAFE PATH is 1 when every heading is unsafe (the least of the UNSAFE PATH outputs).
+    no_way = b.single("no_safe_path", group_label="NO SAFE PATH", behavior="trajectory_selection",
+                      activation="min", position=[float(k) / 2 + 1.5, 6.0])
     turn = b.place_coded("turn_choices", k, group_label="TURN CHOICES", update_on=[LENGTH, OBSTACLE], labels=lab,
                          positions=_row(hs, 7.0))
     chosen = b.place_coded("chosen_turn", k, group_label="CHOSEN TURN", activation="wta", labels=lab,
@@ -111,13 +144,22 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                         activation="product", labels=lab, positions=_row(hs, 9.0))
     value = b.single("chosen_safe_path_value", group_label="CHOSEN SAFE PATH VALUE", behavior="trajectory_speed",
                      position=[0.0, 10.0])
-    speed = b.single("speed", group_label="SPEED", behavior="trajectory_speed",
-                     output={"fn": "piecewise", "points": [list(p) for p in w.speed_points]}, position=[0.0, 11.0])
+    safe_speed = b.single("safe_speed", group_label="SAFE SPEED", behavior="trajectory_speed",
+                          output={"fn": "piecewise", "points": [list(p) for p in w.speed_points]},
+                          position=[-2.0, 11.0])
+    turn_speed = b.single("turn_speed", group_label="TURN SPEED", behavior="trajectory_speed",
+                          position=[2.0, 11.0])
+    ahead_speed = b.single("ahead_speed", group_label="AHEAD SPEED", behavior="trajectory_speed",
+                           activation="min", output={"fn": "piecewise", "points": [list(p) for p in w.ahead_points]},
+                           position=[4.0, 11.0])
+    speed = b.single("speed", group_label="SPEED", behavior="trajectory_speed", activation="min",
+                     position=[0.0, 12.0])
 
+    nearest = min(abs(h) for h in hs)  # straight ahead (both middle headings of an even fan)
     # Figure 9: SAFE TRAJECTORY rises with LENGTH and falls with OBSTACLE.
     span = max(abs(h) for h in hs) or 1.0
-    for k, h in enumerate(hs):
-        b.link(length[k], safe_traj[k], round(w.length - (w.length - w.length_edge) * abs(h) / span, 6))
+    for i, h in enumerate(hs):  # not k: the fan's size is used below
+        b.link(length[i], safe_traj[i], round(w.length - (w.length - w.length_edge) * abs(h) / span, 6))
     b.one_to_one(obstacle, safe_traj, w.obstacle)
     # Figure 13: MOVEMENT lowers every SAFE TRAJECTORY.
     b.one_to_all(movement, safe_traj, w.movement)
@@ -130,16 +172,37 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                 b.link(safe_traj[i], group[i], w.neighbor_self)
         b.from_neighbor(safe_traj, group, side, w.neighbor_other)
     b.one_to_one(safe_traj, safe_path, w.safe_path)
-    b.one_to_one(left, safe_path, w.neighbor_penalty)
-    b.one_to_one(right, safe_path, w.neighbor_penalty)
+    # An edge heading has one neighbor; the one beyond the fan is unseen and counts as hazardous as
+    # the seen one (else a lone clear ray at the edge looked safer than the same ray inside the fan).
+    for i in range(k):
+        for side, group, off in (("left", left, 1), ("right", right, -1)):
+            if 0 <= i + off < k:
+                edge = not 0 <= i - off < k
+                b.link(group[i], safe_path[i], 2 * w.neighbor_penalty if edge else w.neighbor_penalty)
+    # Ruling out: a heading with no safe path loses to every heading that has one; with none, every
+    # heading but the hard right turn is ruled out too, and the vehicle turns round in place.
+    b.one_to_one(safe_path, unsafe, -1.0)
+    b.all_to_one(unsafe, no_way, 1.0)
     # Command fusion and the choice (Figure 11).
     b.one_to_one(safe_path, turn, w.fuse_trajectory)
+    b.one_to_one(unsafe, turn, w.unsafe_veto)
+    b.one_to_all(no_way, turn[1:], w.no_way)
+    for u, h in zip(unsafe, hs):
+        if abs(h) == nearest:
+            b.one_to_all(u, [t for t, hh in zip(turn, hs) if hh < 0], w.pass_right)
     b.one_to_one(turn, chosen, 1.0)
-    # Figure 12: the chosen SAFE PATH sets the speed.
+    # Figure 12: the chosen SAFE PATH sets the speed; the chosen turn caps it (a sharp turn is slow).
     b.one_to_one(safe_path, csp, 1.0)
     b.one_to_one(chosen, csp, 1.0)
     b.all_to_one(csp, value, 1.0)
-    b.link(value, speed, 1.0)
+    b.link(value, safe_speed, 1.0)
+    for c, h in zip(chosen, hs):
+        b.link(c, turn_speed, w.turn_speed(h))
+    for st_k, h in zip(safe_traj, hs):
+        if abs(h) == nearest:
+            b.link(st_k, ahead_speed, 1.0)
+    for cap in (safe_speed, turn_speed, ahead_speed):
+        b.link(cap, speed, 1.0)
     return b
 
 

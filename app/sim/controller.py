@@ -6,9 +6,12 @@ and GRADIENT FIELD every tick; the network runs until no tag is in flight
 (``settle``, the default) or a fixed number of steps; CHOSEN TURN (latched
 between VMTs by TURN CHOICES) gives the heading to turn to, relative to the
 vehicle's heading when the VMT was taken, held until the next VMT; SPEED
-gives the speed. The drive slows the vehicle while its heading error is
-large (``max(0, 1 - error / slow_turn_deg)``): that is the controller's, not
-the network's, for now.
+times the maximum speed is the speed. Nothing else: slowing for a sharp turn
+is the network's (TURN SPEED), and the world's only limits are the vehicle's
+turn rate, acceleration and braking.
+
+It also watches for a freeze: the longest time the vehicle stood still while
+some heading's SAFE PATH was above ``OPEN_SAFE_PATH`` (``open_standstill_s``).
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ from .env import VehicleEnv
 from .episode import EpisodeSettings
 
 REQUIRED_GROUPS = ("length", "obstacle", "chosen_turn")
+OPEN_SAFE_PATH = 0.2  # a way is open while some heading's SAFE PATH is above this
+STILL_M = 0.005  # moved less than this in a tick: standing still (turning in place included)
 
 
 class NetworkMismatch(ValueError):
@@ -85,6 +90,7 @@ class NetworkController:
         self._chosen = _group_index(network, c, "chosen_turn")
         self._gradient = _group_index(network, c, "gradient_field")
         self._movement = np.array([ids["movement"]], dtype=np.intp) if "movement" in ids else None
+        self._safe_path = _group_index(network, c, "safe_path")
         self._speed = ids.get("speed")
         self.engine = engine if engine is not None else Engine(c)
 
@@ -104,6 +110,10 @@ class NetworkController:
         self.chosen_deg = 0.0
         self.speed_out = 0.0
         self.clipped_inputs = 0
+        self.action = np.array([0.0, 0.0])  # the last command: [turn, speed] in the env's action space
+        self._last_xy: tuple[float, float] | None = None
+        self._still_open = 0  # ticks standing still while a way is open, so far
+        self.open_standstill_ticks = 0  # the longest such run in this episode
 
     def act(self, obs: dict) -> np.ndarray:
         """Set the network's inputs from ``obs``, run it, and read ``[turn, speed]`` (the env's action)."""
@@ -131,9 +141,18 @@ class NetworkController:
         elif self._target is None:
             self._target = heading
         self.speed_out = max(0.0, float(outputs[self._speed]))
+        self._watch_standstill(obs, outputs)
         err = math.atan2(math.sin(self._target - heading), math.cos(self._target - heading))
-        slow = max(0.0, 1.0 - math.degrees(abs(err)) / s.slow_turn_deg)
-        return np.array([err / math.pi, self.speed_out * slow])
+        self.action = np.array([err / math.pi, self.speed_out])
+        return self.action.copy()
+
+    def _watch_standstill(self, obs: dict, outputs: np.ndarray) -> None:
+        xy = (float(obs["pose"][0]), float(obs["pose"][1]))
+        still = self._last_xy is not None and math.dist(xy, self._last_xy) < STILL_M
+        self._last_xy = xy
+        open_ = bool(self._safe_path.size) and float(outputs[self._safe_path].max()) > OPEN_SAFE_PATH
+        self._still_open = self._still_open + 1 if still and open_ else 0
+        self.open_standstill_ticks = max(self.open_standstill_ticks, self._still_open)
 
     def _run(self) -> None:
         e, n = self.engine, self.settings.steps_per_tick
@@ -145,7 +164,9 @@ class NetworkController:
         e.clipped_inputs = 0
 
     def episode_metrics(self) -> dict:
-        return {"clipped_inputs": self.clipped_inputs}
+        """``open_standstill_s``: the longest time the vehicle stood still while a way was open."""
+        return {"clipped_inputs": self.clipped_inputs,
+                "open_standstill_s": round(self.open_standstill_ticks * self.settings.dt, 4)}
 
 
 def network_episode(network: Network, settings: EpisodeSettings | None = None,

@@ -33,7 +33,6 @@ class EpisodeSettings:
     vmt_dropout: float = 0.0  # chance that a VMT is lost
     goal_radius: float = 2.5  # m: terminated within this of the goal
     stuck_time: float = 40.0  # s without 1 m of progress toward the goal: truncated (when the goal is pursued)
-    slow_turn_deg: float = 45.0  # network controller: speed falls to 0 at this heading error
     pursue_goal: bool = True  # the gradient field is observed and the goal ends the episode; else wander
     collision_penalty: float = 10.0  # reward lost per new contact with an obstacle
     goal_reward: float = 10.0  # reward on reaching the goal

@@ -23,9 +23,11 @@ from app.model import load_network
 from .controller import network_episode
 from .env import VehicleEnv
 from .episode import EpisodeSettings, run_episode
+from .planner import Grid
+from .terrain import Terrain
 
 METRIC_KEYS = ("reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m", "mean_speed_mps",
-               "vmt_count", "clipped_inputs", "end")
+               "vmt_count", "clipped_inputs", "end", "open_standstill_s", "shortest_m")
 COLUMNS = ("network", "arbitration", "scenario", "difficulty", "seed", *METRIC_KEYS, "error")
 
 
@@ -40,11 +42,19 @@ def run_one(network_path: str, settings: dict[str, Any], seed: int, policy: str 
             env = VehicleEnv(s)
             metrics = run_episode(env, load_policy(policy)(env), seed)
         else:
-            metrics = run_episode(*network_episode(load_network(network_path), s), seed)
-        row.update({k: metrics[k] for k in METRIC_KEYS}, error="")
+            env, controller = network_episode(load_network(network_path), s)
+            metrics = run_episode(env, controller, seed)
+        metrics["shortest_m"] = round(shortest_path_m(env.terrain), 4)
+        row.update({k: metrics.get(k) for k in METRIC_KEYS}, error="")
     except Exception as exc:  # reported per seed, the sweep goes on
         row.update({k: None for k in METRIC_KEYS}, error=f"{type(exc).__name__}: {exc}")
     return row
+
+
+def shortest_path_m(terrain: Terrain) -> float:
+    """The shortest path from start to goal on the planner's grid of all obstacles, known or not (m)."""
+    grid = Grid.of(terrain, known_only=False)
+    return float(grid.cost_to_go(terrain.goal)[grid.cell(terrain.start[:2])])
 
 
 def load_policy(spec: str) -> Callable[[VehicleEnv], Any]:
@@ -142,7 +152,8 @@ def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
 
 
 def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per network and arbitration: success rate, episodes with collisions, medians."""
+    """Per network and arbitration: success rate with its 95 % Wilson interval, episodes with collisions,
+    medians of time, path and path over the shortest path (reached episodes), the longest open standstill."""
     groups: dict[tuple[str, str], list[dict]] = {}
     for r in rows:
         groups.setdefault((r["network"], r["arbitration"]), []).append(r)
@@ -157,9 +168,23 @@ def summarize(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "collisions": sum(r["collisions"] for r in ok),
             "median_time_s": statistics.median(r["time_s"] for r in reached) if reached else math.nan,
             "median_path_m": statistics.median(r["path_length_m"] for r in reached) if reached else math.nan,
+            "success_ci95": wilson(len(reached), len(ok)),
+            "median_path_ratio": statistics.median(r["path_length_m"] / r["shortest_m"] for r in reached
+                                                   if r.get("shortest_m")) if reached else math.nan,
+            "max_open_standstill_s": max((r.get("open_standstill_s") or 0.0 for r in ok), default=math.nan),
             "ends": {e: sum(1 for r in ok if r["end"] == e) for e in sorted({r["end"] for r in ok})},
         })
     return out
+
+
+def wilson(successes: int, n: int) -> tuple[float, float]:
+    """The 95 % Wilson score interval of a success rate (nan, nan with no trials)."""
+    if n == 0:
+        return math.nan, math.nan
+    from scipy.stats import binomtest
+
+    ci = binomtest(successes, n).proportion_ci(confidence_level=0.95, method="wilson")
+    return float(ci.low), float(ci.high)
 
 
 def plot(rows: list[dict[str, Any]], path: Path) -> bool:

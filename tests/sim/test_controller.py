@@ -23,14 +23,15 @@ from app.sim.sweep import run_one
 
 PAPER = default_network()
 
-# `python -m app run --seed 3 --json` before the env and the controller existed (Episode, 8b40b62).
-SEED_3_BEFORE = {"reached_goal": True, "collisions": 0, "time_s": 36.25, "path_length_m": 91.8945,
-                 "min_clearance_m": 1.6446, "mean_speed_mps": 2.535, "vmt_count": 73, "clipped_inputs": 0,
-                 "end": "goal"}
+# `python -m app run --seed 3 --json`: the pin of the shipped network's drive (re-pinned when the network
+# changes; the env and controller give what the pre-env Episode gave until issue 17 changed the network).
+SEED_3 = {"reached_goal": True, "collisions": 0, "time_s": 33.95, "path_length_m": 89.6477,
+          "min_clearance_m": 1.6515, "mean_speed_mps": 2.6406, "vmt_count": 68, "clipped_inputs": 0,
+          "end": "goal", "open_standstill_s": 0.05}
 
 
 def test_the_network_drives_as_it_did_before_the_env():
-    assert run_episode(*network_episode(load_network(PAPER)), 3) == SEED_3_BEFORE
+    assert run_episode(*network_episode(load_network(PAPER)), 3) == SEED_3
 
 
 def test_a_random_policy_and_the_network_run_through_the_same_api_on_the_same_seeds():
@@ -43,7 +44,7 @@ def test_a_random_policy_and_the_network_run_through_the_same_api_on_the_same_se
         assert env.terrain == terrain  # the same world
         assert by_network["reached_goal"] and by_network["collisions"] == 0
         assert not by_chance["reached_goal"] and by_chance["end"] == "time"
-        assert set(by_chance) == set(by_network)
+        assert set(by_chance) | {"open_standstill_s"} == set(by_network)  # the network's freeze watch
     assert run_episode(env, rand, 4) == by_chance  # the random policy is seeded by the episode
 
 
@@ -51,7 +52,7 @@ def test_the_controller_drives_a_made_env_through_its_wrappers():
     net = load_network(PAPER)
     controller = NetworkController(net)
     env = gymnasium.make(ENV_ID, headings_deg=controller.headings_deg)
-    assert run_episode(env, controller, 3) == SEED_3_BEFORE
+    assert run_episode(env, controller, 3) == SEED_3
     env.close()
 
 
