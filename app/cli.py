@@ -151,7 +151,8 @@ def _episode_settings(args: argparse.Namespace, arbitration: str):
     if not args.max_time > 0:
         raise UsageError("--max-time must be a positive number of seconds")
     return EpisodeSettings(scenario=args.scenario, difficulty=args.difficulty, arbitration=arbitration,
-                           max_time=args.max_time, steps_per_tick=args.steps_per_tick, gradient=args.gradient)
+                           max_time=args.max_time, steps_per_tick=args.steps_per_tick, gradient=args.gradient,
+                           map=args.map)
 
 
 def _episode(args: argparse.Namespace, arbitration: str):
@@ -364,6 +365,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--gradient", choices=["direction", "per_heading"], default="direction",
                        help="GRADIENT FIELD inputs: agreement with the field's direction, or each heading's "
                             "own decrease of cost-to-go (the paper's planned improvement)")
+        p.add_argument("--map", choices=["learn", "static"], default="learn",
+                       help="the planner's map: learn (obstacles the VMT sees enter it and the gradient field is "
+                            "recomputed; the default) or static (the known obstacles only)")
 
     r = sub.add_parser("run", help="one headless episode of the vehicle; prints its metrics")
     episode_flags(r)

@@ -25,7 +25,7 @@ from app.model import Network, merge_fragment_data, validate_network
 
 from .builder import NetworkBuilder
 
-LENGTH, OBSTACLE, MOVEMENT, GRADIENT = "length", "obstacle", "movement", "gradient"
+LENGTH, OBSTACLE, MOVEMENT, GRADIENT, PROGRESS = "length", "obstacle", "movement", "gradient", "progress"
 LEVEL1_BEHAVIORS = ("trajectory_selection", "trajectory_speed", "adjust_speed")
 
 
@@ -45,7 +45,10 @@ class PaperWeights:
     # SAFE PATH at or below this is no way: UNSAFE PATH vetoes the heading in TURN CHOICES and SPEED is 0.
     unsafe_at: float = 0.05
     unsafe_veto: float = -1.0  # UNSAFE PATH -> TURN CHOICES: below any heading that is not vetoed
-    no_way: float = -1.0  # NO SAFE PATH -> TURN CHOICES of every heading but the hard right turn: turn round
+    no_way: float = -1.0  # NO SAFE PATH -> TURN CHOICES of every heading but the two hard turns: turn round
+    # NO SAFE PATH -> TURN CHOICES of the two hard turns: lifts them out of the veto (-1 - 1 clips), so that
+    # they compete on SAFE PATH and the goal as usual.
+    no_way_edges: float = 1.0
     # UNSAFE PATH straight ahead -> TURN CHOICES of the right half: pass an obstacle dead ahead on the right
     # (a fixed side, so that the choice does not swing from side to side as the vehicle turns). Less than
     # 0.6 x 0.05 - 0.4 - (0.6 x 0.05 + 0.4 - 1) = 0.2: a vetoed heading still loses to any other.
@@ -180,13 +183,15 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                 edge = not 0 <= i - off < k
                 b.link(group[i], safe_path[i], 2 * w.neighbor_penalty if edge else w.neighbor_penalty)
     # Ruling out: a heading with no safe path loses to every heading that has one; with none, every
-    # heading but the hard right turn is ruled out too, and the vehicle turns round in place.
+    # heading but the two hard turns is ruled out too, and the vehicle turns round in place toward the
+    # less bad of the two (so it keeps turning the way it began: the side it turns to opens up).
     b.one_to_one(safe_path, unsafe, -1.0)
     b.all_to_one(unsafe, no_way, 1.0)
     # Command fusion and the choice (Figure 11).
     b.one_to_one(safe_path, turn, w.fuse_trajectory)
     b.one_to_one(unsafe, turn, w.unsafe_veto)
-    b.one_to_all(no_way, turn[1:], w.no_way)
+    b.one_to_all(no_way, turn[1:-1], w.no_way)
+    b.one_to_all(no_way, [turn[0], turn[-1]], w.no_way_edges)
     for u, h in zip(unsafe, hs):
         if abs(h) == nearest:
             b.one_to_all(u, [t for t, hh in zip(turn, hs) if hh < 0], w.pass_right)
@@ -224,6 +229,90 @@ def pursue_goal_fragment(k: int = 15, span_deg: float = 70.0, w: PaperWeights = 
             "description": "PURSUE GOAL (level 2): follow the gradient field, fused into TURN CHOICES.",
             "behaviors": b.behaviors, "groups": b.groups, "units": b.units, "links": b.links,
             "meta": {"headings_deg": hs}}
+
+
+@dataclass(frozen=True)
+class EscapeWeights:
+    """ESCAPE (level 3): every number of its units and links (networks/README.md says why)."""
+
+    # NO PROGRESS as a function of PROGRESS: 1 standing still or going away, 0 from 0.4 of full speed
+    # straight down the route (a vehicle slowed for turns round a rock still progresses).
+    no_progress_points: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (0.0, 1.0), (0.4, 0.0), (1.0, 0.0))
+    stall_keep: float = 0.9  # STALL -> STALL: a leaky integrator, a tenth forgotten per VMT
+    stall_gain: float = 0.12  # NO PROGRESS -> STALL: at 1 it reaches 0.7 in 8 VMTs (4 s) from 0
+    stall_relief: float = -0.12  # ESCAPE -> STALL: escaping drains it, however it goes, so escape ends
+    latch_in: float = 1.0  # STALL -> ESCAPE
+    latch_keep: float = 0.5  # ESCAPE -> ESCAPE: on at STALL 0.7, off below 0.2 (hysteresis)
+    latch_at: float = 0.7
+    cancel_goal: float = -0.4  # ESCAPE x FOLLOW GRADIENT -> TURN CHOICES: undoes PURSUE GOAL's 0.4 vote
+    open_space: float = 0.1  # ESCAPE x SAFE PATH -> TURN CHOICES: open space counts 0.7 instead of 0.6
+    # ESCAPE -> TURN CHOICES of the left half: commit to turning left (round, or along the obstacle on the
+    # right). 0.7 + 0.25 < 1: TURN CHOICES does not clip; a vetoed left heading stays below any safe one.
+    side: float = 0.25
+
+
+def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = EscapeWeights()) -> dict[str, Any]:
+    """ESCAPE (level 3) as a fragment to merge into a network with SAFE PATH, PURSUE GOAL and TURN CHOICES.
+
+    PROGRESS (the fall of the planner's cost-to-go per VMT) feeds a STALL integrator; a latch with
+    hysteresis, ESCAPE, engages when STALL is high and then, through product units, cancels PURSUE
+    GOAL's votes, doubles the weight of open space and favors the left half (it follows the obstacle
+    on its right), while it drains STALL so that it releases and the goal is tried again.
+    """
+    hs = headings(k, span_deg)
+    lab = _labels(hs)
+    b = NetworkBuilder()
+    b.behavior("escape", 3, label="ESCAPE",
+               meta={"priority": {"rank": 3, "active": {"when": "best_above", "threshold": 0.0}}})
+    x = float(k) / 2 + 3.5
+    progress = b.single("progress", kind="input", tag=PROGRESS, group_label="PROGRESS", behavior="escape",
+                        position=[x, -1.5])
+    no_progress = b.single("no_progress", group_label="NO PROGRESS", behavior="escape",
+                           output={"fn": "piecewise", "points": [list(p) for p in w.no_progress_points]},
+                           position=[x, 0.0])
+    clip01 = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [1.0, 1.0]]}
+    stall = b.single("stall", group_label="STALL", behavior="escape", output=clip01, update_on=[PROGRESS],
+                     position=[x, 1.5])
+    escape = b.single("escape", group_label="ESCAPE", behavior="escape", update_on=[PROGRESS],
+                      output={"fn": "threshold", "theta": w.latch_at, "high": 1.0, "low": 0.0}, position=[x, 3.0])
+    goal = b.place_coded("escape_goal", k, group_label="ESCAPE GOAL", behavior="escape", activation="product",
+                         labels=lab, positions=_row(hs, 6.5))
+    open_ = b.place_coded("escape_path", k, group_label="ESCAPE PATH", behavior="escape", activation="product",
+                          labels=lab, positions=_row(hs, 6.25))
+    b.link(progress, no_progress, 1.0)
+    b.link(no_progress, stall, w.stall_gain)
+    b.link(stall, stall, w.stall_keep)
+    b.link(escape, stall, w.stall_relief)
+    b.link(stall, escape, w.latch_in)
+    b.link(escape, escape, w.latch_keep)
+    turn = [f"turn_choices.{i}" for i in range(k)]
+    b.one_to_all(escape, goal, 1.0)
+    b.one_to_one([f"follow_gradient.{i}" for i in range(k)], goal, 1.0)
+    b.one_to_all(escape, open_, 1.0)
+    b.one_to_one([f"safe_path.{i}" for i in range(k)], open_, 1.0)
+    b.one_to_one(goal, turn, w.cancel_goal)
+    b.one_to_one(open_, turn, w.open_space)
+    b.one_to_all(escape, [t for t, h in zip(turn, hs, strict=True) if h > 0], w.side)
+    return {"format": "finegrain.fragment", "version": 1, "name": "escape",
+            "description": "ESCAPE (level 3): when PROGRESS toward the goal stalls, a latch cancels PURSUE "
+                           "GOAL's votes and follows open space on the left until the stall drains.",
+            "behaviors": b.behaviors, "groups": b.groups, "units": b.units, "links": b.links,
+            "meta": {"headings_deg": hs}}
+
+
+def paper_level3_data(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperWeights(),
+                      e: EscapeWeights = EscapeWeights()) -> dict[str, Any]:
+    """All three levels: paper.json's units and links exactly as they are, with ESCAPE added."""
+    out = merge_fragment_data(paper_network_data(k, span_deg, w), escape_fragment(k, span_deg, e))
+    out["name"] = "paper-level3"
+    out["description"] = ("Rosenblatt & Payton 1989, levels 1 and 2, and a third level of competence built "
+                          "the same way: ESCAPE, out of cul-de-sacs and away from what the planner missed.")
+    return out
+
+
+def paper_level3(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperWeights(),
+                 e: EscapeWeights = EscapeWeights()) -> Network:
+    return validate_network(paper_level3_data(k, span_deg, w, e))
 
 
 def paper_network_data(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperWeights()) -> dict[str, Any]:

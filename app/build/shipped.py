@@ -8,7 +8,7 @@ from app.model import dump_fragment, dump_network, validate_model
 from app.model.schema import Fragment
 from app.resources import networks_dir
 
-from .paper import compromise, paper, paper_level1, pursue_goal_fragment
+from .paper import compromise, escape_fragment, paper, paper_level1, paper_level3, pursue_goal_fragment
 
 NETWORKS_DIR = networks_dir()
 
@@ -18,7 +18,9 @@ def shipped_files() -> dict[str, str]:
     return {
         "paper_level1.json": dump_network(paper_level1()),
         "paper.json": dump_network(paper()),
+        "paper_level3.json": dump_network(paper_level3()),
         "behaviors/pursue_goal.json": dump_fragment(validate_model(Fragment, pursue_goal_fragment(), what="fragment")),
+        "behaviors/escape.json": dump_fragment(validate_model(Fragment, escape_fragment(), what="fragment")),
         "compromise.json": dump_network(compromise()),
     }
 

@@ -1,8 +1,9 @@
 """Policies for ``VehicleEnv``: the behavior network as a controller, and a random baseline.
 
 ``NetworkController`` owns an ``Engine``. Each ``act(obs)``: on a new VMT it
-sets LENGTH (distance over the sensor range) and OBSTACLE; it sets MOVEMENT
-and GRADIENT FIELD every tick; the network runs until no tag is in flight
+sets LENGTH (distance over the sensor range), OBSTACLE and PROGRESS (when
+the network has it: ESCAPE, level 3); it sets MOVEMENT and GRADIENT FIELD
+every tick; the network runs until no tag is in flight
 (``settle``, the default) or a fixed number of steps; CHOSEN TURN (latched
 between VMTs by TURN CHOICES) gives the heading to turn to, relative to the
 vehicle's heading when the VMT was taken, held until the next VMT; SPEED
@@ -91,6 +92,7 @@ class NetworkController:
         self._gradient = _group_index(network, c, "gradient_field")
         self._movement = np.array([ids["movement"]], dtype=np.intp) if "movement" in ids else None
         self._safe_path = _group_index(network, c, "safe_path")
+        self._progress = np.array([ids["progress"]], dtype=np.intp) if "progress" in ids else None
         self._speed = ids.get("speed")
         self.engine = engine if engine is not None else Engine(c)
 
@@ -129,6 +131,8 @@ class NetworkController:
         if new_vmt:
             e.set_input_array(self._length, obs["length"] / s.sensor_range)
             e.set_input_array(self._obstacle, obs["blocked"].astype(float))
+            if self._progress is not None and "progress" in obs:  # ESCAPE's clock: once per VMT
+                e.set_input_array(self._progress, obs["progress"])
         if self._movement is not None:
             e.set_input_array(self._movement, obs["movement"])
         if self._gradient.size:

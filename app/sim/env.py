@@ -11,6 +11,9 @@ One control tick per ``step`` (20 Hz by default). What the vehicle senses
   (otherwise they are held from the last VMT; zeros before the first).
 - ``movement`` (1): distance moved since that VMT over the sensor range,
   capped at 1 (the paper's MOVEMENT).
+- ``progress`` (1, -1 to 1): how far the planner's cost-to-go fell between the
+  last two VMTs, over what full speed straight down the route makes (0 before
+  the second VMT and when the goal is not pursued).
 - ``gradient`` (K, -1 to 1): the gradient field per heading (the cosine of
   its divergence from the planned route, or with ``gradient="per_heading"``
   how far the cost-to-go falls along it); zeros when the goal is not pursued.
@@ -28,6 +31,11 @@ the goal is not pursued), minus ``collision_penalty`` per new contact, plus
 ``goal_reward`` on reaching it. Terminated at the goal; truncated at
 ``max_time`` and when the goal is pursued but 1 m of progress took longer than
 ``stuck_time``. ``info``: ``metrics`` (``Metrics.as_dict``), ``seed``, ``tick``.
+
+The planner learns (``map="learn"``, the default): the obstacles each VMT sees
+enter its map and the gradient field is recomputed when they lie on the way
+(``LearningMap``, app/sim/planner.py); ``map="static"`` plans once on the known
+obstacles.
 
 Randomness (terrain, VMT noise and dropout) comes only from the seed:
 ``reset(seed=s)`` builds terrain ``s`` and the generator ``np_random`` from
@@ -49,7 +57,7 @@ from gymnasium import spaces
 
 from . import ENV_ID  # noqa: F401  (registered in app/sim/__init__.py)
 from .episode import EpisodeSettings, Metrics
-from .planner import GradientField
+from .planner import GradientField, LearningMap
 from .scenarios import make_terrain
 from .terrain import FIELD, Terrain
 from .world import VehicleSpec, VmtReading, World
@@ -74,6 +82,7 @@ class VehicleEnv(gymnasium.Env):
         self.action_space = spaces.Box(np.array([-1.0, 0.0]), np.array([1.0, 1.0]), dtype=np.float64)
         self._set_fan(headings_deg)
         self.world: World | None = None
+        self._map: LearningMap | None = None
 
     def _set_fan(self, headings_deg: Sequence[float]) -> None:
         self._headings = tuple(float(h) for h in headings_deg)
@@ -84,6 +93,7 @@ class VehicleEnv(gymnasium.Env):
             "blocked": spaces.Box(0, 1, (k,), np.int8),  # not MultiBinary: a fan may be empty (the live server)
             "vmt_new": spaces.Discrete(2),
             "movement": spaces.Box(0.0, 1.0, (1,), np.float64),
+            "progress": spaces.Box(-1.0, 1.0, (1,), np.float64),
             "gradient": spaces.Box(-1.0, 1.0, (k,), np.float64),
             "pose": spaces.Box(np.array([0.0, 0.0, -math.pi]), np.array([w, h, math.pi]), dtype=np.float64),
             "goal": spaces.Box(np.zeros(2), np.array([w, h]), dtype=np.float64),
@@ -162,10 +172,11 @@ class VehicleEnv(gymnasium.Env):
         self._np_random, self._np_random_seed = np.random.default_rng([seed, 7]), seed
         self._seed = seed
         self.world = World(self._terrain, self.vehicle, dt=s.dt, substeps=s.substeps)
-        self._field = GradientField(self._terrain) if s.pursue_goal else None
+        self._map, self._field = self._plan() if s.pursue_goal else (None, None)
         self._tick = 0
         self._metrics = Metrics()
         self._since_vmt = 0.0
+        self._progress, self._progress_from = 0.0, None
         pos = self.world.pose[:2]
         self._goal_dist = self._best_goal = math.dist(pos, self._terrain.goal)
         self._best_at = 0.0
@@ -224,6 +235,7 @@ class VehicleEnv(gymnasium.Env):
             "blocked": self._blocked.copy(),
             "vmt_new": int(self._vmt_new),
             "movement": np.array([min(1.0, self._since_vmt / s.sensor_range)]),
+            "progress": np.array([self._progress]),
             "gradient": np.asarray(g, dtype=np.float64),
             "pose": np.array([x, y, math.remainder(a, math.tau)]),  # exact while |a| <= pi
             "goal": np.array(self._terrain.goal, dtype=np.float64),
@@ -256,7 +268,40 @@ class VehicleEnv(gymnasium.Env):
         the first time it is needed and kept."""
         self.settings = replace(self.settings, pursue_goal=bool(on))
         if on and self.world is not None and self._field is None:
-            self._field = GradientField(self._terrain)
+            self._map, self._field = self._plan()
+
+    # --- the planner that learns (issue 17): what the VMT sees enters the map ------------------------
+
+    @property
+    def planner_map(self) -> LearningMap | None:
+        """The learning map (``map="learn"`` while the goal is pursued), else None."""
+        return self._map
+
+    def _plan(self) -> tuple[LearningMap | None, GradientField]:
+        if self.settings.map not in ("learn", "static"):
+            raise ValueError(f"EpisodeSettings.map: expected 'learn' or 'static', got {self.settings.map!r}")
+        if self.settings.map == "learn":
+            m = LearningMap(self._terrain)
+            return m, m.field
+        return None, GradientField(self._terrain)
+
+    def _learn(self, vmt: VmtReading) -> None:
+        if self._map is None:
+            return
+        points = self._map.obstacle_points(vmt, self.vehicle.length / 2, self.vehicle.width / 2)
+        if self._map.observe(points, vmt.pose[:2]):
+            self._field = self._map.field
+
+    def _measure_progress(self, vmt: VmtReading) -> None:
+        """PROGRESS: how far the cost-to-go fell since the last VMT (both points on the present field, so a
+        learned obstacle is no progress), over what full speed straight down the route would make."""
+        here = vmt.pose[:2]
+        if self._pursuing and self._progress_from is not None:
+            s = self.settings
+            full = self.vehicle.max_speed * s.dt * s.vmt_every
+            fall = self._field.cost(self._progress_from) - self._field.cost(here)
+            self._progress = float(np.clip(fall / full, -1.0, 1.0))
+        self._progress_from = here
 
     # --- sensing and ending -------------------------------------------------------------------------
 
@@ -279,6 +324,9 @@ class VehicleEnv(gymnasium.Env):
             dist = np.clip(dist + self.np_random.normal(0.0, s.vmt_noise, dist.size), 0.0, s.sensor_range)
         self._length, self._blocked = np.asarray(dist, dtype=np.float64), r.blocked.astype(np.int8)
         self._last_vmt = r
+        self._learn(r)
+        if count:
+            self._measure_progress(r)
         self._vmt_new = True
         if count:
             self._metrics.vmt_count += 1

@@ -29,6 +29,7 @@ class EpisodeSettings:
     sensor_range: float = 20.0  # m
     steps_per_tick: int | None = None  # network controller: None settles the network every tick
     gradient: str = "direction"  # or "per_heading": the paper's planned improvement
+    map: str = "learn"  # the planner's map: "learn" (what the VMT sees enters it) or "static" (known obstacles)
     vmt_noise: float = 0.0  # standard deviation of range noise, m
     vmt_dropout: float = 0.0  # chance that a VMT is lost
     goal_radius: float = 2.5  # m: terminated within this of the goal

@@ -13,7 +13,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .terrain import VEHICLE_RADIUS, Terrain
@@ -66,21 +66,40 @@ class Grid:
         free = ~self.blocked
         gi, gj = self.cell(goal)
         free[gi, gj] = True  # the goal is reachable even where inflation covers it
+        graph, a, b = _grid_graph(ny, nx, self.resolution)
+        # Every edge of the 8-connected grid is in the graph both ways; an edge that touches a blocked
+        # cell gets an infinite length (the graph's structure is built once per grid shape).
+        ok = free.ravel()
+        graph = graph.copy()
+        graph.data = np.where(ok[a] & ok[b], graph.data, np.inf)
+        dist = dijkstra(graph, directed=True, indices=int(gi * nx + gj))
+        return dist.reshape(ny, nx)
+
+
+_GRAPHS: dict[tuple[int, int, float], tuple[csr_matrix, np.ndarray, np.ndarray]] = {}
+
+
+def _grid_graph(ny: int, nx: int, resolution: float) -> tuple[csr_matrix, np.ndarray, np.ndarray]:
+    """The 8-connected grid as a directed CSR graph (each edge both ways), with each stored edge's two
+    cells (flat indices, in the CSR's data order)."""
+    key = (ny, nx, resolution)
+    if key not in _GRAPHS:
         idx = np.arange(ny * nx).reshape(ny, nx)
         rows, cols, weights = [], [], []
         for di, dj in _STEPS:
             i0, i1 = max(0, -di), ny - max(0, di)
             j0, j1 = max(0, -dj), nx - max(0, dj)
-            a = idx[i0:i1, j0:j1]
-            b = idx[i0 + di:i1 + di, j0 + dj:j1 + dj]
-            ok = free[i0:i1, j0:j1] & free[i0 + di:i1 + di, j0 + dj:j1 + dj]
-            rows.append(a[ok])
-            cols.append(b[ok])
-            weights.append(np.full(int(ok.sum()), self.resolution * math.hypot(di, dj)))
-        r, c, wt = np.concatenate(rows), np.concatenate(cols), np.concatenate(weights)
-        graph = coo_matrix((wt, (r, c)), shape=(ny * nx, ny * nx)).tocsr()
-        dist = dijkstra(graph, directed=False, indices=int(idx[gi, gj]))
-        return dist.reshape(ny, nx)
+            a = idx[i0:i1, j0:j1].ravel()
+            b = idx[i0 + di:i1 + di, j0 + dj:j1 + dj].ravel()
+            w = np.full(a.size, resolution * math.hypot(di, dj))
+            rows += [a, b]
+            cols += [b, a]
+            weights += [w, w]
+        graph = coo_matrix((np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
+                           shape=(ny * nx, ny * nx)).tocsr()
+        src = np.repeat(np.arange(ny * nx), np.diff(graph.indptr))
+        _GRAPHS[key] = (graph, src, graph.indices.copy())
+    return _GRAPHS[key]
 
 
 class GradientField:
@@ -91,8 +110,9 @@ class GradientField:
     goal, interpolated.
     """
 
-    def __init__(self, terrain: Terrain, resolution: float = 0.5):
-        self.grid = Grid.of(terrain, known_only=True, resolution=resolution)
+    def __init__(self, terrain: Terrain, resolution: float = 0.5, grid: Grid | None = None):
+        """On ``grid`` (the known obstacles of ``terrain`` when None)."""
+        self.grid = grid if grid is not None else Grid.of(terrain, known_only=True, resolution=resolution)
         self.goal = terrain.goal
         cost = self.grid.cost_to_go(terrain.goal)
         self.cost_field = cost
@@ -155,3 +175,79 @@ class GradientField:
         out = [(here - self.cost((p[0] + lookahead * math.cos(a), p[1] + lookahead * math.sin(a)))) / lookahead
                for a in h]
         return np.clip(np.array(out), -1.0, 1.0)
+
+
+class LearningMap:
+    """The planner's map, learning from the VMT: obstacles it sees enter the grid, and the gradient field
+    is recomputed (``--map learn``, the default).
+
+    ``observe(vmt)`` marks the point where each blocked trajectory ends, inflated as the known obstacles
+    are, on a copy of the known grid. A full recompute (Dijkstra over the grid) costs tens of milliseconds,
+    so it is lazy: it runs only when a newly blocked cell lies on the way from the vehicle to the goal (the
+    cell's distance from the vehicle plus its cost-to-go is within ``ON_THE_WAY_M`` of the vehicle's
+    cost-to-go), and at most once per ``EVERY_VMTS`` VMTs; cells off the way wait for the next recompute.
+    ``field`` is a new ``GradientField`` after each recompute (the old one is never changed).
+    """
+
+    ON_THE_WAY_M = 1.0
+    EVERY_VMTS = 2  # at most one recompute per second at 2 Hz: the route round a rock is redrawn once as it is seen
+
+    def __init__(self, terrain: Terrain, resolution: float = 0.5, inflate: float = VEHICLE_RADIUS + 0.25):
+        self.terrain, self.inflate = terrain, inflate
+        self.grid = Grid.of(terrain, known_only=True, resolution=resolution)
+        self.field = GradientField(terrain, grid=Grid(self.grid.blocked.copy(), resolution))
+        self.recomputes = 0
+        self.recompute_s = 0.0  # wall time spent recomputing
+        self.learned_cells = 0
+        self._pending = False
+        self._since = self.EVERY_VMTS  # VMTs since the last recompute
+        r = self.inflate / resolution
+        d = np.arange(-int(math.ceil(r)), int(math.ceil(r)) + 1)
+        di, dj = np.meshgrid(d, d, indexing="ij")
+        keep = np.hypot(di, dj) * resolution <= inflate
+        self._disc = (di[keep], dj[keep])
+
+    def obstacle_points(self, vmt, half_length: float, half_width: float) -> np.ndarray:
+        """Where each blocked trajectory of ``vmt`` ends at an obstacle: (n, 2) points in metres."""
+        x, y, a = vmt.pose
+        k = np.flatnonzero(vmt.blocked)
+        h = a + np.radians(np.asarray(vmt.headings_deg, dtype=float)[k])
+        reach = np.asarray(vmt.distance, dtype=float)[k] + half_length + half_width
+        return np.c_[x + reach * np.cos(h), y + reach * np.sin(h)]
+
+    def observe(self, points: np.ndarray, vehicle_xy) -> bool:
+        """Enter the obstacle ``points`` into the map; recompute the field when a new cell is on the way.
+        True when the field was recomputed."""
+        ny, nx = self.grid.shape
+        self._since += 1
+        new = []
+        for p in points:
+            ci, cj = self.grid.cell(p)
+            i, j = ci + self._disc[0], cj + self._disc[1]
+            ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+            i, j = i[ok], j[ok]
+            fresh = ~self.grid.blocked[i, j]
+            if fresh.any():
+                self.grid.blocked[i[fresh], j[fresh]] = True
+                new.append((i[fresh], j[fresh]))
+        if new:
+            i, j = np.concatenate([n[0] for n in new]), np.concatenate([n[1] for n in new])
+            self.learned_cells += i.size
+            r = self.grid.resolution
+            cost = self.field.cost_field[i, j]
+            here = self.field.cost(vehicle_xy)
+            dist = np.hypot((j + 0.5) * r - vehicle_xy[0], (i + 0.5) * r - vehicle_xy[1])
+            self._pending |= bool(np.any(np.isfinite(cost) & (dist + cost <= here + self.ON_THE_WAY_M)))
+        if not self._pending or self._since < self.EVERY_VMTS:
+            return False
+        self._recompute()
+        return True
+
+    def _recompute(self) -> None:
+        import time
+
+        t0 = time.perf_counter()
+        self.field = GradientField(self.terrain, grid=Grid(self.grid.blocked.copy(), self.grid.resolution))
+        self.recompute_s += time.perf_counter() - t0
+        self.recomputes += 1
+        self._pending, self._since = False, 0

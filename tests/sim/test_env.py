@@ -40,7 +40,7 @@ def test_make_after_import_gives_the_documented_spaces():
     env = gymnasium.make(ENV_ID, settings=EpisodeSettings(scenario="wall_ahead"))
     k = len(PAPER_HEADINGS_DEG)
     space = env.observation_space
-    assert set(space.spaces) == {"length", "blocked", "vmt_new", "movement", "gradient", "pose", "goal"}
+    assert set(space.spaces) == {"length", "blocked", "vmt_new", "movement", "progress", "gradient", "pose", "goal"}
     assert space["length"].shape == space["gradient"].shape == space["blocked"].shape == (k,)
     assert space["length"].high.max() == 20.0
     assert np.array_equal(env.action_space.low, [-1.0, 0.0]) and np.array_equal(env.action_space.high, [1.0, 1.0])
