@@ -111,7 +111,7 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # Under priority arbitration, obstacle avoidance inhibits the others when the trajectory
     # straight ahead is unsafe (the subsumption design of the paper's earlier system).
     b.behavior("trajectory_selection", 1, label="TRAJECTORY SELECTION",
-               meta={"priority": {"rank": 2, "active": {"when": "center_below", "threshold": 0.1}}})
+               meta={"priority": {"rank": 2, "active": {"when": "center_below", "threshold": 0.03}}})
     b.behavior("trajectory_speed", 1, label="TRAJECTORY SPEED")
     b.behavior("adjust_speed", 1, label="ADJUST SPEED")
 
@@ -178,7 +178,7 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # An edge heading has one neighbor; the one beyond the fan is unseen and counts as hazardous as
     # the seen one (else a lone clear ray at the edge looked safer than the same ray inside the fan).
     for i in range(k):
-        for side, group, off in (("left", left, 1), ("right", right, -1)):
+        for group, off in ((left, 1), (right, -1)):
             if 0 <= i + off < k:
                 edge = not 0 <= i - off < k
                 b.link(group[i], safe_path[i], 2 * w.neighbor_penalty if edge else w.neighbor_penalty)
@@ -192,18 +192,18 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     b.one_to_one(unsafe, turn, w.unsafe_veto)
     b.one_to_all(no_way, turn[1:-1], w.no_way)
     b.one_to_all(no_way, [turn[0], turn[-1]], w.no_way_edges)
-    for u, h in zip(unsafe, hs):
+    for u, h in zip(unsafe, hs, strict=True):
         if abs(h) == nearest:
-            b.one_to_all(u, [t for t, hh in zip(turn, hs) if hh < 0], w.pass_right)
+            b.one_to_all(u, [t for t, hh in zip(turn, hs, strict=True) if hh < 0], w.pass_right)
     b.one_to_one(turn, chosen, 1.0)
     # Figure 12: the chosen SAFE PATH sets the speed; the chosen turn caps it (a sharp turn is slow).
     b.one_to_one(safe_path, csp, 1.0)
     b.one_to_one(chosen, csp, 1.0)
     b.all_to_one(csp, value, 1.0)
     b.link(value, safe_speed, 1.0)
-    for c, h in zip(chosen, hs):
+    for c, h in zip(chosen, hs, strict=True):
         b.link(c, turn_speed, w.turn_speed(h))
-    for st_k, h in zip(safe_traj, hs):
+    for st_k, h in zip(safe_traj, hs, strict=True):
         if abs(h) == nearest:
             b.link(st_k, ahead_speed, 1.0)
     for cap in (safe_speed, turn_speed, ahead_speed):

@@ -16,7 +16,7 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, TypeAdapter
 
-from app.build.paper import pursue_goal_fragment
+from app.build.paper import escape_fragment, pursue_goal_fragment
 from app.model import Behavior, Group, Link, Network, NetworkError, Problem, Unit, network_to_data, validate_network
 from app.model.io import upgrade
 from app.model.schema import Meta, Number, OutputFunction, Point, Text, UnitId, Weight
@@ -265,13 +265,13 @@ class FragmentObjects(Body):
     links: list[Link] = Field(default_factory=list)
 
 
-TEMPLATES = ("pursue_goal",)
+TEMPLATES = ("pursue_goal", "escape")  # PURSUE GOAL (level 2), ESCAPE (level 3: needs level 2)
 
 
 class BehaviorSource(Body):
     """Where a new behavior comes from: a named template (with its params) or a fragment; exactly one."""
 
-    template: Literal["pursue_goal"] | None = None
+    template: Literal["pursue_goal", "escape"] | None = None
     params: PursueGoalParams | None = None
     fragment: FragmentObjects | None = None
 
@@ -292,7 +292,8 @@ class AddBehavior(BaseEdit, BehaviorSource):
         p = self.params or PursueGoalParams()
         k = p.k if p.k is not None else (len(heads) or 15)
         span = p.span_deg if p.span_deg is not None else max((abs(h) for h in heads), default=70)
-        return pursue_goal_fragment(k, float(span))
+        make = escape_fragment if self.template == "escape" else pursue_goal_fragment
+        return make(k, float(span))
 
     def apply_to(self, data: Data) -> None:
         for key, items in self.objects(data).items():

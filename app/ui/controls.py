@@ -106,6 +106,7 @@ class EditControls:
         gui.add_button("Undo").on_click(lambda event: send(event.client, runtime.undo))
         gui.add_button("Redo").on_click(lambda event: send(event.client, runtime.redo))
         gui.add_button("Add PURSUE GOAL").on_click(lambda event: send(event.client, self.add_pursue_goal))
+        gui.add_button("Add ESCAPE").on_click(lambda event: send(event.client, self.add_escape))
         self._history = gui.add_markdown("*no edits yet*")
         self._shown: tuple | None = None
 
@@ -126,3 +127,6 @@ class EditControls:
 
     def add_pursue_goal(self) -> None:
         self.runtime.apply(edits.AddBehavior(template="pursue_goal"))
+
+    def add_escape(self) -> None:
+        self.runtime.apply(edits.AddBehavior(template="escape"))

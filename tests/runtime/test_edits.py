@@ -98,6 +98,15 @@ def test_pursue_goal_from_its_template_on_level_1_is_the_paper_network(paper):
         apply_edits(paper, [AddBehavior(template="pursue_goal")])
 
 
+def test_escape_from_its_template_on_the_paper_network_is_paper_level3(paper):
+    net, _ = apply_edits(paper, [AddBehavior(template="escape")])
+    level3 = load_network(NETWORKS / "paper_level3.json")
+    for key in ("behaviors", "groups", "units", "links"):
+        assert network_to_data(net)[key] == network_to_data(level3)[key]
+    with pytest.raises(NetworkError):  # ESCAPE reads FOLLOW GRADIENT: level 2 must be there
+        apply_edits(load_network(NETWORKS / "paper_level1.json"), [AddBehavior(template="escape")])
+
+
 def test_add_behavior_takes_a_template_or_a_fragment_not_both(paper):
     frag = {"behaviors": [{"id": "b9", "level": 3}], "groups": [{"id": "g9", "behavior": "b9"}],
             "units": [{"id": "g9.0", "group": "g9"}], "links": [{"source": "speed", "target": "g9.0", "weight": 1}]}

@@ -25,8 +25,8 @@ PAPER = default_network()
 
 # `python -m app run --seed 3 --json`: the pin of the shipped network's drive (re-pinned when the network
 # changes; the env and controller give what the pre-env Episode gave until issue 17 changed the network).
-SEED_3 = {"reached_goal": True, "collisions": 0, "time_s": 33.95, "path_length_m": 89.6477,
-          "min_clearance_m": 1.6515, "mean_speed_mps": 2.6406, "vmt_count": 68, "clipped_inputs": 0,
+SEED_3 = {"reached_goal": True, "collisions": 0, "time_s": 35.85, "path_length_m": 87.5398,
+          "min_clearance_m": 1.4218, "mean_speed_mps": 2.4418, "vmt_count": 72, "clipped_inputs": 0,
           "end": "goal", "open_standstill_s": 0.05}
 
 
@@ -35,7 +35,7 @@ def test_the_network_drives_as_it_did_before_the_env():
 
 
 def test_a_random_policy_and_the_network_run_through_the_same_api_on_the_same_seeds():
-    env, network = network_episode(load_network(PAPER), EpisodeSettings(max_time=38))
+    env, network = network_episode(load_network(PAPER), EpisodeSettings(max_time=45))
     rand = RandomPolicy(env)
     for seed in (0, 4):
         by_network = run_episode(env, network, seed)
