@@ -251,12 +251,12 @@ def test_escape_latches_on_a_stall_with_hysteresis_and_releases():
     lengths, obstacles = np.ones(K), np.zeros(K)
     stall, escape = [], []
     for _ in range(30):
-        _vmt_tick(e, 0.0, lengths, obstacles, goal_deg=-60.0)
+        _vmt_tick(e, 0.0, lengths, obstacles, goal_deg=60.0)
         stall.append(e.output("stall"))
         escape.append(e.output("escape"))
         if escape[-1]:
-            # ESCAPE cancels PURSUE GOAL: the choice is level 1's with a left bias, not toward -60.
-            assert HEADINGS[int(_group(e, "chosen_turn").argmax())] > 0
+            # ESCAPE cancels PURSUE GOAL: the choice is level 1's with a right bias, not toward +60.
+            assert HEADINGS[int(_group(e, "chosen_turn").argmax())] < 0
     on = escape.index(1.0)
     assert 6 <= on <= 10 and stall[on] >= 0.7 and all(s < 0.7 for s in stall[:on])
     off = escape.index(0.0, on)
@@ -264,9 +264,9 @@ def test_escape_latches_on_a_stall_with_hysteresis_and_releases():
     assert escape[off + 1:].count(1.0) > 0  # stalled still: it engages again
     # Progress resumes: STALL drains and ESCAPE stays off.
     for _ in range(20):
-        _vmt_tick(e, 1.0, lengths, obstacles, goal_deg=-60.0)
+        _vmt_tick(e, 1.0, lengths, obstacles, goal_deg=60.0)
     assert e.output("escape") == 0.0 and e.output("stall") < 0.1
-    assert HEADINGS[int(_group(e, "chosen_turn").argmax())] == -60
+    assert HEADINGS[int(_group(e, "chosen_turn").argmax())] == 60
 
 
 def test_escape_updates_once_per_vmt_whatever_the_ticks_between():
