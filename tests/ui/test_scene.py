@@ -27,7 +27,7 @@ SHARED_PANEL = [
     ("Folder", "Run"), ("Button", "Play"), ("Button", "Pause"), ("Button", "Step"), ("Number", "Seed"),
     ("Dropdown", "Scenario"), ("Dropdown", "Difficulty"), ("Button", "Reset"), ("Slider", "Speed factor"),
     ("Dropdown", "Arbitration"), ("Folder", "Behaviors (levels of competence)"), ("Folder", "Edits"),
-    ("Button", "Undo"), ("Button", "Redo"), ("Button", "Add PURSUE GOAL"), ("Markdown", None),
+    ("Button", "Undo"), ("Button", "Redo"), ("Button", "Add PURSUE GOAL"), ("Button", "Add ESCAPE"), ("Markdown", None),
     ("Button", "Export network JSON"),
     ("Text", "Save as"), ("Button", "Save"), ("UploadButton", "Import network JSON"),
     ("UploadButton", "Add behavior from JSON"), ("Markdown", None), ("Folder", "Plot: chosen turn and speed"),
@@ -133,3 +133,11 @@ def test_the_last_changes_are_shown_beside_undo_and_redo(live):
     shown = view.edit_controls.history_text
     assert shown.splitlines()[0].startswith("redo: disable behavior pursue")
     assert "undo: add compute unit probe; add link probe \\-\\> speed \\(\\-0\\.5\\)" in shown
+
+
+def test_the_escape_button_adds_level_3_to_the_running_network(live):
+    view, _port = live
+    view.edit_controls.add_escape()
+    net, _revision = view.runtime.network()
+    assert {b.id: b.level for b in net.behaviors}["escape"] == 3
+    assert {u.id for u in net.group_units("stall")} == {"stall"}
