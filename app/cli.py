@@ -232,7 +232,7 @@ def _episode_settings(args: argparse.Namespace, arbitration: str):
         raise UsageError("--max-time must be a positive number of seconds")
     return EpisodeSettings(scenario=args.scenario, difficulty=args.difficulty, arbitration=arbitration,
                            max_time=args.max_time, steps_per_tick=args.steps_per_tick, gradient=args.gradient,
-                           faults=_faults(args.faults) if args.faults else None)
+                           faults=_faults(args.faults) if args.faults else None, map=args.map)
 
 
 def _faults(path: str):
@@ -289,11 +289,13 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     env, controller = _episode(args, args.arbitration)
     trace: list = []
+    max_speed = env.vehicle.max_speed
 
     def record() -> None:
+        # What drove the vehicle this tick: the network's chosen turn and its SPEED times the maximum speed.
         x, y, a = env.pose
         turn, speed = controller.last_action
-        trace.append((env.tick, env.metrics.time_s, x, y, a, turn * 180.0, speed * env.vehicle.max_speed,
+        trace.append((env.tick, env.metrics.time_s, x, y, a, turn * 180.0, speed * max_speed,
                       float(env.observation()["vmt_new"]), controller.engine.outputs))
 
     result = run_episode(env, controller, args.seed, on_step=record if args.trace else None)
@@ -362,11 +364,14 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     rows = sw.sort_rows(done + new, arbitrations)
     sw.write_csv(rows, out)  # the same rows, in order
     print(f"wrote {len(rows)} rows to {out}")
-    print(f"{'network':<20} {'arbitration':<11} {'episodes':>8} {'success':>8} {'w/ coll.':>8} {'median t':>9} "
-          f"{'median path':>11}  ends")
+    print(f"{'network':<20} {'arbitration':<11} {'episodes':>8} {'success':>8} {'95 % interval':>14} "
+          f"{'w/ coll.':>8} {'median t':>9} {'median path':>11} {'/shortest':>9} {'open still':>10}  ends")
     for s_ in sw.summarize(rows):
+        lo, hi = s_['success_ci95']
         print(f"{s_['network']:<20} {s_['arbitration']:<11} {s_['episodes']:>8} {s_['success_rate'] * 100:>7.1f}% "
-              f"{s_['with_collisions']:>8} {s_['median_time_s']:>8.1f}s {s_['median_path_m']:>10.1f}m  {s_['ends']}")
+              f"{lo * 100:>6.1f}-{hi * 100:>5.1f}% {s_['with_collisions']:>8} {s_['median_time_s']:>8.1f}s "
+              f"{s_['median_path_m']:>10.1f}m {s_['median_path_ratio']:>9.2f} {s_['max_open_standstill_s']:>9.1f}s  "
+              f"{s_['ends']}")
     for row in new:
         if row["error"]:
             print(f"error: seed {row['seed']} ({row['arbitration']}): {row['error']}", file=sys.stderr)
@@ -567,13 +572,17 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--faults", metavar="FILE.json", default=None,
                        help="inject faults (dead, stuck, noisy rays; lost or delayed VMTs; a faulty motor): "
                             "a JSON object of the fields of GET /api/sim/faults")
+        p.add_argument("--map", choices=["learn", "static"], default="learn",
+                       help="the planner's map: learn (obstacles the VMT sees enter it and the gradient field is "
+                            "recomputed; the default) or static (the known obstacles only)")
 
     r = sub.add_parser("run", help="one headless episode of the vehicle; prints its metrics")
     episode_flags(r)
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION)
     r.add_argument("--json", action="store_true")
-    r.add_argument("--trace", help="write the trajectory and every unit's output per tick (.npz, or .csv)")
+    r.add_argument("--trace", help="write per tick the trajectory, the commands (turn_cmd_deg, speed_cmd_mps) "
+                                   "and every unit's output (.npz, or .csv)")
     _engine_flag(r)
     r.set_defaults(run=cmd_run)
 

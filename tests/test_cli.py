@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from app.model import load_network
+
 from .model.test_rules import RULES, SPEC_EXAMPLE, mutate
 
 
@@ -163,7 +165,8 @@ def test_validate_checks_a_fragment_as_a_fragment():
 def test_validate_a_fragment_into_the_network_it_would_join():
     r = run("validate", str(FRAGMENT), "--into", str(LEVEL1))
     assert r.returncode == 0, r.stderr
-    assert f"into {LEVEL1}: merged network: 168 units" in r.stdout and "4 behaviors" in r.stdout
+    n_units = len(load_network(NETWORKS / "paper.json").units)  # level 1 and PURSUE GOAL: the paper network
+    assert f"into {LEVEL1}: merged network: {n_units} units" in r.stdout and "4 behaviors" in r.stdout
 
 
 @pytest.mark.slow
@@ -260,7 +263,8 @@ def test_cli_run_trace(tmp_path):
         r = run("run", "--seed", "1", "--max-time", "5", "--trace", str(tmp_path / name))
         assert r.returncode == 0, r.stderr
     data = np.load(tmp_path / "t.npz")
-    assert data["outputs"].shape == (100, 168) and len(data["unit_ids"]) == 168
+    n_units = len(load_network(NETWORKS / "paper.json").units)
+    assert data["outputs"].shape == (100, n_units) and len(data["unit_ids"]) == n_units
     header = (tmp_path / "t.csv").read_text().splitlines()[0].split(",")
     assert header[:8] == ["tick", "time_s", "x", "y", "heading_rad", "turn_cmd_deg", "speed_cmd_mps", "vmt_new"]
     assert header[8:] == list(data["unit_ids"]) and "speed" in header
@@ -321,3 +325,20 @@ def test_serve_resumes_from_an_autosave_newer_than_its_network_file(tmp_path):
     os.utime(source, None)  # the network file is newer now: it wins
     os.utime(autosave, (1_000_000, 1_000_000))
     assert _resume(str(source), autosave, net) is None
+
+
+@pytest.mark.slow
+def test_the_speed_command_is_exactly_the_networks_speed_output(tmp_path):
+    """All control is in the network: the speed command is SPEED x the maximum speed at every tick, and CHOSEN
+    TURN names one heading at every tick."""
+    from app.sim.world import VehicleSpec
+
+    r = run("run", "--seed", "184", "--max-time", "20", "--trace", str(tmp_path / "t.npz"))
+    assert r.returncode == 0, r.stderr
+    data = np.load(tmp_path / "t.npz")
+    ids = list(data["unit_ids"])
+    out = data["outputs"]
+    np.testing.assert_array_equal(data["speed_cmd_mps"], out[:, ids.index("speed")] * VehicleSpec().max_speed)
+    chosen = out[:, [ids.index(f"chosen_turn.{k}") for k in range(15)]]
+    assert (chosen.sum(axis=1) == 1).all()
+    assert data["speed_cmd_mps"].min() < 1 and data["speed_cmd_mps"].max() > 3  # it slows for turns and goes

@@ -25,7 +25,7 @@ from app.model import Network, merge_fragment_data, validate_network
 
 from .builder import NetworkBuilder, Side
 
-LENGTH, OBSTACLE, MOVEMENT, GRADIENT = "length", "obstacle", "movement", "gradient"
+LENGTH, OBSTACLE, MOVEMENT, GRADIENT, PROGRESS = "length", "obstacle", "movement", "gradient", "progress"
 LEVEL1_BEHAVIORS = ("trajectory_selection", "trajectory_speed", "adjust_speed")
 
 
@@ -37,18 +37,45 @@ class PaperWeights:
     movement: float = -1.0  # MOVEMENT -> SAFE TRAJECTORY: distance travelled is no longer ahead
     neighbor_self: float = 1.0  # SAFE TRAJECTORY k -> UNSAFE ... NEIGHBOR k
     neighbor_other: float = -1.0  # SAFE TRAJECTORY of the neighbor -> UNSAFE ... NEIGHBOR k
+    # UNSAFE ... NEIGHBOR's output saturates at this hazard: two blocked neighbors of a clear heading
+    # cost it 2 x 0.5 x 0.6 = 0.6 and leave a SAFE PATH of 0.4 (uncapped, 0.5 + 0.5 cancelled it).
+    neighbor_cap: float = 0.6
     neighbor_penalty: float = -0.5  # UNSAFE ... NEIGHBOR -> SAFE PATH, each side
     safe_path: float = 1.0  # SAFE TRAJECTORY -> SAFE PATH
+    # SAFE PATH at or below this is no way: UNSAFE PATH vetoes the heading in TURN CHOICES and SPEED is 0.
+    unsafe_at: float = 0.05
+    unsafe_veto: float = -1.0  # UNSAFE PATH -> TURN CHOICES: below any heading that is not vetoed
+    no_way: float = -1.0  # NO SAFE PATH -> TURN CHOICES of every heading but the two hard turns: turn round
+    # NO SAFE PATH -> TURN CHOICES of the two hard turns: lifts them out of the veto (-1 - 1 clips), so that
+    # they compete on SAFE PATH and the goal as usual.
+    no_way_edges: float = 1.0
+    # UNSAFE PATH straight ahead -> TURN CHOICES of the right half: pass an obstacle dead ahead on the right
+    # (a fixed side, so that the choice does not swing from side to side as the vehicle turns). Less than
+    # 0.6 x 0.05 - 0.4 - (0.6 x 0.05 + 0.4 - 1) = 0.2: a vetoed heading still loses to any other.
+    pass_right: float = 0.15
     fuse_trajectory: float = 0.6  # SAFE PATH -> TURN CHOICES
     fuse_goal: float = 0.4  # FOLLOW GRADIENT -> TURN CHOICES (the two sum to 1: TURN CHOICES never clips)
     # SAFE TRAJECTORY's output: as its activation when safe, and -1 (a veto) for a trajectory
     # blocked close by (activation -0.3 or less: an obstacle within 30 % of the range).
     safe_points: tuple[tuple[float, float], ...] = ((-1.0, -1.0), (-0.05, -1.0), (0.05, 0.05), (1.0, 1.0))
-    # SPEED as a function of CHOSEN SAFE PATH VALUE: stop below 0.05, full speed from 0.6.
-    speed_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.0, 0.0), (0.02, 0.15), (0.6, 1.0), (1.0, 1.0))
+    # SAFE SPEED as a function of CHOSEN SAFE PATH VALUE: 0 up to ``unsafe_at``, then at once a creep
+    # (0.15 of the maximum speed: no speed that tends to 0 while the path is safe), full speed from 0.6.
+    speed_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.05, 0.0), (0.0501, 0.15), (0.6, 1.0),
+                                                     (1.0, 1.0))
+    # TURN SPEED: the speed allowed for the chosen turn, 1 straight ahead, falling by ``turn_slow`` per
+    # 10 degrees of turn, never below ``turn_floor`` (the vehicle still moves while it turns hard).
+    turn_slow: float = 0.15
+    turn_floor: float = 0.1
+    # AHEAD SPEED as a function of SAFE TRAJECTORY straight ahead: the vehicle moves along its present
+    # heading while it turns, so it does not move forward into an obstacle close ahead (vetoed: -1).
+    ahead_points: tuple[tuple[float, float], ...] = ((-1.0, 0.0), (0.0, 0.0), (0.02, 0.1), (0.25, 1.0), (1.0, 1.0))
     # FOLLOW GRADIENT as a function of the agreement cos(divergence): flat near agreement,
     # steeper as the divergence grows (see networks/README.md).
     follow_points: tuple[tuple[float, float], ...] = ((-1.0, -1.0), (0.0, -0.5), (0.5, 0.2), (0.866, 0.8), (1.0, 1.0))
+
+    def turn_speed(self, heading_deg: float) -> float:
+        """CHOSEN TURN k -> TURN SPEED: the speed allowed while turning ``heading_deg``."""
+        return round(max(self.turn_floor, 1.0 - self.turn_slow * abs(heading_deg) / 10.0), 6)
 
 
 def headings(k: int = 15, span_deg: float = 70.0) -> list[float]:
@@ -86,7 +113,7 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # Under priority arbitration, obstacle avoidance inhibits the others when the trajectory
     # straight ahead is unsafe (the subsumption design of the paper's earlier system).
     b.behavior("trajectory_selection", 1, label="TRAJECTORY SELECTION",
-               meta={"priority": {"rank": 2, "active": {"when": "center_below", "threshold": 0.1}}})
+               meta={"priority": {"rank": 2, "active": {"when": "center_below", "threshold": 0.03}}})
     b.behavior("trajectory_speed", 1, label="TRAJECTORY SPEED")
     b.behavior("adjust_speed", 1, label="ADJUST SPEED")
 
@@ -99,12 +126,21 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     safe_traj = b.place_coded("safe_trajectory", k, group_label="SAFE TRAJECTORY", behavior="trajectory_selection",
                               output={"fn": "piecewise", "points": [list(p) for p in w.safe_points]},
                               labels=lab, positions=_row(hs, 2.0))
+    cap = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [w.neighbor_cap, w.neighbor_cap],
+                                         [1.0, w.neighbor_cap]]}
     left = b.place_coded("unsafe_left_neighbor", k, group_label="UNSAFE LEFT NEIGHBOR",
-                         behavior="trajectory_selection", output={"fn": "relu"}, labels=lab, positions=_row(hs, 3.0))
+                         behavior="trajectory_selection", output=cap, labels=lab, positions=_row(hs, 3.0))
     right = b.place_coded("unsafe_right_neighbor", k, group_label="UNSAFE RIGHT NEIGHBOR",
-                          behavior="trajectory_selection", output={"fn": "relu"}, labels=lab, positions=_row(hs, 4.0))
+                          behavior="trajectory_selection", output=cap, labels=lab, positions=_row(hs, 4.0))
     safe_path = b.place_coded("safe_path", k, group_label="SAFE PATH", behavior="trajectory_selection", labels=lab,
                               positions=_row(hs, 5.0))
+    # UNSAFE PATH k is 1 when SAFE PATH k is at most ``unsafe_at`` (its activation is -SAFE PATH).
+    unsafe = b.place_coded("unsafe_path", k, group_label="UNSAFE PATH", behavior="trajectory_selection",
+                           output={"fn": "threshold", "theta": -w.unsafe_at, "high": 1.0, "low": 0.0}, labels=lab,
+                           positions=_row(hs, 5.5))
+    # NO SAFE PATH is 1 when every heading is unsafe (the least of the UNSAFE PATH outputs).
+    no_way = b.single("no_safe_path", group_label="NO SAFE PATH", behavior="trajectory_selection",
+                      activation="min", position=[float(k) / 2 + 1.5, 6.0])
     turn = b.place_coded("turn_choices", k, group_label="TURN CHOICES", update_on=[LENGTH, OBSTACLE], labels=lab,
                          positions=_row(hs, 7.0))
     chosen = b.place_coded("chosen_turn", k, group_label="CHOSEN TURN", activation="wta", labels=lab,
@@ -113,13 +149,22 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                         activation="product", labels=lab, positions=_row(hs, 9.0))
     value = b.single("chosen_safe_path_value", group_label="CHOSEN SAFE PATH VALUE", behavior="trajectory_speed",
                      position=[0.0, 10.0])
-    speed = b.single("speed", group_label="SPEED", behavior="trajectory_speed",
-                     output={"fn": "piecewise", "points": [list(p) for p in w.speed_points]}, position=[0.0, 11.0])
+    safe_speed = b.single("safe_speed", group_label="SAFE SPEED", behavior="trajectory_speed",
+                          output={"fn": "piecewise", "points": [list(p) for p in w.speed_points]},
+                          position=[-2.0, 11.0])
+    turn_speed = b.single("turn_speed", group_label="TURN SPEED", behavior="trajectory_speed",
+                          position=[2.0, 11.0])
+    ahead_speed = b.single("ahead_speed", group_label="AHEAD SPEED", behavior="trajectory_speed",
+                           activation="min", output={"fn": "piecewise", "points": [list(p) for p in w.ahead_points]},
+                           position=[4.0, 11.0])
+    speed = b.single("speed", group_label="SPEED", behavior="trajectory_speed", activation="min",
+                     position=[0.0, 12.0])
 
+    nearest = min(abs(h) for h in hs)  # straight ahead (both middle headings of an even fan)
     # Figure 9: SAFE TRAJECTORY rises with LENGTH and falls with OBSTACLE.
     span = max(abs(h) for h in hs) or 1.0
-    for k, h in enumerate(hs):
-        b.link(length[k], safe_traj[k], round(w.length - (w.length - w.length_edge) * abs(h) / span, 6))
+    for i, h in enumerate(hs):  # not k: the fan's size is used below
+        b.link(length[i], safe_traj[i], round(w.length - (w.length - w.length_edge) * abs(h) / span, 6))
     b.one_to_one(obstacle, safe_traj, w.obstacle)
     # Figure 13: MOVEMENT lowers every SAFE TRAJECTORY.
     b.one_to_all(movement, safe_traj, w.movement)
@@ -133,16 +178,39 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                 b.link(safe_traj[i], group[i], w.neighbor_self)
         b.from_neighbor(safe_traj, group, side, w.neighbor_other)
     b.one_to_one(safe_traj, safe_path, w.safe_path)
-    b.one_to_one(left, safe_path, w.neighbor_penalty)
-    b.one_to_one(right, safe_path, w.neighbor_penalty)
+    # An edge heading has one neighbor; the one beyond the fan is unseen and counts as hazardous as
+    # the seen one (else a lone clear ray at the edge looked safer than the same ray inside the fan).
+    for i in range(k):
+        for group, off in ((left, 1), (right, -1)):
+            if 0 <= i + off < k:
+                edge = not 0 <= i - off < k
+                b.link(group[i], safe_path[i], 2 * w.neighbor_penalty if edge else w.neighbor_penalty)
+    # Ruling out: a heading with no safe path loses to every heading that has one; with none, every
+    # heading but the two hard turns is ruled out too, and the vehicle turns round in place toward the
+    # less bad of the two (so it keeps turning the way it began: the side it turns to opens up).
+    b.one_to_one(safe_path, unsafe, -1.0)
+    b.all_to_one(unsafe, no_way, 1.0)
     # Command fusion and the choice (Figure 11).
     b.one_to_one(safe_path, turn, w.fuse_trajectory)
+    b.one_to_one(unsafe, turn, w.unsafe_veto)
+    b.one_to_all(no_way, turn[1:-1], w.no_way)
+    b.one_to_all(no_way, [turn[0], turn[-1]], w.no_way_edges)
+    for u, h in zip(unsafe, hs, strict=True):
+        if abs(h) == nearest:
+            b.one_to_all(u, [t for t, hh in zip(turn, hs, strict=True) if hh < 0], w.pass_right)
     b.one_to_one(turn, chosen, 1.0)
-    # Figure 12: the chosen SAFE PATH sets the speed.
+    # Figure 12: the chosen SAFE PATH sets the speed; the chosen turn caps it (a sharp turn is slow).
     b.one_to_one(safe_path, csp, 1.0)
     b.one_to_one(chosen, csp, 1.0)
     b.all_to_one(csp, value, 1.0)
-    b.link(value, speed, 1.0)
+    b.link(value, safe_speed, 1.0)
+    for c, h in zip(chosen, hs, strict=True):
+        b.link(c, turn_speed, w.turn_speed(h))
+    for st_k, h in zip(safe_traj, hs, strict=True):
+        if abs(h) == nearest:
+            b.link(st_k, ahead_speed, 1.0)
+    for limit in (safe_speed, turn_speed, ahead_speed):
+        b.link(limit, speed, 1.0)
     return b
 
 
@@ -164,6 +232,113 @@ def pursue_goal_fragment(k: int = 15, span_deg: float = 70.0, w: PaperWeights = 
             "description": "PURSUE GOAL (level 2): follow the gradient field, fused into TURN CHOICES.",
             "behaviors": b.behaviors, "groups": b.groups, "units": b.units, "links": b.links,
             "meta": {"headings_deg": hs}}
+
+
+@dataclass(frozen=True)
+class EscapeWeights:
+    """ESCAPE (level 3): every number of its units and links (networks/README.md says why)."""
+
+    # NO PROGRESS as a function of PROGRESS: 1 standing still or going away, 0 from 0.4 of full speed
+    # straight down the route (a vehicle slowed for turns round a rock still progresses).
+    no_progress_points: tuple[tuple[float, float], ...] = ((-1.0, 1.0), (0.0, 1.0), (0.4, 0.0), (1.0, 0.0))
+    stall_keep: float = 0.9  # STALL -> STALL: a leaky integrator, a tenth forgotten per VMT
+    stall_gain: float = 0.12  # NO PROGRESS -> STALL: at 1 it reaches 0.7 in 8 VMTs (4 s) from 0
+    stall_relief: float = -0.12  # ESCAPE -> STALL: escaping drains it, however it goes, so escape ends
+    latch_in: float = 1.0  # STALL -> ESCAPE
+    latch_keep: float = 0.5  # ESCAPE -> ESCAPE: on at STALL 0.7, off below 0.2 (hysteresis)
+    latch_at: float = 0.7
+    cancel_goal: float = -0.4  # ESCAPE x FOLLOW GRADIENT -> TURN CHOICES: undoes PURSUE GOAL's 0.4 vote
+    open_space: float = 0.1  # ESCAPE x SAFE PATH -> TURN CHOICES: open space counts 0.7 instead of 0.6
+    # ESCAPE -> TURN CHOICES of the right half: commit to turning right (round, or along the obstacle on
+    # the left), the side level 1 passes an obstacle dead ahead on: a left commitment fought PASS RIGHT
+    # and the vehicle turned to and fro in place. 0.7 + 0.25 < 1: TURN CHOICES does not clip; a vetoed
+    # right heading stays below any safe one.
+    side: float = 0.25
+
+
+def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = EscapeWeights()) -> dict[str, Any]:
+    """ESCAPE (level 3) as a fragment to merge into a network with SAFE PATH, PURSUE GOAL and TURN CHOICES.
+
+    PROGRESS (the fall of the planner's cost-to-go per VMT) feeds a STALL integrator; a latch with
+    hysteresis, ESCAPE, engages when STALL is high and then, through product units, cancels PURSUE
+    GOAL's votes, adds weight to open space and favors the right half (it follows the obstacle on its
+    left), while it drains STALL so that it releases and the goal is tried again.
+    """
+    hs = headings(k, span_deg)
+    lab = _labels(hs)
+    b = NetworkBuilder()
+    b.behavior("escape", 3, label="ESCAPE",
+               meta={"priority": {"rank": 3, "active": {"when": "best_above", "threshold": 0.0}}})
+    x = float(k) / 2 + 3.5
+    progress = b.single("progress", kind="input", tag=PROGRESS, group_label="PROGRESS", behavior="escape",
+                        position=[x, -1.5])
+    no_progress = b.single("no_progress", group_label="NO PROGRESS", behavior="escape",
+                           output={"fn": "piecewise", "points": [list(p) for p in w.no_progress_points]},
+                           position=[x, 0.0])
+    clip01 = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [1.0, 1.0]]}
+    stall = b.single("stall", group_label="STALL", behavior="escape", output=clip01, update_on=[PROGRESS],
+                     position=[x, 1.5])
+    escape = b.single("escape", group_label="ESCAPE", behavior="escape", update_on=[PROGRESS],
+                      output={"fn": "threshold", "theta": w.latch_at, "high": 1.0, "low": 0.0}, position=[x, 3.0])
+    goal = b.place_coded("escape_goal", k, group_label="ESCAPE GOAL", behavior="escape", activation="product",
+                         labels=lab, positions=_row(hs, 6.5))
+    open_ = b.place_coded("escape_path", k, group_label="ESCAPE PATH", behavior="escape", activation="product",
+                          labels=lab, positions=_row(hs, 6.25))
+    b.link(progress, no_progress, 1.0)
+    b.link(no_progress, stall, w.stall_gain)
+    b.link(stall, stall, w.stall_keep)
+    b.link(escape, stall, w.stall_relief)
+    b.link(stall, escape, w.latch_in)
+    b.link(escape, escape, w.latch_keep)
+    turn = [f"turn_choices.{i}" for i in range(k)]
+    b.one_to_all(escape, goal, 1.0)
+    b.one_to_one([f"follow_gradient.{i}" for i in range(k)], goal, 1.0)
+    b.one_to_all(escape, open_, 1.0)
+    b.one_to_one([f"safe_path.{i}" for i in range(k)], open_, 1.0)
+    b.one_to_one(goal, turn, w.cancel_goal)
+    b.one_to_one(open_, turn, w.open_space)
+    # Which way it turned last: TURN SIDE reads CHOSEN TURN (+1 left, -1 right), LAST SIDE holds it, updated
+    # on the PROGRESS tag only (once as the VMT arrives, before TURN CHOICES revises, and once as the new
+    # choice passes), so ESCAPE keeps turning the way it turned: a commitment across VMTs.
+    side = b.single("turn_side", group_label="TURN SIDE", behavior="escape", position=[x + 1.5, 9.0])
+    for c_, h in zip([f"chosen_turn.{i}" for i in range(k)], hs, strict=True):
+        if h:
+            b.link(c_, side, 1.0 if h > 0 else -1.0)
+    last = b.single("last_side", group_label="LAST SIDE", behavior="escape", update_on=[PROGRESS],
+                    position=[x + 1.5, 4.5])
+    b.link(progress, last, 0.0)  # its clock: the tag, not the value
+    b.link(side, last, 1.0)
+    relu = {"fn": "relu"}
+    go_left = b.single("escape_left", group_label="ESCAPE LEFT", behavior="escape", activation="product",
+                       output=relu, position=[x + 1.0, 6.0])
+    go_right = b.single("escape_right", group_label="ESCAPE RIGHT", behavior="escape", activation="product",
+                        output=relu, position=[x + 2.0, 6.0])
+    b.link(escape, go_left, 1.0)
+    b.link(last, go_left, 1.0)
+    b.link(escape, go_right, 1.0)
+    b.link(last, go_right, -1.0)
+    b.one_to_all(go_left, [t for t, h in zip(turn, hs, strict=True) if h > 0], w.side)
+    b.one_to_all(go_right, [t for t, h in zip(turn, hs, strict=True) if h < 0], w.side)
+    return {"format": "finegrain.fragment", "version": 1, "name": "escape",
+            "description": "ESCAPE (level 3): when PROGRESS toward the goal stalls, a latch cancels PURSUE "
+                           "GOAL's votes and follows open space on the right until the stall drains.",
+            "behaviors": b.behaviors, "groups": b.groups, "units": b.units, "links": b.links,
+            "meta": {"headings_deg": hs}}
+
+
+def paper_level3_data(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperWeights(),
+                      e: EscapeWeights = EscapeWeights()) -> dict[str, Any]:
+    """All three levels: paper.json's units and links exactly as they are, with ESCAPE added."""
+    out = merge_fragment_data(paper_network_data(k, span_deg, w), escape_fragment(k, span_deg, e))
+    out["name"] = "paper-level3"
+    out["description"] = ("Rosenblatt & Payton 1989, levels 1 and 2, and a third level of competence built "
+                          "the same way: ESCAPE, out of cul-de-sacs and away from what the planner missed.")
+    return out
+
+
+def paper_level3(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperWeights(),
+                 e: EscapeWeights = EscapeWeights()) -> Network:
+    return validate_network(paper_level3_data(k, span_deg, w, e))
 
 
 def paper_network_data(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperWeights()) -> dict[str, Any]:

@@ -165,7 +165,8 @@ def explain(state: DecisionState) -> dict[str, Any]:
 
 def explain_unit(state: DecisionState, uid: str) -> dict[str, Any]:
     """What drove ``uid``: its votes by behavior at its last update, and the chain upstream along the
-    contribution that decided each unit (the largest; for a ``product``, the smallest factor)."""
+    contribution that decided each unit (a sum's largest, a ``min``'s smallest, a ``max``'s largest, a
+    ``product``'s smallest factor). ``total`` is what its activation function made of them (before clipping)."""
     net, s = state.network, _structure(state.network)
     a, o = np.asarray(state.activations), np.asarray(state.outputs)
     chain: list[dict[str, Any]] = []
@@ -181,13 +182,23 @@ def explain_unit(state: DecisionState, uid: str) -> dict[str, Any]:
                       "updated_tick": int(state.updated_tick[i])})
         if u.is_input or not rows:
             break
-        product = u.activation_fn == "product"
-        best = (min if product else max)(rows, key=lambda r: abs(r["at_update"]))
+        fn = u.activation_fn
+        if fn == "min":
+            best = min(rows, key=lambda r: r["at_update"])
+        elif fn == "max":
+            best = max(rows, key=lambda r: r["at_update"])
+        else:
+            best = (min if fn == "product" else max)(rows, key=lambda r: abs(r["at_update"]))
         chain[-1]["driven_by"] = best["source"]
+        if at == uid:
+            values = [r["at_update"] for r in rows]
+            total = {"min": min, "max": max}.get(fn, sum)(values) if fn != "product" else float(np.prod(values))
         at = best["source"]
     head = chain[0]
+    if "driven_by" not in head:  # an input, or no link: its votes are its sum
+        total = sum(head["votes"].values())
     return {"unit": uid, "activation": head["activation"], "output": head["output"], "votes": head["votes"],
-            "total": float(sum(head["votes"].values())), "chain": chain}
+            "total": float(total), "chain": chain}
 
 
 # --- how a unit reads to a person (the inspector) ---------------------------------------------------------

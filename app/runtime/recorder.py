@@ -91,14 +91,15 @@ class TickRecord:
     """One recorded control tick (see the module's docstring for what is float32 and what float64)."""
 
     __slots__ = ("tick", "config", "nums", "units", "tags", "steps", "step_total", "collisions", "vmt_count",
-                 "clipped", "end", "vmt", "vmt_new")
+                 "clipped", "end", "vmt", "vmt_new", "standstill")
 
     def __init__(self, tick: int, config: RunConfig, nums: np.ndarray, units: np.ndarray,
                  tags: dict[str, list[str]] | None, steps: int, step_total: int, collisions: int, vmt_count: int,
-                 clipped: int, end: int, vmt: VmtReading | None, vmt_new: bool):
+                 clipped: int, end: int, vmt: VmtReading | None, vmt_new: bool, standstill: float = 0.0):
         self.tick, self.config, self.nums, self.units, self.tags = tick, config, nums, units, tags
         self.steps, self.step_total, self.collisions, self.vmt_count = steps, step_total, collisions, vmt_count
         self.clipped, self.end, self.vmt, self.vmt_new = clipped, end, vmt, vmt_new
+        self.standstill = standstill  # the longest stand-still while a way was open, s (the controller's)
 
     def num(self, name: str) -> float:
         return float(self.nums[_N[name]])
@@ -128,7 +129,7 @@ class TickRecord:
                 "time_s": round(self.num("time_s"), 4), "path_length_m": round(self.num("path_length_m"), 4),
                 "min_clearance_m": None if np.isinf(clear) else round(clear, 4),
                 "mean_speed_mps": round(self.num("mean_speed_mps"), 4), "vmt_count": self.vmt_count,
-                "clipped_inputs": self.clipped, "end": _ENDS[self.end]}
+                "clipped_inputs": self.clipped, "open_standstill_s": self.standstill, "end": _ENDS[self.end]}
 
 
 _RECORD_OVERHEAD = 2 * 112 + 13 * 8 + 72  # the record's slots and its two arrays' headers, in bytes
@@ -337,7 +338,8 @@ class Recorder:
         nums.setflags(write=False)
         tags = e.tags() or None
         return TickRecord(env.tick, config, nums, units, tags, steps, e.steps, m.collisions, m.vmt_count,
-                          ctl.clipped_inputs, _ENDS.index(m.end), env.last_vmt, vmt_new)
+                          ctl.clipped_inputs, _ENDS.index(m.end), env.last_vmt, vmt_new,
+                          ctl.episode_metrics()["open_standstill_s"])
 
     def _append(self, rec: Recording, r: TickRecord) -> None:
         with self._lock:

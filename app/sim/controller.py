@@ -1,14 +1,18 @@
 """Policies for ``VehicleEnv``: the behavior network as a controller, and a random baseline.
 
 ``NetworkController`` owns an ``Engine``. Each ``act(obs)``: on a new VMT it
-sets LENGTH (distance over the sensor range) and OBSTACLE; it sets MOVEMENT
-and GRADIENT FIELD every tick; the network runs until no tag is in flight
+sets LENGTH (distance over the sensor range), OBSTACLE and PROGRESS (when
+the network has it: ESCAPE, level 3); it sets MOVEMENT and GRADIENT FIELD
+every tick; the network runs until no tag is in flight
 (``settle``, the default) or a fixed number of steps; CHOSEN TURN (latched
 between VMTs by TURN CHOICES) gives the heading to turn to, relative to the
 vehicle's heading when the VMT was taken, held until the next VMT; SPEED
-gives the speed. The drive slows the vehicle while its heading error is
-large (``max(0, 1 - error / slow_turn_deg)``): that is the controller's, not
-the network's, for now.
+times the maximum speed is the speed. Nothing else: slowing for a sharp turn
+is the network's (TURN SPEED), and the world's only limits are the vehicle's
+turn rate, acceleration and braking.
+
+It also watches for a freeze: the longest time the vehicle stood still while
+some heading's SAFE PATH was above ``OPEN_SAFE_PATH`` (``open_standstill_s``).
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from .env import VehicleEnv
 from .episode import EpisodeSettings
 
 REQUIRED_GROUPS = ("length", "obstacle", "chosen_turn")
+OPEN_SAFE_PATH = 0.2  # a way is open while some heading's SAFE PATH is above this
+STILL_M = 0.005  # moved less than this in a tick: standing still (turning in place included)
 
 
 class NetworkMismatch(ValueError):
@@ -91,6 +97,8 @@ class NetworkController:
         self._chosen = _group_index(network, c, "chosen_turn")
         self._gradient = _group_index(network, c, "gradient_field")
         self._movement = np.array([ids["movement"]], dtype=np.intp) if "movement" in ids else None
+        self._safe_path = _group_index(network, c, "safe_path")
+        self._progress = np.array([ids["progress"]], dtype=np.intp) if "progress" in ids else None
         self._speed = ids.get("speed")
         self.engine = engine if engine is not None else Engine(c, backend=self.engine_backend)
 
@@ -110,7 +118,10 @@ class NetworkController:
         self.chosen_deg = 0.0
         self.speed_out = 0.0
         self.clipped_inputs = 0
-        self.last_action = np.array([0.0, 0.0])  # what the last ``act`` returned
+        self.last_action = np.array([0.0, 0.0])  # the last command: [turn, speed] in the env's action space
+        self._last_xy: tuple[float, float] | None = None
+        self._still_open = 0  # ticks standing still while a way is open, so far
+        self.open_standstill_ticks = 0  # the longest such run in this episode
 
     def act(self, obs: dict) -> np.ndarray:
         """Set the network's inputs from ``obs``, run it, and read ``[turn, speed]`` (the env's action)."""
@@ -127,6 +138,8 @@ class NetworkController:
         if new_vmt:
             e.set_input_array(self._length, obs["length"] / s.sensor_range)
             e.set_input_array(self._obstacle, obs["blocked"].astype(float))
+            if self._progress is not None and "progress" in obs:  # ESCAPE's clock: once per VMT
+                e.set_input_array(self._progress, obs["progress"])
         if self._movement is not None:
             e.set_input_array(self._movement, obs["movement"])
         if self._gradient.size:
@@ -139,10 +152,18 @@ class NetworkController:
         elif self._target is None:
             self._target = heading
         self.speed_out = max(0.0, float(outputs[self._speed]))
+        self._watch_standstill(obs, outputs)
         err = math.atan2(math.sin(self._target - heading), math.cos(self._target - heading))
-        slow = max(0.0, 1.0 - math.degrees(abs(err)) / s.slow_turn_deg)
-        self.last_action = np.array([err / math.pi, self.speed_out * slow])
+        self.last_action = np.array([err / math.pi, self.speed_out])
         return self.last_action.copy()
+
+    def _watch_standstill(self, obs: dict, outputs: np.ndarray) -> None:
+        xy = (float(obs["pose"][0]), float(obs["pose"][1]))
+        still = self._last_xy is not None and math.dist(xy, self._last_xy) < STILL_M
+        self._last_xy = xy
+        open_ = bool(self._safe_path.size) and float(outputs[self._safe_path].max()) > OPEN_SAFE_PATH
+        self._still_open = self._still_open + 1 if still and open_ else 0
+        self.open_standstill_ticks = max(self.open_standstill_ticks, self._still_open)
 
     def _run(self) -> None:
         e, n = self.engine, self.settings.steps_per_tick
@@ -163,7 +184,9 @@ class NetworkController:
         e.clipped_inputs = 0
 
     def episode_metrics(self) -> dict:
-        return {"clipped_inputs": self.clipped_inputs}
+        """``open_standstill_s``: the longest time the vehicle stood still while a way was open."""
+        return {"clipped_inputs": self.clipped_inputs,
+                "open_standstill_s": round(self.open_standstill_ticks * self.settings.dt, 4)}
 
 
 def network_episode(network: Network, settings: EpisodeSettings | None = None,

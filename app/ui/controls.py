@@ -103,6 +103,8 @@ class EditControls:
         gui.add_button("Redo").on_click(lambda event: send(event.client, runtime.redo))
         self.template = gui.add_button("Add PURSUE GOAL", hint="the template, with the network's own headings")
         self.template.on_click(lambda event: send(event.client, self.add_pursue_goal, "add PURSUE GOAL"))
+        self.escape = gui.add_button("Add ESCAPE", hint="level 3: out of cul-de-sacs (needs PURSUE GOAL)")
+        self.escape.on_click(lambda event: send(event.client, self.add_escape, "add ESCAPE"))
         self._history = gui.add_markdown("*no edits yet*")
         self._shown: tuple | None = None
 
@@ -113,9 +115,10 @@ class EditControls:
     def draw(self, snap: Snapshot) -> None:
         """The last few changes beside Undo and Redo: what undo and redo would do. The template's button is off
         while the network has that behavior."""
-        has = any(b.id == "pursue_goal" for b in snap.network.behaviors)
-        if self.template.disabled != has:
-            self.template.disabled = has
+        present = {b.id for b in snap.network.behaviors}
+        for button, behavior in ((self.template, "pursue_goal"), (self.escape, "escape")):
+            if button.disabled != (behavior in present):
+                button.disabled = behavior in present
         key = (snap.recent_changes, snap.next_redo)
         if key == self._shown:
             return
@@ -127,3 +130,6 @@ class EditControls:
 
     def add_pursue_goal(self) -> None:
         self.runtime.apply(edits.AddBehavior(template="pursue_goal"))
+
+    def add_escape(self) -> None:
+        self.runtime.apply(edits.AddBehavior(template="escape"))

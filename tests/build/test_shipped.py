@@ -38,10 +38,12 @@ def test_network_file_loads_compiles_and_runs(path):
 
 
 @pytest.mark.parametrize("path", FRAGMENTS, ids=[p.name for p in FRAGMENTS])
-def test_behavior_fragment_merges_into_level1_and_runs(path):
+def test_behavior_fragment_merges_into_the_levels_below_and_runs(path):
     frag = load_fragment(path)
     assert dump_fragment(frag) == path.read_text()
-    net = merge_fragment(load_network(NETWORKS / "paper_level1.json"), frag)
+    # ESCAPE (level 3) builds on PURSUE GOAL: it joins the paper network; PURSUE GOAL joins level 1.
+    base = "paper.json" if path.name == "escape.json" else "paper_level1.json"
+    net = merge_fragment(load_network(NETWORKS / base), frag)
     engine = Engine(net)
     engine.set_inputs({u.id: 0.5 for u in net.units if u.is_input})
     engine.settle()

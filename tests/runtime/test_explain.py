@@ -45,7 +45,8 @@ def test_votes_add_up_the_winner_is_chosen_turn_and_without_pursue_goal_is_level
         for h in out["headings"]:
             a = snap.activations[index[h["unit"]]]
             assert abs(sum(h["votes"].values()) - h["total"]) < 1e-12
-            assert abs(h["total"] - a) < 1e-9, (snap.tick, h)  # TURN CHOICES never clips in this network
+            # The votes add up to the activation before clipping: A is their sum clipped to [-1, 1].
+            assert abs(float(np.clip(h["total"], -1.0, 1.0)) - a) < 1e-9, (snap.tick, h)
             assert set(h["votes"]) == {"trajectory_selection", "pursue_goal"}
         winners = [h for h in out["headings"] if h["winner"]]
         chosen_at_1 = [k for k in range(15) if snap.activations[index[f"chosen_turn.{k}"]] == 1.0]
@@ -65,9 +66,10 @@ def test_speed_is_traced_to_what_drove_it():
     rt.single_step(15)
     speed = rt.explain()["speed"]
     chain = [c["unit"] for c in speed["chain"]]
-    assert chain[:3] == ["speed", "chosen_safe_path_value", f"chosen_safe_path.{chain[2].split('.')[1]}"]
-    assert chain[-1].startswith(("length.", "obstacle.", "movement"))
-    assert speed["total"] == pytest.approx(speed["activation"])  # SPEED sums one link
+    # SPEED is the smallest of SAFE SPEED, TURN SPEED and AHEAD SPEED: the chain follows the smallest.
+    assert chain[0] == "speed" and chain[1] in ("safe_speed", "turn_speed", "ahead_speed")
+    assert chain[-1].startswith(("length.", "obstacle.", "movement", "chosen_turn."))
+    assert speed["total"] == pytest.approx(speed["activation"])  # min of its inputs, inside [-1, 1] here
 
 
 def test_explain_takes_a_state_not_the_runtime_and_only_the_current_tick_is_known():
@@ -87,7 +89,7 @@ def test_a_gated_unit_says_it_holds_since_when_and_what_it_waits_for():
     assert text.startswith("holding since step") and ", tick 1;" in text and "waiting for length or obstacle" in text
     assert update_state(snap, "safe_path.7").startswith("updates every step")
     units = {u.id: u for u in snap.network.units}
-    assert function_text(units["speed"]) == "piecewise((-1, 0) (0, 0) (0.02, 0.15) (0.6, 1) (1, 1))"
+    assert function_text(units["safe_speed"]) == "piecewise((-1, 0) (0.05, 0) (0.0501, 0.15) (0.6, 1) (1, 1))"
     assert function_text(units["turn_choices.7"]) == "identity"
 
 

@@ -29,7 +29,8 @@ SHARED_PANEL = [
     ("Dropdown", "Scenario"), ("Dropdown", "Difficulty"), ("Button", "Reset"), ("Slider", "Speed factor"),
     ("Dropdown", "Arbitration"), ("Markdown", None), ("Html", None), ("Folder", "Legend"), ("Markdown", None),
     ("Folder", "Behaviors (levels of competence)"), ("Folder", "Edits"),
-    ("Button", "Undo"), ("Button", "Redo"), ("Button", "Add PURSUE GOAL"), ("Markdown", None),
+    ("Button", "Undo"), ("Button", "Redo"), ("Button", "Add PURSUE GOAL"), ("Button", "Add ESCAPE"),
+    ("Markdown", None),
     ("Button", "Export network JSON"),
     ("Text", "Save as"), ("Button", "Save"), ("UploadButton", "Import network JSON"),
     ("UploadButton", "Add behavior from JSON"),
@@ -149,3 +150,11 @@ def test_the_last_changes_are_shown_beside_undo_and_redo(live):
     shown = view.edit_controls.history_text
     assert shown.splitlines()[0].startswith("redo: disable behavior pursue")
     assert "undo: add compute unit probe; add link probe \\-\\> speed \\(\\-0\\.5\\)" in shown
+
+
+def test_the_escape_button_adds_level_3_to_the_running_network(live):
+    view, _port = live
+    view.edit_controls.add_escape()
+    net, _revision = view.runtime.network()
+    assert {b.id: b.level for b in net.behaviors}["escape"] == 3
+    assert {u.id for u in net.group_units("stall")} == {"stall"}
