@@ -211,7 +211,8 @@ def _parse_optional_float(text: str) -> float | None:
 _READ: dict[str, Callable[[str], Any]] = {
     "reached_goal": _parse_bool, "collisions": int, "time_s": float, "path_length_m": float,
     "min_clearance_m": _parse_optional_float, "mean_speed_mps": float, "vmt_count": int,
-    "clipped_inputs": int, "end": str, "seed": int}
+    "clipped_inputs": int, "end": str, "seed": int, "open_standstill_s": _parse_optional_float,
+    "shortest_m": _parse_optional_float}
 
 
 class ResultsError(ValueError):
