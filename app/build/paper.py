@@ -294,28 +294,7 @@ def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = Esca
     b.one_to_one([f"safe_path.{i}" for i in range(k)], open_, 1.0)
     b.one_to_one(goal, turn, w.cancel_goal)
     b.one_to_one(open_, turn, w.open_space)
-    # Which way it turned last: TURN SIDE reads CHOSEN TURN (+1 left, -1 right), LAST SIDE holds it, updated
-    # on the PROGRESS tag only (once as the VMT arrives, before TURN CHOICES revises, and once as the new
-    # choice passes), so ESCAPE keeps turning the way it turned: a commitment across VMTs.
-    side = b.single("turn_side", group_label="TURN SIDE", behavior="escape", position=[x + 1.5, 9.0])
-    for c_, h in zip([f"chosen_turn.{i}" for i in range(k)], hs, strict=True):
-        if h:
-            b.link(c_, side, 1.0 if h > 0 else -1.0)
-    last = b.single("last_side", group_label="LAST SIDE", behavior="escape", update_on=[PROGRESS],
-                    position=[x + 1.5, 4.5])
-    b.link(progress, last, 0.0)  # its clock: the tag, not the value
-    b.link(side, last, 1.0)
-    relu = {"fn": "relu"}
-    go_left = b.single("escape_left", group_label="ESCAPE LEFT", behavior="escape", activation="product",
-                       output=relu, position=[x + 1.0, 6.0])
-    go_right = b.single("escape_right", group_label="ESCAPE RIGHT", behavior="escape", activation="product",
-                        output=relu, position=[x + 2.0, 6.0])
-    b.link(escape, go_left, 1.0)
-    b.link(last, go_left, 1.0)
-    b.link(escape, go_right, 1.0)
-    b.link(last, go_right, -1.0)
-    b.one_to_all(go_left, [t for t, h in zip(turn, hs, strict=True) if h > 0], w.side)
-    b.one_to_all(go_right, [t for t, h in zip(turn, hs, strict=True) if h < 0], w.side)
+    b.one_to_all(escape, [t for t, h in zip(turn, hs, strict=True) if h < 0], w.side)
     return {"format": "finegrain.fragment", "version": 1, "name": "escape",
             "description": "ESCAPE (level 3): when PROGRESS toward the goal stalls, a latch cancels PURSUE "
                            "GOAL's votes and follows open space on the right until the stall drains.",

@@ -255,8 +255,8 @@ def test_escape_latches_on_a_stall_with_hysteresis_and_releases():
         stall.append(e.output("stall"))
         escape.append(e.output("escape"))
         if escape[-1]:
-            # ESCAPE cancels PURSUE GOAL: not toward +60 but the least turn on the side it last turned to.
-            assert HEADINGS[int(_group(e, "chosen_turn").argmax())] == 10
+            # ESCAPE cancels PURSUE GOAL: the choice is level 1's with a right bias, not toward +60.
+            assert HEADINGS[int(_group(e, "chosen_turn").argmax())] < 0
     on = escape.index(1.0)
     assert 6 <= on <= 10 and stall[on] >= 0.7 and all(s < 0.7 for s in stall[:on])
     off = escape.index(0.0, on)
@@ -278,27 +278,3 @@ def test_escape_updates_once_per_vmt_whatever_the_ticks_between():
         e.set_input("movement", m)
         e.settle()
     assert e.output("stall") == before
-
-
-def test_escape_keeps_turning_the_way_it_turned():
-    """LAST SIDE holds the side of the previous VMT's choice: with two equal ways open, ESCAPE takes the
-    one on the side it turned to last, and without ESCAPE the tie goes to the lowest index (the right)."""
-    e = Engine(paper_level3())
-    lengths, obstacles = np.full(K, 0.1), np.ones(K)
-    left, right = HEADINGS.tolist().index(50), HEADINGS.tolist().index(-50)
-    only_left = lengths.copy()
-    only_left[left], obstacles_left = 1.0, obstacles.copy()
-    obstacles_left[left] = 0.0
-    both = lengths.copy()
-    both[left] = both[right] = 1.0
-    obstacles_both = obstacles.copy()
-    obstacles_both[left] = obstacles_both[right] = 0.0
-    for _ in range(12):  # stall until ESCAPE engages, turning left
-        _vmt_tick(e, 0.0, only_left, obstacles_left, 0.0)
-    assert e.output("escape") == 1.0 and HEADINGS[int(_group(e, "chosen_turn").argmax())] == 50
-    assert e.output("turn_side") == 1.0 and e.output("last_side") == 1.0
-    _vmt_tick(e, 0.0, both, obstacles_both, 0.0)
-    assert HEADINGS[int(_group(e, "chosen_turn").argmax())] == 50
-    fresh = Engine(paper_level3())
-    _vmt_tick(fresh, 0.0, both, obstacles_both, 0.0)
-    assert HEADINGS[int(_group(fresh, "chosen_turn").argmax())] == -50
