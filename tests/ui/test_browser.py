@@ -59,6 +59,14 @@ def _serve(*extra: str, fresh: bool = True):
     return proc, api, ui
 
 
+@pytest.fixture(scope="module")
+def server():
+    proc, api, ui = _serve()
+    yield api, ui
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(10)
+
+
 def _open(p, ui: int):
     browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
     pg = browser.new_page(viewport={"width": 1400, "height": 800}, accept_downloads=True)

@@ -4,11 +4,20 @@ set with the inspector's slider, and a breakpoint set from the inspector that pa
 from __future__ import annotations
 
 import json
+import signal
 import urllib.request
 
 import pytest
 
-from .test_browser import ARTIFACTS, _field, _open, _screen, _state, _until, pytestmark  # noqa: F401
+from .test_browser import ARTIFACTS, _field, _open, _screen, _serve, _state, _until, pytestmark  # noqa: F401
+
+
+@pytest.fixture(scope="module")
+def server():
+    proc, api, ui = _serve()
+    yield api, ui
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(10)
 
 
 def _breakpoints(api: int) -> list:

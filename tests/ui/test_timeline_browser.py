@@ -6,12 +6,13 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import urllib.request
 from pathlib import Path
 
 import pytest
 
-from .test_browser import ARGS, ARTIFACTS, CHROMIUM, _screen, _until
+from .test_browser import ARGS, ARTIFACTS, CHROMIUM, _screen, _serve, _until
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")]
@@ -52,11 +53,18 @@ def _key(page, key: str) -> None:
     page.keyboard.press(key)
 
 
+@pytest.fixture(scope="module")
+def served():
+    proc, api, ui = _serve()
+    yield api, ui
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(10)
 
-def test_scrub_back_step_into_a_tick_resume_and_play(server):
+
+def test_scrub_back_step_into_a_tick_resume_and_play(served):
     from playwright.sync_api import sync_playwright
 
-    api, ui = server
+    api, ui = served
     ARTIFACTS.mkdir(exist_ok=True)
     _post(api, "/api/sim/pause")
     _post(api, "/api/sim/reset")
