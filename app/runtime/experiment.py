@@ -1,4 +1,4 @@
-"""The runtime's experiment settings: clamps, faults and breakpoints, and what explaining needs of each tick.
+"""The runtime's experiment settings: clamps, faults and breakpoints, and what explaining reads of the state.
 
 None of this is part of the network file. ``Lab`` lives in the runtime's
 thread beside the engine and the world (``Runtime`` calls it at the few
@@ -6,8 +6,6 @@ points named below) and keeps:
 
 - clamps by unit id: held on every engine the runtime makes (a recompile, a
   reset), dropped when their unit is gone;
-- for each tick, the engine step it ended at, so that a unit's last update
-  (an engine step) can be told by its tick;
 - the breakpoints, checked after each tick; the first that fires pauses the
   run at that tick and is reported as ``paused_by``.
 """
@@ -16,8 +14,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from .breakpoints import BehaviorFlips, Breakpoints, TagArrives, TickFacts, UnitAbove, UnitBelow
 from .edits import EditError
 from .explain import explain
@@ -25,48 +21,34 @@ from .explain import explain
 if TYPE_CHECKING:
     from .runtime import Runtime
 
-_TICKS_KEPT = 20000  # ticks whose end step is kept (1000 s at 20 Hz); older updates show no tick
-
 
 class Lab:
-    """Clamps, breakpoints and the tick of each engine step, for one runtime."""
+    """Clamps and breakpoints, for one runtime."""
 
     def __init__(self) -> None:
         self.clamps: dict[str, float] = {}
         self.breakpoints = Breakpoints()
         self.paused_by: dict[str, Any] | None = None
         self.broke = False  # a breakpoint fired in the last tick
-        self._engine = None  # the engine the tick steps below are of
-        self._start_steps: list[int] = []  # per tick kept: the engine's steps before and after it, and its number
-        self._end_steps: list[int] = []
-        self._ticks: list[int] = []
 
     # --- the runtime's hooks ---------------------------------------------------------------------
 
     def new_engine(self, rt: Runtime, episode: bool = False) -> None:
         """The controller runs a new engine (a recompile, or a reset: a new ``episode``): hold the clamps on
-        it, start the tick map over, and re-arm the breakpoints from the state now."""
+        it, and re-arm the breakpoints from the state now."""
         if episode:
             self.paused_by = None
         e, index = rt._controller.engine, rt._controller.compiled.index
         self.clamps = {uid: v for uid, v in self.clamps.items() if uid in index}
         for uid, v in self.clamps.items():
             e.clamp(index[uid], v)
-        self._start_over(e)
         if self.breakpoints:
             self.breakpoints.rearm(self._facts(rt, -1))
 
-    def after_tick(self, rt: Runtime) -> None:
-        """After a control tick: note its end step, check the breakpoints (pausing at the first that fires)."""
-        e, tick = rt._controller.engine, rt._env.tick
-        if e is not self._engine:
-            self._start_over(e)
-        before = self._end_steps[-1] if self._end_steps else 0
-        self._start_steps.append(before)
-        self._end_steps.append(e.steps)
-        self._ticks.append(tick)
-        if len(self._ticks) > 2 * _TICKS_KEPT:
-            del self._start_steps[:-_TICKS_KEPT], self._end_steps[:-_TICKS_KEPT], self._ticks[:-_TICKS_KEPT]
+    def after_tick(self, rt: Runtime, before: int) -> None:
+        """After a control tick that began at engine step ``before``: check the breakpoints (pausing at the
+        first that fires)."""
+        e = rt._controller.engine
         self.broke = False
         if self.breakpoints:
             hit = self.breakpoints.check(self._facts(rt, before))
@@ -75,28 +57,16 @@ class Lab:
                 rt._playing = False
         e.clear_arrivals()
 
-    def _start_over(self, engine) -> None:
-        self._engine, self._start_steps, self._end_steps, self._ticks = engine, [], [], []
-
     def snapshot_fields(self, rt: Runtime) -> dict[str, Any]:
         e = rt._controller.engine
         at = e.updated_at
-        tick = self.ticks_of(e, at)
+        tick = rt._controller.updated_tick.copy()
         contrib = e.last_contributions()
         for a in (at, tick, contrib):
             a.setflags(write=False)
         return {"updated_at": at, "updated_tick": tick, "last_contributions": contrib, "clamps": dict(self.clamps),
                 "sim_faults": rt._env.faults.model_dump(), "breakpoints": tuple(self.breakpoints.listed()),
                 "paused_by": self.paused_by}
-
-    def ticks_of(self, engine, steps: np.ndarray) -> np.ndarray:
-        """The control tick during which each engine step ran (-1: none, or not known)."""
-        if engine is not self._engine or not self._end_steps:
-            return np.full(steps.shape, -1, dtype=np.int64)
-        ends, starts = np.asarray(self._end_steps), np.asarray(self._start_steps)
-        k = np.minimum(np.searchsorted(ends, steps, side="left"), ends.size - 1)
-        ok = (steps > starts[k]) & (steps <= ends[k])
-        return np.where(ok, np.asarray(self._ticks)[k], -1).astype(np.int64)
 
     # --- commands (run in the runtime's thread) --------------------------------------------------------
 

@@ -81,10 +81,44 @@ class RunConfig:
     gated: np.ndarray
     problems: tuple[str, ...]
     field_arrows: np.ndarray | None
+    steps_before: int = 0  # network steps of the episode run by engines before this one (the snapshot's step)
 
     @property
     def key(self) -> tuple:
         return (self.revision, self.arbitration, id(self.compiled))
+
+
+@dataclass(frozen=True, eq=False)
+class RecordedDecision:
+    """What ``explain`` reads (``explain.DecisionState``) of the exact state after a recorded tick, or after a
+    network step inside it: re-derived from a keyframe, so equal to what the live snapshot held then."""
+
+    tick: int
+    step: int
+    arbitration: str
+    network: Network
+    unit_ids: tuple[str, ...]
+    activations: np.ndarray
+    outputs: np.ndarray
+    updated_at: np.ndarray
+    updated_tick: np.ndarray
+    last_contributions: np.ndarray
+    clamps: dict[str, float]
+
+
+def _decision_of(tick: int, config: RunConfig, ctl: NetworkController,
+                 updated_tick: np.ndarray | None = None) -> RecordedDecision:
+    e, ids = ctl.engine, config.unit_ids
+    d = RecordedDecision(tick, config.steps_before + e.steps, config.arbitration, config.network, ids,
+                         e.activations, e.outputs, e.updated_at,
+                         ctl.updated_tick.copy() if updated_tick is None else updated_tick,
+                         e.last_contributions(), {ids[i]: v for i, v in e.clamps.items()})
+    for a in (d.activations, d.outputs, d.updated_at, d.updated_tick, d.last_contributions):
+        a.setflags(write=False)
+    return d
+
+
+_DECISIONS_KEPT = 16  # recorded ticks whose re-derived decision state is kept (scrubbing back and forth)
 
 
 class TickRecord:
@@ -247,7 +281,8 @@ class Recorder:
         self._derive_lock = threading.RLock()
         self._rec: Recording | None = None
         self._force_keyframe = False
-        self._steps_cache: tuple[int, int, list] | None = None  # (recording id, tick, steps)
+        self._steps_cache: tuple[int, int, list, list] | None = None  # (recording id, tick, steps, decisions)
+        self._decisions: dict[int, tuple[TickRecord, RecordedDecision]] = {}  # by tick, with the record it is of
 
     # --- writing (the runtime's thread) -------------------------------------------------------
 
@@ -259,6 +294,7 @@ class Recorder:
                         first_tick=env.tick, world_bytes=_world_size(env))
         with self._lock:
             self._rec, self._steps_cache, self._force_keyframe = rec, None, False
+            self._decisions = {}
         self._keyframe(rec, config, env, controller, obs)
         r = self._record(config, env, controller, None, 0, bool(obs["vmt_new"]))
         self._append(rec, r)
@@ -324,6 +360,7 @@ class Recorder:
             rec.keyframes = [k for k in rec.keyframes if k.tick <= tick]
             rec.marks = [m for m in rec.marks if m.tick <= tick]
             self._steps_cache = None
+            self._decisions = {}
 
     def _record(self, config: RunConfig, env: VehicleEnv, ctl: NetworkController, action: np.ndarray | None,
                 steps: int, vmt_new: bool) -> TickRecord:
@@ -401,11 +438,20 @@ class Recorder:
     def get(self, tick: int) -> TickRecord:
         """The record of ``tick``; ``RecordingError`` outside the recording."""
         with self._lock:
-            rec = self._rec
-            if rec is None:
-                raise RecordingError("nothing is recorded")
-            self._check(rec, tick)
-            return rec.ring[(rec.start + tick - rec.first_tick) % rec.capacity]
+            return self._get(tick)
+
+    def _get(self, tick: int) -> TickRecord:
+        rec = self._rec
+        if rec is None:
+            raise RecordingError("nothing is recorded")
+        self._check(rec, tick)
+        return rec.ring[(rec.start + tick - rec.first_tick) % rec.capacity]
+
+    def _get_or_none(self, tick: int) -> TickRecord | None:
+        try:
+            return self._get(tick)
+        except RecordingError:
+            return None
 
     def records(self, first: int, last: int) -> list[TickRecord]:
         """The records of ticks ``first`` to ``last`` (both recorded)."""
@@ -500,28 +546,59 @@ class Recorder:
         """The network steps of ``tick``, re-derived: ``(step, activations, outputs, tags)`` per step (float32),
         from step 0 (the tick's inputs set, before its first step) to its last, which equals the recorded tick.
         Tick 0 (the reset) has only step 0."""
+        return self._derive_steps(tick)[0]
+
+    def step_decisions(self, tick: int) -> list[RecordedDecision]:
+        """Per network step of ``tick`` (as ``steps``), the exact state ``explain`` and the inspector read: what
+        each unit's last update used, the tick of it, the clamps."""
+        return self._derive_steps(tick)[1]
+
+    def _derive_steps(self, tick: int) -> tuple[list, list[RecordedDecision]]:
         rec = self._rec
         want = self.get(tick)
         assert rec is not None  # get() raised otherwise
         with self._derive_lock:
             cache = self._steps_cache
             if cache is not None and cache[0] == id(rec) and cache[1] == tick:
-                return cache[2]
+                return cache[2], cache[3]
             if tick == rec.first_tick and tick == 0:
                 out = [(0, want.activations, want.outputs, want.tags or {})]
+                decisions = [self.decision(tick)]
             else:
                 env, ctl, obs, _ = self.replay(tick - 1)
-                out = []  # float32, as the ticks are kept: the last step equals its tick's record
-                self._replay_tick(env, ctl, obs, want, on_step=lambda e, k: out.append(
-                    (k, e.activations.astype(np.float32), e.outputs.astype(np.float32), e.tags())))
+                out, decisions = [], []  # float32, as the ticks are kept: the last step equals its tick's record
+                before, held = ctl.engine.steps, ctl.updated_tick.copy()
+
+                def on_step(e, k: int) -> None:
+                    out.append((k, e.activations.astype(np.float32), e.outputs.astype(np.float32), e.tags()))
+                    # The controller notes this tick's updates after its last step: note them here as they come.
+                    decisions.append(_decision_of(tick, want.config, ctl, np.where(e.updated_at > before, tick,
+                                                                                   held)))
+                self._replay_tick(env, ctl, obs, want, on_step=on_step)
                 last = out[-1]
                 if not (np.array_equal(last[2], want.outputs) and np.array_equal(last[1], want.activations)):
                     raise RecordingError(f"tick {tick}: the re-derived steps do not end in the recorded state")
             with self._lock:
                 if rec is self._rec:
-                    self._steps_cache = (id(rec), tick, out)
-            return out
+                    self._steps_cache = (id(rec), tick, out, decisions)
+            return out, decisions
 
+    def decision(self, tick: int) -> RecordedDecision:
+        """The exact state after recorded ``tick`` as ``explain`` reads it, re-derived from its keyframe (the
+        last few are kept); ``RecordingError`` outside the recording."""
+        want = self.get(tick)
+        with self._lock:
+            hit = self._decisions.get(tick)
+        if hit is not None and hit[0] is want:
+            return hit[1]
+        _, ctl, _, config = self.replay(tick)
+        d = _decision_of(tick, config, ctl)  # the keyframe's run: a change made after the tick is in it
+        with self._lock:
+            if self._get_or_none(tick) is want:
+                while len(self._decisions) >= _DECISIONS_KEPT:
+                    self._decisions.pop(next(iter(self._decisions)))
+                self._decisions[tick] = (want, d)
+        return d
 
 
 def trace_of(records: list[TickRecord], fmt: str) -> bytes:

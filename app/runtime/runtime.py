@@ -390,13 +390,14 @@ class Runtime:
             self.faults += 1
             self.last_fault = f"tick {self._env.tick}: {type(exc).__name__}: {exc}"
             self._playing = False
+            ctl.ticks = env.tick  # the controller's count of ticks goes on from the env's
             self._recorder.mark("fault", self.last_fault)  # the state moved outside a tick: a keyframe next
             return
         self._recorder.after_tick(config, env, ctl, action, self._obs, ctl.engine.steps - steps, collisions)
         self.ticks_run += 1
         if terminated or truncated:
             self._playing = False
-        self._lab.after_tick(self)
+        self._lab.after_tick(self, steps)
 
     def _publish(self) -> None:
         self._snapshot = self._make_snapshot()
@@ -482,11 +483,11 @@ class Runtime:
         c, ctl = self._config, self._controller
         arrows = self._arrows_of(self._env.field)
         if c is None or c.key != (self._revision, self._settings.arbitration, id(ctl.compiled)) \
-                or c.field_arrows is not arrows:
+                or c.field_arrows is not arrows or c.steps_before != self._steps_before:
             c = self._config = RunConfig(
                 revision=self._revision, arbitration=self._settings.arbitration, network=self._network,
                 compiled=ctl.compiled, unit_ids=ctl.compiled.unit_ids, back_links=self._back_links, gated=self._gated,
-                problems=tuple(ctl.problems), field_arrows=arrows)
+                problems=tuple(ctl.problems), field_arrows=arrows, steps_before=self._steps_before)
         return c
 
     def _start_recording(self) -> None:
@@ -523,34 +524,39 @@ class Runtime:
     def recorded_snapshot(self, tick: int, step: int | None = None) -> Snapshot:
         """A ``Snapshot`` of a recorded tick, as the UI draws one (``playing`` and the counters are the
         runtime's now). With ``step``, that network step of the tick: the units after it, the world as it
-        was when the tick's network ran (after the tick before)."""
+        was when the tick's network ran (after the tick before). The units' values are the recording's
+        (float32); what each unit's last update used, its tick and the clamps (the decision view, the
+        inspector) are re-derived exactly (``Recorder.decision``, ``step_decisions``)."""
         rec_ = self._recorder
         r = world = rec_.get(tick)
         rec = rec_.recording
         assert rec is not None  # get() raised otherwise
         acts, outs, tags = r.activations.astype(np.float64), r.outputs.astype(np.float64), r.tags or {}
-        step_total = r.step_total
-        if step is not None:
+        if step is None:
+            why = rec_.decision(tick)
+        else:
             steps = rec_.steps(tick)
             if isinstance(step, bool) or not isinstance(step, int) or not 0 <= step < len(steps):
                 raise RecordingError(f"tick {tick} has steps 0 to {len(steps) - 1}, not {step!r}")
             _, acts, outs, tags = steps[step]
             acts, outs = acts.astype(np.float64), outs.astype(np.float64)
+            why = rec_.step_decisions(tick)[step]
             if tick > rec.first_tick:
                 world = rec_.get(tick - 1)
-            step_total = world.step_total + step
         for a in (acts, outs):
             a.setflags(write=False)
         c, now = r.config, self._snapshot
         return Snapshot(
-            revision=c.revision, time_s=world.num("time_s"), tick=tick, step=step_total, playing=self._playing,
+            revision=c.revision, time_s=world.num("time_s"), tick=tick, step=why.step, playing=self._playing,
             speed_factor=self._speed, arbitration=c.arbitration, seed=rec.seed, scenario=rec.scenario,
             difficulty=rec.difficulty, unit_ids=c.unit_ids, activations=acts, outputs=outs, tags=dict(tags),
             pose=world.pose, velocity=(world.num("vx"), world.num("vy")), vmt=vmt_view(world.vmt),
             metrics=world.metrics(), chosen_deg=world.num("chosen_deg"), speed_command=world.num("speed_out"),
             drivable=not c.problems, problems=c.problems, overruns=self.overruns, faults=self.faults,
             last_fault=self.last_fault, terrain=rec.terrain, network=c.network, back_links=c.back_links,
-            gated=c.gated, field_arrows=c.field_arrows, recent_changes=now.recent_changes, next_redo=now.next_redo)
+            gated=c.gated, field_arrows=c.field_arrows, recent_changes=now.recent_changes, next_redo=now.next_redo,
+            updated_at=why.updated_at, updated_tick=why.updated_tick, last_contributions=why.last_contributions,
+            clamps=why.clamps)
 
     def rewind(self, tick: int) -> int:
         """Go back to the state after recorded ``tick``, paused: the world (pymunk space, vehicle, contacts),
@@ -563,7 +569,9 @@ class Runtime:
             assert rec is not None  # replay() raised otherwise
             last = rec.last_tick
             self._env, self._controller, self._obs = env, ctl, obs
+            self._steps_before = config.steps_before
             if (config.revision, config.arbitration) != (self._revision, self._settings.arbitration):
+                self._steps_before += ctl.engine.steps
                 self._recompile(self._network, self._settings.arbitration)  # the units' state carried over
                 self._refresh_structure()
             self._recorder.truncate(tick)
@@ -585,19 +593,21 @@ class Runtime:
     # --- explaining and experimenting (experiment.py): not part of the network file ---------------------
 
     def explain(self, tick: int | None = None) -> dict[str, Any]:
-        """The decision at ``tick`` (default: now) by its votes (``explain.explain``). Only the current tick
-        is known here (``LookupError`` otherwise); a recording can hand ``explain`` any state it kept."""
+        """The decision at ``tick`` (default: now) by its votes (``explain.explain``). A past tick is explained
+        from the exact state after it, re-derived from the recording (``Recorder.decision``): the same answer
+        as live at that tick. ``RecordingError`` (a ``LookupError``) for a tick that is not recorded."""
         self._needs_numpy("explaining a decision")
         snap = self._snapshot
-        if tick is not None and tick != snap.tick:
-            raise LookupError(f"tick {tick} is not recorded (the current tick is {snap.tick})")
-        return explain_decision(snap)
+        if tick is None or tick == snap.tick:
+            return explain_decision(snap)
+        return explain_decision(self._recorder.decision(tick))
 
     def clamp(self, unit_id: str, value: float) -> None:
         """Hold ``unit_id`` at ``value`` (in [-1, 1]) until released, across recompiles and resets."""
         self._needs_numpy("a clamp")
         def run() -> None:
             self._lab.clamp(self, unit_id, value)
+            self._recorder.mark("clamp", f"clamp {unit_id} at {float(value):+.3f}")  # a keyframe holds it
             self._publish()
         self._call(run)
 
@@ -605,6 +615,7 @@ class Runtime:
         """Let a clamped unit go (an input takes up its stream again)."""
         def run() -> None:
             self._lab.release(self, unit_id)
+            self._recorder.mark("release", f"release {unit_id}")
             self._publish()
         self._call(run)
 
@@ -615,6 +626,7 @@ class Runtime:
         """Inject ``faults`` from the next tick on (ValueError for a ray the fan lacks: nothing changed)."""
         def run() -> Faults:
             self._env.set_faults(faults)  # the env keeps them across resets
+            self._recorder.mark("faults", "faults set" if faults.any else "faults cleared")  # a keyframe holds them
             self._publish()
             return faults
         return self._call(run)

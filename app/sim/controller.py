@@ -101,6 +101,9 @@ class NetworkController:
         self._progress = np.array([ids["progress"]], dtype=np.intp) if "progress" in ids else None
         self._speed = ids.get("speed")
         self.engine = engine if engine is not None else Engine(c, backend=self.engine_backend)
+        # Per unit, the tick (``ticks``) of its last update on this engine (-1: not since it began). Part of the
+        # controller's state, so a keyframe's copy replays it: a recorded tick is explained as it was live.
+        self.updated_tick = np.full(c.n_units, -1, dtype=np.int64)
 
     @property
     def drivable(self) -> bool:
@@ -114,6 +117,8 @@ class NetworkController:
     def reset(self) -> None:
         """A new episode: a fresh engine, no held turn."""
         self.engine = Engine(self.compiled, backend=self.engine_backend)
+        self.updated_tick = np.full(self.compiled.n_units, -1, dtype=np.int64)
+        self.ticks = 0  # ticks acted on since the reset (the env's tick after each)
         self._target: float | None = None  # held heading to turn to (rad, in the observation's frame)
         self.chosen_deg = 0.0
         self.speed_out = 0.0
@@ -167,6 +172,7 @@ class NetworkController:
 
     def _run(self) -> None:
         e, n = self.engine, self.settings.steps_per_tick
+        before = e.steps
         if self.step_hook is not None:
             # One step at a time, by the same rule as ``settle`` / ``step(n)``, so that a recorder sees each.
             limit = e.compiled.n_compute + 1 if n is None else n
@@ -182,6 +188,9 @@ class NetworkController:
             e.step(n)
         self.clipped_inputs += e.clipped_inputs
         e.clipped_inputs = 0
+        self.ticks += 1
+        if e.steps > before and e.backend == "numpy":  # the compiled kernel does not note updates
+            self.updated_tick[e.updated_at > before] = self.ticks
 
     def episode_metrics(self) -> dict:
         """``open_standstill_s``: the longest time the vehicle stood still while a way was open."""

@@ -117,9 +117,9 @@ class DecisionView:
                tuple(sorted(snap.clamps.items())), bool(self.show.value), snap.vmt and tuple(snap.vmt["pose"]))
         if key == self._key and not text:
             return
-        if len(snap.updated_at) != len(snap.unit_ids):  # a recorded tick: its votes were not kept
+        if len(snap.updated_at) != len(snap.unit_ids):  # a state without what the last updates used
             if text:
-                self._text.content = "*the votes of a recorded tick are not kept: go live to see them*"
+                self._text.content = "*no votes known for this state*"
             return
         out = explain(snap)
         colors = self._colors(out["behaviors"], snap)

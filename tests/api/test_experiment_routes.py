@@ -2,8 +2,18 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 
-def test_explain_now_and_404_for_a_tick_not_recorded(client):
+from fastapi.testclient import TestClient
+
+from app.api.app import create_app
+from app.model import load_network
+from app.runtime import Runtime
+
+PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
+
+
+def test_explain_now_and_404_outside_the_recording(client):
     client.post("/api/sim/step", json={"ticks": 12})
     out = client.get("/api/explain").json()
     assert out["tick"] == 12 and out["group"] == "turn_choices" and len(out["headings"]) == 15
@@ -12,8 +22,45 @@ def test_explain_now_and_404_for_a_tick_not_recorded(client):
     assert set(out) >= {"margin", "without", "winner", "runner_up", "speed"}
     assert sum(x["winner"] for x in out["headings"]) == 1
     assert client.get("/api/explain?tick=12").json() == out
-    r = client.get("/api/explain?tick=3")
-    assert r.status_code == 404 and "tick 3 is not recorded" in r.json()["detail"][0]["message"]
+    r = client.get("/api/explain?tick=13")
+    assert r.status_code == 404
+    assert r.json()["detail"][0]["message"] == "tick 13 is not recorded (the recording holds ticks 0 to 12)"
+
+
+def test_a_past_tick_is_explained_exactly_as_it_was_live():
+    """Through REST on a started runtime of the paper network: ``GET /api/explain`` saved at 11 ticks while
+    paused there (a clamp of a TURN CHOICES unit held over four of them, then released; an edit at another),
+    then ``?tick=N`` for each after the run went on equals it exactly, from the recording."""
+    rt = Runtime(load_network(PAPER), playing=False).start()
+    try:
+        with TestClient(create_app(rt), base_url="http://127.0.0.1") as client:
+            saved = {0: client.get("/api/explain").json()}
+            for k, ticks in enumerate((3, 9, 11, 7, 10, 13, 2, 9, 10, 8)):
+                assert client.post("/api/sim/step", json={"ticks": ticks}).status_code == 200
+                if k == 3:  # held from this tick on: its own explanation is the clamped state
+                    assert client.put("/api/units/turn_choices.3/clamp", json={"value": 0.9}).status_code == 200
+                if k == 7:
+                    assert client.delete("/api/units/turn_choices.3/clamp").status_code == 200
+                if k == 5:  # a new engine: steps counted on, units' last updates unknown until they update
+                    edit = {"op": "patch_link", "source": "length.0", "target": "safe_trajectory.0", "weight": -0.5}
+                    assert client.post("/api/edits", json={"edits": [edit]}).status_code == 200
+                out = client.get("/api/explain").json()
+                saved[out["tick"]] = out
+            held = {t for t, out in saved.items() if out["headings"][3]["clamped"]}
+            assert len(held) == 4 and all(saved[t]["headings"][3]["activation"] == 0.9 for t in held)
+            seen = {h["updated_tick"] for out in saved.values() for h in out["headings"]}
+            assert -1 in seen and len(seen - {-1}) >= 5  # updates at several ticks; none yet after the edit
+            assert client.post("/api/sim/step", json={"ticks": 25}).status_code == 200
+            for tick, out in saved.items():
+                past = client.get("/api/explain", params={"tick": tick})
+                assert past.status_code == 200, past.text
+                assert past.json() == out, tick
+            marks = {m["kind"] for m in client.get("/api/recording").json()["marks"]}
+            assert {"clamp", "release", "edit"} <= marks
+            state = client.get("/api/state").json()
+            assert state["clamps"] == {}
+    finally:
+        rt.stop()
 
 
 def test_clamp_put_delete_and_the_state_lists_them(client):

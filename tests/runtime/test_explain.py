@@ -72,12 +72,18 @@ def test_speed_is_traced_to_what_drove_it():
     assert speed["total"] == pytest.approx(speed["activation"])  # min of its inputs, inside [-1, 1] here
 
 
-def test_explain_takes_a_state_not_the_runtime_and_only_the_current_tick_is_known():
+def test_explain_takes_a_state_not_the_runtime_and_a_recorded_tick_is_explained_as_it_was():
     rt = Runtime(load_network(PAPER), seed=0, playing=False)
     snap = rt.single_step(3)
     assert explain(snap) == rt.explain(3)
-    with pytest.raises(LookupError, match="tick 2 is not recorded"):
-        rt.explain(2)
+    rt.single_step(4)
+    assert rt.explain(3) == explain(snap)  # re-derived from the recording
+    drawn, live = explain(rt.recorded_snapshot(3)), explain(snap)  # what the UI draws while scrubbing
+    keep = ("votes", "total", "winner", "updated_step", "updated_tick", "clamped")
+    assert [{k: h[k] for k in keep} for h in drawn["headings"]] == [{k: h[k] for k in keep} for h in live["headings"]]
+    assert (drawn["winner"], drawn["margin"], drawn["without"]) == (live["winner"], live["margin"], live["without"])
+    with pytest.raises(LookupError, match=r"tick 8 is not recorded \(the recording holds ticks 0 to 7\)"):
+        rt.explain(8)
 
 
 def test_a_gated_unit_says_it_holds_since_when_and_what_it_waits_for():

@@ -63,6 +63,29 @@ def test_scrubbing_draws_the_recorded_tick_and_pauses(live):
     assert _frame(view).tick == 60 and "**live**" in t.indicator.content
 
 
+def test_scrubbing_draws_the_recorded_ticks_decision_and_inspector_reads_its_last_update(live):
+    view, rt = live
+    rt.single_step(25)
+    live_out = rt.explain()
+    rt.single_step(30)
+    view.timeline.show(25)
+    d = view.decision
+    d.draw(_frame(view), text=True)  # the text as the frame thread writes it a few times a second
+    assert d.last is not None and d.last["tick"] == 25 and "**tick 25**" in d.text
+    keep = ("votes", "total", "winner", "updated_tick")
+    assert [{k: h[k] for k in keep} for h in d.last["headings"]] == \
+        [{k: h[k] for k in keep} for h in live_out["headings"]]
+    assert d.last["without"] == live_out["without"] and "not kept" not in d.text
+    snap = rt.recorded_snapshot(25)  # what the inspector reads: held since the VMT's update, at tick 21
+    from app.runtime import update_state
+
+    assert update_state(snap, "turn_choices.7").startswith("holding since step") and ", tick 21;" in \
+        update_state(snap, "turn_choices.7")
+    view.timeline.show(25)
+    view.timeline.show_step(1)  # inside the tick, each step's own state
+    assert _frame(view).updated_at.shape == snap.updated_at.shape
+
+
 def test_network_steps_of_a_tick_and_going_back(live):
     view, rt = live
     rt.single_step(40)

@@ -15,7 +15,7 @@ router = APIRouter(prefix="/api", tags=["explain"])
 @router.get("/explain", summary="The decision at a tick (default now): per heading the votes by behavior, the winner, "
                                 "the runner-up, the margin, the heading without each behavior, the speed")
 def get_explain(runtime: RuntimeDep, tick: int | None = Query(default=None, ge=0,
-                                                               description="the tick (only the current one here)")
+                                                               description="a recorded tick (default: now)")
                 ) -> dict[str, Any]:
     try:
         return runtime.explain(tick)
