@@ -10,9 +10,12 @@ tests do) plays a seeded episode of the default scenario, recording:
 - ``paper fan 455``: the paper's network with 455 headings (5,008 units),
   drivable, so its 5,000 units step every tick.
 
-Reported: bytes per recorded tick and per simulated minute, the recorder's time
-per tick (its keyframes included) against the tick's own time, going back to a
-tick (``Runtime.rewind``: a keyframe copied and up to 39 ticks replayed), serving
+Reported: bytes per recorded tick and per simulated minute; the recorder's share
+of a tick measured side by side (the same seeded episode played with the
+recorder on and off, alternately, best of three each) and its own time per tick
+(its keyframes included) against the rest of the tick; going back to a
+tick (``Runtime.rewind``: a keyframe restored and up to 9 ticks replayed; random ticks and those furthest
+from a keyframe), serving
 one recorded tick (``GET /api/recording/ticks/{tick}``, through the ASGI app) and
 its network steps (re-derived, and again from the cache), and one scrubbed frame
 (``recorded_snapshot`` and ``LiveView.draw`` on a real viser server).
@@ -58,7 +61,28 @@ def _ms(samples: list[float]) -> dict[str, float]:
     return {"median_ms": statistics.median(s) * 1e3, "max_ms": s[-1] * 1e3}
 
 
+def _off(*args: Any, **kwargs: Any) -> None:
+    return None
+
+
+def side_by_side(network: Network, ticks: int, seed: int, rounds: int = 3) -> dict[str, float]:
+    """The same episode played with the recorder on and off (its two hooks replaced by nothing), alternately,
+    ``rounds`` times each: the best wall time per tick of each, and the recorder's share of a tick."""
+    best = {"on": float("inf"), "off": float("inf")}
+    for _ in range(rounds):
+        for mode in ("off", "on"):
+            rt = Runtime(network, seed=seed, playing=False)
+            if mode == "off":
+                rt.recorder.before_tick = rt.recorder.after_tick = _off  # type: ignore[method-assign]  # on purpose
+            t0 = time.perf_counter()
+            rt.single_step(ticks)
+            best[mode] = min(best[mode], (time.perf_counter() - t0) / max(1, rt.snapshot().tick))
+    return {"tick_on_ms": best["on"] * 1e3, "tick_off_ms": best["off"] * 1e3,
+            "share_side_by_side": best["on"] / best["off"] - 1.0}
+
+
 def measure(name: str, network: Network, ticks: int = TICKS, seed: int = 0, trials: int = 10) -> dict[str, Any]:
+    pair = side_by_side(network, ticks, seed)
     rt = Runtime(network, seed=seed, playing=False)
     rec = rt.recorder
     spent: list[float] = []
@@ -75,8 +99,10 @@ def measure(name: str, network: Network, ticks: int = TICKS, seed: int = 0, tria
     tick_s = (wall - recording_s) / ticks
     rng = np.random.default_rng(seed)
     back: list[float] = []
-    for _ in range(trials):
-        target = int(rng.integers(ticks // 2, ticks))
+    kf = {k.tick for k in rec.recording.keyframes} if rec.recording else set()
+    # Random ticks, and the ones furthest from their keyframe (the most ticks to replay): the worst case.
+    far = [k - 1 for k in sorted(kf) if ticks // 2 < k <= ticks][-max(1, trials // 2):] or [ticks - 1]
+    for target in [int(t) for t in rng.integers(ticks // 2, ticks, trials)] + far:
         t0 = time.perf_counter()
         rt.rewind(target)
         back.append(time.perf_counter() - t0)
@@ -113,7 +139,8 @@ def measure(name: str, network: Network, ticks: int = TICKS, seed: int = 0, tria
         with contextlib.redirect_stdout(io.StringIO()):
             server.stop()
     assert rec.recording is not None  # recorded since the runtime began
-    return {"network": name, "units": len(network.units), "ticks": ticks,
+    return {"network": name, "units": len(network.units), "ticks": ticks, **pair,
+            "keyframe_every": rec.keyframe_every,
             "bytes_per_tick": per_tick_bytes, "mb_per_minute": per_tick_bytes * 60 / info["dt"] / 1e6,
             "tick_ms": tick_s * 1e3, "recording_ms_per_tick": recording_s / ticks * 1e3,
             "recording_share": recording_s / ticks / tick_s, "keyframes": len(rec.recording.keyframes),
@@ -139,9 +166,13 @@ def format(result: dict[str, Any]) -> str:
         lines += [
             f"{r['network']} ({r['units']} units, {r['ticks']} ticks):",
             f"  {r['bytes_per_tick'] / 1e3:.1f} KB per tick, {r['mb_per_minute']:.1f} MB per simulated minute",
-            f"  recorder {r['recording_ms_per_tick']:.3f} ms per tick = {r['recording_share'] * 100:.1f}% of the "
-            f"tick's own {r['tick_ms']:.3f} ms (target < 10%; a tick's period is 50 ms)",
-            f"  rewind {ms('rewind')} (target < 50 ms for the paper network)",
+            f"  recorder on vs off, same seed, side by side (best of 3 each): {r['tick_on_ms']:.3f} vs "
+            f"{r['tick_off_ms']:.3f} ms a tick = {r['share_side_by_side'] * 100:+.1f}% (target < 10%)",
+            f"  recorder's own time {r['recording_ms_per_tick']:.3f} ms per tick = {r['recording_share'] * 100:.1f}%"
+            f" of the tick's other {r['tick_ms']:.3f} ms (keyframes every {r['keyframe_every']} ticks: "
+            f"{r['keyframes']} kept; a tick's period is 50 ms)",
+            f"  rewind median {r['rewind']['median_ms']:.1f} ms, worst {r['rewind']['max_ms']:.1f} ms "
+            f"(target < 50 ms for the paper network; random ticks and those furthest from a keyframe)",
             f"  serve a tick {ms('serve_tick')}; its steps {ms('serve_steps_first')} re-derived, "
             f"{ms('serve_steps_cached')} cached",
             f"  scrubbed frame {ms('scrubbed_frame')}; a network step's frame {ms('scrubbed_step_frame')}",

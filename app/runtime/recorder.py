@@ -44,17 +44,24 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium
 import numpy as np
 
+from app.engine import CompiledNetwork
 from app.model import Network
 from app.sim.controller import NetworkController
 from app.sim.env import VehicleEnv
+from app.sim.episode import EpisodeSettings
+from app.sim.faults import Faults
+from app.sim.planner import GradientField
 from app.sim.terrain import Terrain
 from app.sim.trace import trace_bytes
-from app.sim.world import VmtReading
+from app.sim.world import VehicleSpec, VmtReading, World, WorldState
 
 DEFAULT_RECORD_MINUTES = 10.0
-KEYFRAME_EVERY = 50  # ticks (2.5 s): one world copy per 50 ticks, a replay of at most 49 to go back
+KEYFRAME_EVERY = 10  # ticks (0.5 s): a replay of at most 9 to go back
+# Near a contact a keyframe copies the pymunk world twice (about 10 ms), so there only every 50th tick's is taken.
+NEAR_CONTACT_EVERY = 50
 # Marks that tell what happened and change no state (every other kind forces a keyframe before the next tick).
 _EVENT_MARKS = frozenset({"collision", "vmt", "end", "rewind"})
 # Where each float64 of a tick is kept (TickRecord.nums).
@@ -171,12 +178,14 @@ _RECORD_OVERHEAD = 2 * 112 + 13 * 8 + 72  # the record's slots and its two array
 
 @dataclass(frozen=True, eq=False)
 class Keyframe:
-    """The exact state after ``tick``: copies of the env and the controller, and the next tick's observation.
-    Never run: a replay runs copies of it."""
+    """The exact state after ``tick``: copies of the env (without its world) and the controller, the world's
+    state (a ``WorldState`` away from contact, else a pymunk copy of the world), and the next tick's
+    observation. Never run: a replay runs copies of it (``restore``)."""
 
     tick: int
     config: RunConfig
     env: VehicleEnv
+    world: WorldState | World
     controller: NetworkController
     obs: dict[str, Any]
     nbytes: int
@@ -212,28 +221,68 @@ class Recording:
         return self.first_tick + self.count - 1
 
 
-def _copy_env(env: VehicleEnv) -> VehicleEnv:
-    """A copy of ``env`` that shares what never changes within an episode (terrain, planned field); its world
-    is ``World.copy`` (fast away from obstacles, pymunk's own copy near them)."""
-    assert env.world is not None, "VehicleEnv: reset() first"
-    memo: dict[int, Any] = {id(env.terrain): env.terrain, id(env.settings): env.settings,
-                            id(env.world): env.world.copy(), id(env.vehicle): env.vehicle,
-                            # Replaced, never changed, when the fan changes; nothing samples them.
-                            id(env.observation_space): env.observation_space, id(env.action_space): env.action_space}
-    if env.field is not None:
-        memo[id(env.field)] = env.field
-    return copy.deepcopy(env, memo)
+# Never changed in place (replaced when they change), so a keyframe shares them with the run.
+_SHARED = (int, float, bool, str, bytes, type(None), tuple, frozenset, Network, CompiledNetwork, Terrain,
+           EpisodeSettings, VehicleSpec, VmtReading, GradientField, Faults, gymnasium.spaces.Space)
+
+
+class _FrozenGenerator:
+    """A generator's state in a keyframe (a copy of its bit generator's state: cheaper than a generator)."""
+
+    __slots__ = ("kind", "state")
+
+    def __init__(self, g: np.random.Generator):
+        self.kind, self.state = type(g.bit_generator), g.bit_generator.state
+
+    def thaw(self) -> np.random.Generator:
+        g = np.random.Generator(self.kind(0))
+        g.bit_generator.state = self.state
+        return g
+
+
+def _copy_fields(obj: Any, special: dict[str, Callable[[Any], Any]] | None = None) -> Any:
+    """A copy of ``obj`` by its fields: arrays copied, what is never changed in place shared, generators frozen
+    (into a keyframe) or thawed (out of one), ``special`` fields by their own copier, anything else deep-copied."""
+    new = copy.copy(obj)
+    fields = vars(new)
+    for k, v in fields.items():
+        if special is not None and k in special:
+            fields[k] = special[k](v)
+        elif isinstance(v, _SHARED):
+            continue
+        elif isinstance(v, np.ndarray):
+            fields[k] = v.copy()
+        elif isinstance(v, np.random.Generator):
+            fields[k] = _FrozenGenerator(v)
+        elif isinstance(v, _FrozenGenerator):
+            fields[k] = v.thaw()
+        else:
+            fields[k] = copy.deepcopy(v)
+    return new
+
+
+def _copy_env(env: VehicleEnv, grids: dict | None = None) -> VehicleEnv:
+    """A copy of ``env`` without its world (``env.world`` None: the keyframe keeps the world's state apart).
+    ``grids``: the planner map's last grid copy, shared by keyframes while the map learned nothing new."""
+    def map_copy(m):
+        if m is None:
+            return None
+        def grid_copy(g):
+            if grids is not None and grids.get("map") is m and grids.get("cells") == m.learned_cells:
+                return grids["grid"]  # every cell learned changes the count: the grid is as it was
+            g2 = copy.copy(g)
+            g2.blocked = g.blocked.copy()
+            if grids is not None:
+                grids.update(map=m, cells=m.learned_cells, grid=g2, new=True)
+            return g2
+        return _copy_fields(m, {"grid": grid_copy})
+    return _copy_fields(env, {"world": lambda w: None, "_map": map_copy, "_fx": _copy_fields})
 
 
 def _copy_controller(ctl: NetworkController) -> NetworkController:
-    """A copy of ``ctl`` (its engine's state, held heading, counters) sharing the network and its compilation."""
-    memo: dict[int, Any] = {id(ctl.network): ctl.network, id(ctl.compiled): ctl.compiled,
-                            id(ctl.settings): ctl.settings}
-    hook, ctl.step_hook = ctl.step_hook, None
-    try:
-        return copy.deepcopy(ctl, memo)
-    finally:
-        ctl.step_hook = hook
+    """A copy of ``ctl`` (its engine's arrays, held heading, counters) sharing the network and its compilation."""
+    engine = {"_kernel": lambda k: k}  # the compiled kernel's layout: shared, read-only
+    return _copy_fields(ctl, {"step_hook": lambda h: None, "engine": lambda e: _copy_fields(e, engine)})
 
 
 def _copy_obs(obs: dict[str, Any]) -> dict[str, Any]:
@@ -269,18 +318,21 @@ def _world_size(env: VehicleEnv) -> int:
 class Recorder:
     """Records every tick of the running episode (written by the runtime's thread; read from any thread)."""
 
-    def __init__(self, horizon_ticks: int, keyframe_every: int = KEYFRAME_EVERY):
+    def __init__(self, horizon_ticks: int, keyframe_every: int = KEYFRAME_EVERY,
+                 near_contact_every: int = NEAR_CONTACT_EVERY):
         if horizon_ticks < 1:
             raise ValueError(f"Recorder.horizon_ticks: expected at least 1, got {horizon_ticks}")
         # At least two keyframes within the horizon: the oldest ticks go a keyframe's interval at a time.
         self.horizon_ticks, self.keyframe_every = int(horizon_ticks), max(1, min(int(keyframe_every),
                                                                                  int(horizon_ticks) // 2))
+        self.near_contact_every = max(self.keyframe_every, min(int(near_contact_every), int(horizon_ticks) // 2))
         self._lock = threading.Lock()  # short: appends and reads of the ring, the keyframes and the marks
         # One replay at a time (a rewind, a re-derivation of steps): copying a keyframe queries its pymunk space,
         # and pymunk objects are not thread-safe.
         self._derive_lock = threading.RLock()
         self._rec: Recording | None = None
         self._force_keyframe = False
+        self._grids: dict[str, Any] = {}  # the planner map's grid as the last keyframe copied it (see _copy_env)
         self._steps_cache: tuple[int, int, list, list] | None = None  # (recording id, tick, steps, decisions)
         self._decisions: dict[int, tuple[TickRecord, RecordedDecision]] = {}  # by tick, with the record it is of
 
@@ -294,7 +346,7 @@ class Recorder:
                         first_tick=env.tick, world_bytes=_world_size(env))
         with self._lock:
             self._rec, self._steps_cache, self._force_keyframe = rec, None, False
-            self._decisions = {}
+            self._decisions, self._grids = {}, {}
         self._keyframe(rec, config, env, controller, obs)
         r = self._record(config, env, controller, None, 0, bool(obs["vmt_new"]))
         self._append(rec, r)
@@ -311,6 +363,8 @@ class Recorder:
         # On a fixed schedule (every tick divisible by keyframe_every), so that a run gone back to takes its
         # keyframes, and so its copies, at the same ticks as the run it repeats.
         due = env.tick % self.keyframe_every == 0 and (last is None or last.tick != env.tick)
+        if due and env.tick % self.near_contact_every and env.world is not None and env.world.near_contact():
+            due = False  # near a contact only the coarser schedule's ticks: their copies are dear
         if last is None or due or self._force_keyframe or last.config.key != config.key:
             self._keyframe(rec, config, env, controller, obs)
 
@@ -403,21 +457,26 @@ class Recorder:
 
     def _keyframe(self, rec: Recording, config: RunConfig, env: VehicleEnv, ctl: NetworkController,
                   obs: dict[str, Any]) -> None:
-        """Keep a copy of the state now. Near a contact the run then goes on in a copy of the keyframe's world:
-        there pymunk's copy does not keep every bit of its solver's state (a copy and the world it came from
-        part ways by about 1e-5 m), while copies of one copy step alike, so a replay runs what the run ran."""
-        ctl_copy = _copy_controller(ctl)
-        e = ctl_copy.engine
-        size = rec.world_bytes + sum(a.nbytes for a in vars(e).values() if isinstance(a, np.ndarray)) + 2048
+        """Keep a copy of the state now. Away from contact the world is kept as its state (a few numbers) and
+        rebuilt on a replay, which steps exactly as the world does. Near a contact the run goes on in a copy of
+        the keyframe's world: there pymunk's copy does not keep every bit of its solver's state (a copy and the
+        world it came from part ways by about 1e-5 m), while copies of one copy step alike, so a replay runs
+        what the run ran."""
         assert env.world is not None, "VehicleEnv: reset() first"
+        grids: dict[str, Any] = dict(self._grids)
+        ctl_copy, env_copy = _copy_controller(ctl), _copy_env(env, grids)
         near = env.world.near_contact()
-        kf = Keyframe(env.tick, config, _copy_env(env), ctl_copy, _copy_obs(obs), size)
-        if near:
-            assert kf.env.world is not None  # _copy_env copied the world
-            env.world = kf.env.world.copy()
+        world: WorldState | World = env.world.copy() if near else env.world.state()
+        e = ctl_copy.engine
+        size = sum(a.nbytes for a in vars(e).values() if isinstance(a, np.ndarray)) + 2048 \
+            + (rec.world_bytes if near else 256) + (grids["grid"].blocked.nbytes if grids.pop("new", False) else 0)
+        kf = Keyframe(env.tick, config, env_copy, world, ctl_copy, _copy_obs(obs), size)
+        if isinstance(world, World):
+            env.world = world.copy()
         with self._lock:
             if rec is not self._rec:
                 return
+            self._grids = grids
             if rec.keyframes and rec.keyframes[-1].tick == kf.tick:
                 rec.keyframes.pop()  # never ran a tick: the newer state at the same tick replaces it
             rec.keyframes.append(kf)
@@ -526,6 +585,7 @@ class Recorder:
         kf = self.keyframe_for(tick)
         with self._derive_lock:
             env, ctl, obs = _copy_env(kf.env), _copy_controller(kf.controller), _copy_obs(kf.obs)
+            env.world = kf.world.copy() if isinstance(kf.world, World) else kf.world.world()
         for t in range(kf.tick + 1, tick + 1):
             obs = self._replay_tick(env, ctl, obs, self.get(t))
         return env, ctl, obs, kf.config

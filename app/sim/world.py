@@ -36,6 +36,30 @@ class VehicleSpec:
 
 
 @dataclass(frozen=True)
+class WorldState:
+    """A world away from contact, as a few numbers: its terrain and settings (shared), and per body (the
+    vehicle's, the control body's) position, angle, velocity, angular velocity, force and torque, the collision
+    count and the speed command. ``world()`` rebuilds it (about 0.6 ms)."""
+
+    terrain: Terrain
+    spec: VehicleSpec
+    dt: float
+    substeps: int
+    bodies: tuple[tuple, ...]
+    collisions: int
+    speed_cmd: float
+
+    def world(self) -> "World":
+        """A new world on the terrain, built in the same order as every world, in this state: it steps exactly
+        as the world this state was taken of (away from contact there are no cached contacts to keep)."""
+        new = World(self.terrain, self.spec, dt=self.dt, substeps=self.substeps)
+        for (p, a, v, w, f, t), dst in zip(self.bodies, (new.body, new.control), strict=True):
+            dst.position, dst.angle, dst.velocity, dst.angular_velocity, dst.force, dst.torque = p, a, v, w, f, t
+        new.collisions, new.speed_cmd = self.collisions, self.speed_cmd
+        return new
+
+
+@dataclass(frozen=True)
 class VmtReading:
     """One Vehicle Model Trajectory: per heading, the safe distance and whether it ends at an obstacle."""
 
@@ -137,13 +161,13 @@ class World:
         state, so it may part ways with this world by about 1e-5 m; copies of one copy step alike."""
         if self.near_contact():
             return copy.deepcopy(self, {id(self.terrain): self.terrain, id(self.spec): self.spec})
-        new = World(self.terrain, self.spec, dt=self.dt, substeps=self.substeps)
-        for src, dst in ((self.body, new.body), (self.control, new.control)):
-            dst.position, dst.angle = src.position, src.angle
-            dst.velocity, dst.angular_velocity = src.velocity, src.angular_velocity
-            dst.force, dst.torque = src.force, src.torque
-        new.collisions, new.speed_cmd = self.collisions, self.speed_cmd
-        return new
+        return self.state().world()
+
+    def state(self) -> WorldState:
+        """The state of this world away from contact (no cached contacts are kept: see ``copy``)."""
+        return WorldState(self.terrain, self.spec, self.dt, self.substeps,
+                          tuple((b.position, b.angle, b.velocity, b.angular_velocity, b.force, b.torque)
+                                for b in (self.body, self.control)), self.collisions, self.speed_cmd)
 
     # --- driving --------------------------------------------------------------------------------
 
