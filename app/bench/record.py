@@ -12,7 +12,8 @@ tests do) plays a seeded episode of the default scenario, recording:
 
 Reported: bytes per recorded tick and per simulated minute; the recorder's share
 of a tick measured side by side (the same seeded episode played with the
-recorder on and off, alternately, best of three each) and its own time per tick
+recorder on and off in one process, 50 ticks of each in turn, three times) and
+its own time per tick
 (its keyframes included) against the rest of the tick; going back to a
 tick (``Runtime.rewind``: a keyframe restored and up to 9 ticks replayed; random ticks and those furthest
 from a keyframe), serving
@@ -65,20 +66,31 @@ def _off(*args: Any, **kwargs: Any) -> None:
     return None
 
 
-def side_by_side(network: Network, ticks: int, seed: int, rounds: int = 3) -> dict[str, float]:
-    """The same episode played with the recorder on and off (its two hooks replaced by nothing), alternately,
-    ``rounds`` times each: the best wall time per tick of each, and the recorder's share of a tick."""
-    best = {"on": float("inf"), "off": float("inf")}
+def side_by_side(network: Network, ticks: int, seed: int, rounds: int = 3, chunk: int = 50) -> dict[str, float]:
+    """The same episode played with the recorder on and off (its two hooks replaced by nothing) in one process,
+    interleaved ``chunk`` ticks at a time so that both see the same load (the same ticks: the same seed);
+    ``rounds`` episodes each. The median wall time per tick of each, and the recorder's share of a tick: the
+    median over all chunks of on / off - 1."""
+    per: dict[str, list[float]] = {"on": [], "off": []}
+    ratios = []
     for _ in range(rounds):
-        for mode in ("off", "on"):
-            rt = Runtime(network, seed=seed, playing=False)
-            if mode == "off":
-                rt.recorder.before_tick = rt.recorder.after_tick = _off  # type: ignore[method-assign]  # on purpose
-            t0 = time.perf_counter()
-            rt.single_step(ticks)
-            best[mode] = min(best[mode], (time.perf_counter() - t0) / max(1, rt.snapshot().tick))
-    return {"tick_on_ms": best["on"] * 1e3, "tick_off_ms": best["off"] * 1e3,
-            "share_side_by_side": best["on"] / best["off"] - 1.0}
+        runs = {mode: Runtime(network, seed=seed, playing=False) for mode in ("off", "on")}
+        runs["off"].recorder.before_tick = runs["off"].recorder.after_tick = _off  # type: ignore[method-assign]
+        spent = {"on": 0.0, "off": 0.0}
+        for _ in range(0, ticks, chunk):
+            if runs["on"].snapshot().metrics.get("end", "running") != "running":
+                break  # the episode is over (the goal): no more ticks to compare
+            took = {}
+            for mode, rt in runs.items():
+                t0 = time.perf_counter()
+                rt.single_step(chunk)
+                took[mode] = time.perf_counter() - t0
+                spent[mode] += took[mode]
+            ratios.append(took["on"] / took["off"])
+        for mode, rt in runs.items():
+            per[mode].append(spent[mode] / max(1, rt.snapshot().tick))
+    return {"tick_on_ms": statistics.median(per["on"]) * 1e3, "tick_off_ms": statistics.median(per["off"]) * 1e3,
+            "share_side_by_side": statistics.median(ratios) - 1.0}
 
 
 def measure(name: str, network: Network, ticks: int = TICKS, seed: int = 0, trials: int = 10) -> dict[str, Any]:
@@ -140,7 +152,7 @@ def measure(name: str, network: Network, ticks: int = TICKS, seed: int = 0, tria
             server.stop()
     assert rec.recording is not None  # recorded since the runtime began
     return {"network": name, "units": len(network.units), "ticks": ticks, **pair,
-            "keyframe_every": rec.keyframe_every,
+            "keyframe_every": rec.interval(len(network.units)),
             "bytes_per_tick": per_tick_bytes, "mb_per_minute": per_tick_bytes * 60 / info["dt"] / 1e6,
             "tick_ms": tick_s * 1e3, "recording_ms_per_tick": recording_s / ticks * 1e3,
             "recording_share": recording_s / ticks / tick_s, "keyframes": len(rec.recording.keyframes),
@@ -166,7 +178,7 @@ def format(result: dict[str, Any]) -> str:
         lines += [
             f"{r['network']} ({r['units']} units, {r['ticks']} ticks):",
             f"  {r['bytes_per_tick'] / 1e3:.1f} KB per tick, {r['mb_per_minute']:.1f} MB per simulated minute",
-            f"  recorder on vs off, same seed, side by side (best of 3 each): {r['tick_on_ms']:.3f} vs "
+            f"  recorder on vs off, same seed, interleaved (median of 3): {r['tick_on_ms']:.3f} vs "
             f"{r['tick_off_ms']:.3f} ms a tick = {r['share_side_by_side'] * 100:+.1f}% (target < 10%)",
             f"  recorder's own time {r['recording_ms_per_tick']:.3f} ms per tick = {r['recording_share'] * 100:.1f}%"
             f" of the tick's other {r['tick_ms']:.3f} ms (keyframes every {r['keyframe_every']} ticks: "

@@ -62,6 +62,10 @@ DEFAULT_RECORD_MINUTES = 10.0
 KEYFRAME_EVERY = 10  # ticks (0.5 s): a replay of at most 9 to go back
 # Near a contact a keyframe copies the pymunk world twice (about 10 ms), so there only every 50th tick's is taken.
 NEAR_CONTACT_EVERY = 50
+# A keyframe holds about a dozen arrays of the network's size: larger networks take them less often (another
+# KEYFRAME_EVERY ticks apart per this many units, up to NEAR_CONTACT_EVERY), so they stay a small part of the
+# recording.
+KEYFRAME_UNITS = 1000
 # Marks that tell what happened and change no state (every other kind forces a keyframe before the next tick).
 _EVENT_MARKS = frozenset({"collision", "vmt", "end", "rewind"})
 # Where each float64 of a tick is kept (TickRecord.nums).
@@ -261,20 +265,45 @@ def _copy_fields(obj: Any, special: dict[str, Callable[[Any], Any]] | None = Non
     return new
 
 
+class _PackedGrid:
+    """The planner map's grid in a keyframe: its blocked cells as bits (an eighth of the bytes)."""
+
+    __slots__ = ("grid", "bits", "shape")
+
+    def __init__(self, grid: Any):
+        self.grid, self.bits, self.shape = copy.copy(grid), np.packbits(grid.blocked), grid.blocked.shape
+        self.grid.blocked = None  # the bits hold it
+
+    @property
+    def nbytes(self) -> int:
+        return self.bits.nbytes
+
+    def thaw(self) -> Any:
+        g = copy.copy(self.grid)
+        g.blocked = np.unpackbits(self.bits, count=int(np.prod(self.shape))).reshape(self.shape).astype(bool)
+        return g
+
+
 def _copy_env(env: VehicleEnv, grids: dict | None = None) -> VehicleEnv:
     """A copy of ``env`` without its world (``env.world`` None: the keyframe keeps the world's state apart).
-    ``grids``: the planner map's last grid copy, shared by keyframes while the map learned nothing new."""
+    Into a keyframe (``grids`` given) the planner map's grid is packed into bits, and shared with the last
+    keyframe's while the map learned nothing new; out of one it is unpacked."""
     def map_copy(m):
         if m is None:
             return None
+
         def grid_copy(g):
-            if grids is not None and grids.get("map") is m and grids.get("cells") == m.learned_cells:
+            if isinstance(g, _PackedGrid):
+                return g.thaw()
+            if grids is None:
+                g2 = copy.copy(g)
+                g2.blocked = g.blocked.copy()
+                return g2
+            if grids.get("map") is m and grids.get("cells") == m.learned_cells:
                 return grids["grid"]  # every cell learned changes the count: the grid is as it was
-            g2 = copy.copy(g)
-            g2.blocked = g.blocked.copy()
-            if grids is not None:
-                grids.update(map=m, cells=m.learned_cells, grid=g2, new=True)
-            return g2
+            packed = _PackedGrid(g)
+            grids.update(map=m, cells=m.learned_cells, grid=packed, new=True)
+            return packed
         return _copy_fields(m, {"grid": grid_copy})
     return _copy_fields(env, {"world": lambda w: None, "_map": map_copy, "_fx": _copy_fields})
 
@@ -336,6 +365,13 @@ class Recorder:
         self._steps_cache: tuple[int, int, list, list] | None = None  # (recording id, tick, steps, decisions)
         self._decisions: dict[int, tuple[TickRecord, RecordedDecision]] = {}  # by tick, with the record it is of
 
+    def interval(self, n_units: int) -> int:
+        """Ticks between scheduled keyframes for a network of ``n_units``: ``keyframe_every`` up to
+        ``KEYFRAME_UNITS`` units, ``keyframe_every`` more per ``KEYFRAME_UNITS`` more, at most
+        ``near_contact_every`` (paper: 10; 5,000 units: 50)."""
+        k = self.keyframe_every
+        return min(self.near_contact_every, k * max(1, -(-int(n_units) // KEYFRAME_UNITS)))
+
     # --- writing (the runtime's thread) -------------------------------------------------------
 
     def start(self, config: RunConfig, env: VehicleEnv, controller: NetworkController, obs: dict[str, Any],
@@ -360,13 +396,17 @@ class Recorder:
         if rec is None:
             return
         last = rec.keyframes[-1] if rec.keyframes else None
-        # On a fixed schedule (every tick divisible by keyframe_every), so that a run gone back to takes its
-        # keyframes, and so its copies, at the same ticks as the run it repeats.
-        due = env.tick % self.keyframe_every == 0 and (last is None or last.tick != env.tick)
-        if due and env.tick % self.near_contact_every and env.world is not None and env.world.near_contact():
-            due = False  # near a contact only the coarser schedule's ticks: their copies are dear
-        if last is None or due or self._force_keyframe or last.config.key != config.key:
-            self._keyframe(rec, config, env, controller, obs)
+        # On a fixed schedule (every tick divisible by the interval, which depends only on the network), so that a
+        # run gone back to takes its keyframes, and so its copies, at the same ticks as the run it repeats.
+        due = env.tick % self.interval(config.compiled.n_units) == 0 and (last is None or last.tick != env.tick)
+        if not (last is None or due or self._force_keyframe or last.config.key != config.key):
+            return
+        assert env.world is not None, "VehicleEnv: reset() first"
+        near = env.world.near_contact()
+        if near and due and env.tick % self.near_contact_every and not self._force_keyframe \
+                and last is not None and last.config.key == config.key:
+            return  # near a contact only the coarser schedule's ticks: their copies are dear
+        self._keyframe(rec, config, env, controller, obs, near)
 
     def after_tick(self, config: RunConfig, env: VehicleEnv, controller: NetworkController, action: np.ndarray,
                    obs: dict[str, Any], steps: int, collisions_before: int) -> None:
@@ -456,7 +496,7 @@ class Recorder:
             rec.count += 1
 
     def _keyframe(self, rec: Recording, config: RunConfig, env: VehicleEnv, ctl: NetworkController,
-                  obs: dict[str, Any]) -> None:
+                  obs: dict[str, Any], near: bool | None = None) -> None:
         """Keep a copy of the state now. Away from contact the world is kept as its state (a few numbers) and
         rebuilt on a replay, which steps exactly as the world does. Near a contact the run goes on in a copy of
         the keyframe's world: there pymunk's copy does not keep every bit of its solver's state (a copy and the
@@ -465,11 +505,11 @@ class Recorder:
         assert env.world is not None, "VehicleEnv: reset() first"
         grids: dict[str, Any] = dict(self._grids)
         ctl_copy, env_copy = _copy_controller(ctl), _copy_env(env, grids)
-        near = env.world.near_contact()
+        near = env.world.near_contact() if near is None else near
         world: WorldState | World = env.world.copy() if near else env.world.state()
         e = ctl_copy.engine
         size = sum(a.nbytes for a in vars(e).values() if isinstance(a, np.ndarray)) + 2048 \
-            + (rec.world_bytes if near else 256) + (grids["grid"].blocked.nbytes if grids.pop("new", False) else 0)
+            + (rec.world_bytes if near else 256) + (grids["grid"].nbytes if grids.pop("new", False) else 0)
         kf = Keyframe(env.tick, config, env_copy, world, ctl_copy, _copy_obs(obs), size)
         if isinstance(world, World):
             env.world = world.copy()
