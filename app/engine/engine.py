@@ -424,6 +424,8 @@ class Engine:
 
     def tags(self) -> dict[str, list[str]]:
         """The units emitting tags now, each with its sorted tag names."""
+        if not self._emitters().size:  # settled: the usual case between ticks
+            return {}
         ids = self.compiled.unit_ids
         return {ids[i]: sorted(self.tags_of(i)) for i in self.emitting.tolist()}
 

@@ -14,21 +14,27 @@ Per tick (``TickRecord``) it keeps, compactly:
   the env: it is immutable), and the run configuration: the revision of the
   network, the arbitration, and the network itself (one object per revision).
 
-Exact state lives in **keyframes**: a copy of the env (the pymunk space with
-its bodies, joints and cached contacts, which pymunk's copy keeps; the
-generator of VMT noise and dropout; the env's counters) and of the network
-controller (the engine's float64 state and tags in flight, the held heading),
-and the observation the next tick acts on. One is taken before the first tick
-of a recording, every ``keyframe_every`` ticks, and before any tick whose run
-configuration differs from the last keyframe's (an edit, an undo, a new
-arbitration, a mark that changed state), so the ticks between two keyframes
-ran with one network. Near a contact the run goes on in a copy of the
-keyframe's world (there pymunk's copy does not keep all of its solver's state,
-but copies of one copy step alike; away from obstacles the world is rebuilt
-and steps exactly as the original), and the schedule is fixed by tick number,
-so a run gone back to copies its world at the same ticks as the run it repeats.
-The state after tick N is the latest keyframe at or before N, replayed to N
-(``replay``); each replayed tick's pose is checked against the recording.
+Exact state lives in **keyframes**: the env (without its world) and the network
+controller copied field by field (arrays copied: the engine's float64 state,
+tags in flight, what each unit's last update used and its tick, the clamps;
+what is never changed in place shared; generators kept as their states; the
+planner's grid packed into bits, shared while nothing new was learned), the
+world's state and the observation the next tick acts on. Away from obstacles
+the world is kept as a ``WorldState`` (a few numbers) and rebuilt on a replay,
+which steps exactly as the original. Near a contact pymunk's own copy is kept
+and the run goes on in a copy of it (there pymunk's copy does not keep all of
+its solver's state, but copies of one copy step alike); those copies are dear,
+so near a contact only every ``near_contact_every``-th tick's keyframe is
+taken. One is taken before the first tick of a recording, every
+``interval(units)`` ticks (``keyframe_every``, more for large networks), and
+before any tick whose run configuration differs from the last keyframe's (an
+edit, an undo, a new arbitration) or after a mark that changed state (a clamp,
+a release, faults), so the ticks between two keyframes ran with one network.
+The schedule is fixed by tick number, so a run gone back to copies its world
+at the same ticks as the run it repeats. The state after tick N is the latest
+keyframe at or before N, replayed to N (``replay``); each replayed tick's pose
+is checked against the recording. A past tick is explained from that state
+(``decision``), so exactly as it was live.
 
 The network steps inside a tick are re-derived the same way: replay to the
 tick before, then run the tick's ``act`` one step at a time (the controller's
