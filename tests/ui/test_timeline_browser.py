@@ -112,6 +112,12 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
                                                                   round(recorded["output"], 3)), 10)
             assert _inspector_values(page, "speed") == (round(recorded["activation"], 3),
                                                          round(recorded["output"], 3))
+            # The decision view draws the recorded tick's votes: its winner and margin as GET /api/explain?tick=N.
+            why = _get(api, f"/api/explain?tick={tick}")
+            margin = f"margin {why['margin']:.3f}"
+            _until(lambda: any(margin in t for t in page.get_by_text("runner-up").all_inner_texts()), 10)
+            text = page.get_by_text("runner-up").first.inner_text()
+            assert margin in text and f"{why['runner_up']['heading_deg']:+g} deg" in text, text
             page.screenshot(path=str(ARTIFACTS / "timeline-scrubbed.png"))
 
             # Into the network steps of the tick after a VMT: tags in flight on SAFE TRAJECTORY.
