@@ -77,6 +77,11 @@ class Lab:
         rt._controller.engine.clamp(c.index[uid], value)  # EngineError (a ValueError): nothing changed
         self.clamps[uid] = float(value)
 
+    def clamps_of(self, ctl) -> None:
+        """Take the clamps from ``ctl``'s engine (a rewind: the state, clamps included, as it was then)."""
+        ids = ctl.compiled.unit_ids
+        self.clamps = {ids[i]: v for i, v in ctl.engine.clamps.items()}
+
     def release(self, rt: Runtime, uid: str) -> None:
         c = rt._controller.compiled
         if uid not in self.clamps:

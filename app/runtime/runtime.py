@@ -570,6 +570,7 @@ class Runtime:
             last = rec.last_tick
             self._env, self._controller, self._obs = env, ctl, obs
             self._steps_before = config.steps_before
+            self._lab.clamps_of(ctl)  # the clamps as they were at that tick (the engine holds them)
             if (config.revision, config.arbitration) != (self._revision, self._settings.arbitration):
                 self._steps_before += ctl.engine.steps
                 self._recompile(self._network, self._settings.arbitration)  # the units' state carried over

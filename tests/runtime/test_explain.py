@@ -143,3 +143,18 @@ def test_a_clamp_survives_a_recompile_and_a_reset_and_leaves_the_file_alone():
         rt.clamp("speed", 2.0)
     with pytest.raises(LookupError, match="not clamped"):
         rt.release("speed")
+
+
+def test_going_back_before_a_clamp_restores_the_clamps_as_they_were():
+    rt = Runtime(load_network(PAPER), seed=0, playing=False)
+    rt.single_step(20)
+    before = [rt.recorder.get(t).outputs.copy() for t in range(16, 21)]
+    rt.clamp("obstacle.5", 1.0)
+    rt.single_step(10)
+    assert "clamp" in {m["kind"] for m in rt.recording()["marks"]}
+    rt.rewind(25)  # after the clamp: held
+    assert rt.snapshot().clamps == {"obstacle.5": 1.0} and rt.explain(25) == rt.explain()
+    rt.rewind(15)  # before it: not held, and the run on from there repeats the ticks before the clamp
+    assert rt.snapshot().clamps == {} and rt.explain(15) == rt.explain()
+    rt.single_step(5)
+    assert all(np.array_equal(rt.recorder.get(t).outputs, o) for t, o in zip(range(16, 21), before, strict=True))
