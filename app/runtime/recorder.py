@@ -14,21 +14,27 @@ Per tick (``TickRecord``) it keeps, compactly:
   the env: it is immutable), and the run configuration: the revision of the
   network, the arbitration, and the network itself (one object per revision).
 
-Exact state lives in **keyframes**: a copy of the env (the pymunk space with
-its bodies, joints and cached contacts, which pymunk's copy keeps; the
-generator of VMT noise and dropout; the env's counters) and of the network
-controller (the engine's float64 state and tags in flight, the held heading),
-and the observation the next tick acts on. One is taken before the first tick
-of a recording, every ``keyframe_every`` ticks, and before any tick whose run
-configuration differs from the last keyframe's (an edit, an undo, a new
-arbitration, a mark that changed state), so the ticks between two keyframes
-ran with one network. Near a contact the run goes on in a copy of the
-keyframe's world (there pymunk's copy does not keep all of its solver's state,
-but copies of one copy step alike; away from obstacles the world is rebuilt
-and steps exactly as the original), and the schedule is fixed by tick number,
-so a run gone back to copies its world at the same ticks as the run it repeats.
-The state after tick N is the latest keyframe at or before N, replayed to N
-(``replay``); each replayed tick's pose is checked against the recording.
+Exact state lives in **keyframes**: the env (without its world) and the network
+controller copied field by field (arrays copied: the engine's float64 state,
+tags in flight, what each unit's last update used and its tick, the clamps;
+what is never changed in place shared; generators kept as their states; the
+planner's grid packed into bits, shared while nothing new was learned), the
+world's state and the observation the next tick acts on. Away from obstacles
+the world is kept as a ``WorldState`` (a few numbers) and rebuilt on a replay,
+which steps exactly as the original. Near a contact pymunk's own copy is kept
+and the run goes on in a copy of it (there pymunk's copy does not keep all of
+its solver's state, but copies of one copy step alike); those copies are dear,
+so near a contact only every ``near_contact_every``-th tick's keyframe is
+taken. One is taken before the first tick of a recording, every
+``interval(units)`` ticks (``keyframe_every``, more for large networks), and
+before any tick whose run configuration differs from the last keyframe's (an
+edit, an undo, a new arbitration) or after a mark that changed state (a clamp,
+a release, faults), so the ticks between two keyframes ran with one network.
+The schedule is fixed by tick number, so a run gone back to copies its world
+at the same ticks as the run it repeats. The state after tick N is the latest
+keyframe at or before N, replayed to N (``replay``); each replayed tick's pose
+is checked against the recording. A past tick is explained from that state
+(``decision``), so exactly as it was live.
 
 The network steps inside a tick are re-derived the same way: replay to the
 tick before, then run the tick's ``act`` one step at a time (the controller's
@@ -44,17 +50,28 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import gymnasium
 import numpy as np
 
+from app.engine import CompiledNetwork
 from app.model import Network
 from app.sim.controller import NetworkController
 from app.sim.env import VehicleEnv
+from app.sim.episode import EpisodeSettings
+from app.sim.faults import Faults
+from app.sim.planner import GradientField
 from app.sim.terrain import Terrain
 from app.sim.trace import trace_bytes
-from app.sim.world import VmtReading
+from app.sim.world import VehicleSpec, VmtReading, World, WorldState
 
 DEFAULT_RECORD_MINUTES = 10.0
-KEYFRAME_EVERY = 50  # ticks (2.5 s): one world copy per 50 ticks, a replay of at most 49 to go back
+KEYFRAME_EVERY = 10  # ticks (0.5 s): a replay of at most 9 to go back
+# Near a contact a keyframe copies the pymunk world twice (about 10 ms), so there only every 50th tick's is taken.
+NEAR_CONTACT_EVERY = 50
+# A keyframe holds about a dozen arrays of the network's size: larger networks take them less often (another
+# KEYFRAME_EVERY ticks apart per this many units, up to NEAR_CONTACT_EVERY), so they stay a small part of the
+# recording.
+KEYFRAME_UNITS = 1000
 # Marks that tell what happened and change no state (every other kind forces a keyframe before the next tick).
 _EVENT_MARKS = frozenset({"collision", "vmt", "end", "rewind"})
 # Where each float64 of a tick is kept (TickRecord.nums).
@@ -81,10 +98,44 @@ class RunConfig:
     gated: np.ndarray
     problems: tuple[str, ...]
     field_arrows: np.ndarray | None
+    steps_before: int = 0  # network steps of the episode run by engines before this one (the snapshot's step)
 
     @property
     def key(self) -> tuple:
         return (self.revision, self.arbitration, id(self.compiled))
+
+
+@dataclass(frozen=True, eq=False)
+class RecordedDecision:
+    """What ``explain`` reads (``explain.DecisionState``) of the exact state after a recorded tick, or after a
+    network step inside it: re-derived from a keyframe, so equal to what the live snapshot held then."""
+
+    tick: int
+    step: int
+    arbitration: str
+    network: Network
+    unit_ids: tuple[str, ...]
+    activations: np.ndarray
+    outputs: np.ndarray
+    updated_at: np.ndarray
+    updated_tick: np.ndarray
+    last_contributions: np.ndarray
+    clamps: dict[str, float]
+
+
+def _decision_of(tick: int, config: RunConfig, ctl: NetworkController,
+                 updated_tick: np.ndarray | None = None) -> RecordedDecision:
+    e, ids = ctl.engine, config.unit_ids
+    d = RecordedDecision(tick, config.steps_before + e.steps, config.arbitration, config.network, ids,
+                         e.activations, e.outputs, e.updated_at,
+                         ctl.updated_tick.copy() if updated_tick is None else updated_tick,
+                         e.last_contributions(), {ids[i]: v for i, v in e.clamps.items()})
+    for a in (d.activations, d.outputs, d.updated_at, d.updated_tick, d.last_contributions):
+        a.setflags(write=False)
+    return d
+
+
+_DECISIONS_KEPT = 16  # recorded ticks whose re-derived decision state is kept (scrubbing back and forth)
 
 
 class TickRecord:
@@ -137,12 +188,14 @@ _RECORD_OVERHEAD = 2 * 112 + 13 * 8 + 72  # the record's slots and its two array
 
 @dataclass(frozen=True, eq=False)
 class Keyframe:
-    """The exact state after ``tick``: copies of the env and the controller, and the next tick's observation.
-    Never run: a replay runs copies of it."""
+    """The exact state after ``tick``: copies of the env (without its world) and the controller, the world's
+    state (a ``WorldState`` away from contact, else a pymunk copy of the world), and the next tick's
+    observation. Never run: a replay runs copies of it (``restore``)."""
 
     tick: int
     config: RunConfig
     env: VehicleEnv
+    world: WorldState | World
     controller: NetworkController
     obs: dict[str, Any]
     nbytes: int
@@ -178,28 +231,93 @@ class Recording:
         return self.first_tick + self.count - 1
 
 
-def _copy_env(env: VehicleEnv) -> VehicleEnv:
-    """A copy of ``env`` that shares what never changes within an episode (terrain, planned field); its world
-    is ``World.copy`` (fast away from obstacles, pymunk's own copy near them)."""
-    assert env.world is not None, "VehicleEnv: reset() first"
-    memo: dict[int, Any] = {id(env.terrain): env.terrain, id(env.settings): env.settings,
-                            id(env.world): env.world.copy(), id(env.vehicle): env.vehicle,
-                            # Replaced, never changed, when the fan changes; nothing samples them.
-                            id(env.observation_space): env.observation_space, id(env.action_space): env.action_space}
-    if env.field is not None:
-        memo[id(env.field)] = env.field
-    return copy.deepcopy(env, memo)
+# Never changed in place (replaced when they change), so a keyframe shares them with the run.
+_SHARED = (int, float, bool, str, bytes, type(None), tuple, frozenset, Network, CompiledNetwork, Terrain,
+           EpisodeSettings, VehicleSpec, VmtReading, GradientField, Faults, gymnasium.spaces.Space)
+
+
+class _FrozenGenerator:
+    """A generator's state in a keyframe (a copy of its bit generator's state: cheaper than a generator)."""
+
+    __slots__ = ("kind", "state")
+
+    def __init__(self, g: np.random.Generator):
+        self.kind, self.state = type(g.bit_generator), g.bit_generator.state
+
+    def thaw(self) -> np.random.Generator:
+        g = np.random.Generator(self.kind(0))
+        g.bit_generator.state = self.state
+        return g
+
+
+def _copy_fields(obj: Any, special: dict[str, Callable[[Any], Any]] | None = None) -> Any:
+    """A copy of ``obj`` by its fields: arrays copied, what is never changed in place shared, generators frozen
+    (into a keyframe) or thawed (out of one), ``special`` fields by their own copier, anything else deep-copied."""
+    new = copy.copy(obj)
+    fields = vars(new)
+    for k, v in fields.items():
+        if special is not None and k in special:
+            fields[k] = special[k](v)
+        elif isinstance(v, _SHARED):
+            continue
+        elif isinstance(v, np.ndarray):
+            fields[k] = v.copy()
+        elif isinstance(v, np.random.Generator):
+            fields[k] = _FrozenGenerator(v)
+        elif isinstance(v, _FrozenGenerator):
+            fields[k] = v.thaw()
+        else:
+            fields[k] = copy.deepcopy(v)
+    return new
+
+
+class _PackedGrid:
+    """The planner map's grid in a keyframe: its blocked cells as bits (an eighth of the bytes)."""
+
+    __slots__ = ("grid", "bits", "shape")
+
+    def __init__(self, grid: Any):
+        self.grid, self.bits, self.shape = copy.copy(grid), np.packbits(grid.blocked), grid.blocked.shape
+        self.grid.blocked = None  # the bits hold it
+
+    @property
+    def nbytes(self) -> int:
+        return self.bits.nbytes
+
+    def thaw(self) -> Any:
+        g = copy.copy(self.grid)
+        g.blocked = np.unpackbits(self.bits, count=int(np.prod(self.shape))).reshape(self.shape).astype(bool)
+        return g
+
+
+def _copy_env(env: VehicleEnv, grids: dict | None = None) -> VehicleEnv:
+    """A copy of ``env`` without its world (``env.world`` None: the keyframe keeps the world's state apart).
+    Into a keyframe (``grids`` given) the planner map's grid is packed into bits, and shared with the last
+    keyframe's while the map learned nothing new; out of one it is unpacked."""
+    def map_copy(m):
+        if m is None:
+            return None
+
+        def grid_copy(g):
+            if isinstance(g, _PackedGrid):
+                return g.thaw()
+            if grids is None:
+                g2 = copy.copy(g)
+                g2.blocked = g.blocked.copy()
+                return g2
+            if grids.get("map") is m and grids.get("cells") == m.learned_cells:
+                return grids["grid"]  # every cell learned changes the count: the grid is as it was
+            packed = _PackedGrid(g)
+            grids.update(map=m, cells=m.learned_cells, grid=packed, new=True)
+            return packed
+        return _copy_fields(m, {"grid": grid_copy})
+    return _copy_fields(env, {"world": lambda w: None, "_map": map_copy, "_fx": _copy_fields})
 
 
 def _copy_controller(ctl: NetworkController) -> NetworkController:
-    """A copy of ``ctl`` (its engine's state, held heading, counters) sharing the network and its compilation."""
-    memo: dict[int, Any] = {id(ctl.network): ctl.network, id(ctl.compiled): ctl.compiled,
-                            id(ctl.settings): ctl.settings}
-    hook, ctl.step_hook = ctl.step_hook, None
-    try:
-        return copy.deepcopy(ctl, memo)
-    finally:
-        ctl.step_hook = hook
+    """A copy of ``ctl`` (its engine's arrays, held heading, counters) sharing the network and its compilation."""
+    engine = {"_kernel": lambda k: k}  # the compiled kernel's layout: shared, read-only
+    return _copy_fields(ctl, {"step_hook": lambda h: None, "engine": lambda e: _copy_fields(e, engine)})
 
 
 def _copy_obs(obs: dict[str, Any]) -> dict[str, Any]:
@@ -235,19 +353,30 @@ def _world_size(env: VehicleEnv) -> int:
 class Recorder:
     """Records every tick of the running episode (written by the runtime's thread; read from any thread)."""
 
-    def __init__(self, horizon_ticks: int, keyframe_every: int = KEYFRAME_EVERY):
+    def __init__(self, horizon_ticks: int, keyframe_every: int = KEYFRAME_EVERY,
+                 near_contact_every: int = NEAR_CONTACT_EVERY):
         if horizon_ticks < 1:
             raise ValueError(f"Recorder.horizon_ticks: expected at least 1, got {horizon_ticks}")
         # At least two keyframes within the horizon: the oldest ticks go a keyframe's interval at a time.
         self.horizon_ticks, self.keyframe_every = int(horizon_ticks), max(1, min(int(keyframe_every),
                                                                                  int(horizon_ticks) // 2))
+        self.near_contact_every = max(self.keyframe_every, min(int(near_contact_every), int(horizon_ticks) // 2))
         self._lock = threading.Lock()  # short: appends and reads of the ring, the keyframes and the marks
         # One replay at a time (a rewind, a re-derivation of steps): copying a keyframe queries its pymunk space,
         # and pymunk objects are not thread-safe.
         self._derive_lock = threading.RLock()
         self._rec: Recording | None = None
         self._force_keyframe = False
-        self._steps_cache: tuple[int, int, list] | None = None  # (recording id, tick, steps)
+        self._grids: dict[str, Any] = {}  # the planner map's grid as the last keyframe copied it (see _copy_env)
+        self._steps_cache: tuple[int, int, list, list] | None = None  # (recording id, tick, steps, decisions)
+        self._decisions: dict[int, tuple[TickRecord, RecordedDecision]] = {}  # by tick, with the record it is of
+
+    def interval(self, n_units: int) -> int:
+        """Ticks between scheduled keyframes for a network of ``n_units``: ``keyframe_every`` up to
+        ``KEYFRAME_UNITS`` units, ``keyframe_every`` more per ``KEYFRAME_UNITS`` more, at most
+        ``near_contact_every`` (paper: 10; 5,000 units: 50)."""
+        k = self.keyframe_every
+        return min(self.near_contact_every, k * max(1, -(-int(n_units) // KEYFRAME_UNITS)))
 
     # --- writing (the runtime's thread) -------------------------------------------------------
 
@@ -259,6 +388,7 @@ class Recorder:
                         first_tick=env.tick, world_bytes=_world_size(env))
         with self._lock:
             self._rec, self._steps_cache, self._force_keyframe = rec, None, False
+            self._decisions, self._grids = {}, {}
         self._keyframe(rec, config, env, controller, obs)
         r = self._record(config, env, controller, None, 0, bool(obs["vmt_new"]))
         self._append(rec, r)
@@ -272,11 +402,17 @@ class Recorder:
         if rec is None:
             return
         last = rec.keyframes[-1] if rec.keyframes else None
-        # On a fixed schedule (every tick divisible by keyframe_every), so that a run gone back to takes its
-        # keyframes, and so its copies, at the same ticks as the run it repeats.
-        due = env.tick % self.keyframe_every == 0 and (last is None or last.tick != env.tick)
-        if last is None or due or self._force_keyframe or last.config.key != config.key:
-            self._keyframe(rec, config, env, controller, obs)
+        # On a fixed schedule (every tick divisible by the interval, which depends only on the network), so that a
+        # run gone back to takes its keyframes, and so its copies, at the same ticks as the run it repeats.
+        due = env.tick % self.interval(config.compiled.n_units) == 0 and (last is None or last.tick != env.tick)
+        if not (last is None or due or self._force_keyframe or last.config.key != config.key):
+            return
+        assert env.world is not None, "VehicleEnv: reset() first"
+        near = env.world.near_contact()
+        if near and due and env.tick % self.near_contact_every and not self._force_keyframe \
+                and last is not None and last.config.key == config.key:
+            return  # near a contact only the coarser schedule's ticks: their copies are dear
+        self._keyframe(rec, config, env, controller, obs, near)
 
     def after_tick(self, config: RunConfig, env: VehicleEnv, controller: NetworkController, action: np.ndarray,
                    obs: dict[str, Any], steps: int, collisions_before: int) -> None:
@@ -324,6 +460,7 @@ class Recorder:
             rec.keyframes = [k for k in rec.keyframes if k.tick <= tick]
             rec.marks = [m for m in rec.marks if m.tick <= tick]
             self._steps_cache = None
+            self._decisions = {}
 
     def _record(self, config: RunConfig, env: VehicleEnv, ctl: NetworkController, action: np.ndarray | None,
                 steps: int, vmt_new: bool) -> TickRecord:
@@ -365,22 +502,27 @@ class Recorder:
             rec.count += 1
 
     def _keyframe(self, rec: Recording, config: RunConfig, env: VehicleEnv, ctl: NetworkController,
-                  obs: dict[str, Any]) -> None:
-        """Keep a copy of the state now. Near a contact the run then goes on in a copy of the keyframe's world:
-        there pymunk's copy does not keep every bit of its solver's state (a copy and the world it came from
-        part ways by about 1e-5 m), while copies of one copy step alike, so a replay runs what the run ran."""
-        ctl_copy = _copy_controller(ctl)
-        e = ctl_copy.engine
-        size = rec.world_bytes + sum(a.nbytes for a in vars(e).values() if isinstance(a, np.ndarray)) + 2048
+                  obs: dict[str, Any], near: bool | None = None) -> None:
+        """Keep a copy of the state now. Away from contact the world is kept as its state (a few numbers) and
+        rebuilt on a replay, which steps exactly as the world does. Near a contact the run goes on in a copy of
+        the keyframe's world: there pymunk's copy does not keep every bit of its solver's state (a copy and the
+        world it came from part ways by about 1e-5 m), while copies of one copy step alike, so a replay runs
+        what the run ran."""
         assert env.world is not None, "VehicleEnv: reset() first"
-        near = env.world.near_contact()
-        kf = Keyframe(env.tick, config, _copy_env(env), ctl_copy, _copy_obs(obs), size)
-        if near:
-            assert kf.env.world is not None  # _copy_env copied the world
-            env.world = kf.env.world.copy()
+        grids: dict[str, Any] = dict(self._grids)
+        ctl_copy, env_copy = _copy_controller(ctl), _copy_env(env, grids)
+        near = env.world.near_contact() if near is None else near
+        world: WorldState | World = env.world.copy() if near else env.world.state()
+        e = ctl_copy.engine
+        size = sum(a.nbytes for a in vars(e).values() if isinstance(a, np.ndarray)) + 2048 \
+            + (rec.world_bytes if near else 256) + (grids["grid"].nbytes if grids.pop("new", False) else 0)
+        kf = Keyframe(env.tick, config, env_copy, world, ctl_copy, _copy_obs(obs), size)
+        if isinstance(world, World):
+            env.world = world.copy()
         with self._lock:
             if rec is not self._rec:
                 return
+            self._grids = grids
             if rec.keyframes and rec.keyframes[-1].tick == kf.tick:
                 rec.keyframes.pop()  # never ran a tick: the newer state at the same tick replaces it
             rec.keyframes.append(kf)
@@ -401,11 +543,20 @@ class Recorder:
     def get(self, tick: int) -> TickRecord:
         """The record of ``tick``; ``RecordingError`` outside the recording."""
         with self._lock:
-            rec = self._rec
-            if rec is None:
-                raise RecordingError("nothing is recorded")
-            self._check(rec, tick)
-            return rec.ring[(rec.start + tick - rec.first_tick) % rec.capacity]
+            return self._get(tick)
+
+    def _get(self, tick: int) -> TickRecord:
+        rec = self._rec
+        if rec is None:
+            raise RecordingError("nothing is recorded")
+        self._check(rec, tick)
+        return rec.ring[(rec.start + tick - rec.first_tick) % rec.capacity]
+
+    def _get_or_none(self, tick: int) -> TickRecord | None:
+        try:
+            return self._get(tick)
+        except RecordingError:
+            return None
 
     def records(self, first: int, last: int) -> list[TickRecord]:
         """The records of ticks ``first`` to ``last`` (both recorded)."""
@@ -480,6 +631,7 @@ class Recorder:
         kf = self.keyframe_for(tick)
         with self._derive_lock:
             env, ctl, obs = _copy_env(kf.env), _copy_controller(kf.controller), _copy_obs(kf.obs)
+            env.world = kf.world.copy() if isinstance(kf.world, World) else kf.world.world()
         for t in range(kf.tick + 1, tick + 1):
             obs = self._replay_tick(env, ctl, obs, self.get(t))
         return env, ctl, obs, kf.config
@@ -500,28 +652,59 @@ class Recorder:
         """The network steps of ``tick``, re-derived: ``(step, activations, outputs, tags)`` per step (float32),
         from step 0 (the tick's inputs set, before its first step) to its last, which equals the recorded tick.
         Tick 0 (the reset) has only step 0."""
+        return self._derive_steps(tick)[0]
+
+    def step_decisions(self, tick: int) -> list[RecordedDecision]:
+        """Per network step of ``tick`` (as ``steps``), the exact state ``explain`` and the inspector read: what
+        each unit's last update used, the tick of it, the clamps."""
+        return self._derive_steps(tick)[1]
+
+    def _derive_steps(self, tick: int) -> tuple[list, list[RecordedDecision]]:
         rec = self._rec
         want = self.get(tick)
         assert rec is not None  # get() raised otherwise
         with self._derive_lock:
             cache = self._steps_cache
             if cache is not None and cache[0] == id(rec) and cache[1] == tick:
-                return cache[2]
+                return cache[2], cache[3]
             if tick == rec.first_tick and tick == 0:
                 out = [(0, want.activations, want.outputs, want.tags or {})]
+                decisions = [self.decision(tick)]
             else:
                 env, ctl, obs, _ = self.replay(tick - 1)
-                out = []  # float32, as the ticks are kept: the last step equals its tick's record
-                self._replay_tick(env, ctl, obs, want, on_step=lambda e, k: out.append(
-                    (k, e.activations.astype(np.float32), e.outputs.astype(np.float32), e.tags())))
+                out, decisions = [], []  # float32, as the ticks are kept: the last step equals its tick's record
+                before, held = ctl.engine.steps, ctl.updated_tick.copy()
+
+                def on_step(e, k: int) -> None:
+                    out.append((k, e.activations.astype(np.float32), e.outputs.astype(np.float32), e.tags()))
+                    # The controller notes this tick's updates after its last step: note them here as they come.
+                    decisions.append(_decision_of(tick, want.config, ctl, np.where(e.updated_at > before, tick,
+                                                                                   held)))
+                self._replay_tick(env, ctl, obs, want, on_step=on_step)
                 last = out[-1]
                 if not (np.array_equal(last[2], want.outputs) and np.array_equal(last[1], want.activations)):
                     raise RecordingError(f"tick {tick}: the re-derived steps do not end in the recorded state")
             with self._lock:
                 if rec is self._rec:
-                    self._steps_cache = (id(rec), tick, out)
-            return out
+                    self._steps_cache = (id(rec), tick, out, decisions)
+            return out, decisions
 
+    def decision(self, tick: int) -> RecordedDecision:
+        """The exact state after recorded ``tick`` as ``explain`` reads it, re-derived from its keyframe (the
+        last few are kept); ``RecordingError`` outside the recording."""
+        want = self.get(tick)
+        with self._lock:
+            hit = self._decisions.get(tick)
+        if hit is not None and hit[0] is want:
+            return hit[1]
+        _, ctl, _, config = self.replay(tick)
+        d = _decision_of(tick, config, ctl)  # the keyframe's run: a change made after the tick is in it
+        with self._lock:
+            if self._get_or_none(tick) is want:
+                while len(self._decisions) >= _DECISIONS_KEPT:
+                    self._decisions.pop(next(iter(self._decisions)))
+                self._decisions[tick] = (want, d)
+        return d
 
 
 def trace_of(records: list[TickRecord], fmt: str) -> bytes:

@@ -72,12 +72,18 @@ def test_speed_is_traced_to_what_drove_it():
     assert speed["total"] == pytest.approx(speed["activation"])  # min of its inputs, inside [-1, 1] here
 
 
-def test_explain_takes_a_state_not_the_runtime_and_only_the_current_tick_is_known():
+def test_explain_takes_a_state_not_the_runtime_and_a_recorded_tick_is_explained_as_it_was():
     rt = Runtime(load_network(PAPER), seed=0, playing=False)
     snap = rt.single_step(3)
     assert explain(snap) == rt.explain(3)
-    with pytest.raises(LookupError, match="tick 2 is not recorded"):
-        rt.explain(2)
+    rt.single_step(4)
+    assert rt.explain(3) == explain(snap)  # re-derived from the recording
+    drawn, live = explain(rt.recorded_snapshot(3)), explain(snap)  # what the UI draws while scrubbing
+    keep = ("votes", "total", "winner", "updated_step", "updated_tick", "clamped")
+    assert [{k: h[k] for k in keep} for h in drawn["headings"]] == [{k: h[k] for k in keep} for h in live["headings"]]
+    assert (drawn["winner"], drawn["margin"], drawn["without"]) == (live["winner"], live["margin"], live["without"])
+    with pytest.raises(LookupError, match=r"tick 8 is not recorded \(the recording holds ticks 0 to 7\)"):
+        rt.explain(8)
 
 
 def test_a_gated_unit_says_it_holds_since_when_and_what_it_waits_for():
@@ -137,3 +143,18 @@ def test_a_clamp_survives_a_recompile_and_a_reset_and_leaves_the_file_alone():
         rt.clamp("speed", 2.0)
     with pytest.raises(LookupError, match="not clamped"):
         rt.release("speed")
+
+
+def test_going_back_before_a_clamp_restores_the_clamps_as_they_were():
+    rt = Runtime(load_network(PAPER), seed=0, playing=False)
+    rt.single_step(20)
+    before = [rt.recorder.get(t).outputs.copy() for t in range(16, 21)]
+    rt.clamp("obstacle.5", 1.0)
+    rt.single_step(10)
+    assert "clamp" in {m["kind"] for m in rt.recording()["marks"]}
+    rt.rewind(25)  # after the clamp: held
+    assert rt.snapshot().clamps == {"obstacle.5": 1.0} and rt.explain(25) == rt.explain()
+    rt.rewind(15)  # before it: not held, and the run on from there repeats the ticks before the clamp
+    assert rt.snapshot().clamps == {} and rt.explain(15) == rt.explain()
+    rt.single_step(5)
+    assert all(np.array_equal(rt.recorder.get(t).outputs, o) for t, o in zip(range(16, 21), before, strict=True))
