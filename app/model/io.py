@@ -11,6 +11,7 @@ from typing import Any, Callable
 
 from pydantic import BaseModel, ValidationError
 
+from .fastload import fast_parse_network
 from .rules import NetworkRuleViolation, Problem
 from .schema import OUTPUT_FUNCTIONS, VERSION, Fragment, Network
 
@@ -270,6 +271,14 @@ def validate_network(data: Any) -> Network:
 
 
 def parse_network(text: str | bytes) -> Network:
+    """The network in a file's text. A valid current-version file takes the fast path (``fastload.py``); any
+    other text takes the plain one, which names every problem."""
+    with _without_cyclic_gc():
+        return fast_parse_network(text) or plain_parse_network(text)
+
+
+def plain_parse_network(text: str | bytes) -> Network:
+    """``parse_network`` without the fast path: strict JSON, then the models and the rules."""
     with _without_cyclic_gc():
         return validate_network(parse_json(text))
 

@@ -43,7 +43,8 @@ def _duplicates(kind: str, ids: list[str]) -> list[Problem]:
     return problems
 
 
-def rule_violations(net: "Network") -> list[Problem]:
+def rule_violations(net: "Network", links: bool = True) -> list[Problem]:
+    """Every broken rule; ``links``: also the rules between links and units (else the caller checks them)."""
     problems: list[Problem] = []
     problems += _duplicates("behaviors", [b.id for b in net.behaviors])
     problems += _duplicates("groups", [g.id for g in net.groups])
@@ -106,7 +107,8 @@ def rule_violations(net: "Network") -> list[Problem]:
             else:
                 wta_gate[u.group] = (i, gate)
 
-    problems += _link_violations(net)
+    if links:
+        problems += _link_violations(net)
     return problems
 
 

@@ -15,6 +15,7 @@ from pydantic import (
     ConfigDict,
     Field,
     PlainValidator,
+    ValidationInfo,
     WithJsonSchema,
     model_validator,
 )
@@ -214,10 +215,12 @@ class Network(_Document):
     links: list[Link] = Field(max_length=MAX_LINKS)
 
     @model_validator(mode="after")
-    def _check_rules(self) -> "Network":
+    def _check_rules(self, info: ValidationInfo) -> "Network":
         from .rules import NetworkRuleViolation, rule_violations
 
-        problems = rule_violations(self)
+        # The fast load (fastload.py) checks the rules between links itself, on arrays.
+        links = not (isinstance(info.context, dict) and info.context.get("link_rules") is False)
+        problems = rule_violations(self, links=links)
         if problems:
             raise NetworkRuleViolation(problems)
         return self
