@@ -12,10 +12,10 @@ from typing import cast
 
 import numpy as np
 
-from app.model import Network, Tanh
+from app.model import Linear, Network, Tanh, link_ends
 from app.model.constants import ARBITRATIONS
 
-from .segments import SegmentReduce, plan_segments
+from .segments import SegmentReduce, plan_segments, stable_order
 
 # Links are laid out in one contiguous block per activation class (wta scores are sums).
 _CLASS_OF = {"sum": 0, "wta": 0, "product": 1, "max": 2, "min": 3}
@@ -196,7 +196,7 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
     if node is None:
         node = np.arange(n_units, dtype=np.intp)
     # Outgoing links by source node, then source unit (units order), then file order.
-    order = np.lexsort((np.arange(source.size), source, node[source]))
+    order = stable_order(node[source].astype(np.int64) * max(1, n_units) + source, max(1, n_units) ** 2)
     ptr = np.searchsorted(node[source][order], np.arange(n_units + 1))
     try:
         from .kernel import back_link_search
@@ -239,11 +239,26 @@ def search_nodes(net: Network) -> np.ndarray:
     """Each unit's node for the back-link search: a group's ``wta`` units share their first member's index."""
     node = np.arange(len(net.units), dtype=np.intp)
     first: dict[str, int] = {}
-    for i, u in enumerate(net.units):
-        if u.activation == "wta" and not u.is_input:
-            assert u.group is not None  # validated: a wta unit belongs to a group
-            node[i] = first.setdefault(u.group, i)
+    units = net.units
+    for i in _wta_units(net):
+        group = units[i].group
+        assert group is not None  # validated: a wta unit belongs to a group
+        node[i] = first.setdefault(group, i)
     return node
+
+
+def _wta_units(net: Network) -> list[int]:
+    # Input units have no activation (a rule), so this is every compute unit with wta.
+    return [i for i, a in enumerate([u.activation for u in net.units]) if a == "wta"]
+
+
+def _by_output_fn(net: Network) -> dict[str, list[int]]:
+    """Units by the name of their output function, for those that give one (input units give none)."""
+    by_fn: dict[str, list[int]] = {}
+    for i, out in enumerate([u.output for u in net.units]):
+        if out is not None:
+            by_fn.setdefault(out.fn, []).append(i)
+    return by_fn
 
 
 @dataclass(frozen=True)
@@ -259,17 +274,14 @@ class Affine:
     floor: np.ndarray | None
 
 
-def _affine(net: Network) -> Affine:
+def _affine(net: Network, by_fn: dict[str, list[int]]) -> Affine:
     n = len(net.units)
     gain, bias, floor = np.ones(n), np.zeros(n), np.full(n, -np.inf)
-    for i, u in enumerate(net.units):
-        out = u.output_fn
-        if u.is_input:
-            continue
-        if out.fn == "linear":
-            gain[i], bias[i] = out.gain, out.bias
-        elif out.fn == "relu":
-            floor[i] = 0.0
+    linear = by_fn.get("linear", [])
+    outs = [cast(Linear, net.units[i].output) for i in linear]
+    gain[linear] = [o.gain for o in outs]
+    bias[linear] = [o.bias for o in outs]
+    floor[by_fn.get("relu", [])] = 0.0
     return Affine(
         gain if (gain != 1).any() else None,
         bias if (bias != 0).any() else None,
@@ -283,14 +295,12 @@ _MAX_SHARED_CURVES = 8
 _INTERP_SAFE_Y = 1e150
 
 
-def _output_ops(net: Network) -> tuple[OutputOp, ...]:
+def _output_ops(net: Network, by_fn: dict[str, list[int]]) -> tuple[OutputOp, ...]:
     """The output functions that the affine pass does not cover."""
-    by_fn: dict[str, list[int]] = {}
-    for i, u in enumerate(net.units):
-        if not u.is_input and u.output_fn.fn in ("threshold", "tanh", "piecewise"):
-            by_fn.setdefault(u.output_fn.fn, []).append(i)
     ops = []
-    for fn, idx in by_fn.items():
+    for fn, idx in sorted(by_fn.items(), key=lambda item: item[1][0]):  # in order of the first unit, as before
+        if fn not in ("threshold", "tanh", "piecewise"):
+            continue
         outs = [net.units[i].output_fn for i in idx]
         if fn == "threshold":
             ops.append(OutputOp(fn, np.array(idx, dtype=np.intp),
@@ -325,7 +335,7 @@ def _piecewise_ops(idx: list[int], outs: list) -> list[OutputOp]:
 
 def _wta_groups(net: Network) -> WtaGroups | None:
     # cast: validated, a wta unit belongs to a group
-    members = [(cast(str, u.group), i) for i, u in enumerate(net.units) if not u.is_input and u.activation == "wta"]
+    members = [(cast(str, net.units[i].group), i) for i in _wta_units(net)]
     if not members:
         return None
     group_order = {g: k for k, g in enumerate(dict.fromkeys(g for g, _ in members))}
@@ -355,35 +365,38 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
     if layout not in (None, "reduceat", "columns"):
         raise CompileError(f"layout must be None, 'reduceat' or 'columns', not {layout!r}")
     n = len(net.units)
+    units = net.units
     index = net.unit_index()
-    is_input = np.array([u.is_input for u in net.units], dtype=bool)
+    is_input = np.fromiter((u.kind == "input" for u in units), dtype=bool, count=n)
 
     disabled_behaviors = {b.id for b in net.behaviors if not b.enabled}
-    group_behavior: dict[str | None, str | None] = {g.id: g.behavior for g in net.groups}  # by a unit's group
-    disabled = np.array([group_behavior.get(u.group) in disabled_behaviors for u in net.units], dtype=bool)
+    disabled = np.zeros(n, dtype=bool)
+    if disabled_behaviors:
+        off_groups = {g.id for g in net.groups if g.behavior in disabled_behaviors}
+        disabled = np.fromiter((u.group in off_groups for u in units), dtype=bool, count=n)
 
-    tag_names = tuple(sorted(net.input_tags()))
+    inputs = np.flatnonzero(is_input)
+    tag_names = tuple(sorted({units[i].emitted_tag for i in inputs}))
     tag_of = {t: k for k, t in enumerate(tag_names)}
     n_words = max(1, -(-len(tag_names) // 64))
-    input_tag = np.array([tag_of[u.emitted_tag] if u.is_input else -1 for u in net.units], dtype=np.intp)
+    input_tag = np.full(n, -1, dtype=np.intp)
+    input_tag[inputs] = [tag_of[units[i].emitted_tag] for i in inputs]
     gate = np.zeros((n_words, n), dtype=np.uint64)
     gated = np.zeros(n, dtype=bool)
-    for i, u in enumerate(net.units):
-        if not u.is_input and u.update_on is not None:
+    # Input units have no update_on (a rule): these are the gated compute units.
+    for i, update_on in enumerate([u.update_on for u in units]):
+        if update_on is not None:
             gated[i] = True
-            for t in u.update_on:
+            for t in update_on:
                 k = tag_of[t]
                 gate[k // 64, i] |= np.uint64(1) << np.uint64(k % 64)
 
-    # map() over a dict's method: no Python frame per link.
-    n_links = len(net.links)
-    src = np.fromiter(map(index.__getitem__, [link.source for link in net.links]), dtype=np.intp, count=n_links)
-    tgt = np.fromiter(map(index.__getitem__, [link.target for link in net.links]), dtype=np.intp, count=n_links)
-    w = np.array([link.weight for link in net.links], dtype=np.float64)
-    back = find_back_links(n, [i for i in range(n) if is_input[i]], src, tgt, search_nodes(net))
+    ends = link_ends(net)
+    src, tgt, w = ends.source, ends.target, ends.weight
+    back = find_back_links(n, inputs.tolist(), src, tgt, search_nodes(net))
 
     # Value pass: one block per activation class, each laid out for its reduction.
-    unit_class = np.array([_CLASS_OF[u.activation_fn] if not u.is_input else 0 for u in net.units], dtype=np.intp)
+    unit_class = np.fromiter((_CLASS_OF[u.activation or "sum"] for u in units), dtype=np.intp, count=n)
     link_class = unit_class[tgt]
     ops, orders, lo = [], [], 0
     for cls, ufunc in enumerate(_CLASS_UFUNC):
@@ -397,13 +410,14 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
 
     # Tag pass: only forward links carry tags.
     fwd = np.flatnonzero(~back)
-    by_src = fwd[np.argsort(src[fwd], kind="stable")]
+    by_src = fwd[stable_order(src[fwd], n)]
     fwd_ptr = np.searchsorted(src[by_src], np.arange(n + 1)).astype(np.intp)
     fwd_reduce, fwd_order = plan_segments(np.bitwise_or, fwd, tgt, 0, layout)
 
+    by_fn = _by_output_fn(net)
     return CompiledNetwork(
         network=net,
-        unit_ids=tuple(u.id for u in net.units),
+        unit_ids=tuple(u.id for u in units),
         index=index,
         is_input=is_input,
         compute_ungated=~is_input & ~gated,
@@ -425,8 +439,8 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
         value_weight=np.where(disabled[src], 0.0, w)[value_order],
         activation_ops=tuple(ops),
         gather_once=all(op.starts is not None for op in ops),
-        affine=_affine(net),
-        output_ops=_output_ops(net),
+        affine=_affine(net, by_fn),
+        output_ops=_output_ops(net, by_fn),
         wta=_wta_groups(net),
         arbitration=arbitration,
         priority=_priority(net, disabled) if arbitration == "priority" else None,

@@ -78,6 +78,18 @@ class SegmentReduce:
         out[self.targets] = self.ufunc.reduceat(x[self.lo : self.hi], self.starts)
 
 
+def stable_order(key: np.ndarray, bound: int) -> np.ndarray:
+    """``np.argsort(key, kind="stable")`` for integer keys in ``[0, bound)``, faster: sorting the keys packed
+    with their positions (numpy's vectorized sort of plain integers, several times faster than an argsort)."""
+    m = key.size
+    if m == 0:
+        return np.zeros(0, dtype=np.intp)
+    if bound * m >= 2**62:  # would overflow: the plain way
+        return np.argsort(key, kind="stable")
+    packed = np.sort(key.astype(np.int64) * m + np.arange(m, dtype=np.int64))
+    return (packed % m).astype(np.intp)
+
+
 def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray, lo: int,
                   force: str | None = None) -> tuple[SegmentReduce, np.ndarray]:
     """Lay out ``link_ids`` (any order; file order is kept per target) for one reduction.
@@ -87,7 +99,7 @@ def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray
     """
     link_ids = np.sort(link_ids)
     tgt = link_target[link_ids]
-    by_target = link_ids[np.argsort(tgt, kind="stable")]
+    by_target = link_ids[stable_order(tgt, int(tgt.max()) + 1 if tgt.size else 1)]
     tgt_sorted = link_target[by_target]
     if tgt_sorted.size == 0:
         return SegmentReduce(ufunc, lo, lo, np.zeros(0, np.intp), np.zeros(0, np.intp), ()), by_target
@@ -98,12 +110,16 @@ def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray
     if mode == "reduceat":
         return SegmentReduce(ufunc, lo, lo + by_target.size, targets, first.astype(np.intp), ()), by_target
     # columns: targets by falling degree (stable), then link k of each target in column k
-    rank_of_segment = np.argsort(-degree, kind="stable")
+    top = int(degree.max())
+    rank_of_segment = stable_order(top - degree, top + 1)
     seg_rank = np.empty_like(rank_of_segment)
     seg_rank[rank_of_segment] = np.arange(rank_of_segment.size)
     segment_of_link = np.repeat(np.arange(first.size), degree)
     position = np.arange(tgt_sorted.size) - first[segment_of_link]
-    layout = by_target[np.lexsort((seg_rank[segment_of_link], position))]
+    # By position, then by rank: each (position, rank) is one link, so the sorted keys name the links.
+    n_seg = first.size
+    key = np.sort(position.astype(np.int64) * n_seg + seg_rank[segment_of_link])
+    layout = by_target[first[rank_of_segment[key % n_seg]] + key // n_seg]
     lengths = np.bincount(position)
     offsets = lo + np.r_[0, np.cumsum(lengths)[:-1]]
     columns = tuple((int(o), int(m)) for o, m in zip(offsets, lengths, strict=True))

@@ -1,5 +1,6 @@
 """Format v1 of a behavior network: strict data, validation, load and dump. Imports nothing of ours."""
 
+from .fastload import LinkEnds, link_ends
 from .frames import Frame, Frames
 from .io import (
     NetworkError,
@@ -15,6 +16,7 @@ from .io import (
     network_to_data,
     parse_json,
     parse_network,
+    plain_parse_network,
     validate_model,
     validate_network,
 )
@@ -45,6 +47,7 @@ __all__ = [
     "Unit",
     "dump_fragment", "dump_json_schema", "load_fragment", "merge_fragment", "merge_fragment_data", "dump_network",
     "error_path", "load_network", "network_json_schema", "network_to_data",
-    "parse_json", "parse_network", "validate_model", "validate_network",
+    "parse_json", "parse_network", "plain_parse_network", "validate_model", "validate_network",
+    "LinkEnds", "link_ends",
     "NetworkStore", "StoreError", "atomic_write", "backup_of", "load_or_recover",
 ]

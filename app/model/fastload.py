@@ -14,16 +14,15 @@ so every error keeps its message and its location.
 
 from __future__ import annotations
 
-import copy
 import operator
 import weakref
 from dataclasses import dataclass
-from typing import Annotated, Any, Union
+from typing import Annotated, Any, Union, cast
 
 import msgspec
 import numpy as np
 from pydantic import ValidationError
-from pydantic_core import SchemaValidator
+from pydantic_core import CoreSchema, SchemaValidator
 
 from .rules import NetworkRuleViolation
 from .schema import FORMAT, VERSION, Link, Network
@@ -62,17 +61,17 @@ _FIELDS = _DocumentIn.__struct_fields__
 def _trusted_link_validator() -> SchemaValidator:
     """``Link``'s own core schema with the checks msgspec made taken out: it makes ``Link`` objects exactly
     as ``Link.model_validate`` does (fields set, defaults), without a Python call per weight."""
-    schema = copy.copy(Link.__pydantic_core_schema__)
-    fields = dict(schema["schema"]["fields"])  # type: ignore[typeddict-item]  # a model schema has them
+    schema: dict[str, Any] = dict(Link.__pydantic_core_schema__)
+    fields = dict(schema["schema"]["fields"])
     for name, kind in (("source", "str"), ("target", "str"), ("weight", "any")):
         fields[name] = {**fields[name], "schema": {"type": kind}}
-    schema["schema"] = {**schema["schema"], "fields": fields}  # type: ignore[typeddict-unknown-key,typeddict-item]
-    schema.pop("ref", None)  # type: ignore[misc]  # not a reference to the real one
+    schema["schema"] = {**schema["schema"], "fields": fields}
+    schema.pop("ref", None)  # not a reference to the real one
     # pydantic-core would reuse the class's own validator for a schema of a complete model class: for the
     # time it builds this one, the class says it is not complete.
     Link.__pydantic_complete__ = False
     try:
-        return SchemaValidator({"type": "list", "items_schema": schema})  # type: ignore[arg-type]
+        return SchemaValidator(cast(CoreSchema, {"type": "list", "items_schema": schema}))
     finally:
         Link.__pydantic_complete__ = True
 
@@ -219,7 +218,8 @@ def fast_parse_network(raw: str | bytes) -> Network | None:
     links = [] if doc.links is msgspec.UNSET else doc.links
     given = {name: getattr(doc, name) for name in _FIELDS if getattr(doc, name) is not msgspec.UNSET}
     keys = (len(given) + _keys(given.get("meta")) + _listed_keys(given.get("behaviors"), ("meta",))
-            + _listed_keys(given.get("groups"), ("meta",)) + _listed_keys(given.get("units"), ("meta",), shallow=("output",))
+            + _listed_keys(given.get("groups"), ("meta",))
+            + _listed_keys(given.get("units"), ("meta",), shallow=("output",))
             + 3 * len(links) + sum(_keys(link.meta) + 1 for link in links if link.meta is not msgspec.UNSET))
     if keys != colons:
         return None  # a key repeated in an object (or a string that starts with a colon)
