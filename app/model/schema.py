@@ -14,6 +14,7 @@ from pydantic import (
     BaseModel,
     ConfigDict,
     Field,
+    ModelWrapValidatorHandler,
     PlainValidator,
     ValidationInfo,
     WithJsonSchema,
@@ -214,16 +215,23 @@ class Network(_Document):
     units: list[Unit] = Field(max_length=MAX_UNITS)
     links: list[Link] = Field(max_length=MAX_LINKS)
 
-    @model_validator(mode="after")
-    def _check_rules(self, info: ValidationInfo) -> "Network":
+    @model_validator(mode="wrap")
+    @classmethod
+    def _check_rules(cls, data: Any, handler: ModelWrapValidatorHandler["Network"],
+                     info: ValidationInfo) -> "Network":
         from .rules import NetworkRuleViolation, rule_violations
 
+        if isinstance(data, Network):
+            # Made by validation, so valid: a field of type Network (an import's edit) given one takes it as it
+            # is (an "after" validator would check a million links again).
+            return data
+        net = handler(data)
         # The fast load (fastload.py) checks the rules between links itself, on arrays.
         links = not (isinstance(info.context, dict) and info.context.get("link_rules") is False)
-        problems = rule_violations(self, links=links)
+        problems = rule_violations(net, links=links)
         if problems:
             raise NetworkRuleViolation(problems)
-        return self
+        return net
 
     def unit_index(self) -> dict[str, int]:
         return {u.id: i for i, u in enumerate(self.units)}

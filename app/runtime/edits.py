@@ -430,6 +430,9 @@ def apply_edits(net: Network, batch: Sequence[BaseEdit], data: Data | None = Non
     ``data``: the network's plain data if the caller has it (it is not changed: edits replace the objects they
     change, in copies of the lists). Raises ``EditError`` or ``NetworkError`` naming the edit at fault; ``net``
     is untouched."""
+    if len(batch) == 1 and isinstance(batch[0], ReplaceNetwork):
+        # An import: its network was validated when it was made, and is the whole result.
+        return batch[0].network, _data_of(batch[0].network)
     data = _copy(data if data is not None else _data_of(net))
     for k, edit in enumerate(batch):
         try:

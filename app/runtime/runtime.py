@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from app.engine import BACKEND_VARIABLE, Engine, compile_network
-from app.model import Network, NetworkStore, network_to_data, validate_network
+from app.model import Network, NetworkStore, network_to_data, parse_network, validate_network
 from app.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, SPEED_FACTOR_RANGE
 from app.sim.controller import NetworkController
 from app.sim.env import VehicleEnv
@@ -39,7 +39,7 @@ from app.sim.terrain import Terrain
 
 from . import experiment
 from .choices import RUN_CHOICES, RunChoices
-from .edits import BaseEdit, EditError, apply_edits, describe
+from .edits import BaseEdit, EditError, ReplaceNetwork, apply_edits, describe
 from .explain import explain as explain_decision
 from .recorder import DEFAULT_RECORD_MINUTES, Recorder, RecordingError, RunConfig, trace_of
 from .undo import Entry, UndoLog, difference
@@ -53,6 +53,27 @@ def live_backend() -> str:
     return "compiled" if os.environ.get(BACKEND_VARIABLE) == "compiled" else "numpy"
 _RECENT = 4  # undo entries a snapshot names
 _MAX_CATCH_UP = 10  # ticks run at once when the loop falls behind; beyond that, time is dropped
+
+
+@dataclass(frozen=True)
+class Imported:
+    """An import as it went: the network's size, the new revision, and how long reading the file (parse and
+    validate) and installing it (compile, engine, undo entry) took."""
+
+    revision: int
+    units: int
+    links: int
+    read_s: float
+    install_s: float
+
+    @property
+    def seconds(self) -> float:
+        return self.read_s + self.install_s
+
+    def message(self) -> str:
+        """``loaded 100,000 units, 862,000 links in 1.2 s (read 0.9 s, installed 0.3 s)``."""
+        return (f"loaded {self.units:,} units, {self.links:,} links in {self.seconds:.1f} s "
+                f"(read {self.read_s:.1f} s, installed {self.install_s:.1f} s)")
 
 
 class PreconditionFailed(Exception):
@@ -231,6 +252,15 @@ class Runtime:
             self._publish()
             return self._revision
         return self._call(run)
+
+    def import_network(self, raw: str | bytes, expected_revision: int | None = None) -> Imported:
+        """Read a network file's text (``NetworkError`` names each problem) and run it from now on, as one
+        undoable change (``apply``'s errors); timed, for the import's message."""
+        t0 = time.perf_counter()
+        net = parse_network(raw)  # on the caller's thread: the loop keeps running meanwhile
+        t1 = time.perf_counter()
+        revision = self.apply(ReplaceNetwork(network=net), expected_revision)
+        return Imported(revision, len(net.units), len(net.links), t1 - t0, time.perf_counter() - t1)
 
     def _install(self, new: Network) -> None:
         """Run ``new`` from now on (state carried over)."""

@@ -14,7 +14,7 @@ from typing import Any
 
 import viser
 
-from app.model import Network, NetworkError, Problem, dump_network, parse_json, parse_network
+from app.model import Network, NetworkError, Problem, dump_network, parse_json
 from app.runtime import Runtime, edits
 
 from .commands import notify_refused, send
@@ -54,7 +54,7 @@ class Files:
                                  hint="a .json file name under the server's networks folder")
         gui.add_button("Save").on_click(lambda event: self.save_or_ask(event.client, save_name.value.strip()))
         upload = gui.add_upload_button("Import network JSON", mime_type="application/json")
-        upload.on_upload(lambda event: self._on_upload(event, "imported", self._read_network, self.replace_network))
+        upload.on_upload(self._on_import)
         fragment = gui.add_upload_button("Add behavior from JSON", mime_type="application/json",
                                          hint="a finegrain.fragment file, e.g. networks/behaviors/pursue_goal.json")
         fragment.on_upload(lambda event: self._on_upload(event, "added", self._read_fragment, self.add_fragment))
@@ -100,15 +100,8 @@ class Files:
             client.add_notification(title=f"saved {saved['path']}", body=f"revision {saved['revision']}",
                                     color="green", auto_close_seconds=4.0)
 
-    def replace_network(self, net: Network) -> None:
-        self.runtime.apply(edits.ReplaceNetwork(network=net))
-
     def add_fragment(self, fragment: dict[str, Any]) -> None:
         self.runtime.apply(edits.AddBehavior(fragment=edits.FragmentObjects.model_validate(fragment)))
-
-    @staticmethod
-    def _read_network(content: bytes) -> Network:
-        return parse_network(content)
 
     @staticmethod
     def _read_fragment(content: bytes) -> dict[str, Any]:
@@ -117,18 +110,26 @@ class Files:
             raise NetworkError([Problem("", "a fragment must be a JSON object")])
         return {k: v for k, v in data.items() if k not in ("format", "version")}
 
-    def _on_upload(self, event, done: str, read, apply) -> None:
-        """Read an uploaded file with ``read`` and hand what it holds to ``apply``; refusals go to its browser."""
+    def _on_import(self, event) -> None:
+        """An uploaded network file replaces the running network; the message says how long that took."""
+        self._on_upload(event, "imported", lambda content: self.runtime.import_network(content).message() + "; ")
+
+    def _on_upload(self, event, done: str, read, apply=None) -> None:
+        """Read an uploaded file with ``read`` and hand what it holds to ``apply`` (without one, ``read`` does
+        all, and what it returns starts the message); refusals go to its browser."""
         upload = event.target.value
         if len(upload.content) > self.max_upload_bytes:
             notify_refused(event.client, f"{upload.name} was not read",
                            ValueError(f"it has {len(upload.content)} bytes; the limit is {self.max_upload_bytes}"))
             return
         try:
-            apply(read(upload.content))
+            said = read(upload.content)
+            if apply is not None:
+                apply(said)
+                said = ""
         except (NetworkError, ValueError) as exc:
             notify_refused(event.client, f"{upload.name} was not {done}", exc)
             return
         if event.client is not None:
-            event.client.add_notification(title=f"{upload.name} {done}", body="one undoable change (Ctrl+Z)",
-                                          color="green", auto_close_seconds=4.0)
+            event.client.add_notification(title=f"{upload.name} {done}", body=f"{said}one undoable change (Ctrl+Z)",
+                                          color="green", auto_close_seconds=6.0)

@@ -157,3 +157,15 @@ def test_save_through_the_api_is_atomic_and_stays_in_the_folder(client, tmp_path
         assert r.status_code == 422 and r.json()["detail"][0]["path"] == "body.path", bad
     assert not (tmp_path.parent / "out.json").exists()
     assert client.post("/api/network/save", json={"path": "a.json", "extra": 1}).status_code == 422
+
+
+def test_put_network_says_what_it_loaded_and_how_long_it_took(client):
+    level1 = (networks_dir() / "paper_level1.json").read_bytes()
+    data = json.loads(level1)
+    r = client.put("/api/network", content=level1, headers={"Content-Type": "application/json"})
+    assert r.status_code == 200
+    body = r.json()
+    assert (body["units"], body["links"]) == (len(data["units"]), len(data["links"]))
+    assert body["seconds"] == pytest.approx(body["read_seconds"] + body["install_seconds"])
+    assert body["message"].startswith(f"loaded {len(data['units'])} units, {len(data['links'])} links in ")
+    assert export(client)[0] == data

@@ -3,6 +3,7 @@ edits apply or fail cleanly, snapshots cannot be written to."""
 
 from __future__ import annotations
 
+import re
 import threading
 import time
 
@@ -78,3 +79,24 @@ def test_snapshot_arrays_are_read_only(runtime):
     with pytest.raises(ValueError):
         s.outputs[0] = 1.0
     assert isinstance(s.outputs, np.ndarray)
+
+
+def test_an_import_runs_the_file_as_one_undoable_change_and_says_how_long_it_took(runtime):
+    before, rev = runtime.network()
+    raw = (default_network().parent / "paper_level1.json").read_bytes()
+    done = runtime.import_network(raw, expected_revision=rev)
+    level1 = load_network(default_network().parent / "paper_level1.json")
+    assert runtime.network() == (level1, rev + 1) and done.revision == rev + 1
+    assert (done.units, done.links) == (len(level1.units), len(level1.links))
+    assert done.read_s > 0 and done.install_s > 0 and done.seconds == done.read_s + done.install_s
+    assert re.fullmatch(rf"loaded {len(level1.units)} units, {len(level1.links)} links in \d+\.\d s "
+                        r"\(read \d+\.\d s, installed \d+\.\d s\)", done.message())
+    runtime.undo()
+    assert runtime.network()[0] == before
+
+
+def test_an_import_message_groups_thousands():
+    from app.runtime.runtime import Imported
+
+    assert Imported(3, 100_000, 862_000, 0.94, 0.31).message() == (
+        "loaded 100,000 units, 862,000 links in 1.2 s (read 0.9 s, installed 0.3 s)")

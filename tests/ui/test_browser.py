@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -171,6 +172,21 @@ def test_export_downloads_the_running_network(page, server):
         page.get_by_role("button", name="Export network JSON").click()
     path = info.value.path()
     assert json.loads(Path(path).read_text()) == _network(server[0])
+
+
+def test_an_import_says_what_it_loaded_and_how_long_it_took(page, server, tmp_path):
+    before = _network(server[0])
+    level1 = json.loads((ROOT / "networks" / "paper_level1.json").read_text())
+    path = tmp_path / "level1.json"
+    path.write_text(json.dumps(level1))
+    page.locator("input[type=file]").first.set_input_files(str(path))
+    page.get_by_text("level1.json imported").wait_for(timeout=20000)
+    said = page.get_by_text(f"loaded {len(level1['units'])} units, {len(level1['links'])} links in ")
+    said.first.wait_for(timeout=5000)
+    assert re.search(r"in \d+\.\d s \(read \d+\.\d s, installed \d+\.\d s\)", said.first.inner_text())
+    assert _network(server[0]) == level1
+    urllib.request.urlopen(urllib.request.Request(f"http://127.0.0.1:{server[0]}/api/undo", method="POST"), timeout=5)
+    _until(lambda: _network(server[0]) == before)
 
 
 def test_an_invalid_upload_shows_an_error_and_changes_nothing(page, server, tmp_path):

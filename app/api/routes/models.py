@@ -13,6 +13,18 @@ class Revision(BaseModel):
     revision: int
 
 
+class Imported(Revision):
+    """The revision after an import, the network's size and how long the import took."""
+
+    units: int
+    links: int
+    seconds: float = Field(description="reading (parse and validate) plus installing (compile, engine)")
+    read_seconds: float
+    install_seconds: float
+    message: str = Field(description="e.g. \"loaded 100,000 units, 862,000 links in 1.2 s (read 0.9 s, "
+                                     "installed 0.3 s)\"")
+
+
 class HistoryEntry(BaseModel):
     text: str = Field(description="what the change did, in one line")
     ops: list[str] = Field(description="the ops of its edits")

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
+from starlette.concurrency import run_in_threadpool
 
-from app.model import network_json_schema, parse_network
-from app.runtime.edits import ReplaceNetwork
+from app.model import network_json_schema
 
 from ..deps import IfMatch, RuntimeDep
-from .models import Revision, SaveBody, Saved
+from .models import Imported, SaveBody, Saved
 
 router = APIRouter(prefix="/api", tags=["network"])
 
@@ -25,11 +25,13 @@ def get_network(runtime: RuntimeDep) -> JSONResponse:
     return JSONResponse(data, headers={"ETag": f'"{rev}"'})
 
 
-@router.put("/network", response_model=Revision, summary="Replace the running network (import)",
+@router.put("/network", response_model=Imported, summary="Replace the running network (import); says how long it took",
             openapi_extra=_NETWORK_BODY)
-async def put_network(request: Request, runtime: RuntimeDep, expected: IfMatch) -> Revision:
-    network = parse_network(await request.body())
-    return Revision(revision=runtime.apply(ReplaceNetwork(network=network), expected))
+async def put_network(request: Request, runtime: RuntimeDep, expected: IfMatch) -> Imported:
+    body = await request.body()
+    done = await run_in_threadpool(runtime.import_network, body, expected)  # seconds for a big network
+    return Imported(revision=done.revision, units=done.units, links=done.links, seconds=done.seconds,
+                    read_seconds=done.read_s, install_seconds=done.install_s, message=done.message())
 
 
 @router.post("/network/save", response_model=Saved,
