@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -120,6 +121,8 @@ def test_bench_engine_json_reports_both_loads():
         assert row["links"] == 1500 and row["units"] >= 300
         assert row["step_s"] > 0 and row["csr_s"] > 0
         assert row["ratio"] == pytest.approx(row["step_s"] / row["csr_s"])
+    [load] = json.loads(r.stdout)["loads"]
+    assert load["links"] == 1500 and load["load_s"] > 0 and load["compile_s"] > 0 and load["load_cpu_s"] > 0
 
 
 def test_bench_engine_times_a_network_file_for_the_backend_named(example):
@@ -127,6 +130,9 @@ def test_bench_engine_times_a_network_file_for_the_backend_named(example):
     assert r.returncode == 0, r.stderr
     result = json.loads(r.stdout)
     assert result["units"] == 4 and result["links"] == 3 and result["load_s"] > 0 and result["compile_s"] > 0
+    assert result["load_repeats"] == 3 and result["load_cpu_s"] >= 0
+    r = run("bench", "engine", "--network", str(example), "--engine", "numpy")
+    assert r.returncode == 0 and re.search(r"4 units, 3 links; load \d+\.\d\d s \(cpu \d+\.\d\d\), compile ", r.stdout)
     [row] = result["backends"]
     assert row["backend"] == "numpy" and row["step_s"] > 0 and row["settle_s"] > 0
     assert row["settle_steps"] == 3  # two layers after the inputs, then quiet

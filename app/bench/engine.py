@@ -26,6 +26,7 @@ tick after a VMT), beside the CSR product of its links.
 
 from __future__ import annotations
 
+import json
 import statistics
 import time
 from typing import Any
@@ -33,10 +34,43 @@ from typing import Any
 import numpy as np
 
 from app.build import random_network
+from app.build.random_network import random_network_data
 from app.engine import Engine, compile_network
-from app.model import parse_network
+from app.model import Network, parse_network
 
 SIZES = ((400, 2_000), (10_000, 100_000), (100_000, 1_000_000))
+# Issue 13's targets for a 100,000-unit network (about a million links): load (parse and validate) and compile.
+LOAD_TARGET_S, COMPILE_TARGET_S, TARGET_UNITS = 1.5, 0.3, 100_000
+
+
+def time_load(raw: bytes, repeats: int = 3) -> tuple[Network, dict[str, float]]:
+    """The network in ``raw``, and the medians over ``repeats`` of loading it (``parse_network``: read and
+    validate) and compiling it, in wall time and in this process's CPU time (less moved by a busy machine)."""
+    load, compile_, load_cpu, compile_cpu = [], [], [], []
+    for _ in range(repeats):
+        net = None  # the previous one freed first, as a fresh process would have it
+        w0, c0 = time.perf_counter(), time.process_time()
+        net = parse_network(raw)
+        w1, c1 = time.perf_counter(), time.process_time()
+        compile_network(net)
+        w2, c2 = time.perf_counter(), time.process_time()
+        load.append(w1 - w0)
+        compile_.append(w2 - w1)
+        load_cpu.append(c1 - c0)
+        compile_cpu.append(c2 - c1)
+    assert net is not None
+    return net, {"load_s": statistics.median(load), "compile_s": statistics.median(compile_),
+                 "load_cpu_s": statistics.median(load_cpu), "compile_cpu_s": statistics.median(compile_cpu),
+                 "load_repeats": repeats}
+
+
+def format_load(row: dict[str, Any]) -> str:
+    """``load 1.21 s (cpu 1.02), compile 0.25 s (cpu 0.22)``, with the targets at 100,000 units and more."""
+    text = (f"load {row['load_s']:.2f} s (cpu {row['load_cpu_s']:.2f}), compile {row['compile_s']:.3f} s "
+            f"(cpu {row['compile_cpu_s']:.3f}), medians of {row['load_repeats']}")
+    if row["units"] >= TARGET_UNITS:
+        text += f"; targets at {TARGET_UNITS:,} units: load <= {LOAD_TARGET_S} s, compile <= {COMPILE_TARGET_S} s"
+    return text
 
 
 def _csr_matvec(compiled):
@@ -114,9 +148,14 @@ def _engines(compiled, backends) -> list[tuple[Engine, float]]:
 
 
 def run(sizes=SIZES, seed: int = 0, steps_per_tick: int = 7, progress=None, backends=BACKENDS) -> dict[str, Any]:
-    rows = []
+    rows, loads = [], []
     for n_units, n_links in sizes:
-        net = random_network(n_units, n_links, seed=seed)
+        # Loaded from its file's text, as a user's network would be, and timed.
+        net, times = time_load(json.dumps(random_network_data(n_units, n_links, seed=seed)).encode())
+        load_row = {"units": len(net.units), "links": len(net.links), **times}
+        loads.append(load_row)
+        if progress:
+            progress(load_row)
         compiled = compile_network(net)
         groups = [np.array([compiled.index[u.id] for u in net.group_units(g.id)]) for g in net.groups
                   if net.group_units(g.id)[0].is_input]
@@ -132,7 +171,7 @@ def run(sizes=SIZES, seed: int = 0, steps_per_tick: int = 7, progress=None, back
                 rows.append(row)
                 if progress:
                     progress(row)
-    return {"sizes": rows}
+    return {"sizes": rows, "loads": loads}
 
 
 def _median_ns(times: list[int]) -> float:
@@ -148,13 +187,10 @@ def run_file(path: str, seed: int = 0, ticks: int | None = None, backends=BACKEN
     t0 = time.perf_counter_ns()
     compile_network(random_network(20, 40, seed=seed))
     kernel_import_s = (time.perf_counter_ns() - t0) * 1e-9
-    t0 = time.perf_counter_ns()
-    net = parse_network(raw)
-    t1 = time.perf_counter_ns()
+    net, times = time_load(raw)
     compiled = compile_network(net)
-    t2 = time.perf_counter_ns()
-    head = {"network": path, "units": compiled.n_units, "links": len(net.links), "load_s": (t1 - t0) * 1e-9,
-            "compile_s": (t2 - t1) * 1e-9, "kernel_import_s": kernel_import_s}
+    head = {"network": path, "units": compiled.n_units, "links": len(net.links), **times,
+            "kernel_import_s": kernel_import_s}
     if progress:
         progress(head)
     csr = _csr_matvec(compiled)
@@ -187,8 +223,8 @@ def run_file(path: str, seed: int = 0, ticks: int | None = None, backends=BACKEN
 
 def format_file_row(row: dict[str, Any]) -> str:
     if "backend" not in row:
-        return (f"{row['network']}: {row['units']} units, {row['links']} links; load {row['load_s']:.3f} s, "
-                f"compile {row['compile_s']:.3f} s (numba's import and cache before: {row['kernel_import_s']:.2f} s)")
+        return (f"{row['network']}: {row['units']:,} units, {row['links']:,} links; {format_load(row)} "
+                f"(numba's import and cache before: {row['kernel_import_s']:.2f} s)")
     csr = f"csr {row['csr_s'] * 1e6:8.1f} us  ratio {row['ratio']:5.2f}x" if row["csr_s"] else "csr: (no scipy)"
     return (f"  {row['backend']:<8}  step {row['step_s'] * 1e6:9.1f} us  settle {row['settle_s'] * 1e6:9.1f} us "
             f"({row['settle_steps']:g} steps)  {csr}  (medians of {row['ticks']} ticks; first step "
@@ -196,6 +232,8 @@ def format_file_row(row: dict[str, Any]) -> str:
 
 
 def format_row(row: dict[str, Any]) -> str:
+    if "load_s" in row:
+        return f"{row['units']:>7} units {row['links']:>8} links  {format_load(row)}"
     if not row["csr_s"]:
         csr = "csr: (no scipy)"
     else:
