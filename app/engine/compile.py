@@ -12,7 +12,7 @@ from typing import cast
 
 import numpy as np
 
-from app.model import Linear, Network, Tanh, link_ends
+from app.model import Linear, Network, Tanh, link_ends, without_cyclic_gc
 from app.model.constants import ARBITRATIONS
 
 from .segments import SegmentReduce, plan_segments, stable_order
@@ -364,6 +364,11 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
         raise CompileError(f"arbitration must be one of {', '.join(ARBITRATIONS)}, not {arbitration!r}")
     if layout not in (None, "reduceat", "columns"):
         raise CompileError(f"layout must be None, 'reduceat' or 'columns', not {layout!r}")
+    with without_cyclic_gc():
+        return _compile(net, layout, arbitration)
+
+
+def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetwork:
     n = len(net.units)
     units = net.units
     index = net.unit_index()

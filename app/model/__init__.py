@@ -19,6 +19,7 @@ from .io import (
     plain_parse_network,
     validate_model,
     validate_network,
+    without_cyclic_gc,
 )
 from .rules import Problem
 from .schema import (
@@ -48,6 +49,6 @@ __all__ = [
     "dump_fragment", "dump_json_schema", "load_fragment", "merge_fragment", "merge_fragment_data", "dump_network",
     "error_path", "load_network", "network_json_schema", "network_to_data",
     "parse_json", "parse_network", "plain_parse_network", "validate_model", "validate_network",
-    "LinkEnds", "link_ends",
+    "LinkEnds", "link_ends", "without_cyclic_gc",
     "NetworkStore", "StoreError", "atomic_write", "backup_of", "load_or_recover",
 ]

@@ -241,10 +241,11 @@ def upgrade(data: dict[str, Any]) -> dict[str, Any]:
 
 
 @contextmanager
-def _without_cyclic_gc():
-    """Python's cyclic collector off while a big network becomes objects: it would otherwise rescan
-    every object made so far again and again (two thirds of the time of a 100,000-unit file). The
-    objects made have no cycles; the collector runs as before afterwards."""
+def without_cyclic_gc():
+    """Python's cyclic collector off while a big network becomes objects (or arrays): it would otherwise
+    rescan every object made so far again and again (two thirds of the time of a 100,000-unit file; a
+    full pass over a loaded network's millions of objects takes half a second). The objects made have
+    no cycles; the collector runs as before afterwards."""
     was_enabled = gc.isenabled()
     gc.disable()
     try:
@@ -260,7 +261,7 @@ def validate_model(model: type[BaseModel], data: Any, what: str = "network") -> 
         raise NetworkError([Problem("", f"a {what} must be a JSON object, not {type(data).__name__}")])
     data = upgrade(data)
     try:
-        with _without_cyclic_gc():
+        with without_cyclic_gc():
             return model.model_validate(data)
     except ValidationError as err:
         raise NetworkError(problems_from_validation_error(err)) from None
@@ -273,13 +274,13 @@ def validate_network(data: Any) -> Network:
 def parse_network(text: str | bytes) -> Network:
     """The network in a file's text. A valid current-version file takes the fast path (``fastload.py``); any
     other text takes the plain one, which names every problem."""
-    with _without_cyclic_gc():
+    with without_cyclic_gc():
         return fast_parse_network(text) or plain_parse_network(text)
 
 
 def plain_parse_network(text: str | bytes) -> Network:
     """``parse_network`` without the fast path: strict JSON, then the models and the rules."""
-    with _without_cyclic_gc():
+    with without_cyclic_gc():
         return validate_network(parse_json(text))
 
 
