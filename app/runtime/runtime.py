@@ -55,6 +55,9 @@ _RECENT = 4  # undo entries a snapshot names
 _MAX_CATCH_UP = 10  # ticks run at once when the loop falls behind; beyond that, time is dropped
 
 
+IMPORT_TIMEOUT_S = 600.0
+
+
 @dataclass(frozen=True)
 class Imported:
     """An import as it went: the network's size, the new revision, and how long reading the file (parse and
@@ -231,7 +234,8 @@ class Runtime:
         self._queue.put((fn, fut))
         return fut.result(timeout)
 
-    def apply(self, edit: BaseEdit | Sequence[BaseEdit], expected_revision: int | None = None) -> int:
+    def apply(self, edit: BaseEdit | Sequence[BaseEdit], expected_revision: int | None = None,
+              timeout: float = 30.0) -> int:
         """Apply one edit, or a batch atomically (all or none, one revision); return the new revision.
 
         Raises ``EditError`` (names something missing), ``NetworkError`` (the result would be invalid) or
@@ -251,7 +255,7 @@ class Runtime:
             self._recorder.mark("edit", self._log.undo[-1].text)
             self._publish()
             return self._revision
-        return self._call(run)
+        return self._call(run, timeout)
 
     def import_network(self, raw: str | bytes, expected_revision: int | None = None) -> Imported:
         """Read a network file's text (``NetworkError`` names each problem) and run it from now on, as one
@@ -259,7 +263,8 @@ class Runtime:
         t0 = time.perf_counter()
         net = parse_network(raw)  # on the caller's thread: the loop keeps running meanwhile
         t1 = time.perf_counter()
-        revision = self.apply(ReplaceNetwork(network=net), expected_revision)
+        # A big network's install (compile, engine, the undo entry's difference) takes seconds on a busy machine.
+        revision = self.apply(ReplaceNetwork(network=net), expected_revision, timeout=IMPORT_TIMEOUT_S)
         return Imported(revision, len(net.units), len(net.links), t1 - t0, time.perf_counter() - t1)
 
     def _install(self, new: Network) -> None:
