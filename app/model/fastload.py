@@ -181,9 +181,7 @@ def link_ends(net: Network) -> LinkEnds:
 def _links_valid(net: Network, links: list[_LinkIn]) -> LinkEnds | None:
     """The link rules (ends are units, no link ends at an input unit, no link twice) on arrays, and the
     arrays; None when one is broken (the plain path then names it)."""
-    ids = [u.id for u in net.units]
-    if len(set(ids)) != len(ids):
-        return None
+    ids = [u.id for u in net.units]  # distinct: the network's validator checked that
     src = unit_indices(ids, list(map(operator.attrgetter("source"), links)))
     tgt = unit_indices(ids, list(map(operator.attrgetter("target"), links)))
     if src is None or tgt is None:
