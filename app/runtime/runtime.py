@@ -42,7 +42,7 @@ from .choices import RUN_CHOICES, RunChoices
 from .edits import BaseEdit, EditError, ReplaceNetwork, apply_edits, describe
 from .explain import explain as explain_decision
 from .recorder import DEFAULT_RECORD_MINUTES, Recorder, RecordingError, RunConfig, trace_of
-from .undo import Entry, UndoLog, difference
+from .undo import Change, Entry, Swap, UndoLog, difference
 
 SPEED_FACTORS = SPEED_FACTOR_RANGE
 # The live engine is numpy's unless `serve --engine compiled` asks otherwise: clamps, what each unit's last
@@ -247,11 +247,17 @@ class Runtime:
         def run() -> int:
             if expected_revision is not None and expected_revision != self._revision:
                 raise PreconditionFailed(f"the network is at revision {self._revision}, not {expected_revision}")
-            old = network_to_data(self._network)
-            new_net, new = apply_edits(self._network, batch, old)  # raises: nothing changed
-            self._install(new_net)
-            self._log.record(Entry(describe(batch), tuple(e.op_name for e in batch),
-                                   difference(old, new)))
+            change: Change | Swap
+            if len(batch) == 1 and isinstance(batch[0], ReplaceNetwork):
+                old_net, new_net = self._network, batch[0].network  # validated when it was made
+                self._install(new_net)  # raises: nothing changed
+                change = Swap(old_net, new_net)
+            else:
+                old = network_to_data(self._network)
+                new_net, new = apply_edits(self._network, batch, old)  # raises: nothing changed
+                self._install(new_net)
+                change = difference(old, new)
+            self._log.record(Entry(describe(batch), tuple(e.op_name for e in batch), change))
             self._recorder.mark("edit", self._log.undo[-1].text)
             self._publish()
             return self._revision
@@ -286,10 +292,12 @@ class Runtime:
         """Undo (or redo) the last entry of ``source``; it goes onto ``dest``."""
         if not source:
             raise EditError(f"nothing to {what}")
-        entry = source[-1]
-        data = network_to_data(self._network)
-        data = entry.change.backward(data) if what == "undo" else entry.change.forward(data)
-        self._install(validate_network(data))
+        entry, change = source[-1], source[-1].change
+        if isinstance(change, Swap):
+            self._install(change.old if what == "undo" else change.new)
+        else:
+            data = network_to_data(self._network)
+            self._install(validate_network(change.backward(data) if what == "undo" else change.forward(data)))
         dest.append(source.pop())
         self._recorder.mark(what, entry.text)
         self._publish()

@@ -14,6 +14,8 @@ from difflib import SequenceMatcher
 from functools import cached_property
 from typing import Any
 
+from app.model import Network
+
 Data = dict[str, Any]
 _MISSING = "\0"  # a field the network does not have
 
@@ -107,12 +109,31 @@ def _list_splices(key: str, a: list[Any], b: list[Any]) -> list[Splice]:
 
 
 @dataclass(frozen=True)
+class Swap:
+    """One network replaced by another (an import): both kept as the objects they are, since networks are
+    never changed in place. A difference of two unrelated networks is all of both, and finding it (or
+    validating the result of applying it) costs seconds at 100,000 units; undo and redo then cost nothing."""
+
+    old: Network
+    new: Network
+
+    @cached_property
+    def bytes(self) -> int:
+        # An estimate, for the log's bound: about what the two networks' objects take as compact JSON.
+        return sum(_SIZE_PER_OBJECT * (len(n.units) + len(n.links) + len(n.groups) + len(n.behaviors))
+                   for n in (self.old, self.new))
+
+
+_SIZE_PER_OBJECT = 100
+
+
+@dataclass(frozen=True)
 class Entry:
     """One accepted change: what it did in words and in data."""
 
     text: str
     ops: tuple[str, ...]
-    change: Change
+    change: Change | Swap
 
 
 class UndoLog:
@@ -127,7 +148,8 @@ class UndoLog:
         self.undo.append(entry)
         self.redo.clear()
         total = self.bytes
-        while self.undo and (len(self.undo) > self.depth or total > self.max_bytes):
+        # The newest entry stays even when it alone is over the bound: what was just done can be undone.
+        while len(self.undo) > 1 and (len(self.undo) > self.depth or total > self.max_bytes):
             total -= self.undo.pop(0).change.bytes
 
     @property

@@ -93,6 +93,26 @@ def test_an_import_runs_the_file_as_one_undoable_change_and_says_how_long_it_too
                         r"\(read \d+\.\d s, installed \d+\.\d s\)", done.message())
     runtime.undo()
     assert runtime.network()[0] == before
+    runtime.redo()
+    assert runtime.network()[0] == level1
+
+
+def test_an_import_keeps_both_networks_whole_and_edits_around_it_undo_in_order(runtime):
+    before, _ = runtime.network()
+    level1 = load_network(default_network().parent / "paper_level1.json")
+    runtime.import_network((default_network().parent / "paper_level1.json").read_bytes())
+    link = level1.links[0]
+    runtime.apply(edits.PatchLink(source=link.source, target=link.target, weight=-0.25))
+    edited = runtime.network()[0]
+    assert edited.links[0].weight == -0.25
+    assert runtime.history()["undo"][1]["ops"] == ["replace_network"]
+    runtime.undo()
+    assert runtime.network()[0] == level1
+    runtime.undo()
+    assert runtime.network()[0] is before  # the object itself: nothing re-read or re-validated
+    runtime.redo()
+    runtime.redo()
+    assert runtime.network()[0] == edited
 
 
 def test_an_import_message_groups_thousands():

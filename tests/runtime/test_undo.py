@@ -104,3 +104,10 @@ def test_the_log_drops_its_oldest_entries_beyond_its_bounds():
     log.record(Entry("big 1", (), big))
     log.record(Entry("big 2", (), big))
     assert [e.text for e in log.undo] == ["big 2"] and log.bytes < 10_000
+
+
+def test_the_newest_entry_stays_even_when_it_alone_is_over_the_bytes_bound():
+    log = UndoLog(depth=3, max_bytes=1_000)
+    log.record(Entry("small", (), difference({"units": []}, {"units": [{"id": "a"}]})))
+    log.record(Entry("huge", (), difference({"units": []}, {"units": [{"id": "x" * 5000}]})))
+    assert [e.text for e in log.undo] == ["huge"]
