@@ -107,6 +107,7 @@ class Engine:
         if kernel is not None:
             # Laid out once per compiled network, shared by the engines made from it.
             self._kernel = c.kernel_cache.get("kernel") or c.kernel_cache.setdefault("kernel", kernel.KernelNetwork(c))
+            self._set_inputs = kernel.set_inputs
         self._dense_share = {"auto": _SPARSE_TAG_SHARE, "sparse": np.inf, "dense": -1.0}[tag_pass]
         n = c.n_units
         # Current state, and a spare of each array that the next step is computed into (then swapped).
@@ -126,6 +127,7 @@ class Engine:
         self._tag_word = tag // 64
         self._tag_bit = np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))
         self.steps = 0
+        self.settle_limit = c.n_compute + 1  # the most steps ``settle`` runs (computed once: it is read every tick)
         self.clipped_inputs = 0  # input values outside [-1, 1] that were clipped
         # What each unit's last update read (for explaining a held value). Ungated compute units update every
         # step, so the outputs before the last step are theirs; gated units keep the step of their last update
@@ -172,6 +174,21 @@ class Engine:
         outside [-1, 1] is clipped and counted in ``clipped_inputs``."""
         if idx.size == 0:
             return
+        if values.shape != idx.shape:
+            raise EngineError(f"set_input_array: {values.shape} values for {idx.shape} inputs")
+        if self._kernel is not None and not self._clamp_idx.size:
+            # One compiled call: what the numpy lines below do, without their dozen numpy calls per tick.
+            if values.dtype != np.float64:
+                values = values.astype(np.float64)
+            r = self._set_inputs(idx, values, self._A, self._O, self._T, self._tag_word, self._tag_bit)
+            if r < 0:
+                k = -1 - r
+                raise EngineError(f"input {self.compiled.unit_ids[idx[k]]!r}: expected a finite number, "
+                                  f"got {values[k]!r}")
+            self.clipped_inputs += r
+            self._emitting = None  # read from T when asked
+            self._live += idx.size
+            return
         if not np.isfinite(values).all():
             k = int(np.flatnonzero(~np.isfinite(values))[0])
             raise EngineError(f"input {self.compiled.unit_ids[idx[k]]!r}: expected a finite number, "
@@ -202,7 +219,7 @@ class Engine:
 
     def settle(self, max_steps: int | None = None) -> int:
         """Step until no unit emits a tag (at most compute units + 1 steps); return the steps run."""
-        limit = self.compiled.n_compute + 1 if max_steps is None else max_steps
+        limit = self.settle_limit if max_steps is None else max_steps
         if self._kernel is not None:
             return self._run_kernel(limit, until_quiet=True)
         k = 0

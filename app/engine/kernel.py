@@ -302,6 +302,29 @@ def _run(steps, until_quiet, live, chunks, A, O, T, nA, nO, nT, todo, kind, act,
 
 
 @njit(cache=True)
+def set_inputs(idx, values, A, O, T, tag_word, tag_bit):
+    """``Engine.set_input_array`` in one call: input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its
+    activation and output, and emits its tag alone. Returns how many values were clipped, or ``-1 - k`` for
+    the first value ``k`` that is not finite (then nothing is set)."""
+    for k in range(idx.size):
+        if not np.isfinite(values[k]):
+            return -1 - k
+    clipped = 0
+    for k in range(idx.size):
+        v = values[k]
+        a = _clip(v)
+        if a != v:
+            clipped += 1
+        i = idx[k]
+        A[i] = a
+        O[i] = a
+        for w in range(T.shape[0]):
+            T[w, i] = 0
+        T[tag_word[i], i] = tag_bit[i]
+    return clipped
+
+
+@njit(cache=True)
 def back_link_search(inputs, node, ptr, out_links, target_node):
     """compile.find_back_links's depth-first search, compiled: the same visits in the same order."""
     n = node.size

@@ -100,6 +100,8 @@ class NetworkController:
         self._safe_path = _group_index(network, c, "safe_path")
         self._progress = np.array([ids["progress"]], dtype=np.intp) if "progress" in ids else None
         self._speed = ids.get("speed")
+        # The input units ``act`` sets, by (a new VMT, PROGRESS set): built on first use.
+        self._input_idx: dict[tuple[bool, bool], np.ndarray] = {}
         self.engine = engine if engine is not None else Engine(c, backend=self.engine_backend)
 
     @property
@@ -135,15 +137,22 @@ class NetworkController:
                                   f"{len(self.headings_deg)}")
         heading = float(obs["pose"][2])
         new_vmt = bool(obs["vmt_new"])
-        if new_vmt:
-            e.set_input_array(self._length, obs["length"] / s.sensor_range)
-            e.set_input_array(self._obstacle, obs["blocked"].astype(float))
-            if self._progress is not None and "progress" in obs:  # ESCAPE's clock: once per VMT
-                e.set_input_array(self._progress, obs["progress"])
-        if self._movement is not None:
-            e.set_input_array(self._movement, obs["movement"])
-        if self._gradient.size:
-            e.set_input_array(self._gradient, obs["gradient"])
+        # All of this tick's inputs in one call (the engine's per-call work does not grow with them).
+        progress = new_vmt and self._progress is not None and "progress" in obs  # ESCAPE's clock: once per VMT
+        idx = self._input_idx.get((new_vmt, progress))
+        if idx is None:
+            units = [self._length, self._obstacle] if new_vmt else []
+            if progress and self._progress is not None:
+                units.append(self._progress)
+            if self._movement is not None:
+                units.append(self._movement)
+            idx = self._input_idx[(new_vmt, progress)] = np.concatenate(units + [self._gradient])
+        values = ([obs["length"] / s.sensor_range, obs["blocked"]] if new_vmt else []) \
+            + ([obs["progress"]] if progress else []) \
+            + ([obs["movement"]] if self._movement is not None else []) \
+            + ([obs["gradient"]] if self._gradient.size else [])
+        if values:
+            e.set_input_array(idx, np.concatenate(values, dtype=np.float64))
         self._run()
         outputs = e.outputs
         self.chosen_deg = self.headings_deg[int(outputs[self._chosen].argmax())]
@@ -169,7 +178,7 @@ class NetworkController:
         e, n = self.engine, self.settings.steps_per_tick
         if self.step_hook is not None:
             # One step at a time, by the same rule as ``settle`` / ``step(n)``, so that a recorder sees each.
-            limit = e.compiled.n_compute + 1 if n is None else n
+            limit = e.settle_limit if n is None else n
             k = 0
             self.step_hook(e, 0)  # the inputs set, before the first step
             while k < limit and (n is not None or e.emitting.size):

@@ -13,10 +13,16 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import label
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .terrain import VEHICLE_RADIUS, Terrain
+
+try:  # the compiled Dijkstra; scipy's (the same numbers, slower) where numba does not import
+    from . import gridpath as _gridpath
+except ImportError:  # pragma: no cover - numba is a dependency
+    _gridpath = None  # type: ignore[assignment]  # the fallback
 
 _STEPS = ((0, 1), (1, 0), (1, 1), (1, -1))  # half of the 8 neighbors; edges are undirected
 
@@ -37,17 +43,26 @@ class Grid:
         ys = (np.arange(ny) + 0.5) * resolution
         X, Y = np.meshgrid(xs, ys)
         blocked = (X < inflate) | (Y < inflate) | (X > w - inflate) | (Y > h - inflate)
+        # Each obstacle is tested on the cells of its bounding box (plus a cell): the same arithmetic on the
+        # same cell centres as over the whole grid, and no cell outside the box can be within reach.
         for rock in terrain.rocks:
             if known_only and not rock.known:
                 continue
-            blocked |= np.hypot(X - rock.center[0], Y - rock.center[1]) <= rock.radius + inflate
+            cx, cy = rock.center
+            reach = rock.radius + inflate
+            sub = _box(ny, nx, resolution, cx - reach, cx + reach, cy - reach, cy + reach)
+            blocked[sub] |= np.hypot(X[sub] - cx, Y[sub] - cy) <= reach
         for wall in terrain.walls:
             if known_only and not wall.known:
                 continue
             a, b = np.array(wall.a), np.array(wall.b)
             ab = b - a
-            t = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / float(ab @ ab), 0.0, 1.0)
-            blocked |= np.hypot(X - (a[0] + t * ab[0]), Y - (a[1] + t * ab[1])) <= wall.thickness / 2 + inflate
+            reach = wall.thickness / 2 + inflate
+            sub = _box(ny, nx, resolution, min(a[0], b[0]) - reach, max(a[0], b[0]) + reach,
+                       min(a[1], b[1]) - reach, max(a[1], b[1]) + reach)
+            Xs, Ys = X[sub], Y[sub]
+            t = np.clip(((Xs - a[0]) * ab[0] + (Ys - a[1]) * ab[1]) / float(ab @ ab), 0.0, 1.0)
+            blocked[sub] |= np.hypot(Xs - (a[0] + t * ab[0]), Ys - (a[1] + t * ab[1])) <= reach
         return cls(blocked, resolution)
 
     @property
@@ -60,20 +75,49 @@ class Grid:
         i = min(max(int(point[1] / self.resolution), 0), ny - 1)
         return i, j
 
-    def cost_to_go(self, goal) -> np.ndarray:
-        """Path length (m) from every cell to the goal through free cells; inf where none."""
-        ny, nx = self.shape
+    def _free(self, goal) -> tuple[np.ndarray, int]:
+        """The free cells, the goal's among them even where inflation covers it, and the goal's flat index."""
         free = ~self.blocked
         gi, gj = self.cell(goal)
-        free[gi, gj] = True  # the goal is reachable even where inflation covers it
+        free[gi, gj] = True
+        return free, int(gi * self.shape[1] + gj)
+
+    def cost_to_go(self, goal) -> np.ndarray:
+        """Path length (m) from every cell to the goal through free cells (8-connected); inf where none.
+        Compiled (``gridpath.py``) when numba imports, else ``cost_to_go_scipy``: the same numbers."""
+        if _gridpath is None:
+            return self.cost_to_go_scipy(goal)
+        free, source = self._free(goal)
+        return _gridpath.cost_to_go(free, source, self.resolution)
+
+    def cost_to_go_scipy(self, goal) -> np.ndarray:
+        """``cost_to_go`` by scipy's Dijkstra over the grid's graph (the planner's first algorithm)."""
+        ny, nx = self.shape
+        free, source = self._free(goal)
         graph, a, b = _grid_graph(ny, nx, self.resolution)
         # Every edge of the 8-connected grid is in the graph both ways; an edge that touches a blocked
         # cell gets an infinite length (the graph's structure is built once per grid shape).
         ok = free.ravel()
         graph = graph.copy()
         graph.data = np.where(ok[a] & ok[b], graph.data, np.inf)
-        dist = dijkstra(graph, directed=True, indices=int(gi * nx + gj))
+        dist = dijkstra(graph, directed=True, indices=source)
         return dist.reshape(ny, nx)
+
+    def connected(self, a, b) -> bool:
+        """Whether a path of free cells (8-connected) joins point ``a`` to point ``b`` (``b``'s cell counts as
+        free, as the goal's does in ``cost_to_go``): where ``cost_to_go(b)`` is finite at ``a``."""
+        free, _ = self._free(b)
+        labels, _ = label(free, structure=np.ones((3, 3), dtype=bool))
+        return bool(labels[self.cell(a)] == labels[self.cell(b)])
+
+
+def _box(ny: int, nx: int, resolution: float, x0: float, x1: float, y0: float, y1: float) -> tuple[slice, slice]:
+    """The cells whose centres may lie in [x0, x1] x [y0, y1], one cell more on each side."""
+    j0 = max(int(math.floor(x0 / resolution - 0.5)) - 1, 0)
+    j1 = min(int(math.ceil(x1 / resolution - 0.5)) + 2, nx)
+    i0 = max(int(math.floor(y0 / resolution - 0.5)) - 1, 0)
+    i1 = min(int(math.ceil(y1 / resolution - 0.5)) + 2, ny)
+    return slice(i0, max(i0, i1)), slice(j0, max(j0, j1))
 
 
 _GRAPHS: dict[tuple[int, int, float], tuple[csr_matrix, np.ndarray, np.ndarray]] = {}

@@ -164,7 +164,7 @@ def generate(seed: int, difficulty: str = "default", size: tuple[float, float] =
     for attempt in range(100):
         terrain = _draw(rng, DIFFICULTIES[difficulty], size)
         grid = Grid.of(terrain, known_only=False)
-        if np.isfinite(grid.cost_to_go(terrain.goal)[grid.cell(terrain.start[:2])]):
+        if grid.connected(terrain.start[:2], terrain.goal):
             return Terrain(terrain.size, terrain.rocks, terrain.walls, terrain.start, terrain.goal,
                            name=f"{difficulty}-{seed}", meta={"seed": seed, "difficulty": difficulty,
                                                                "attempt": attempt})

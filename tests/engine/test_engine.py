@@ -170,23 +170,31 @@ def test_bad_inputs_are_refused_and_change_nothing(uid, value, message):
     assert before[2] == e.tags()
 
 
-def test_inputs_are_clipped_and_counted():
-    e = Engine(selective_update_network())
+@pytest.mark.parametrize("backend", ["numpy", "compiled"])
+def test_inputs_are_clipped_and_counted(backend):
+    e = Engine(selective_update_network(), backend=backend)
     e.set_input("length", 7.0)
     assert e.activation("length") == 1.0
     idx = np.array([e.input_index("length"), e.input_index("movement")])
     e.set_input_array(idx, np.array([0.5, -3.0]))
     assert e.activation("movement") == -1.0 and e.clipped_inputs == 2
+    assert e.tags() == {"length": ["length"], "movement": ["movement"]}
+    e.set_input_array(idx, np.array([1, 0], dtype=np.int8))  # any numbers, as float64
+    assert e.activation("length") == 1.0 and e.output("movement") == 0.0 and e.clipped_inputs == 2
 
 
+@pytest.mark.parametrize("backend", ["numpy", "compiled"])
 @pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
-def test_the_hot_path_refuses_values_that_are_not_finite_and_sets_nothing(bad):
-    e = Engine(selective_update_network())
+def test_the_hot_path_refuses_values_that_are_not_finite_and_sets_nothing(bad, backend):
+    e = Engine(selective_update_network(), backend=backend)
     e.set_input("length", 0.25)
+    e.settle()
     idx = np.array([e.input_index("movement"), e.input_index("length")])
     with pytest.raises(EngineError, match="input 'length': expected a finite number"):
         e.set_input_array(idx, np.array([0.5, bad]))
-    assert e.activation("length") == 0.25 and e.activation("movement") == 0.0
+    assert e.activation("length") == 0.25 and e.activation("movement") == 0.0 and e.tags() == {}
+    with pytest.raises(EngineError, match=r"\(1,\) values for \(2,\) inputs"):
+        e.set_input_array(idx, np.array([0.5]))
 
 
 def test_a_carried_state_that_is_not_finite_is_refused():

@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
-from app.sim.planner import GradientField
+import numpy as np
+import pytest
+
+from app.sim.planner import GradientField, Grid, LearningMap
+from app.sim.planner import _gridpath as gridpath
 from app.sim.scenarios import make_terrain
+from app.sim.terrain import VEHICLE_RADIUS, generate
 
 
 def test_gradient_field_points_round_a_known_wall():
@@ -23,3 +28,68 @@ def test_gradient_field_points_round_a_known_wall():
     # The planner does not know hidden walls: there the field points straight through.
     hidden = GradientField(make_terrain("hidden_wall", 0))
     assert hidden.direction((37.0, 50.0))[0] > 0.95
+
+
+# --- the fast planner computes what the first one did, to the last bit -------------------------------------
+
+
+def _blocked_reference(terrain, known_only: bool, resolution: float = 0.5,
+                       inflate: float = VEHICLE_RADIUS + 0.25) -> np.ndarray:
+    """The first rasterization: every obstacle tested on every cell of the grid."""
+    w, h = terrain.size
+    nx, ny = int(round(w / resolution)), int(round(h / resolution))
+    X, Y = np.meshgrid((np.arange(nx) + 0.5) * resolution, (np.arange(ny) + 0.5) * resolution)
+    blocked = (X < inflate) | (Y < inflate) | (X > w - inflate) | (Y > h - inflate)
+    for rock in terrain.rocks:
+        if not known_only or rock.known:
+            blocked |= np.hypot(X - rock.center[0], Y - rock.center[1]) <= rock.radius + inflate
+    for wall in terrain.walls:
+        if not known_only or wall.known:
+            a, b = np.array(wall.a), np.array(wall.b)
+            ab = b - a
+            t = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / float(ab @ ab), 0.0, 1.0)
+            blocked |= np.hypot(X - (a[0] + t * ab[0]), Y - (a[1] + t * ab[1])) <= wall.thickness / 2 + inflate
+    return blocked
+
+
+def _terrains():
+    for difficulty, seeds in (("easy", range(2)), ("default", range(6)), ("hard", range(4))):
+        for seed in seeds:
+            yield generate(seed, difficulty)
+    for scenario in ("wall_ahead", "gap", "cul_de_sac", "rock_field"):
+        yield make_terrain(scenario, 0)
+
+
+@pytest.mark.skipif(gridpath is None, reason="numba does not import: the planner runs scipy's Dijkstra")
+def test_compiled_cost_to_go_equals_scipys_on_terrains_and_learned_obstacles():
+    """The compiled Dijkstra (buckets, gridpath.py) gives exactly the numbers of scipy's over the grid's graph,
+    on the known and on all obstacles of seeded terrains, and after obstacles are learned; so episodes do
+    not change with it. The grids equal the first rasterization's too."""
+    rng = np.random.default_rng(13)
+    fields = 0
+    for terrain in _terrains():
+        for known_only in (True, False):
+            grid = Grid.of(terrain, known_only=known_only)
+            assert np.array_equal(grid.blocked, _blocked_reference(terrain, known_only))
+            cost = grid.cost_to_go(terrain.goal)
+            assert np.array_equal(cost, grid.cost_to_go_scipy(terrain.goal))
+            assert grid.connected(terrain.start[:2], terrain.goal) == bool(np.isfinite(cost[grid.cell(terrain.start)]))
+            fields += 1
+        learning = LearningMap(terrain)
+        for _ in range(3):  # obstacles seen by the VMT, anywhere, some on the goal
+            points = rng.uniform(0.0, 100.0, (int(rng.integers(1, 25)), 2))
+            if rng.random() < 0.3:
+                points[0] = terrain.goal
+            learning.observe(points, terrain.start[:2])
+            grid = learning.grid
+            assert np.array_equal(grid.cost_to_go(terrain.goal), grid.cost_to_go_scipy(terrain.goal))
+            fields += 1
+    assert fields == 80
+
+
+def test_connected_finds_a_wall_that_closes_the_way():
+    grid = Grid.of(make_terrain("open", 0))
+    assert grid.connected((10.0, 50.0), (90.0, 50.0))
+    grid.blocked[:, 100] = True  # a wall across the field
+    assert not grid.connected((10.0, 50.0), (90.0, 50.0))
+    assert np.isinf(grid.cost_to_go((90.0, 50.0))[grid.cell((10.0, 50.0))])

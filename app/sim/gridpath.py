@@ -1,0 +1,84 @@
+"""The planner's shortest paths on its grid, compiled (numba, ``cache=True``).
+
+Dijkstra from the goal over the 8-connected grid of free cells, with buckets
+instead of a heap and the grid's neighbours computed in place, so that no
+graph is built or copied. It gives the same distances, to the last bit, as scipy's Dijkstra
+over the grid's graph (``planner.Grid.cost_to_go_scipy``, the fallback when
+numba does not import): both compute, for every cell, the smallest of the
+sums ``((0 + w1) + w2) + ...`` along the paths to it, and that smallest sum
+does not depend on the order in which cells are settled, because rounding is
+monotone and every step adds a positive length.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+# The 8 neighbours (di, dj), orthogonal first; each has its own step length (``lengths``).
+_DI = np.array([0, 0, 1, -1, 1, 1, -1, -1], dtype=np.int64)
+_DJ = np.array([1, -1, 0, 0, 1, -1, 1, -1], dtype=np.int64)
+
+
+# Cells are settled by buckets of half the shortest step: a step from a cell of bucket k lands in a later bucket
+# (k + 2, or k + 1 after rounding), so every cell of the lowest open bucket has its final distance, in whatever
+# order the bucket is read (Dial's algorithm). A step spans at most 4 buckets (a diagonal is 2.83): 8 are open.
+_RING = 8
+
+
+@njit(cache=True)
+def grid_dijkstra(free, source, lengths, di, dj, width):
+    """Path length from ``source`` (a flat index) to every cell of the (ny, nx) bool grid ``free`` through
+    free cells, a step to neighbour k costing ``lengths[k]``; inf where no path is. ``source`` counts as free.
+    ``width``: the buckets' width, at most half the shortest step, more than a quarter of the longest."""
+    ny, nx = free.shape
+    n = ny * nx
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, dtype=np.bool_)
+    flat = free.ravel()
+    # Each bucket is a linked list of entries (cells) in one pool: a cell is entered each time its distance
+    # falls, at most once per neighbour.
+    cell = np.empty(8 * n + 1, dtype=np.int32)
+    nxt = np.empty(8 * n + 1, dtype=np.int32)
+    head = np.full(_RING, -1, dtype=np.int32)
+    dist[source] = 0.0
+    cell[0], nxt[0], head[0] = source, -1, 0
+    used, waiting = 1, 1
+    inv = 1.0 / width
+    k = 0
+    while waiting:
+        slot = k % _RING
+        while head[slot] != -1:
+            e = head[slot]
+            head[slot] = nxt[e]
+            waiting -= 1
+            u = cell[e]
+            if done[u]:
+                continue
+            done[u] = True
+            d = dist[u]
+            i, j = u // nx, u % nx
+            for m in range(8):
+                vi, vj = i + di[m], j + dj[m]
+                if vi < 0 or vi >= ny or vj < 0 or vj >= nx:
+                    continue
+                v = vi * nx + vj
+                if done[v] or not flat[v]:
+                    continue
+                nd = d + lengths[m]
+                if nd < dist[v]:
+                    dist[v] = nd
+                    b = int(nd * inv) % _RING
+                    cell[used], nxt[used], head[b] = v, head[b], used
+                    used += 1
+                    waiting += 1
+        k += 1
+    return dist.reshape(ny, nx)
+
+
+def cost_to_go(free: np.ndarray, source: int, resolution: float) -> np.ndarray:
+    """``grid_dijkstra`` with the planner's step lengths: ``resolution`` times the step's length in cells."""
+    lengths = np.array([resolution * math.hypot(a, b) for a, b in zip(_DI.tolist(), _DJ.tolist(), strict=True)])
+    return grid_dijkstra(free, source, lengths, _DI, _DJ, resolution / 2)
