@@ -209,16 +209,17 @@ class VehicleEnv(gymnasium.Env):
         collisions = w.collisions
         turn_scale, turn_bias, speed_scale = self._fx.motor()
         w.drive(a0 + turn * math.pi, speed * speed_scale * self.vehicle.max_speed, turn_scale, turn_bias)
-        x1, y1, _ = w.pose
+        pose = w.pose  # read once: nothing moves the vehicle again until the next drive
+        x1, y1, _ = pose
         moved = math.hypot(x1 - x0, y1 - y0)
         self._tick += 1
         m.path_length_m += moved
         self._since_vmt += moved
         m.time_s = self._tick * s.dt
         m.collisions = w.collisions
-        m.min_clearance_m = min(m.min_clearance_m, w.clearance())
+        m.min_clearance_m = min(m.min_clearance_m, w.clearance(pose))
         m.mean_speed_mps = m.path_length_m / m.time_s
-        terminated, truncated = self._check_end()
+        terminated, truncated = self._check_end((x1, y1))
         goal_dist = math.dist((x1, y1), self._terrain.goal)
         reward = (self._goal_dist - goal_dist) if self._pursuing else moved
         self._goal_dist = goal_dist
@@ -229,13 +230,16 @@ class VehicleEnv(gymnasium.Env):
             self._vmt_new = False  # the last observation takes no VMT
         else:
             self._sense()
-        return self.observation(), float(reward), terminated, truncated, self._info()
+        return self._observation(pose), float(reward), terminated, truncated, self._info()
 
     def observation(self) -> dict[str, Any]:
         """What the vehicle senses now (what ``reset`` or the last ``step`` returned), as new arrays."""
-        s = self.settings
         assert self.world is not None
-        x, y, a = self.world.pose
+        return self._observation(self.world.pose)
+
+    def _observation(self, pose: tuple[float, float, float]) -> dict[str, Any]:
+        s = self.settings
+        x, y, a = pose
         if self._pursuing and self._headings:
             assert self._field is not None  # pursuing: the field is planned
             g = (self._field.desirability((x, y), a, self._headings) if s.gradient == "per_heading"
@@ -372,11 +376,9 @@ class VehicleEnv(gymnasium.Env):
         faults.check_fan(len(self._headings))
         self._fx.set(faults)
 
-    def _check_end(self) -> tuple[bool, bool]:
-        """(terminated, truncated), with the end recorded in the metrics."""
+    def _check_end(self, pos: tuple[float, float]) -> tuple[bool, bool]:
+        """(terminated, truncated) with the vehicle at ``pos``, with the end recorded in the metrics."""
         s, m = self.settings, self._metrics
-        assert self.world is not None
-        pos = self.world.pose[:2]
         if self._pursuing and math.dist(pos, self._terrain.goal) <= s.goal_radius:
             m.reached_goal, m.end = True, "goal"
             return True, False

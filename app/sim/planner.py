@@ -9,6 +9,7 @@ point is the negative gradient of that cost, interpolated between cells.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -170,26 +171,31 @@ class GradientField:
         self._dx, self._dy = -gx / norm, -gy / norm
         self._padded = padded
 
-    def _bilinear(self, field: np.ndarray, p) -> float:
+    def _bilinear(self, fields: tuple[np.ndarray, ...], p) -> list[float]:
+        """Each of ``fields`` at ``p``, interpolated between the four nearest cell centres."""
         r = self.grid.resolution
-        ny, nx = field.shape
+        ny, nx = fields[0].shape
         x = min(max(p[0] / r - 0.5, 0.0), nx - 1.0)
         y = min(max(p[1] / r - 0.5, 0.0), ny - 1.0)
         j, i = min(int(x), nx - 2), min(int(y), ny - 2)
         fx, fy = x - j, y - i
-        f = field[i:i + 2, j:j + 2]
-        return float((1 - fy) * ((1 - fx) * f[0, 0] + fx * f[0, 1]) + fy * ((1 - fx) * f[1, 0] + fx * f[1, 1]))
+        gx, gy = 1 - fx, 1 - fy
+        out = []
+        for field in fields:
+            f00, f01, f10, f11 = field.item(i, j), field.item(i, j + 1), field.item(i + 1, j), field.item(i + 1, j + 1)
+            out.append(gy * (gx * f00 + fx * f01) + fy * (gx * f10 + fx * f11))
+        return out
 
     def direction(self, p) -> tuple[float, float] | None:
         if math.dist(p, self.goal) < self.grid.resolution:
-            d = (self.goal[0] - p[0], self.goal[1] - p[1])
+            dx, dy = self.goal[0] - p[0], self.goal[1] - p[1]
         else:
-            d = (self._bilinear(self._dx, p), self._bilinear(self._dy, p))
-        n = math.hypot(*d)
-        return None if n < 1e-9 else (d[0] / n, d[1] / n)
+            dx, dy = self._bilinear((self._dx, self._dy), p)
+        n = math.hypot(dx, dy)
+        return None if n < 1e-9 else (dx / n, dy / n)
 
     def cost(self, p) -> float:
-        return self._bilinear(self._padded, p)
+        return self._bilinear((self._padded,), p)[0]
 
     def arrows(self, spacing: float = 5.0) -> np.ndarray:
         """A sparse sample of the field for drawing: rows of (x, y, dx, dy) at reachable cells."""
@@ -208,17 +214,25 @@ class GradientField:
         if d is None:
             return np.zeros(len(headings_deg))
         desired = math.atan2(d[1], d[0])
-        h = vehicle_heading + np.radians(np.asarray(headings_deg, dtype=float))
+        h = vehicle_heading + _radians(tuple(headings_deg))
         return np.cos(h - desired)
 
     def desirability(self, p, vehicle_heading: float, headings_deg, lookahead: float = 3.0) -> np.ndarray:
         """The paper's planned improvement: each heading judged on its own, by how much the
         cost-to-go falls over ``lookahead`` metres along it (1: straight down the route)."""
         here = self.cost(p)
-        h = vehicle_heading + np.radians(np.asarray(headings_deg, dtype=float))
+        h = vehicle_heading + _radians(tuple(headings_deg))
         out = [(here - self.cost((p[0] + lookahead * math.cos(a), p[1] + lookahead * math.sin(a)))) / lookahead
                for a in h]
         return np.clip(np.array(out), -1.0, 1.0)
+
+
+@functools.lru_cache(maxsize=16)
+def _radians(headings_deg: tuple[float, ...]) -> np.ndarray:
+    """A fan's headings in radians, converted once per fan (read-only: it is shared)."""
+    h = np.radians(np.asarray(headings_deg, dtype=float))
+    h.flags.writeable = False
+    return h
 
 
 class LearningMap:

@@ -73,8 +73,10 @@ class World:
         shape.filter = pymunk.ShapeFilter(categories=OBSTACLE)
         shape.friction = 0.8
         self.space.add(shape)
+        self._obstacles.append(shape)
 
     def _build_terrain(self) -> None:
+        self._obstacles: list[pymunk.Shape] = []
         body = self.space.static_body
         w, h = self.terrain.size
         for a, b in (((0, 0), (w, 0)), ((w, 0), (w, h)), ((w, h), (0, h)), ((0, h), (0, 0))):
@@ -86,6 +88,9 @@ class World:
                 self._add_static(pymunk.Circle(body, rock.radius, rock.center))
         for wall in self.terrain.walls:
             self._add_static(pymunk.Segment(body, wall.a, wall.b, wall.thickness / 2))
+        # The obstacles' bounding boxes (left, bottom, right, top), as the space's index holds them: they never move.
+        bbs = [shape.bb for shape in self._obstacles]
+        self._obstacle_bbs = np.array([(b.left, b.bottom, b.right, b.top) for b in bbs]).reshape(-1, 4).T.copy()
 
     def _build_vehicle(self) -> None:
         s = self.spec
@@ -151,51 +156,66 @@ class World:
         """Turn toward ``target_heading`` (rad) at a limited rate and drive at ``speed`` (m/s,
         limited by max speed and acceleration) for one control period. A faulty motor scales the
         turn rate by ``turn_scale`` and adds ``turn_bias`` (rad/s)."""
-        s = self.spec
-        err = math.atan2(math.sin(target_heading - self.body.angle), math.cos(target_heading - self.body.angle))
+        s, control = self.spec, self.control
+        a = self.body.angle
+        err = math.atan2(math.sin(target_heading - a), math.cos(target_heading - a))
         omega = max(-s.max_turn_rate, min(s.max_turn_rate, s.turn_gain * err)) * turn_scale + turn_bias
         want = max(0.0, min(s.max_speed, speed))
         dv = max(-s.max_brake * self.dt, min(s.max_accel * self.dt, want - self.speed_cmd))
         self.speed_cmd += dv
         # Re-sync the control body to the vehicle so that error from a contact does not build up.
-        self.control.angle = self.body.angle
-        self.control.angular_velocity = omega
-        a = self.body.angle
-        self.control.velocity = (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a))
+        control.angle = a
+        control.angular_velocity = omega
+        control.velocity = (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a))
         h = self.dt / self.substeps
+        step = self.space.step
         for _ in range(self.substeps):
-            self.space.step(h)
+            step(h)
 
     # --- sensing --------------------------------------------------------------------------------
 
     def vmt(self, headings_deg, range_m: float = 20.0) -> VmtReading:
         """Safe distance along a straight trajectory at each heading, as a swept circle of the
         vehicle's half-width from its front. pymunk's space-level queries ignore the radius in
-        their broadphase, so candidates come from a box query and each is tested on its own."""
+        their broadphase, so each obstacle whose box meets the trajectory's swept box is tested on
+        its own (the boxes are compared in one array operation for the whole fan, as
+        ``space.bb_query`` would per heading, with a hair of margin: a box that is kept and cannot
+        be hit changes nothing)."""
         x, y, a = self.pose
         half_w, half_l = self.spec.width / 2, self.spec.length / 2
-        dist = np.empty(len(headings_deg))
-        blocked = np.zeros(len(headings_deg), dtype=bool)
-        for k, hd in enumerate(headings_deg):
+        k_n = len(headings_deg)
+        dist = np.empty(k_n)
+        blocked = np.zeros(k_n, dtype=bool)
+        reach = range_m + half_l
+        ends: list[tuple[float, float]] = []
+        candidates: list[list[int]] = []
+        for hd in headings_deg:
             h = a + math.radians(hd)
-            c, s = math.cos(h), math.sin(h)
-            start = (x, y)
-            end = (x + (range_m + half_l) * c, y + (range_m + half_l) * s)
-            bb = pymunk.BB(min(start[0], end[0]) - half_w, min(start[1], end[1]) - half_w,
-                           max(start[0], end[0]) + half_w, max(start[1], end[1]) + half_w)
+            ends.append((x + reach * math.cos(h), y + reach * math.sin(h)))
+        if k_n:
+            e = np.array(ends).T
+            pad = half_w + 1e-6
+            left, bottom, right, top = self._obstacle_bbs
+            near = ((left <= np.maximum(x, e[0])[:, None] + pad) & (right >= np.minimum(x, e[0])[:, None] - pad)
+                    & (bottom <= np.maximum(y, e[1])[:, None] + pad) & (top >= np.minimum(y, e[1])[:, None] - pad))
+            candidates = [row.nonzero()[0].tolist() for row in near]
+        shapes, start = self._obstacles, (x, y)
+        for k in range(k_n):
+            end = ends[k]
             best = 1.0
-            for shape in self.space.bb_query(bb, self._obstacle_filter):
-                hit = shape.segment_query(start, end, half_w)
+            for i in candidates[k]:
+                hit = shapes[i].segment_query(start, end, half_w)
                 if hit is not None and hit.shape is not None and hit.alpha < best:
                     best = hit.alpha
-            travel = best * (range_m + half_l) - half_l
+            travel = best * reach - half_l
             dist[k] = max(0.0, min(range_m, travel))
             blocked[k] = best < 1.0
         return VmtReading(tuple(headings_deg), dist, blocked, range_m, (x, y, a))
 
-    def clearance(self) -> float:
-        """Distance from the vehicle's body to the nearest obstacle (0 in contact)."""
-        x, y, a = self.pose
+    def clearance(self, pose: tuple[float, float, float] | None = None) -> float:
+        """Distance from the vehicle's body to the nearest obstacle (0 in contact); ``pose``: the vehicle's
+        present ``pose`` when the caller has just read it."""
+        x, y, a = self.pose if pose is None else pose
         q = self.space.point_query_nearest((x, y), 30.0, self._obstacle_filter)
         if q is None:
             return 30.0
