@@ -170,8 +170,9 @@ class NetworkController:
         xy = (float(obs["pose"][0]), float(obs["pose"][1]))
         still = self._last_xy is not None and math.dist(xy, self._last_xy) < STILL_M
         self._last_xy = xy
-        open_ = bool(self._safe_path.size) and float(outputs[self._safe_path].max()) > OPEN_SAFE_PATH
-        self._still_open = self._still_open + 1 if still and open_ else 0
+        # Whether a way is open matters only while standing still (most ticks the vehicle moves).
+        open_ = still and bool(self._safe_path.size) and float(outputs[self._safe_path].max()) > OPEN_SAFE_PATH
+        self._still_open = self._still_open + 1 if open_ else 0
         self.open_standstill_ticks = max(self.open_standstill_ticks, self._still_open)
 
     def _run(self) -> None:

@@ -199,11 +199,15 @@ class VehicleEnv(gymnasium.Env):
         """One control tick: drive by ``action`` for one control period, then sense."""
         if self.world is None or self.ended:
             raise RuntimeError("VehicleEnv.step: the episode has ended (or not begun); call reset()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (2,) or not np.isfinite(a).all():
+        if type(action) is np.ndarray and action.shape == (2,) and action.dtype == np.float64:
+            t, v = action.tolist()  # the usual action (a policy's array), read without numpy's per-call costs
+        else:
+            a = np.asarray(action, dtype=np.float64).reshape(-1)
+            t, v = a.tolist() if a.shape == (2,) else (math.nan, math.nan)
+        if not (math.isfinite(t) and math.isfinite(v)):
             raise ValueError(f"VehicleEnv.step action: expected [turn, speed], two finite numbers, got {action!r}")
-        turn = min(1.0, max(-1.0, float(a[0])))
-        speed = min(1.0, max(0.0, float(a[1])))
+        turn = min(1.0, max(-1.0, t))
+        speed = min(1.0, max(0.0, v))
         s, w, m = self.settings, self.world, self._metrics
         x0, y0, a0 = w.pose
         collisions = w.collisions
@@ -217,7 +221,7 @@ class VehicleEnv(gymnasium.Env):
         self._since_vmt += moved
         m.time_s = self._tick * s.dt
         m.collisions = w.collisions
-        m.min_clearance_m = min(m.min_clearance_m, w.clearance(pose))
+        m.min_clearance_m = w.clearance_min(m.min_clearance_m, pose)
         m.mean_speed_mps = m.path_length_m / m.time_s
         terminated, truncated = self._check_end((x1, y1))
         goal_dist = math.dist((x1, y1), self._terrain.goal)

@@ -21,6 +21,8 @@ from .terrain import Terrain
 VEHICLE, OBSTACLE = 1, 2  # collision types and shape-filter categories
 # Closer than this to an obstacle, pymunk may still cache a contact (it keeps one a few steps after it ends).
 _FAST_COPY_CLEARANCE = 1.0  # m
+_CLEARANCE_RANGE = 30.0  # m: the farthest obstacle ``clearance`` looks for (and reports when there is none)
+_BOUND_MARGIN = 1e-6  # m: far more than the rounding of the geometry, so that a bound never skips a nearer value
 
 
 @dataclass(frozen=True)
@@ -64,6 +66,8 @@ class World:
         self._build_vehicle()
         self.collisions = 0
         space.on_collision(VEHICLE, OBSTACLE, begin=self._on_begin)
+        self._centre_clear: tuple[float, float, float] | None = None  # (x, y, d) of the last clearance query
+        self._half_diagonal = math.hypot(vehicle.length / 2, vehicle.width / 2)
         self.speed_cmd = 0.0
 
     # --- building ---------------------------------------------------------------------------
@@ -216,11 +220,24 @@ class World:
         """Distance from the vehicle's body to the nearest obstacle (0 in contact); ``pose``: the vehicle's
         present ``pose`` when the caller has just read it."""
         x, y, a = self.pose if pose is None else pose
-        q = self.space.point_query_nearest((x, y), 30.0, self._obstacle_filter)
+        q = self.space.point_query_nearest((x, y), _CLEARANCE_RANGE, self._obstacle_filter)
+        # How far the centre is from every obstacle here (at least; 0 inside one), for ``clearance_min``.
+        self._centre_clear = (x, y, _CLEARANCE_RANGE if q is None else max(q.distance, 0.0))
         if q is None:
-            return 30.0
+            return _CLEARANCE_RANGE
         # The nearest obstacle point, in the body frame, against the rectangle.
         dx, dy = q.point.x - x, q.point.y - y
         lx = abs(dx * math.cos(a) + dy * math.sin(a)) - self.spec.length / 2
         ly = abs(-dx * math.sin(a) + dy * math.cos(a)) - self.spec.width / 2
         return float(math.hypot(max(lx, 0.0), max(ly, 0.0))) if (lx > 0 or ly > 0) else 0.0
+
+    def clearance_min(self, low: float, pose: tuple[float, float, float]) -> float:
+        """``min(low, self.clearance(pose))``, without asking the space when the vehicle cannot be within ``low``
+        here: the last query found no obstacle within d of the centre, the centre has moved m since, and
+        ``clearance`` is never below the centre's distance from the nearest obstacle minus the body's
+        half-diagonal (the obstacles do not move), so it is at least d - m - half-diagonal."""
+        if self._centre_clear is not None:
+            qx, qy, d = self._centre_clear
+            if d - math.hypot(pose[0] - qx, pose[1] - qy) - self._half_diagonal - _BOUND_MARGIN >= low:
+                return low
+        return min(low, self.clearance(pose))

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+import pymunk
 import pytest
 
 from app.resources import networks_dir
@@ -15,7 +17,7 @@ from app.sim.env import VehicleEnv
 from app.sim.episode import EpisodeSettings
 from app.sim.scenarios import make_terrain
 from app.sim.terrain import Rock, Terrain, Wall
-from app.sim.world import World
+from app.sim.world import OBSTACLE, World
 
 from .test_episode import run
 
@@ -104,3 +106,76 @@ def test_copies_of_a_world_step_alike_away_from_and_against_a_wall():
             world = kept.copy()  # as the recorder does: the run goes on in a copy
         world.drive(heading, 4.0)
     assert world.collisions > 0 and taken["away"] and taken["near"]
+
+
+# --- the fast paths of sensing give what the plain queries give -------------------------------------------------
+
+
+def _vmt_reference(world: World, headings_deg, range_m: float = 20.0):
+    """The first VMT: one ``space.bb_query`` over each trajectory's swept box, then each candidate's own query."""
+    x, y, a = world.pose
+    half_w, half_l = world.spec.width / 2, world.spec.length / 2
+    dist, blocked = [], []
+    for hd in headings_deg:
+        h = a + math.radians(hd)
+        c, s = math.cos(h), math.sin(h)
+        end = (x + (range_m + half_l) * c, y + (range_m + half_l) * s)
+        bb = pymunk.BB(min(x, end[0]) - half_w, min(y, end[1]) - half_w, max(x, end[0]) + half_w,
+                       max(y, end[1]) + half_w)
+        best = 1.0
+        for shape in world.space.bb_query(bb, pymunk.ShapeFilter(categories=OBSTACLE, mask=OBSTACLE)):
+            hit = shape.segment_query((x, y), end, half_w)
+            if hit is not None and hit.shape is not None and hit.alpha < best:
+                best = hit.alpha
+        dist.append(max(0.0, min(range_m, best * (range_m + half_l) - half_l)))
+        blocked.append(best < 1.0)
+    return np.array(dist), np.array(blocked)
+
+
+def _poses(terrain, rng, n):
+    """Random poses over the field, a third of them close to an obstacle."""
+    for k in range(n):
+        if k % 3 == 0 and terrain.rocks:
+            rock = terrain.rocks[int(rng.integers(len(terrain.rocks)))]
+            ang = rng.uniform(0, 2 * math.pi)
+            r = rock.radius + rng.uniform(0.0, 3.0)
+            yield rock.center[0] + r * math.cos(ang), rock.center[1] + r * math.sin(ang), rng.uniform(-7, 7)
+        else:
+            yield rng.uniform(0, 100), rng.uniform(0, 100), rng.uniform(-7, 7)
+
+
+def test_the_vmt_fan_equals_one_space_query_per_heading():
+    """The whole fan's candidates from one comparison of boxes give, bit for bit, the distances of a
+    ``space.bb_query`` per heading, on seeded terrains at random poses (near obstacles and far)."""
+    rng = np.random.default_rng(3)
+    fans = ([float(h) for h in range(-70, 71, 10)], [0.0], [-180.0, -45.5, 12.25, 90.0, 179.0])
+    for seed in range(4):
+        world = World(make_terrain("random", seed, "hard" if seed % 2 else "default"))
+        for x, y, a in _poses(world.terrain, rng, 60):
+            world.body.position, world.body.angle = (x, y), a
+            for fan in fans:
+                r = world.vmt(fan)
+                ref_dist, ref_blocked = _vmt_reference(world, fan)
+                assert np.array_equal(r.distance, ref_dist) and np.array_equal(r.blocked, ref_blocked)
+    assert World(make_terrain("open", 0)).vmt([]).distance.size == 0
+
+
+def test_clearance_min_skips_only_queries_that_cannot_lower_the_minimum():
+    """Along random walks that touch obstacles, ``clearance_min`` equals the minimum of a fresh query at
+    every pose (asked of another world on the same terrain), whatever the minimum so far."""
+    rng = np.random.default_rng(8)
+    for seed in range(3):
+        terrain = make_terrain("random", seed)
+        world, fresh = World(terrain), World(terrain)
+        skipped = 0
+        for start in _poses(terrain, rng, 12):
+            x, y, a = start
+            low = math.inf if rng.random() < 0.5 else float(rng.uniform(0.0, 5.0))
+            for _ in range(40):  # steps of up to 0.3 m, as a tick's at most
+                x, y = x + rng.uniform(-0.3, 0.3), y + rng.uniform(-0.3, 0.3)
+                want = min(low, fresh.clearance((x, y, a)))
+                before = world._centre_clear
+                low = world.clearance_min(low, (x, y, a))
+                skipped += world._centre_clear is before
+                assert low == want
+        assert skipped > 100  # the bound does spare queries
