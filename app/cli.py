@@ -474,7 +474,12 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if args.target == "sim":
         from app.bench import sim as bench_sim
 
-        result = bench_sim.run(_parse_seeds(args.seeds or "0-4"))
+        # Both backends side by side (where numba imports), unless --engine names one.
+        used = _use_engine(args)
+        backends = bench_sim.BACKENDS if args.engine == "auto" and used == "compiled" else (used,)
+        if args.repeat < 1:
+            raise UsageError("--repeat must be at least 1")
+        result = bench_sim.run(_parse_seeds(args.seeds or "0-4"), backends=backends, repeat=args.repeat)
         print(json.dumps(result, indent=2) if args.json else bench_sim.format(result))
         return 0
     if args.target == "engine":
@@ -631,11 +636,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bench serve: how long to load the API (default 20); bench ui: per case (default 10); "
                         "bench soak: how long (default 120)")
     b.add_argument("--seeds", help="bench sim: episodes to run (default 0-4)")
+    b.add_argument("--repeat", type=int, default=3, help="bench sim: passes over the seeds; the median is reported")
     b.add_argument("--json", action="store_true", help="print the results as JSON")
     b.add_argument("--sizes", help="comma-separated UNITS/LINKS (default 400/2000,10000/100000,100000/1000000)")
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--network", help="bench engine: time this network file (load, compile, step, settle)")
-    _engine_flag(b, "bench engine: both side by side unless one is named")
+    _engine_flag(b, "bench engine and bench sim: both side by side unless one is named")
     b.add_argument("--browser", action="store_true",
                    help="bench ui: frames per second chromium renders (software WebGL, 1280x720), paused and playing")
     b.set_defaults(run=cmd_bench)

@@ -135,7 +135,7 @@ class NetworkController:
         if obs["length"].shape != (len(self.headings_deg),):
             raise NetworkMismatch(f"the observation has {obs['length'].size} headings, the network "
                                   f"{len(self.headings_deg)}")
-        heading = float(obs["pose"][2])
+        x, y, heading = np.asarray(obs["pose"], dtype=np.float64).tolist()
         new_vmt = bool(obs["vmt_new"])
         # All of this tick's inputs in one call (the engine's per-call work does not grow with them).
         progress = new_vmt and self._progress is not None and "progress" in obs  # ESCAPE's clock: once per VMT
@@ -161,13 +161,12 @@ class NetworkController:
         elif self._target is None:
             self._target = heading
         self.speed_out = max(0.0, float(outputs[self._speed]))
-        self._watch_standstill(obs, outputs)
+        self._watch_standstill((x, y), outputs)
         err = math.atan2(math.sin(self._target - heading), math.cos(self._target - heading))
         self.last_action = np.array([err / math.pi, self.speed_out])
         return self.last_action.copy()
 
-    def _watch_standstill(self, obs: dict, outputs: np.ndarray) -> None:
-        xy = (float(obs["pose"][0]), float(obs["pose"][1]))
+    def _watch_standstill(self, xy: tuple[float, float], outputs: np.ndarray) -> None:
         still = self._last_xy is not None and math.dist(xy, self._last_xy) < STILL_M
         self._last_xy = xy
         # Whether a way is open matters only while standing still (most ticks the vehicle moves).
@@ -199,11 +198,11 @@ class NetworkController:
                 "open_standstill_s": round(self.open_standstill_ticks * self.settings.dt, 4)}
 
 
-def network_episode(network: Network, settings: EpisodeSettings | None = None,
-                    strict: bool = True) -> tuple[VehicleEnv, NetworkController]:
+def network_episode(network: Network, settings: EpisodeSettings | None = None, strict: bool = True,
+                    engine_backend: str | None = None) -> tuple[VehicleEnv, NetworkController]:
     """An env sensing with the network's fan, pursuing the goal when the network has GRADIENT FIELD
-    inputs, and the controller that drives it."""
-    controller = NetworkController(network, settings, strict=strict)
+    inputs, and the controller that drives it (on ``engine_backend``: ``NetworkController``'s)."""
+    controller = NetworkController(network, settings, strict=strict, engine_backend=engine_backend)
     env = VehicleEnv(replace(controller.settings, pursue_goal=controller.pursues_goal),
                      headings_deg=controller.headings_deg)
     return env, controller

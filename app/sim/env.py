@@ -244,12 +244,7 @@ class VehicleEnv(gymnasium.Env):
     def _observation(self, pose: tuple[float, float, float]) -> dict[str, Any]:
         s = self.settings
         x, y, a = pose
-        if self._pursuing and self._headings:
-            assert self._field is not None  # pursuing: the field is planned
-            g = (self._field.desirability((x, y), a, self._headings) if s.gradient == "per_heading"
-                 else self._field.agreement((x, y), a, self._headings))
-        else:
-            g = np.zeros(len(self._headings))
+        g = self._gradient_inputs(x, y, a)
         return {
             "length": self._length.copy(),
             "blocked": self._blocked.copy(),
@@ -260,6 +255,15 @@ class VehicleEnv(gymnasium.Env):
             "pose": np.array([x, y, math.remainder(a, math.tau)]),  # exact while |a| <= pi
             "goal": np.array(self._terrain.goal, dtype=np.float64),
         }
+
+    def _gradient_inputs(self, x: float, y: float, a: float) -> np.ndarray:
+        """The gradient field per heading at the pose (x, y, a); zeros when the goal is not pursued."""
+        if self._pursuing and self._headings:
+            assert self._field is not None  # pursuing: the field is planned
+            if self.settings.gradient == "per_heading":
+                return self._field.desirability((x, y), a, self._headings)
+            return self._field.agreement((x, y), a, self._headings)
+        return np.zeros(len(self._headings))
 
     def _info(self) -> dict[str, Any]:
         return {"metrics": self._metrics.as_dict(), "seed": self._seed, "tick": self._tick}
