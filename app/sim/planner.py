@@ -2,9 +2,11 @@
 
 The paper's gradient field (Figure 14) "indicates the globally optimal route
 to a goal from any location". Here: obstacles are rasterized onto a grid and
-inflated by the vehicle's radius, scipy's Dijkstra gives the path length to
-the goal from every free cell (8-connected), and the field's direction at a
-point is the negative gradient of that cost, interpolated between cells.
+inflated by the vehicle's radius, Dijkstra gives the path length to the goal
+from every free cell (8-connected; compiled in ``gridpath.py``, scipy's over
+the grid's graph where numba does not import: the same numbers), and the
+field's direction at a point is the negative gradient of that cost,
+interpolated between cells.
 """
 
 from __future__ import annotations
@@ -240,10 +242,11 @@ class LearningMap:
     is recomputed (``--map learn``, the default).
 
     ``observe(vmt)`` marks the point where each blocked trajectory ends, inflated as the known obstacles
-    are, on a copy of the known grid. A full recompute (Dijkstra over the grid) costs tens of milliseconds,
-    so it is lazy: it runs only when a newly blocked cell lies on the way from the vehicle to the goal (the
-    cell's distance from the vehicle plus its cost-to-go is within ``ON_THE_WAY_M`` of the vehicle's
-    cost-to-go), and at most once per ``EVERY_VMTS`` VMTs; cells off the way wait for the next recompute.
+    are, on a copy of the known grid. A full recompute (Dijkstra over the grid, then the field's gradient)
+    costs about 2 ms, many control ticks' worth, so it is lazy: it runs only when a newly blocked cell lies
+    on the way from the vehicle to the goal (the cell's distance from the vehicle plus its cost-to-go is
+    within ``ON_THE_WAY_M`` of the vehicle's cost-to-go), and at most once per ``EVERY_VMTS`` VMTs; cells
+    off the way wait for the next recompute.
     ``field`` is a new ``GradientField`` after each recompute (the old one is never changed).
     """
 
@@ -278,20 +281,20 @@ class LearningMap:
         True when the field was recomputed."""
         ny, nx = self.grid.shape
         self._since += 1
-        new = []
-        for p in points:
-            ci, cj = self.grid.cell(p)
-            i, j = ci + self._disc[0], cj + self._disc[1]
-            ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
-            i, j = i[ok], j[ok]
-            fresh = ~self.grid.blocked[i, j]
-            if fresh.any():
-                self.grid.blocked[i[fresh], j[fresh]] = True
-                new.append((i[fresh], j[fresh]))
-        if new:
-            i, j = np.concatenate([n[0] for n in new]), np.concatenate([n[1] for n in new])
-            self.learned_cells += i.size
-            r = self.grid.resolution
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        r = self.grid.resolution
+        # Each point's cell as ``Grid.cell`` finds it (truncated, then clamped to the grid), and the disc round it.
+        cj = np.clip(np.clip(p[:, 0] / r, -1.0, nx).astype(np.intp), 0, nx - 1)
+        ci = np.clip(np.clip(p[:, 1] / r, -1.0, ny).astype(np.intp), 0, ny - 1)
+        i, j = (ci[:, None] + self._disc[0]).ravel(), (cj[:, None] + self._disc[1]).ravel()
+        ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+        cells = i[ok] * nx + j[ok]
+        # The cells newly blocked, each once (discs overlap): what entering the points one by one would block.
+        cells = np.unique(cells[~self.grid.blocked.take(cells)])
+        if cells.size:
+            i, j = np.divmod(cells, nx)
+            self.grid.blocked[i, j] = True
+            self.learned_cells += cells.size
             cost = self.field.cost_field[i, j]
             here = self.field.cost(vehicle_xy)
             dist = np.hypot((j + 0.5) * r - vehicle_xy[0], (i + 0.5) * r - vehicle_xy[1])

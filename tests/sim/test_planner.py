@@ -93,3 +93,44 @@ def test_connected_finds_a_wall_that_closes_the_way():
     grid.blocked[:, 100] = True  # a wall across the field
     assert not grid.connected((10.0, 50.0), (90.0, 50.0))
     assert np.isinf(grid.cost_to_go((90.0, 50.0))[grid.cell((10.0, 50.0))])
+
+
+def _observe_reference(learning: LearningMap, points, vehicle_xy) -> tuple[int, bool]:
+    """The first ``observe``, point by point: (cells it blocks, whether one is on the way)."""
+    grid, (di, dj) = learning.grid, learning._disc
+    ny, nx = grid.shape
+    new, on_the_way = 0, False
+    here = learning.field.cost(vehicle_xy)
+    for p in points:
+        ci, cj = grid.cell(p)
+        i, j = ci + di, cj + dj
+        ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+        i, j = i[ok], j[ok]
+        fresh = ~grid.blocked[i, j]
+        i, j = i[fresh], j[fresh]
+        grid.blocked[i, j] = True
+        new += i.size
+        cost = learning.field.cost_field[i, j]
+        dist = np.hypot((j + 0.5) * grid.resolution - vehicle_xy[0], (i + 0.5) * grid.resolution - vehicle_xy[1])
+        on_the_way |= bool(np.any(np.isfinite(cost) & (dist + cost <= here + learning.ON_THE_WAY_M)))
+    return new, on_the_way
+
+
+def test_learning_map_observes_as_point_by_point():
+    """The whole VMT's points entered at once block the cells, count them and judge them on the way exactly as
+    entering them one by one did (overlapping discs, points off the field, none at all)."""
+    rng = np.random.default_rng(21)
+    for seed in range(4):
+        terrain = generate(seed)
+        fast, slow = LearningMap(terrain), LearningMap(terrain)
+        for _ in range(30):
+            n = int(rng.integers(0, 8))
+            centre = rng.uniform(-5.0, 105.0, 2)
+            points = centre + rng.normal(0.0, 1.5, (n, 2))  # clustered, as a rock's edge seen on several headings
+            xy = tuple(rng.uniform(0.0, 100.0, 2))
+            before, pending = fast.learned_cells, fast._pending
+            fast._since = -10  # no recompute: both keep judging against the same field
+            fast.observe(points, xy)
+            new, on_the_way = _observe_reference(slow, points, xy)
+            assert np.array_equal(fast.grid.blocked, slow.grid.blocked)
+            assert fast.learned_cells - before == new and fast._pending == (pending or on_the_way)
