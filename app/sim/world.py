@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk_cffi import ffi as _ffi  # pymunk's own C binding (pinned to 7.3): see ``vmt``
+from pymunk._chipmunk_cffi import lib as _cp
 
 from .terrain import Terrain
 
@@ -184,7 +186,9 @@ class World:
         their broadphase, so each obstacle whose box meets the trajectory's swept box is tested on
         its own (the boxes are compared in one array operation for the whole fan, as
         ``space.bb_query`` would per heading, with a hair of margin: a box that is kept and cannot
-        be hit changes nothing)."""
+        be hit changes nothing), by chipmunk's ``cpShapeSegmentQuery`` through pymunk's binding,
+        which is what ``shape.segment_query`` calls (tests/sim/test_world.py checks the fan against
+        ``space.bb_query`` and ``shape.segment_query``, bit for bit)."""
         x, y, a = self.pose
         half_w, half_l = self.spec.width / 2, self.spec.length / 2
         k_n = len(headings_deg)
@@ -203,14 +207,15 @@ class World:
             near = ((left <= np.maximum(x, e[0])[:, None] + pad) & (right >= np.minimum(x, e[0])[:, None] - pad)
                     & (bottom <= np.maximum(y, e[1])[:, None] + pad) & (top >= np.minimum(y, e[1])[:, None] - pad))
             candidates = [row.nonzero()[0].tolist() for row in near]
-        shapes, start = self._obstacles, (x, y)
+        # Each candidate's own swept query, as ``shape.segment_query(start, end, half_w)`` makes it (a hit's
+        # alpha), through pymunk's C binding: the Python wrapper's result objects cost more than the query.
+        shapes, start, info = self._obstacles, (x, y), _ffi.new("cpSegmentQueryInfo *")
         for k in range(k_n):
             end = ends[k]
             best = 1.0
             for i in candidates[k]:
-                hit = shapes[i].segment_query(start, end, half_w)
-                if hit is not None and hit.shape is not None and hit.alpha < best:
-                    best = hit.alpha
+                if _cp.cpShapeSegmentQuery(shapes[i]._shape, start, end, half_w, info) and info.alpha < best:
+                    best = info.alpha
             travel = best * reach - half_l
             dist[k] = max(0.0, min(range_m, travel))
             blocked[k] = best < 1.0
