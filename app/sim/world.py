@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
-from pymunk._chipmunk_cffi import ffi as _ffi  # pymunk's own C binding (pinned to 7.3): see ``vmt``
+from pymunk._chipmunk_cffi import ffi as _ffi  # pymunk's own C binding (pinned to 7.3): see ``vmt``, ``drive``
 from pymunk._chipmunk_cffi import lib as _cp
 
 from .terrain import Terrain
@@ -126,8 +126,10 @@ class World:
 
     @property
     def pose(self) -> tuple[float, float, float]:
-        p = self.body.position
-        return float(p.x), float(p.y), float(self.body.angle)
+        # ``body.position`` and ``body.angle`` are these C calls; without their Vec2d, read several times a tick.
+        b = self.body._body
+        p = _cp.cpBodyGetPosition(b)
+        return float(p.x), float(p.y), float(_cp.cpBodyGetAngle(b))
 
     @property
     def speed(self) -> float:
@@ -162,17 +164,18 @@ class World:
         """Turn toward ``target_heading`` (rad) at a limited rate and drive at ``speed`` (m/s,
         limited by max speed and acceleration) for one control period. A faulty motor scales the
         turn rate by ``turn_scale`` and adds ``turn_bias`` (rad/s)."""
-        s, control = self.spec, self.control
-        a = self.body.angle
+        s, control = self.spec, self.control._body
+        a = _cp.cpBodyGetAngle(self.body._body)
         err = math.atan2(math.sin(target_heading - a), math.cos(target_heading - a))
         omega = max(-s.max_turn_rate, min(s.max_turn_rate, s.turn_gain * err)) * turn_scale + turn_bias
         want = max(0.0, min(s.max_speed, speed))
         dv = max(-s.max_brake * self.dt, min(s.max_accel * self.dt, want - self.speed_cmd))
         self.speed_cmd += dv
-        # Re-sync the control body to the vehicle so that error from a contact does not build up.
-        control.angle = a
-        control.angular_velocity = omega
-        control.velocity = (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a))
+        # Re-sync the control body to the vehicle so that error from a contact does not build up. (The setters
+        # of pymunk's Body are these C calls; called directly, without its Python attribute machinery.)
+        _cp.cpBodySetAngle(control, a)
+        _cp.cpBodySetAngularVelocity(control, omega)
+        _cp.cpBodySetVelocity(control, (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a)))
         h = self.dt / self.substeps
         step = self.space.step
         for _ in range(self.substeps):
