@@ -100,6 +100,8 @@ class NetworkController:
         self._safe_path = _group_index(network, c, "safe_path")
         self._progress = np.array([ids["progress"]], dtype=np.intp) if "progress" in ids else None
         self._speed = ids.get("speed")
+        # The input units ``act`` sets, by (a new VMT, PROGRESS set): built on first use.
+        self._input_idx: dict[tuple[bool, bool], np.ndarray] = {}
         self.engine = engine if engine is not None else Engine(c, backend=self.engine_backend)
         # Per unit, the tick (``ticks``) of its last update on this engine (-1: not since it began). Part of the
         # controller's state, so a keyframe's copy replays it: a recorded tick is explained as it was live.
@@ -138,17 +140,24 @@ class NetworkController:
         if obs["length"].shape != (len(self.headings_deg),):
             raise NetworkMismatch(f"the observation has {obs['length'].size} headings, the network "
                                   f"{len(self.headings_deg)}")
-        heading = float(obs["pose"][2])
+        x, y, heading = np.asarray(obs["pose"], dtype=np.float64).tolist()
         new_vmt = bool(obs["vmt_new"])
-        if new_vmt:
-            e.set_input_array(self._length, obs["length"] / s.sensor_range)
-            e.set_input_array(self._obstacle, obs["blocked"].astype(float))
-            if self._progress is not None and "progress" in obs:  # ESCAPE's clock: once per VMT
-                e.set_input_array(self._progress, obs["progress"])
-        if self._movement is not None:
-            e.set_input_array(self._movement, obs["movement"])
-        if self._gradient.size:
-            e.set_input_array(self._gradient, obs["gradient"])
+        # All of this tick's inputs in one call (the engine's per-call work does not grow with them).
+        progress = new_vmt and self._progress is not None and "progress" in obs  # ESCAPE's clock: once per VMT
+        idx = self._input_idx.get((new_vmt, progress))
+        if idx is None:
+            units = [self._length, self._obstacle] if new_vmt else []
+            if progress and self._progress is not None:
+                units.append(self._progress)
+            if self._movement is not None:
+                units.append(self._movement)
+            idx = self._input_idx[(new_vmt, progress)] = np.concatenate(units + [self._gradient])
+        values = ([obs["length"] / s.sensor_range, obs["blocked"]] if new_vmt else []) \
+            + ([obs["progress"]] if progress else []) \
+            + ([obs["movement"]] if self._movement is not None else []) \
+            + ([obs["gradient"]] if self._gradient.size else [])
+        if values:
+            e.set_input_array(idx, np.concatenate(values, dtype=np.float64))
         self._run()
         outputs = e.outputs
         self.chosen_deg = self.headings_deg[int(outputs[self._chosen].argmax())]
@@ -157,17 +166,17 @@ class NetworkController:
         elif self._target is None:
             self._target = heading
         self.speed_out = max(0.0, float(outputs[self._speed]))
-        self._watch_standstill(obs, outputs)
+        self._watch_standstill((x, y), outputs)
         err = math.atan2(math.sin(self._target - heading), math.cos(self._target - heading))
         self.last_action = np.array([err / math.pi, self.speed_out])
         return self.last_action.copy()
 
-    def _watch_standstill(self, obs: dict, outputs: np.ndarray) -> None:
-        xy = (float(obs["pose"][0]), float(obs["pose"][1]))
+    def _watch_standstill(self, xy: tuple[float, float], outputs: np.ndarray) -> None:
         still = self._last_xy is not None and math.dist(xy, self._last_xy) < STILL_M
         self._last_xy = xy
-        open_ = bool(self._safe_path.size) and float(outputs[self._safe_path].max()) > OPEN_SAFE_PATH
-        self._still_open = self._still_open + 1 if still and open_ else 0
+        # Whether a way is open matters only while standing still (most ticks the vehicle moves).
+        open_ = still and bool(self._safe_path.size) and float(outputs[self._safe_path].max()) > OPEN_SAFE_PATH
+        self._still_open = self._still_open + 1 if open_ else 0
         self.open_standstill_ticks = max(self.open_standstill_ticks, self._still_open)
 
     def _run(self) -> None:
@@ -175,7 +184,7 @@ class NetworkController:
         before = e.steps
         if self.step_hook is not None:
             # One step at a time, by the same rule as ``settle`` / ``step(n)``, so that a recorder sees each.
-            limit = e.compiled.n_compute + 1 if n is None else n
+            limit = e.settle_limit if n is None else n
             k = 0
             self.step_hook(e, 0)  # the inputs set, before the first step
             while k < limit and (n is not None or e.emitting.size):
@@ -198,11 +207,11 @@ class NetworkController:
                 "open_standstill_s": round(self.open_standstill_ticks * self.settings.dt, 4)}
 
 
-def network_episode(network: Network, settings: EpisodeSettings | None = None,
-                    strict: bool = True) -> tuple[VehicleEnv, NetworkController]:
+def network_episode(network: Network, settings: EpisodeSettings | None = None, strict: bool = True,
+                    engine_backend: str | None = None) -> tuple[VehicleEnv, NetworkController]:
     """An env sensing with the network's fan, pursuing the goal when the network has GRADIENT FIELD
-    inputs, and the controller that drives it."""
-    controller = NetworkController(network, settings, strict=strict)
+    inputs, and the controller that drives it (on ``engine_backend``: ``NetworkController``'s)."""
+    controller = NetworkController(network, settings, strict=strict, engine_backend=engine_backend)
     env = VehicleEnv(replace(controller.settings, pursue_goal=controller.pursues_goal),
                      headings_deg=controller.headings_deg)
     return env, controller

@@ -199,26 +199,31 @@ class VehicleEnv(gymnasium.Env):
         """One control tick: drive by ``action`` for one control period, then sense."""
         if self.world is None or self.ended:
             raise RuntimeError("VehicleEnv.step: the episode has ended (or not begun); call reset()")
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (2,) or not np.isfinite(a).all():
+        if type(action) is np.ndarray and action.shape == (2,) and action.dtype == np.float64:
+            t, v = action.tolist()  # the usual action (a policy's array), read without numpy's per-call costs
+        else:
+            a = np.asarray(action, dtype=np.float64).reshape(-1)
+            t, v = a.tolist() if a.shape == (2,) else (math.nan, math.nan)
+        if not (math.isfinite(t) and math.isfinite(v)):
             raise ValueError(f"VehicleEnv.step action: expected [turn, speed], two finite numbers, got {action!r}")
-        turn = min(1.0, max(-1.0, float(a[0])))
-        speed = min(1.0, max(0.0, float(a[1])))
+        turn = min(1.0, max(-1.0, t))
+        speed = min(1.0, max(0.0, v))
         s, w, m = self.settings, self.world, self._metrics
         x0, y0, a0 = w.pose
         collisions = w.collisions
         turn_scale, turn_bias, speed_scale = self._fx.motor()
         w.drive(a0 + turn * math.pi, speed * speed_scale * self.vehicle.max_speed, turn_scale, turn_bias)
-        x1, y1, _ = w.pose
+        pose = w.pose  # read once: nothing moves the vehicle again until the next drive
+        x1, y1, _ = pose
         moved = math.hypot(x1 - x0, y1 - y0)
         self._tick += 1
         m.path_length_m += moved
         self._since_vmt += moved
         m.time_s = self._tick * s.dt
         m.collisions = w.collisions
-        m.min_clearance_m = min(m.min_clearance_m, w.clearance())
+        m.min_clearance_m = w.clearance_min(m.min_clearance_m, pose)
         m.mean_speed_mps = m.path_length_m / m.time_s
-        terminated, truncated = self._check_end()
+        terminated, truncated = self._check_end((x1, y1))
         goal_dist = math.dist((x1, y1), self._terrain.goal)
         reward = (self._goal_dist - goal_dist) if self._pursuing else moved
         self._goal_dist = goal_dist
@@ -229,19 +234,17 @@ class VehicleEnv(gymnasium.Env):
             self._vmt_new = False  # the last observation takes no VMT
         else:
             self._sense()
-        return self.observation(), float(reward), terminated, truncated, self._info()
+        return self._observation(pose), float(reward), terminated, truncated, self._info()
 
     def observation(self) -> dict[str, Any]:
         """What the vehicle senses now (what ``reset`` or the last ``step`` returned), as new arrays."""
-        s = self.settings
         assert self.world is not None
-        x, y, a = self.world.pose
-        if self._pursuing and self._headings:
-            assert self._field is not None  # pursuing: the field is planned
-            g = (self._field.desirability((x, y), a, self._headings) if s.gradient == "per_heading"
-                 else self._field.agreement((x, y), a, self._headings))
-        else:
-            g = np.zeros(len(self._headings))
+        return self._observation(self.world.pose)
+
+    def _observation(self, pose: tuple[float, float, float]) -> dict[str, Any]:
+        s = self.settings
+        x, y, a = pose
+        g = self._gradient_inputs(x, y, a)
         return {
             "length": self._length.copy(),
             "blocked": self._blocked.copy(),
@@ -252,6 +255,15 @@ class VehicleEnv(gymnasium.Env):
             "pose": np.array([x, y, math.remainder(a, math.tau)]),  # exact while |a| <= pi
             "goal": np.array(self._terrain.goal, dtype=np.float64),
         }
+
+    def _gradient_inputs(self, x: float, y: float, a: float) -> np.ndarray:
+        """The gradient field per heading at the pose (x, y, a); zeros when the goal is not pursued."""
+        if self._pursuing and self._headings:
+            assert self._field is not None  # pursuing: the field is planned
+            if self.settings.gradient == "per_heading":
+                return self._field.desirability((x, y), a, self._headings)
+            return self._field.agreement((x, y), a, self._headings)
+        return np.zeros(len(self._headings))
 
     def _info(self) -> dict[str, Any]:
         return {"metrics": self._metrics.as_dict(), "seed": self._seed, "tick": self._tick}
@@ -372,11 +384,9 @@ class VehicleEnv(gymnasium.Env):
         faults.check_fan(len(self._headings))
         self._fx.set(faults)
 
-    def _check_end(self) -> tuple[bool, bool]:
-        """(terminated, truncated), with the end recorded in the metrics."""
+    def _check_end(self, pos: tuple[float, float]) -> tuple[bool, bool]:
+        """(terminated, truncated) with the vehicle at ``pos``, with the end recorded in the metrics."""
         s, m = self.settings, self._metrics
-        assert self.world is not None
-        pos = self.world.pose[:2]
         if self._pursuing and math.dist(pos, self._terrain.goal) <= s.goal_radius:
             m.reached_goal, m.end = True, "goal"
             return True, False

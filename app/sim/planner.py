@@ -2,21 +2,30 @@
 
 The paper's gradient field (Figure 14) "indicates the globally optimal route
 to a goal from any location". Here: obstacles are rasterized onto a grid and
-inflated by the vehicle's radius, scipy's Dijkstra gives the path length to
-the goal from every free cell (8-connected), and the field's direction at a
-point is the negative gradient of that cost, interpolated between cells.
+inflated by the vehicle's radius, Dijkstra gives the path length to the goal
+from every free cell (8-connected; compiled in ``gridpath.py``, scipy's over
+the grid's graph where numba does not import: the same numbers), and the
+field's direction at a point is the negative gradient of that cost,
+interpolated between cells.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import label
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from .terrain import VEHICLE_RADIUS, Terrain
+
+try:  # the compiled Dijkstra; scipy's (the same numbers, slower) where numba does not import
+    from . import gridpath as _gridpath
+except ImportError:  # pragma: no cover - numba is a dependency
+    _gridpath = None  # type: ignore[assignment]  # the fallback
 
 _STEPS = ((0, 1), (1, 0), (1, 1), (1, -1))  # half of the 8 neighbors; edges are undirected
 
@@ -37,17 +46,26 @@ class Grid:
         ys = (np.arange(ny) + 0.5) * resolution
         X, Y = np.meshgrid(xs, ys)
         blocked = (X < inflate) | (Y < inflate) | (X > w - inflate) | (Y > h - inflate)
+        # Each obstacle is tested on the cells of its bounding box (plus a cell): the same arithmetic on the
+        # same cell centres as over the whole grid, and no cell outside the box can be within reach.
         for rock in terrain.rocks:
             if known_only and not rock.known:
                 continue
-            blocked |= np.hypot(X - rock.center[0], Y - rock.center[1]) <= rock.radius + inflate
+            cx, cy = rock.center
+            reach = rock.radius + inflate
+            sub = _box(ny, nx, resolution, cx - reach, cx + reach, cy - reach, cy + reach)
+            blocked[sub] |= np.hypot(X[sub] - cx, Y[sub] - cy) <= reach
         for wall in terrain.walls:
             if known_only and not wall.known:
                 continue
             a, b = np.array(wall.a), np.array(wall.b)
             ab = b - a
-            t = np.clip(((X - a[0]) * ab[0] + (Y - a[1]) * ab[1]) / float(ab @ ab), 0.0, 1.0)
-            blocked |= np.hypot(X - (a[0] + t * ab[0]), Y - (a[1] + t * ab[1])) <= wall.thickness / 2 + inflate
+            reach = wall.thickness / 2 + inflate
+            sub = _box(ny, nx, resolution, min(a[0], b[0]) - reach, max(a[0], b[0]) + reach,
+                       min(a[1], b[1]) - reach, max(a[1], b[1]) + reach)
+            Xs, Ys = X[sub], Y[sub]
+            t = np.clip(((Xs - a[0]) * ab[0] + (Ys - a[1]) * ab[1]) / float(ab @ ab), 0.0, 1.0)
+            blocked[sub] |= np.hypot(Xs - (a[0] + t * ab[0]), Ys - (a[1] + t * ab[1])) <= reach
         return cls(blocked, resolution)
 
     @property
@@ -60,20 +78,49 @@ class Grid:
         i = min(max(int(point[1] / self.resolution), 0), ny - 1)
         return i, j
 
-    def cost_to_go(self, goal) -> np.ndarray:
-        """Path length (m) from every cell to the goal through free cells; inf where none."""
-        ny, nx = self.shape
+    def _free(self, goal) -> tuple[np.ndarray, int]:
+        """The free cells, the goal's among them even where inflation covers it, and the goal's flat index."""
         free = ~self.blocked
         gi, gj = self.cell(goal)
-        free[gi, gj] = True  # the goal is reachable even where inflation covers it
+        free[gi, gj] = True
+        return free, int(gi * self.shape[1] + gj)
+
+    def cost_to_go(self, goal) -> np.ndarray:
+        """Path length (m) from every cell to the goal through free cells (8-connected); inf where none.
+        Compiled (``gridpath.py``) when numba imports, else ``cost_to_go_scipy``: the same numbers."""
+        if _gridpath is None:
+            return self.cost_to_go_scipy(goal)
+        free, source = self._free(goal)
+        return _gridpath.cost_to_go(free, source, self.resolution)
+
+    def cost_to_go_scipy(self, goal) -> np.ndarray:
+        """``cost_to_go`` by scipy's Dijkstra over the grid's graph (the planner's first algorithm)."""
+        ny, nx = self.shape
+        free, source = self._free(goal)
         graph, a, b = _grid_graph(ny, nx, self.resolution)
         # Every edge of the 8-connected grid is in the graph both ways; an edge that touches a blocked
         # cell gets an infinite length (the graph's structure is built once per grid shape).
         ok = free.ravel()
         graph = graph.copy()
         graph.data = np.where(ok[a] & ok[b], graph.data, np.inf)
-        dist = dijkstra(graph, directed=True, indices=int(gi * nx + gj))
+        dist = dijkstra(graph, directed=True, indices=source)
         return dist.reshape(ny, nx)
+
+    def connected(self, a, b) -> bool:
+        """Whether a path of free cells (8-connected) joins point ``a`` to point ``b`` (``b``'s cell counts as
+        free, as the goal's does in ``cost_to_go``): where ``cost_to_go(b)`` is finite at ``a``."""
+        free, _ = self._free(b)
+        labels, _ = label(free, structure=np.ones((3, 3), dtype=bool))
+        return bool(labels[self.cell(a)] == labels[self.cell(b)])
+
+
+def _box(ny: int, nx: int, resolution: float, x0: float, x1: float, y0: float, y1: float) -> tuple[slice, slice]:
+    """The cells whose centres may lie in [x0, x1] x [y0, y1], one cell more on each side."""
+    j0 = max(int(math.floor(x0 / resolution - 0.5)) - 1, 0)
+    j1 = min(int(math.ceil(x1 / resolution - 0.5)) + 2, nx)
+    i0 = max(int(math.floor(y0 / resolution - 0.5)) - 1, 0)
+    i1 = min(int(math.ceil(y1 / resolution - 0.5)) + 2, ny)
+    return slice(i0, max(i0, i1)), slice(j0, max(j0, j1))
 
 
 _GRAPHS: dict[tuple[int, int, float], tuple[csr_matrix, np.ndarray, np.ndarray]] = {}
@@ -126,26 +173,31 @@ class GradientField:
         self._dx, self._dy = -gx / norm, -gy / norm
         self._padded = padded
 
-    def _bilinear(self, field: np.ndarray, p) -> float:
+    def _bilinear(self, fields: tuple[np.ndarray, ...], p) -> list[float]:
+        """Each of ``fields`` at ``p``, interpolated between the four nearest cell centres."""
         r = self.grid.resolution
-        ny, nx = field.shape
+        ny, nx = fields[0].shape
         x = min(max(p[0] / r - 0.5, 0.0), nx - 1.0)
         y = min(max(p[1] / r - 0.5, 0.0), ny - 1.0)
         j, i = min(int(x), nx - 2), min(int(y), ny - 2)
         fx, fy = x - j, y - i
-        f = field[i:i + 2, j:j + 2]
-        return float((1 - fy) * ((1 - fx) * f[0, 0] + fx * f[0, 1]) + fy * ((1 - fx) * f[1, 0] + fx * f[1, 1]))
+        gx, gy = 1 - fx, 1 - fy
+        out = []
+        for field in fields:
+            f00, f01, f10, f11 = field.item(i, j), field.item(i, j + 1), field.item(i + 1, j), field.item(i + 1, j + 1)
+            out.append(gy * (gx * f00 + fx * f01) + fy * (gx * f10 + fx * f11))
+        return out
 
     def direction(self, p) -> tuple[float, float] | None:
         if math.dist(p, self.goal) < self.grid.resolution:
-            d = (self.goal[0] - p[0], self.goal[1] - p[1])
+            dx, dy = self.goal[0] - p[0], self.goal[1] - p[1]
         else:
-            d = (self._bilinear(self._dx, p), self._bilinear(self._dy, p))
-        n = math.hypot(*d)
-        return None if n < 1e-9 else (d[0] / n, d[1] / n)
+            dx, dy = self._bilinear((self._dx, self._dy), p)
+        n = math.hypot(dx, dy)
+        return None if n < 1e-9 else (dx / n, dy / n)
 
     def cost(self, p) -> float:
-        return self._bilinear(self._padded, p)
+        return self._bilinear((self._padded,), p)[0]
 
     def arrows(self, spacing: float = 5.0) -> np.ndarray:
         """A sparse sample of the field for drawing: rows of (x, y, dx, dy) at reachable cells."""
@@ -164,17 +216,25 @@ class GradientField:
         if d is None:
             return np.zeros(len(headings_deg))
         desired = math.atan2(d[1], d[0])
-        h = vehicle_heading + np.radians(np.asarray(headings_deg, dtype=float))
+        h = vehicle_heading + _radians(tuple(headings_deg))
         return np.cos(h - desired)
 
     def desirability(self, p, vehicle_heading: float, headings_deg, lookahead: float = 3.0) -> np.ndarray:
         """The paper's planned improvement: each heading judged on its own, by how much the
         cost-to-go falls over ``lookahead`` metres along it (1: straight down the route)."""
         here = self.cost(p)
-        h = vehicle_heading + np.radians(np.asarray(headings_deg, dtype=float))
+        h = vehicle_heading + _radians(tuple(headings_deg))
         out = [(here - self.cost((p[0] + lookahead * math.cos(a), p[1] + lookahead * math.sin(a)))) / lookahead
                for a in h]
         return np.clip(np.array(out), -1.0, 1.0)
+
+
+@functools.lru_cache(maxsize=16)
+def _radians(headings_deg: tuple[float, ...]) -> np.ndarray:
+    """A fan's headings in radians, converted once per fan (read-only: it is shared)."""
+    h = np.radians(np.asarray(headings_deg, dtype=float))
+    h.flags.writeable = False
+    return h
 
 
 class LearningMap:
@@ -182,10 +242,11 @@ class LearningMap:
     is recomputed (``--map learn``, the default).
 
     ``observe(vmt)`` marks the point where each blocked trajectory ends, inflated as the known obstacles
-    are, on a copy of the known grid. A full recompute (Dijkstra over the grid) costs tens of milliseconds,
-    so it is lazy: it runs only when a newly blocked cell lies on the way from the vehicle to the goal (the
-    cell's distance from the vehicle plus its cost-to-go is within ``ON_THE_WAY_M`` of the vehicle's
-    cost-to-go), and at most once per ``EVERY_VMTS`` VMTs; cells off the way wait for the next recompute.
+    are, on a copy of the known grid. A full recompute (Dijkstra over the grid, then the field's gradient)
+    costs about 2 ms, many control ticks' worth, so it is lazy: it runs only when a newly blocked cell lies
+    on the way from the vehicle to the goal (the cell's distance from the vehicle plus its cost-to-go is
+    within ``ON_THE_WAY_M`` of the vehicle's cost-to-go), and at most once per ``EVERY_VMTS`` VMTs; cells
+    off the way wait for the next recompute.
     ``field`` is a new ``GradientField`` after each recompute (the old one is never changed).
     """
 
@@ -220,20 +281,20 @@ class LearningMap:
         True when the field was recomputed."""
         ny, nx = self.grid.shape
         self._since += 1
-        new = []
-        for p in points:
-            ci, cj = self.grid.cell(p)
-            i, j = ci + self._disc[0], cj + self._disc[1]
-            ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
-            i, j = i[ok], j[ok]
-            fresh = ~self.grid.blocked[i, j]
-            if fresh.any():
-                self.grid.blocked[i[fresh], j[fresh]] = True
-                new.append((i[fresh], j[fresh]))
-        if new:
-            i, j = np.concatenate([n[0] for n in new]), np.concatenate([n[1] for n in new])
-            self.learned_cells += i.size
-            r = self.grid.resolution
+        p = np.asarray(points, dtype=float).reshape(-1, 2)
+        r = self.grid.resolution
+        # Each point's cell as ``Grid.cell`` finds it (truncated, then clamped to the grid), and the disc round it.
+        cj = np.clip(np.clip(p[:, 0] / r, -1.0, nx).astype(np.intp), 0, nx - 1)
+        ci = np.clip(np.clip(p[:, 1] / r, -1.0, ny).astype(np.intp), 0, ny - 1)
+        i, j = (ci[:, None] + self._disc[0]).ravel(), (cj[:, None] + self._disc[1]).ravel()
+        ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
+        cells = i[ok] * nx + j[ok]
+        # The cells newly blocked, each once (discs overlap): what entering the points one by one would block.
+        cells = np.unique(cells[~self.grid.blocked.take(cells)])
+        if cells.size:
+            i, j = np.divmod(cells, nx)
+            self.grid.blocked[i, j] = True
+            self.learned_cells += cells.size
             cost = self.field.cost_field[i, j]
             here = self.field.cost(vehicle_xy)
             dist = np.hypot((j + 0.5) * r - vehicle_xy[0], (i + 0.5) * r - vehicle_xy[1])

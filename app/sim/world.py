@@ -15,12 +15,16 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk_cffi import ffi as _ffi  # pymunk's own C binding (pinned to 7.3): see ``vmt``, ``drive``
+from pymunk._chipmunk_cffi import lib as _cp
 
 from .terrain import Terrain
 
 VEHICLE, OBSTACLE = 1, 2  # collision types and shape-filter categories
 # Closer than this to an obstacle, pymunk may still cache a contact (it keeps one a few steps after it ends).
 _FAST_COPY_CLEARANCE = 1.0  # m
+_CLEARANCE_RANGE = 30.0  # m: the farthest obstacle ``clearance`` looks for (and reports when there is none)
+_BOUND_MARGIN = 1e-6  # m: far more than the rounding of the geometry, so that a bound never skips a nearer value
 
 
 @dataclass(frozen=True)
@@ -88,6 +92,8 @@ class World:
         self._build_vehicle()
         self.collisions = 0
         space.on_collision(VEHICLE, OBSTACLE, begin=self._on_begin)
+        self._centre_clear: tuple[float, float, float] | None = None  # (x, y, d) of the last clearance query
+        self._half_diagonal = math.hypot(vehicle.length / 2, vehicle.width / 2)
         self.speed_cmd = 0.0
 
     # --- building ---------------------------------------------------------------------------
@@ -97,8 +103,10 @@ class World:
         shape.filter = pymunk.ShapeFilter(categories=OBSTACLE)
         shape.friction = 0.8
         self.space.add(shape)
+        self._obstacles.append(shape)
 
     def _build_terrain(self) -> None:
+        self._obstacles: list[pymunk.Shape] = []
         body = self.space.static_body
         w, h = self.terrain.size
         for a, b in (((0, 0), (w, 0)), ((w, 0), (w, h)), ((w, h), (0, h)), ((0, h), (0, 0))):
@@ -110,6 +118,9 @@ class World:
                 self._add_static(pymunk.Circle(body, rock.radius, rock.center))
         for wall in self.terrain.walls:
             self._add_static(pymunk.Segment(body, wall.a, wall.b, wall.thickness / 2))
+        # The obstacles' bounding boxes (left, bottom, right, top), as the space's index holds them: they never move.
+        bbs = [shape.bb for shape in self._obstacles]
+        self._obstacle_bbs = np.array([(b.left, b.bottom, b.right, b.top) for b in bbs]).reshape(-1, 4).T.copy()
 
     def _build_vehicle(self) -> None:
         s = self.spec
@@ -139,8 +150,10 @@ class World:
 
     @property
     def pose(self) -> tuple[float, float, float]:
-        p = self.body.position
-        return float(p.x), float(p.y), float(self.body.angle)
+        # ``body.position`` and ``body.angle`` are these C calls; without their Vec2d, read several times a tick.
+        b = self.body._body
+        p = _cp.cpBodyGetPosition(b)
+        return float(p.x), float(p.y), float(_cp.cpBodyGetAngle(b))
 
     @property
     def speed(self) -> float:
@@ -175,56 +188,88 @@ class World:
         """Turn toward ``target_heading`` (rad) at a limited rate and drive at ``speed`` (m/s,
         limited by max speed and acceleration) for one control period. A faulty motor scales the
         turn rate by ``turn_scale`` and adds ``turn_bias`` (rad/s)."""
-        s = self.spec
-        err = math.atan2(math.sin(target_heading - self.body.angle), math.cos(target_heading - self.body.angle))
+        s, control = self.spec, self.control._body
+        a = _cp.cpBodyGetAngle(self.body._body)
+        err = math.atan2(math.sin(target_heading - a), math.cos(target_heading - a))
         omega = max(-s.max_turn_rate, min(s.max_turn_rate, s.turn_gain * err)) * turn_scale + turn_bias
         want = max(0.0, min(s.max_speed, speed))
         dv = max(-s.max_brake * self.dt, min(s.max_accel * self.dt, want - self.speed_cmd))
         self.speed_cmd += dv
-        # Re-sync the control body to the vehicle so that error from a contact does not build up.
-        self.control.angle = self.body.angle
-        self.control.angular_velocity = omega
-        a = self.body.angle
-        self.control.velocity = (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a))
+        # Re-sync the control body to the vehicle so that error from a contact does not build up. (The setters
+        # of pymunk's Body are these C calls; called directly, without its Python attribute machinery.)
+        _cp.cpBodySetAngle(control, a)
+        _cp.cpBodySetAngularVelocity(control, omega)
+        _cp.cpBodySetVelocity(control, (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a)))
         h = self.dt / self.substeps
+        step = self.space.step
         for _ in range(self.substeps):
-            self.space.step(h)
+            step(h)
 
     # --- sensing --------------------------------------------------------------------------------
 
     def vmt(self, headings_deg, range_m: float = 20.0) -> VmtReading:
         """Safe distance along a straight trajectory at each heading, as a swept circle of the
         vehicle's half-width from its front. pymunk's space-level queries ignore the radius in
-        their broadphase, so candidates come from a box query and each is tested on its own."""
+        their broadphase, so each obstacle whose box meets the trajectory's swept box is tested on
+        its own (the boxes are compared in one array operation for the whole fan, as
+        ``space.bb_query`` would per heading, with a hair of margin: a box that is kept and cannot
+        be hit changes nothing), by chipmunk's ``cpShapeSegmentQuery`` through pymunk's binding,
+        which is what ``shape.segment_query`` calls (tests/sim/test_world.py checks the fan against
+        ``space.bb_query`` and ``shape.segment_query``, bit for bit)."""
         x, y, a = self.pose
         half_w, half_l = self.spec.width / 2, self.spec.length / 2
-        dist = np.empty(len(headings_deg))
-        blocked = np.zeros(len(headings_deg), dtype=bool)
-        for k, hd in enumerate(headings_deg):
+        k_n = len(headings_deg)
+        dist = np.empty(k_n)
+        blocked = np.zeros(k_n, dtype=bool)
+        reach = range_m + half_l
+        ends: list[tuple[float, float]] = []
+        candidates: list[list[int]] = []
+        for hd in headings_deg:
             h = a + math.radians(hd)
-            c, s = math.cos(h), math.sin(h)
-            start = (x, y)
-            end = (x + (range_m + half_l) * c, y + (range_m + half_l) * s)
-            bb = pymunk.BB(min(start[0], end[0]) - half_w, min(start[1], end[1]) - half_w,
-                           max(start[0], end[0]) + half_w, max(start[1], end[1]) + half_w)
+            ends.append((x + reach * math.cos(h), y + reach * math.sin(h)))
+        if k_n:
+            e = np.array(ends).T
+            pad = half_w + 1e-6
+            left, bottom, right, top = self._obstacle_bbs
+            near = ((left <= np.maximum(x, e[0])[:, None] + pad) & (right >= np.minimum(x, e[0])[:, None] - pad)
+                    & (bottom <= np.maximum(y, e[1])[:, None] + pad) & (top >= np.minimum(y, e[1])[:, None] - pad))
+            candidates = [row.nonzero()[0].tolist() for row in near]
+        # Each candidate's own swept query, as ``shape.segment_query(start, end, half_w)`` makes it (a hit's
+        # alpha), through pymunk's C binding: the Python wrapper's result objects cost more than the query.
+        shapes, start, info = self._obstacles, (x, y), _ffi.new("cpSegmentQueryInfo *")
+        for k in range(k_n):
+            end = ends[k]
             best = 1.0
-            for shape in self.space.bb_query(bb, self._obstacle_filter):
-                hit = shape.segment_query(start, end, half_w)
-                if hit is not None and hit.shape is not None and hit.alpha < best:
-                    best = hit.alpha
-            travel = best * (range_m + half_l) - half_l
+            for i in candidates[k]:
+                if _cp.cpShapeSegmentQuery(shapes[i]._shape, start, end, half_w, info) and info.alpha < best:
+                    best = info.alpha
+            travel = best * reach - half_l
             dist[k] = max(0.0, min(range_m, travel))
             blocked[k] = best < 1.0
         return VmtReading(tuple(headings_deg), dist, blocked, range_m, (x, y, a))
 
-    def clearance(self) -> float:
-        """Distance from the vehicle's body to the nearest obstacle (0 in contact)."""
-        x, y, a = self.pose
-        q = self.space.point_query_nearest((x, y), 30.0, self._obstacle_filter)
+    def clearance(self, pose: tuple[float, float, float] | None = None) -> float:
+        """Distance from the vehicle's body to the nearest obstacle (0 in contact); ``pose``: the vehicle's
+        present ``pose`` when the caller has just read it."""
+        x, y, a = self.pose if pose is None else pose
+        q = self.space.point_query_nearest((x, y), _CLEARANCE_RANGE, self._obstacle_filter)
+        # How far the centre is from every obstacle here (at least; 0 inside one), for ``clearance_min``.
+        self._centre_clear = (x, y, _CLEARANCE_RANGE if q is None else max(q.distance, 0.0))
         if q is None:
-            return 30.0
+            return _CLEARANCE_RANGE
         # The nearest obstacle point, in the body frame, against the rectangle.
         dx, dy = q.point.x - x, q.point.y - y
         lx = abs(dx * math.cos(a) + dy * math.sin(a)) - self.spec.length / 2
         ly = abs(-dx * math.sin(a) + dy * math.cos(a)) - self.spec.width / 2
         return float(math.hypot(max(lx, 0.0), max(ly, 0.0))) if (lx > 0 or ly > 0) else 0.0
+
+    def clearance_min(self, low: float, pose: tuple[float, float, float]) -> float:
+        """``min(low, self.clearance(pose))``, without asking the space when the vehicle cannot be within ``low``
+        here: the last query found no obstacle within d of the centre, the centre has moved m since, and
+        ``clearance`` is never below the centre's distance from the nearest obstacle minus the body's
+        half-diagonal (the obstacles do not move), so it is at least d - m - half-diagonal."""
+        if self._centre_clear is not None:
+            qx, qy, d = self._centre_clear
+            if d - math.hypot(pose[0] - qx, pose[1] - qy) - self._half_diagonal - _BOUND_MARGIN >= low:
+                return low
+        return min(low, self.clearance(pose))
