@@ -3,6 +3,9 @@
 The terrain is drawn once per episode (a snapshot's terrain is immutable: a
 new one means a reset): the ground, one batched mesh of flat discs for all
 the rocks (a top view needs no cylinders; one draw call), a box per wall.
+The gradient field is one flat mesh of arrows, three triangles each (as
+screen-space line segments, 18 triangles an arrow, its 350 arrows were a
+quarter of a software render).
 Each frame moves the vehicle and rewrites only the overlays whose data
 changed, and a pose is re-sent only when it moved by more than a few
 centimetres or a degree (less is not a pixel at the fitted view), so a paused
@@ -19,12 +22,14 @@ import viser
 
 from app.runtime import Snapshot
 
-from .shapes import disc
+from .shapes import arrows_mesh, disc
 
 KNOWN, UNKNOWN, VEHICLE, GOAL = (70, 70, 70), (235, 140, 30), (30, 90, 200), (210, 30, 30)
 TRAIL, VMT_CLEAR, VMT_BLOCKED = (90, 140, 230), (60, 170, 90), (220, 50, 40)
 FIELD, HEADING, GROUND = (165, 165, 210), (20, 20, 20), (235, 235, 225)
+FIELD_ARROW_M, FIELD_WIDTH_M = 2.5, 0.4  # a gradient arrow's length and its shaft's width (a pixel at 1280x720)
 _TRAIL_POINTS = 400
+TRAIL_DOT_M = 0.8  # the trail's dots (2 px at 1280x720), 0.5 m apart
 POSE_M = 0.1  # a pose is re-sent when it moved this much (a third of a pixel at the fitted view) or a degree
 _HIDDEN = np.full((1, 2, 3), -1000.0, dtype=np.float32)  # a line-segments node with nothing to show
 _FLAT: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False)  # flat, no shadow stripes
@@ -40,8 +45,7 @@ def _segments(a: np.ndarray, b: np.ndarray, z: float) -> np.ndarray:
 
 def _arrows(arrows: np.ndarray, length: float = 2.5, z: float = 0.02) -> np.ndarray:
     """Arrows (x, y, dx, dy; unit directions) centred on their points, as three line segments each: the shaft and
-    the two strokes of its head. (viser's arrow meshes, a cone and a cylinder each, cost a third of a software
-    render for the field's 400 arrows; lines cost next to nothing.)"""
+    the two strokes of its head (the chosen heading: one arrow, a constant width on screen)."""
     d = arrows[:, 2:]
     tail, tip = arrows[:, :2] - d * length / 2, arrows[:, :2] + d * length / 2
     side = np.c_[-d[:, 1], d[:, 0]]
@@ -65,11 +69,14 @@ class FieldView:
         self._vehicle = scene.add_box("/vehicle", color=VEHICLE, dimensions=(2.5, 1.5, 0.6), **_FLAT)
         self._goal = scene.add_icosphere("/goal", radius=1.2, color=GOAL, **_FLAT)
         lines: dict[str, Any] = dict(thickness_units="screen")
-        self._trail = scene.add_line_segments("/trail", _HIDDEN, TRAIL, thickness=2.0, **lines)
+        # The trail as dots every 0.5 m that touch (one plain draw; as 400 line segments, one instance each, it
+        # cost software WebGL a fifth of a render by the end of an episode).
+        self._trail = scene.add_point_cloud("/trail", points=_HIDDEN[0, :1], colors=TRAIL, point_size=TRAIL_DOT_M,
+                                            point_shape="circle")
         self._vmt = scene.add_line_segments("/vmt/fan", _HIDDEN, VMT_CLEAR, thickness=1.5, **lines)
         self._vmt_hits = scene.add_point_cloud("/vmt/hits", points=_HIDDEN[0, :1], colors=VMT_BLOCKED,
                                                point_size=0.8, point_shape="diamond")
-        self._field = scene.add_line_segments("/field", _HIDDEN, FIELD, thickness=1.0, **lines)
+        self._field: Any = None  # the gradient field's mesh, when there is one
         self._heading = scene.add_line_segments("/heading", _HIDDEN, HEADING, thickness=3.0, **lines)
         self._trail_xy: list[tuple[float, float]] = []
         self._pose_key: tuple | None = None  # the quantized pose drawn
@@ -92,7 +99,7 @@ class FieldView:
         self._draw_vmt(snap.vmt)
         if snap.field_arrows is not self._field_key:
             self._field_key = snap.field_arrows
-            self._field.points = _HIDDEN if snap.field_arrows is None else _arrows(snap.field_arrows)
+            self._draw_field(snap.field_arrows)
         # The chosen heading, its length by the speed command (quantized like the pose).
         heading = (key, round(snap.chosen_deg), round(20 * max(0.0, snap.speed_command)))
         if heading != self._heading_key:
@@ -101,6 +108,15 @@ class FieldView:
             length = 1.5 + 8.0 * max(0.0, snap.speed_command)
             c, sn = math.cos(h), math.sin(h)
             self._heading.points = _arrows(np.array([[x + c * length / 2, y + sn * length / 2, c, sn]]), length, 0.7)
+
+    def _draw_field(self, arrows: np.ndarray | None) -> None:
+        """The gradient field as one mesh (made anew for each field: a field changes with the goal or the map)."""
+        if self._field is not None:
+            self._field.remove()
+            self._field = None
+        if arrows is not None and len(arrows):
+            v, f = arrows_mesh(arrows, FIELD_ARROW_M, FIELD_WIDTH_M, 0.02)
+            self._field = self.server.scene.add_mesh_simple("/field", v, f, color=FIELD, **_FLAT)
 
     def _draw_terrain(self, terrain) -> None:
         scene = self.server.scene
@@ -112,7 +128,7 @@ class FieldView:
                                              position=(w / 2, h / 2, -0.05), **_FLAT))
         if terrain.rocks:
             n = len(terrain.rocks)
-            v, f = disc(24)
+            v, f = disc()
             self._obstacles.append(scene.add_batched_meshes_simple(
                 "/terrain/rocks", v, f, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)).astype(np.float32),
                 batched_positions=np.array([(r.center[0], r.center[1], 0.02) for r in terrain.rocks], np.float32),
@@ -141,9 +157,9 @@ class FieldView:
         self._trail_xy = list(xy)[-_TRAIL_POINTS:]
         if len(self._trail_xy) >= 2:
             t = np.array(self._trail_xy)
-            self._trail.points = _segments(t[:-1], t[1:], 0.01)
+            self._trail.points = np.c_[t, np.full(len(t), 0.01)].astype(np.float32)
         else:
-            self._trail.points = _HIDDEN
+            self._trail.points = _HIDDEN[0, :1]
 
     def _draw_vmt(self, vmt: dict | None) -> None:
         """The last VMT fan: each trajectory to its safe length, green when clear, red with a diamond at its end

@@ -7,9 +7,13 @@ output is positive, an open ring when it is negative, over a light base disc
 (purple: gated; gold: the winner of its ``wta`` group) that takes the clicks
 and drags. Three batched meshes in all; the scales are quantized (1/32 of the
 full circle) so that a frame re-sends them only when a circle visibly
-changes (viser skips an array equal to the last one sent). Links are one
-line-segments node re-sent only when the network changes; tags in flight are
-one point cloud with a color per tag. Group labels sit left of their rows,
+changes (viser skips an array equal to the last one sent), and a disc or
+ring with nothing to show is moved out of view, where viser's client culls
+it, rather than drawn at size 0 (software WebGL pays for its triangles all
+the same). Links are flat quads merged into one plain mesh per color
+(positive, negative, back, each in ``SHADES`` shades of the weight's size):
+a few draws instead of one instance a link, re-sent only when the network
+changes; tags in flight are one point cloud with a color per tag. Group labels sit left of their rows,
 heading labels (degrees, left turns on the left) under the choice columns.
 """
 
@@ -25,13 +29,16 @@ from app.model import Network
 from app.runtime import Snapshot
 
 from .layout import SCALE, layout
-from .shapes import disc, ring
+from .shapes import disc, ring, segments_mesh
 from .text import plain
 
 LABEL_SCALE = 0.75  # labels a little smaller than viser's default: a row is 15 px apart at 1280x720
 WIRE_MODIFIER: Literal["shift"] = "shift"  # a drag from a unit with this key held draws a link to where it is released
 
 RADIUS = 0.45  # layout units: the circle of |output| = 1
+LINK_WIDTH_M = 0.6  # a link's width: 1.5 px at the fitted view of a 1280x720 window
+SHADES = 4  # shades of a link's color, by |weight|: 0.25, 0.5, 0.75 and 1 (each link shown at its bucket's top)
+HIDDEN_M = -1000.0  # where instances with nothing to show go: out of every view, so the client culls them
 STEPS = 32  # circle sizes shown: |output| rounded to 1/32 (a pixel or less at the default zoom)
 POSITIVE, NEGATIVE, BASE = (30, 110, 220), (220, 60, 40), (222, 222, 222)
 GATED, WINNER, CLAMPED = (190, 160, 215), (240, 190, 40), (0, 170, 170)
@@ -49,11 +56,12 @@ class NetworkView:
         self._network: Network | None = None
         self._index: dict[str, int] = {}
         self._meshes: tuple = ()  # base, positive and negative discs, one instance per unit
-        self._capacity = 0  # their instances: at least one per unit, the rest hidden (scale 0)
-        self._links: Any = None
+        self._capacity = 0  # their instances: at least one per unit, the rest out of view
+        self._shown_key: tuple | None = None  # which units' discs and rings are in view
+        self._links: dict[str, Any] = {}  # link meshes by name (one a color)
         self._labels: list = []
         self._labels_shown: list | None = None
-        self._tags = server.scene.add_point_cloud("/network/tags", points=np.full((1, 3), -1000.0, np.float32),
+        self._tags = server.scene.add_point_cloud("/network/tags", points=np.full((1, 3), HIDDEN_M, np.float32),
                                                   colors=np.zeros((1, 3), dtype=np.uint8), point_size=SCALE * 0.35,
                                                   point_shape="circle")
         self._legend: Any = None  # where the legend goes (anything with a ``content``)
@@ -109,10 +117,13 @@ class NetworkView:
         return out
 
     def _place_units(self) -> None:
-        """Every mesh's instances at their units (the spare ones far below the ground)."""
-        for h, z in zip(self._meshes, (0.05, 0.07, 0.07), strict=True):
-            p3 = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
-            h.batched_positions = self._pad(p3, -1000.0)
+        """The base discs at their units (the spare instances out of view); the discs and rings above them follow
+        at the next ``draw``."""
+        self._base.batched_positions = self._pad(self._at(0.05), HIDDEN_M)
+        self._shown_key = None
+
+    def _at(self, z: float) -> np.ndarray:
+        return np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
 
     def _build_units(self, cap: int) -> None:
         for h in self._meshes:
@@ -122,7 +133,8 @@ class NetworkView:
             return
         scene = self.server.scene
         n = len(self.positions)
-        p3 = self._pad(np.c_[self.positions, np.full(n, 0.05)].astype(np.float32), -1000.0)
+        p3 = self._pad(self._at(0.05), HIDDEN_M)
+        hidden = np.full((cap, 3), HIDDEN_M, dtype=np.float32)
         wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (cap, 1))
         n = cap
         disc_v, disc_f = disc()
@@ -134,10 +146,10 @@ class NetworkView:
             batched_scales=self._pad(np.full(len(self.positions), SCALE * RADIUS, dtype=np.float32), 0.0),
             batched_colors=self._pad(self._gated_colors, 0), **common)
         self._disc = scene.add_batched_meshes_simple(
-            "/network/positive", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
+            "/network/positive", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=hidden,
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=POSITIVE, **common)
         self._ring = scene.add_batched_meshes_simple(
-            "/network/negative", ring_v, ring_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
+            "/network/negative", ring_v, ring_f, batched_wxyzs=wxyz, batched_positions=hidden,
             batched_scales=np.zeros(n, dtype=np.float32), batched_colors=NEGATIVE, **common)
         click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
         if click is not None:
@@ -148,28 +160,31 @@ class NetworkView:
             self._base.on_drag("left", modifier=WIRE_MODIFIER)(
                 lambda event: wire(event.client, event.instance_index, event.phase, event.end_position))
         self._meshes = (self._base, self._disc, self._ring)
+        self._shown_key = None
 
     def _draw_links(self, snap: Snapshot) -> None:
-        """All links as one line-segments node (kept; its points and colors replaced)."""
+        """All links as flat quads, one mesh a color (its kind and shade); the meshes of colors gone are removed."""
         net, index = snap.network, self._index
+        meshes: dict[str, tuple] = {}
         if net.links:
             src = np.array([index[link.source] for link in net.links])
             tgt = np.array([index[link.target] for link in net.links])
             w = np.array([link.weight for link in net.links])
-            pts = np.stack([np.c_[self.positions[src], np.zeros(len(src))],
-                            np.c_[self.positions[tgt], np.zeros(len(tgt))]], axis=1).astype(np.float32)
-            base = np.where((w >= 0)[:, None], LINK_POS, LINK_NEG)
-            base = np.where(snap.back_links[:, None], LINK_BACK, base)
-            # Shade by the size of the weight: faint for small, full for |w| = 1.
-            shade = (255 - (255 - base) * (0.35 + 0.65 * np.abs(w))[:, None]).astype(np.uint8)
-            colors = np.repeat(shade[:, None, :], 2, axis=1)
-        else:
-            pts, colors = np.full((1, 2, 3), -1000.0, dtype=np.float32), np.zeros((1, 2, 3), dtype=np.uint8)
-        if self._links is None:
-            self._links = self.server.scene.add_line_segments("/network/links", pts, colors, thickness=1.5,
-                                                              thickness_units="screen")
-        else:
-            self._links.points, self._links.colors = pts, colors
+            kind = np.where(snap.back_links, 2, np.where(w >= 0, 0, 1))
+            level = np.clip(np.ceil(np.abs(w) * SHADES), 1, SHADES).astype(int)
+            for k, base in enumerate((LINK_POS, LINK_NEG, LINK_BACK)):
+                for lv in range(1, SHADES + 1):
+                    sel = (kind == k) & (level == lv)
+                    if sel.any():
+                        # Shade by the size of the weight: faint for small, full for |w| = 1.
+                        color = tuple(int(c) for c in 255 - (255 - base) * (0.35 + 0.65 * lv / SHADES))
+                        v, f = segments_mesh(self.positions[src[sel]], self.positions[tgt[sel]], LINK_WIDTH_M, 0.0)
+                        meshes[f"/network/links/{k}_{lv}"] = (v, f, color)
+        for name in set(self._links) - set(meshes):
+            self._links.pop(name).remove()
+        for name, (v, f, color) in meshes.items():
+            self._links[name] = self.server.scene.add_mesh_simple(name, v, f, color=color, material="toon3",
+                                                                  cast_shadow=False, receive_shadow=False)
 
     def _draw_labels(self, net: Network) -> None:
         """Group labels beside their rows, heading labels under the columns: re-made only when they changed."""
@@ -208,8 +223,15 @@ class NetworkView:
             self._place_units()
         o = np.asarray(snap.outputs)
         size = (SCALE * RADIUS / STEPS * np.round(STEPS * np.clip(np.abs(o), 0.0, 1.0))).astype(np.float32)
-        self._disc.batched_scales = self._pad(np.where(o > 0, size, 0).astype(np.float32), 0.0)
-        self._ring.batched_scales = self._pad(np.where(o < 0, size, 0).astype(np.float32), 0.0)
+        positive, negative = (o > 0) & (size > 0), (o < 0) & (size > 0)
+        self._disc.batched_scales = self._pad(np.where(positive, size, 0).astype(np.float32), 0.0)
+        self._ring.batched_scales = self._pad(np.where(negative, size, 0).astype(np.float32), 0.0)
+        key = (positive.tobytes(), negative.tobytes())
+        if key != self._shown_key:  # only the circles with something to show are in view
+            self._shown_key = key
+            top = self._at(0.07)
+            self._disc.batched_positions = self._pad(np.where(positive[:, None], top, HIDDEN_M), HIDDEN_M)
+            self._ring.batched_positions = self._pad(np.where(negative[:, None], top, HIDDEN_M), HIDDEN_M)
         colors = self._gated_colors.copy()
         for members in self._wta_groups.values():
             colors[members[int(np.argmax(np.asarray(snap.activations)[members]))]] = WINNER
@@ -230,7 +252,7 @@ class NetworkView:
             self._tags.points = np.array(pts, dtype=np.float32)
             self._tags.colors = np.array(cols, dtype=np.uint8)
         else:
-            self._tags.points = np.full((1, 3), -1000.0, dtype=np.float32)  # none in flight: out of view
+            self._tags.points = np.full((1, 3), HIDDEN_M, dtype=np.float32)  # none in flight: out of view
 
     def legend(self) -> str:
         swatch = lambda c: f"<span style='color:rgb{c}'>&#9679;</span>"  # noqa: E731
