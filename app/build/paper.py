@@ -86,6 +86,12 @@ def headings(k: int = 15, span_deg: float = 70.0) -> list[float]:
     return [int(h) if float(h).is_integer() else round(h, 6) for h in out]
 
 
+# Layout (layout units; the UI draws a row per y, its label at its left): every place-coded row has a y of its own,
+# a unit apart (a circle is 0.9 across), from GRADIENT FIELD at -1.5 up to CHOSEN SAFE PATH at 12: SAFE PATH 5,
+# UNSAFE PATH 6, FOLLOW GRADIENT 7, ESCAPE PATH 8 and ESCAPE GOAL 9 (level 3's rows kept free in the others), TURN
+# CHOICES 10. The single units above: CHOSEN SAFE PATH VALUE 13, the three speed limits in row 14 six apart (the
+# second and third have their labels above them) and SPEED at 16, clear of those labels. Single units that share
+# a row with others have their labels above them: they are two rows apart (ESCAPE's column) or off the rows' ends.
 def _row(hs: list[float], y: float) -> list[list[float]]:
     """Layout positions of a place-coded row: the first heading (the rightmost turn, -span) on the right, so that
     left turns (positive headings) are drawn on the left, as users read them."""
@@ -137,28 +143,28 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # UNSAFE PATH k is 1 when SAFE PATH k is at most ``unsafe_at`` (its activation is -SAFE PATH).
     unsafe = b.place_coded("unsafe_path", k, group_label="UNSAFE PATH", behavior="trajectory_selection",
                            output={"fn": "threshold", "theta": -w.unsafe_at, "high": 1.0, "low": 0.0}, labels=lab,
-                           positions=_row(hs, 5.5))
+                           positions=_row(hs, 6.0))
     # NO SAFE PATH is 1 when every heading is unsafe (the least of the UNSAFE PATH outputs).
     no_way = b.single("no_safe_path", group_label="NO SAFE PATH", behavior="trajectory_selection",
-                      activation="min", position=[float(k) / 2 + 1.5, 6.0])
+                      activation="min", position=[float(k) / 2 + 2.0, 6.0])
     turn = b.place_coded("turn_choices", k, group_label="TURN CHOICES", update_on=[LENGTH, OBSTACLE], labels=lab,
-                         positions=_row(hs, 7.0))
+                         positions=_row(hs, 10.0))
     chosen = b.place_coded("chosen_turn", k, group_label="CHOSEN TURN", activation="wta", labels=lab,
-                           positions=_row(hs, 8.0))
+                           positions=_row(hs, 11.0))
     csp = b.place_coded("chosen_safe_path", k, group_label="CHOSEN SAFE PATH", behavior="trajectory_speed",
-                        activation="product", labels=lab, positions=_row(hs, 9.0))
+                        activation="product", labels=lab, positions=_row(hs, 12.0))
     value = b.single("chosen_safe_path_value", group_label="CHOSEN SAFE PATH VALUE", behavior="trajectory_speed",
-                     position=[0.0, 10.0])
+                     position=[0.0, 13.0])
     safe_speed = b.single("safe_speed", group_label="SAFE SPEED", behavior="trajectory_speed",
                           output={"fn": "piecewise", "points": [list(p) for p in w.speed_points]},
-                          position=[-2.0, 11.0])
+                          position=[-6.0, 14.0])
     turn_speed = b.single("turn_speed", group_label="TURN SPEED", behavior="trajectory_speed",
-                          position=[2.0, 11.0])
+                          position=[0.0, 14.0])
     ahead_speed = b.single("ahead_speed", group_label="AHEAD SPEED", behavior="trajectory_speed",
                            activation="min", output={"fn": "piecewise", "points": [list(p) for p in w.ahead_points]},
-                           position=[4.0, 11.0])
+                           position=[6.0, 14.0])
     speed = b.single("speed", group_label="SPEED", behavior="trajectory_speed", activation="min",
-                     position=[0.0, 12.0])
+                     position=[0.0, 16.0])
 
     nearest = min(abs(h) for h in hs)  # straight ahead (both middle headings of an even fan)
     # Figure 9: SAFE TRAJECTORY rises with LENGTH and falls with OBSTACLE.
@@ -225,7 +231,7 @@ def pursue_goal_fragment(k: int = 15, span_deg: float = 70.0, w: PaperWeights = 
                          behavior="pursue_goal", labels=lab, positions=_row(hs, -1.5))
     follow = b.place_coded("follow_gradient", k, group_label="FOLLOW GRADIENT", behavior="pursue_goal",
                            output={"fn": "piecewise", "points": [list(p) for p in w.follow_points]}, labels=lab,
-                           positions=_row(hs, 6.0))
+                           positions=_row(hs, 7.0))
     b.one_to_one(grad, follow, 1.0)
     b.one_to_one(follow, [f"turn_choices.{i}" for i in range(k)], w.fuse_goal)
     return {"format": "finegrain.fragment", "version": 1, "name": "pursue_goal",
@@ -269,21 +275,21 @@ def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = Esca
     b = NetworkBuilder()
     b.behavior("escape", 3, label="ESCAPE",
                meta={"priority": {"rank": 3, "active": {"when": "best_above", "threshold": 0.0}}})
-    x = float(k) / 2 + 3.5
+    x = float(k) / 2 + 4.5  # a column right of MOVEMENT and NO SAFE PATH, clear of their labels
     progress = b.single("progress", kind="input", tag=PROGRESS, group_label="PROGRESS", behavior="escape",
                         position=[x, -1.5])
     no_progress = b.single("no_progress", group_label="NO PROGRESS", behavior="escape",
                            output={"fn": "piecewise", "points": [list(p) for p in w.no_progress_points]},
-                           position=[x, 0.0])
+                           position=[x, 1.0])
     clip01 = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [1.0, 1.0]]}
     stall = b.single("stall", group_label="STALL", behavior="escape", output=clip01, update_on=[PROGRESS],
-                     position=[x, 1.5])
+                     position=[x, 3.0])
     escape = b.single("escape", group_label="ESCAPE", behavior="escape", update_on=[PROGRESS],
-                      output={"fn": "threshold", "theta": w.latch_at, "high": 1.0, "low": 0.0}, position=[x, 3.0])
+                      output={"fn": "threshold", "theta": w.latch_at, "high": 1.0, "low": 0.0}, position=[x, 5.0])
     goal = b.place_coded("escape_goal", k, group_label="ESCAPE GOAL", behavior="escape", activation="product",
-                         labels=lab, positions=_row(hs, 6.5))
+                         labels=lab, positions=_row(hs, 9.0))
     open_ = b.place_coded("escape_path", k, group_label="ESCAPE PATH", behavior="escape", activation="product",
-                          labels=lab, positions=_row(hs, 6.25))
+                          labels=lab, positions=_row(hs, 8.0))
     b.link(progress, no_progress, 1.0)
     b.link(no_progress, stall, w.stall_gain)
     b.link(stall, stall, w.stall_keep)
