@@ -43,3 +43,12 @@ def layout(net: Network) -> np.ndarray:
         counts[u.group] = k + 1
         pos[i] = (k - HALF_ROW, top + 1.2 * row)
     return ORIGIN + SCALE * pos
+
+
+def nearest_unit(positions: np.ndarray, xy, within: float = SCALE * 0.45) -> int | None:
+    """The index of the unit whose circle holds ``xy``, if any."""
+    if not len(positions):
+        return None
+    dist = np.linalg.norm(positions - np.asarray(xy)[:2], axis=1)
+    k = int(np.argmin(dist))
+    return k if dist[k] <= within else None

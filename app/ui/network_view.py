@@ -4,8 +4,11 @@ Laid out beside the field by ``layout`` (each unit's ``position``; units
 without one get a row per group, in order). Each unit is an
 activation circle whose diameter shows |output|: a filled disc when the
 output is positive, an open ring when it is negative, over a light base disc
-(purple: gated; gold: the winner of its ``wta`` group) that takes the clicks
-and drags. Three batched meshes in all; the scales are quantized (1/32 of the
+(purple: gated; gold: the winner of its ``wta`` group; teal: clamped) that
+takes the clicks and drags. The base discs are plain meshes, one a color
+(the unit under the pointer is found from where the click or drag hit the
+ground), since software WebGL pays for each instance of a batched mesh; the
+discs and rings are two batched meshes; the scales are quantized (1/32 of the
 full circle) so that a frame re-sends them only when a circle visibly
 changes (viser skips an array equal to the last one sent), and a disc or
 ring with nothing to show is moved out of view, where viser's client culls
@@ -28,8 +31,8 @@ import viser
 from app.model import Network
 from app.runtime import Snapshot
 
-from .layout import SCALE, layout
-from .shapes import disc, ring, segments_mesh
+from .layout import SCALE, layout, nearest_unit
+from .shapes import disc, discs_mesh, ring, segments_mesh
 from .text import plain
 
 LABEL_SCALE = 0.75  # labels a little smaller than viser's default: a row is 15 px apart at 1280x720
@@ -55,7 +58,10 @@ class NetworkView:
         self._moves: dict[int, tuple[float, float]] = {}  # unit index -> world (x, y) while being dragged
         self._network: Network | None = None
         self._index: dict[str, int] = {}
-        self._meshes: tuple = ()  # base, positive and negative discs, one instance per unit
+        self._meshes: tuple = ()  # positive discs and negative rings, one instance per unit
+        self._bases: dict[str, Any] = {}  # base disc meshes by color: plain and gated (they take clicks and drags)
+        self._marks: dict[str, tuple] = {}  # wta winners and clamped units over them: name -> (units, mesh)
+        self._drags: dict[tuple[int, str], int | None] = {}  # (browser, move or wire) -> the unit its drag holds
         self._capacity = 0  # their instances: at least one per unit, the rest out of view
         self._shown_key: tuple | None = None  # which units' discs and rings are in view
         self._links: dict[str, Any] = {}  # link meshes by name (one a color)
@@ -99,14 +105,11 @@ class NetworkView:
         for i, u in enumerate(net.units):
             if u.activation == "wta":
                 self._wta_groups.setdefault(u.group, []).append(i)
-        self._gated_colors = np.array([GATED if g else BASE for g in snap.gated], dtype=np.uint8).reshape(-1, 3)
         self._moves = {}
+        self._gated = np.asarray(snap.gated, dtype=bool).reshape(-1)
         if n > self._capacity or (n == 0) != (self._capacity == 0):
             self._build_units(capacity(n))
-        elif n:
-            self._place_units()
-            self._base.batched_scales = self._pad(np.full(n, SCALE * RADIUS, dtype=np.float32), 0.0)
-            self._base.batched_colors = self._pad(self._gated_colors, 0)
+        self._place_units()
         self._draw_links(snap)
         self._draw_labels(net)
 
@@ -117,49 +120,84 @@ class NetworkView:
         return out
 
     def _place_units(self) -> None:
-        """The base discs at their units (the spare instances out of view); the discs and rings above them follow
-        at the next ``draw``."""
-        self._base.batched_positions = self._pad(self._at(0.05), HIDDEN_M)
+        """The base discs at their units (moved in place when their number is the same); the discs, rings and marks
+        above them follow at the next ``draw``."""
+        for name, sel, color in (("plain", ~self._gated, BASE), ("gated", self._gated, GATED)):
+            v, f = discs_mesh(self.positions[sel], SCALE * RADIUS, 0.05)
+            h = self._bases.get(name)
+            if h is not None and len(f) == len(h.faces) and len(f):
+                h.vertices = v
+                continue
+            if h is not None:
+                self._bases.pop(name).remove()
+            if len(f):
+                self._bases[name] = self._base_mesh(f"/network/base_{name}", v, f, color)
         self._shown_key = None
+        for _, h in self._marks.values():
+            h.remove()
+        self._marks = {}
+
+    def _base_mesh(self, name: str, v: np.ndarray, f: np.ndarray, color) -> Any:
+        """A plain mesh of base discs that takes clicks and drags for the unit under the pointer."""
+        h = self.server.scene.add_mesh_simple(name, v, f, color=color, material="toon3", cast_shadow=False,
+                                              receive_shadow=False)
+        click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
+        if click is not None:
+            h.on_click(lambda event: click(event.client, self._unit_on_ray(event.ray_origin, event.ray_direction)))
+        if drag is not None:
+            h.on_drag(lambda event: drag(event.client, self._dragged(event, "move"), event.phase, event.end_position))
+        if wire is not None:
+            h.on_drag("left", modifier=WIRE_MODIFIER)(
+                lambda event: wire(event.client, self._dragged(event, "wire"), event.phase, event.end_position))
+        return h
+
+    def _dragged(self, event, kind: str) -> int | None:
+        """The unit a drag holds: the one under the pointer where it started, kept to its end (the unit follows
+        the pointer, so the start point is soon off its circle)."""
+        key = (event.client_id, kind)
+        if event.phase == "start" or key not in self._drags:
+            self._drags[key] = self._unit_at(event.start_position)
+        return self._drags.pop(key) if event.phase == "end" else self._drags[key]
+
+    def forget(self, client_id: int) -> None:
+        """A browser left: the drags it held go (one that left mid-drag sends no end)."""
+        for key in [k for k in list(self._drags) if k[0] == client_id]:
+            self._drags.pop(key, None)
+
+    def _unit_at(self, world) -> int | None:
+        """The unit whose circle holds the ground point ``world`` (where a drag started), if any."""
+        return None if world is None else nearest_unit(self.positions, (world[0], world[1]))
+
+    def _unit_on_ray(self, origin, direction) -> int | None:
+        """The unit whose circle a click's ray meets on the ground, if any."""
+        if origin is None or direction is None or abs(direction[2]) < 1e-9:
+            return None
+        t = -origin[2] / direction[2]
+        return self._unit_at((origin[0] + t * direction[0], origin[1] + t * direction[1]))
 
     def _at(self, z: float) -> np.ndarray:
         return np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
 
     def _build_units(self, cap: int) -> None:
+        """The discs and rings of |output|, ``cap`` instances each, all out of view until the next ``draw``."""
         for h in self._meshes:
             h.remove()
         self._meshes, self._capacity = (), cap
         if cap == 0:
             return
         scene = self.server.scene
-        n = len(self.positions)
-        p3 = self._pad(self._at(0.05), HIDDEN_M)
         hidden = np.full((cap, 3), HIDDEN_M, dtype=np.float32)
         wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (cap, 1))
-        n = cap
         disc_v, disc_f = disc()
         ring_v, ring_f = ring()
         common: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False, lod="off")
-        # The base disc: the whole circle takes clicks and drags; its color marks gated units and wta winners.
-        self._base = scene.add_batched_meshes_simple(
-            "/network/base", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3,
-            batched_scales=self._pad(np.full(len(self.positions), SCALE * RADIUS, dtype=np.float32), 0.0),
-            batched_colors=self._pad(self._gated_colors, 0), **common)
         self._disc = scene.add_batched_meshes_simple(
             "/network/positive", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=hidden,
-            batched_scales=np.zeros(n, dtype=np.float32), batched_colors=POSITIVE, **common)
+            batched_scales=np.zeros(cap, dtype=np.float32), batched_colors=POSITIVE, **common)
         self._ring = scene.add_batched_meshes_simple(
             "/network/negative", ring_v, ring_f, batched_wxyzs=wxyz, batched_positions=hidden,
-            batched_scales=np.zeros(n, dtype=np.float32), batched_colors=NEGATIVE, **common)
-        click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
-        if click is not None:
-            self._base.on_click(lambda event: click(event.client, event.instance_index))
-        if drag is not None:
-            self._base.on_drag(lambda event: drag(event.client, event.instance_index, event.phase, event.end_position))
-        if wire is not None:
-            self._base.on_drag("left", modifier=WIRE_MODIFIER)(
-                lambda event: wire(event.client, event.instance_index, event.phase, event.end_position))
-        self._meshes = (self._base, self._disc, self._ring)
+            batched_scales=np.zeros(cap, dtype=np.float32), batched_colors=NEGATIVE, **common)
+        self._meshes = (self._disc, self._ring)
         self._shown_key = None
 
     def _draw_links(self, snap: Snapshot) -> None:
@@ -232,13 +270,12 @@ class NetworkView:
             top = self._at(0.07)
             self._disc.batched_positions = self._pad(np.where(positive[:, None], top, HIDDEN_M), HIDDEN_M)
             self._ring.batched_positions = self._pad(np.where(negative[:, None], top, HIDDEN_M), HIDDEN_M)
-        colors = self._gated_colors.copy()
-        for members in self._wta_groups.values():
-            colors[members[int(np.argmax(np.asarray(snap.activations)[members]))]] = WINNER
-        for uid in snap.clamps:  # a clamped unit (held at a value: an experiment setting) is teal
-            if uid in self._index:
-                colors[self._index[uid]] = CLAMPED
-        self._base.batched_colors = self._pad(colors, 0)
+        acts = np.asarray(snap.activations)
+        winners = {members[int(np.argmax(acts[members]))] for members in self._wta_groups.values() if len(acts)}
+        # A clamped unit (held at a value: an experiment setting) is teal, over a winner's gold.
+        clamped = {self._index[uid] for uid in snap.clamps if uid in self._index}
+        self._draw_marks({"winner": (tuple(sorted(winners - clamped)), WINNER), "clamped": (tuple(sorted(clamped)),
+                                                                                            CLAMPED)})
         pts, cols = [], []
         for uid, tags in snap.tags.items():
             at = self._index.get(uid)
@@ -253,6 +290,21 @@ class NetworkView:
             self._tags.colors = np.array(cols, dtype=np.uint8)
         else:
             self._tags.points = np.full((1, 3), HIDDEN_M, dtype=np.float32)  # none in flight: out of view
+
+    def _draw_marks(self, marks: dict[str, tuple[tuple[int, ...], tuple[int, int, int]]]) -> None:
+        """Base discs recolored (wta winners, clamped units): a small plain mesh each, re-made when its units change."""
+        for name, (units, color) in marks.items():
+            shown = self._marks.get(name)
+            if shown is not None and shown[0] == units:
+                continue
+            if shown is not None:
+                shown[1].remove()
+                del self._marks[name]
+            if units:
+                v, f = discs_mesh(self.positions[list(units)], SCALE * RADIUS, 0.06)
+                self._marks[name] = (units, self.server.scene.add_mesh_simple(
+                    f"/network/marks/{name}", v, f, color=color, material="toon3", cast_shadow=False,
+                    receive_shadow=False))
 
     def legend(self) -> str:
         swatch = lambda c: f"<span style='color:rgb{c}'>&#9679;</span>"  # noqa: E731

@@ -41,11 +41,11 @@ from .field import FieldView
 from .files import Files, ResumeOffer
 from .help import ClientHelp, Legend
 from .inspector import HISTORY, Inspector
-from .layout import layout
+from .layout import layout, nearest_unit
 from .network_view import NetworkView
 from .plots import StatusLine, TurnSpeedPlot
 from .timeline import Timeline
-from .wiring import Wirings, nearest_link, nearest_unit
+from .wiring import Wirings, nearest_link
 
 SAMPLE_EVERY = 5  # frames between plot samples: 4 Hz at 20 frames a second, enough to read, light on the wire
 PANEL_PX = 300  # the width of each docked panel
@@ -164,6 +164,7 @@ class LiveView:
             self._on_disconnect(client)
 
     def _on_disconnect(self, client: viser.ClientHandle) -> None:
+        self.network.forget(client.client_id)
         self.inspector.disconnect(client)
         self.editors.disconnect(client)
         self.wirings.disconnect(client)

@@ -24,6 +24,18 @@ def disc(segments: int = SIDES) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
+def discs_mesh(centers: np.ndarray, radius: float, z: float, segments: int = SIDES
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh of flat discs of ``radius`` at ``centers`` (N x 2) and height ``z``: (vertices, faces). The faces
+    depend only on N, so moving the discs changes only the vertices."""
+    v1, f1 = disc(segments)
+    n = len(centers)
+    v = (v1[None, :, :2] * radius + np.asarray(centers, dtype=np.float64)[:, None, :]).reshape(-1, 2)
+    v = np.c_[v, np.full(len(v), z)].astype(np.float32)
+    f = (f1[None, :, :] + len(v1) * np.arange(n)[:, None, None]).reshape(-1, 3).astype(np.uint32)
+    return v, f
+
+
 def ring(inner: float = 0.78, segments: int = SIDES) -> tuple[np.ndarray, np.ndarray]:
     """A flat annulus from ``inner`` to 1 on z = 0: (vertices, faces)."""
     a = np.linspace(0, 2 * math.pi, segments, endpoint=False)

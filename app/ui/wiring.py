@@ -31,7 +31,7 @@ from app.model import Link, Network
 from app.runtime import Runtime, Snapshot, edits
 
 from .commands import send
-from .layout import SCALE
+from .layout import SCALE, nearest_unit
 from .shapes import ring
 from .text import plain
 
@@ -63,15 +63,6 @@ def nearest_link(net: Network, positions: np.ndarray, xy, within: float = NEAR_L
     d = b - a
     t = np.clip(np.einsum("ij,ij->i", np.asarray(xy) - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
     dist = np.linalg.norm(a + t[:, None] * d - np.asarray(xy), axis=1)
-    k = int(np.argmin(dist))
-    return k if dist[k] <= within else None
-
-
-def nearest_unit(positions: np.ndarray, xy, within: float = SCALE * 0.45) -> int | None:
-    """The index of the unit whose circle holds ``xy``, if any."""
-    if not len(positions):
-        return None
-    dist = np.linalg.norm(positions - np.asarray(xy)[:2], axis=1)
     k = int(np.argmin(dist))
     return k if dist[k] <= within else None
 
