@@ -1,8 +1,8 @@
 """The field in the viser scene: terrain, goal, vehicle and its trail, the VMT fan, the gradient field, the heading.
 
 The terrain is drawn once per episode (a snapshot's terrain is immutable: a
-new one means a reset): the ground, one batched mesh of flat discs for all
-the rocks (a top view needs no cylinders; one draw call), a box per wall.
+new one means a reset): the ground, the rocks as flat discs merged into one
+plain mesh per color (a top view needs no cylinders), a box per wall.
 The gradient field is one flat mesh of arrows, three triangles each (as
 screen-space line segments, 18 triangles an arrow, its 350 arrows were a
 quarter of a software render).
@@ -22,7 +22,7 @@ import viser
 
 from app.runtime import Snapshot
 
-from .shapes import arrows_mesh, disc
+from .shapes import arrows_mesh, discs_mesh, plain_color
 
 KNOWN, UNKNOWN, VEHICLE, GOAL = (70, 70, 70), (235, 140, 30), (30, 90, 200), (210, 30, 30)
 TRAIL, VMT_CLEAR, VMT_BLOCKED = (90, 140, 230), (60, 170, 90), (220, 50, 40)
@@ -116,7 +116,7 @@ class FieldView:
             self._field = None
         if arrows is not None and len(arrows):
             v, f = arrows_mesh(arrows, FIELD_ARROW_M, FIELD_WIDTH_M, 0.02)
-            self._field = self.server.scene.add_mesh_simple("/field", v, f, color=FIELD, **_FLAT)
+            self._field = self.server.scene.add_mesh_simple("/field", v, f, color=plain_color(FIELD), **_FLAT)
 
     def _draw_terrain(self, terrain) -> None:
         scene = self.server.scene
@@ -126,15 +126,12 @@ class FieldView:
         w, h = terrain.size
         self._obstacles.append(scene.add_box("/terrain/ground", color=GROUND, dimensions=(w, h, 0.05),
                                              position=(w / 2, h / 2, -0.05), **_FLAT))
-        if terrain.rocks:
-            n = len(terrain.rocks)
-            v, f = disc()
-            self._obstacles.append(scene.add_batched_meshes_simple(
-                "/terrain/rocks", v, f, batched_wxyzs=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)).astype(np.float32),
-                batched_positions=np.array([(r.center[0], r.center[1], 0.02) for r in terrain.rocks], np.float32),
-                batched_scales=np.array([r.radius for r in terrain.rocks], np.float32),
-                batched_colors=np.array([KNOWN if r.known else UNKNOWN for r in terrain.rocks], np.uint8),
-                lod="off", **_FLAT))
+        for known, color in ((True, KNOWN), (False, UNKNOWN)):  # one plain mesh of discs per color: one draw each
+            rocks = [r for r in terrain.rocks if r.known == known]
+            if rocks:
+                v, f = discs_mesh(np.array([r.center for r in rocks]), np.array([r.radius for r in rocks]), 0.02)
+                self._obstacles.append(scene.add_mesh_simple(f"/terrain/rocks_{'known' if known else 'unknown'}",
+                                                             v, f, color=plain_color(color), **_FLAT))
         for i, wall in enumerate(terrain.walls):
             a, b = np.array(wall.a), np.array(wall.b)
             length = float(np.linalg.norm(b - a))

@@ -32,7 +32,7 @@ from app.model import Network
 from app.runtime import Snapshot
 
 from .layout import SCALE, layout, nearest_unit
-from .shapes import disc, discs_mesh, ring, segments_mesh
+from .shapes import disc, discs_mesh, plain_color, ring, segments_mesh
 from .text import plain
 
 LABEL_SCALE = 0.75  # labels a little smaller than viser's default: a row is 15 px apart at 1280x720
@@ -139,7 +139,7 @@ class NetworkView:
 
     def _base_mesh(self, name: str, v: np.ndarray, f: np.ndarray, color) -> Any:
         """A plain mesh of base discs that takes clicks and drags for the unit under the pointer."""
-        h = self.server.scene.add_mesh_simple(name, v, f, color=color, material="toon3", cast_shadow=False,
+        h = self.server.scene.add_mesh_simple(name, v, f, color=plain_color(color), material="toon3", cast_shadow=False,
                                               receive_shadow=False)
         click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
         if click is not None:
@@ -215,7 +215,7 @@ class NetworkView:
                     sel = (kind == k) & (level == lv)
                     if sel.any():
                         # Shade by the size of the weight: faint for small, full for |w| = 1.
-                        color = tuple(int(c) for c in 255 - (255 - base) * (0.35 + 0.65 * lv / SHADES))
+                        color = plain_color(255 - (255 - base) * (0.35 + 0.65 * lv / SHADES))
                         v, f = segments_mesh(self.positions[src[sel]], self.positions[tgt[sel]], LINK_WIDTH_M, 0.0)
                         meshes[f"/network/links/{k}_{lv}"] = (v, f, color)
         for name in set(self._links) - set(meshes):
@@ -303,7 +303,7 @@ class NetworkView:
             if units:
                 v, f = discs_mesh(self.positions[list(units)], SCALE * RADIUS, 0.06)
                 self._marks[name] = (units, self.server.scene.add_mesh_simple(
-                    f"/network/marks/{name}", v, f, color=color, material="toon3", cast_shadow=False,
+                    f"/network/marks/{name}", v, f, color=plain_color(color), material="toon3", cast_shadow=False,
                     receive_shadow=False))
 
     def legend(self) -> str:

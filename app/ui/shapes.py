@@ -16,6 +16,14 @@ import numpy as np
 SIDES = 16  # a circle's sides
 
 
+def plain_color(rgb) -> tuple[int, int, int]:
+    """The color to give a plain mesh so that it shows as ``rgb`` does on viser's batched meshes, lines and points
+    (the UI's colors were chosen on those): viser reads their colors as linear values, a plain mesh's as sRGB."""
+    c = np.asarray(rgb, dtype=np.float64) / 255.0
+    srgb = np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+    return tuple(int(round(v)) for v in np.clip(srgb * 255.0, 0, 255))  # type: ignore[return-value]
+
+
 def disc(segments: int = SIDES) -> tuple[np.ndarray, np.ndarray]:
     """A flat disc of radius 1 on z = 0: (vertices, faces)."""
     a = np.linspace(0, 2 * math.pi, segments, endpoint=False)
@@ -24,13 +32,13 @@ def disc(segments: int = SIDES) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
-def discs_mesh(centers: np.ndarray, radius: float, z: float, segments: int = SIDES
-               ) -> tuple[np.ndarray, np.ndarray]:
-    """One mesh of flat discs of ``radius`` at ``centers`` (N x 2) and height ``z``: (vertices, faces). The faces
-    depend only on N, so moving the discs changes only the vertices."""
+def discs_mesh(centers: np.ndarray, radius, z: float, segments: int = SIDES) -> tuple[np.ndarray, np.ndarray]:
+    """One mesh of flat discs of ``radius`` (one, or one a disc) at ``centers`` (N x 2) and height ``z``:
+    (vertices, faces). The faces depend only on N, so moving the discs changes only the vertices."""
     v1, f1 = disc(segments)
     n = len(centers)
-    v = (v1[None, :, :2] * radius + np.asarray(centers, dtype=np.float64)[:, None, :]).reshape(-1, 2)
+    r = np.asarray(radius, dtype=np.float64).reshape(-1, 1, 1)
+    v = (v1[None, :, :2] * r + np.asarray(centers, dtype=np.float64).reshape(-1, 1, 2)).reshape(-1, 2)
     v = np.c_[v, np.full(len(v), z)].astype(np.float32)
     f = (f1[None, :, :] + len(v1) * np.arange(n)[:, None, None]).reshape(-1, 3).astype(np.uint32)
     return v, f
