@@ -41,6 +41,7 @@ WIRE_MODIFIER: Literal["shift"] = "shift"  # a drag from a unit with this key he
 RADIUS = 0.45  # layout units: the circle of |output| = 1
 LINK_WIDTH_M = 0.6  # a link's width: 1.5 px at the fitted view of a 1280x720 window
 SHADES = 4  # shades of a link's color, by |weight|: 0.25, 0.5, 0.75 and 1 (each link shown at its bucket's top)
+CULL_MAX = 1024  # unit meshes with at most this many instances move the circles with nothing to show out of view
 HIDDEN_M = -1000.0  # where instances with nothing to show go: out of every view, so the client culls them
 STEPS = 32  # circle sizes shown: |output| rounded to 1/32 (a pixel or less at the default zoom)
 POSITIVE, NEGATIVE, BASE = (30, 110, 220), (220, 60, 40), (222, 222, 222)
@@ -60,7 +61,8 @@ class NetworkView:
         self._index: dict[str, int] = {}
         self._meshes: tuple = ()  # positive discs and negative rings, one instance per unit
         self._bases: dict[str, Any] = {}  # base disc meshes by color: plain and gated (they take clicks and drags)
-        self._marks: dict[str, tuple] = {}  # wta winners and clamped units over them: name -> (units, mesh)
+        self._marks: Any = None  # wta winners and clamped units: a few base discs recolored, one batched mesh
+        self._marks_shown: tuple | None = None  # (units, colors) drawn
         self._drags: dict[tuple[int, str], int | None] = {}  # (browser, move or wire) -> the unit its drag holds
         self._capacity = 0  # their instances: at least one per unit, the rest out of view
         self._shown_key: tuple | None = None  # which units' discs and rings are in view
@@ -133,9 +135,7 @@ class NetworkView:
             if len(f):
                 self._bases[name] = self._base_mesh(f"/network/base_{name}", v, f, color)
         self._shown_key = None
-        for _, h in self._marks.values():
-            h.remove()
-        self._marks = {}
+        self._marks_shown = None
 
     def _base_mesh(self, name: str, v: np.ndarray, f: np.ndarray, color) -> Any:
         """A plain mesh of base discs that takes clicks and drags for the unit under the pointer."""
@@ -264,18 +264,21 @@ class NetworkView:
         positive, negative = (o > 0) & (size > 0), (o < 0) & (size > 0)
         self._disc.batched_scales = self._pad(np.where(positive, size, 0).astype(np.float32), 0.0)
         self._ring.batched_scales = self._pad(np.where(negative, size, 0).astype(np.float32), 0.0)
-        key = (positive.tobytes(), negative.tobytes())
-        if key != self._shown_key:  # only the circles with something to show are in view
+        # Only the circles with something to show are in view (re-sent when that changes; past CULL_MAX units the
+        # positions would cost more on the wire than the culling saves: all stay at their units).
+        cull = self._capacity <= CULL_MAX
+        key = (positive.tobytes(), negative.tobytes()) if cull else (b"", b"")
+        if key != self._shown_key:
             self._shown_key = key
             top = self._at(0.07)
-            self._disc.batched_positions = self._pad(np.where(positive[:, None], top, HIDDEN_M), HIDDEN_M)
-            self._ring.batched_positions = self._pad(np.where(negative[:, None], top, HIDDEN_M), HIDDEN_M)
+            show_disc, show_ring = (positive, negative) if cull else (np.ones(len(o), bool),) * 2
+            self._disc.batched_positions = self._pad(np.where(show_disc[:, None], top, HIDDEN_M), HIDDEN_M)
+            self._ring.batched_positions = self._pad(np.where(show_ring[:, None], top, HIDDEN_M), HIDDEN_M)
         acts = np.asarray(snap.activations)
         winners = {members[int(np.argmax(acts[members]))] for members in self._wta_groups.values() if len(acts)}
         # A clamped unit (held at a value: an experiment setting) is teal, over a winner's gold.
         clamped = {self._index[uid] for uid in snap.clamps if uid in self._index}
-        self._draw_marks({"winner": (tuple(sorted(winners - clamped)), WINNER), "clamped": (tuple(sorted(clamped)),
-                                                                                            CLAMPED)})
+        self._draw_marks(sorted(winners | clamped), clamped)
         pts, cols = [], []
         for uid, tags in snap.tags.items():
             at = self._index.get(uid)
@@ -291,20 +294,30 @@ class NetworkView:
         else:
             self._tags.points = np.full((1, 3), HIDDEN_M, dtype=np.float32)  # none in flight: out of view
 
-    def _draw_marks(self, marks: dict[str, tuple[tuple[int, ...], tuple[int, int, int]]]) -> None:
-        """Base discs recolored (wta winners, clamped units): a small plain mesh each, re-made when its units change."""
-        for name, (units, color) in marks.items():
-            shown = self._marks.get(name)
-            if shown is not None and shown[0] == units:
-                continue
-            if shown is not None:
-                shown[1].remove()
-                del self._marks[name]
-            if units:
-                v, f = discs_mesh(self.positions[list(units)], SCALE * RADIUS, 0.06)
-                self._marks[name] = (units, self.server.scene.add_mesh_simple(
-                    f"/network/marks/{name}", v, f, color=plain_color(color), material="toon3", cast_shadow=False,
-                    receive_shadow=False))
+    def _draw_marks(self, units: list[int], clamped: set[int]) -> None:
+        """Base discs recolored (gold: wta winners; teal: clamped units, over a winner's gold): a batched mesh of a
+        few instances (one a wta group and a clamp) over the base discs, moved only when the units change."""
+        colors = tuple(CLAMPED if i in clamped else WINNER for i in units)
+        if (tuple(units), colors) == self._marks_shown:
+            return
+        self._marks_shown = (tuple(units), colors)
+        cap = capacity(len(units))
+        if self._marks is None or len(self._marks.batched_positions) < cap:
+            if self._marks is not None:
+                self._marks.remove()
+            v, f = disc()
+            self._marks = self.server.scene.add_batched_meshes_simple(
+                "/network/marks", v, f, batched_wxyzs=np.tile(np.array([1, 0, 0, 0], np.float32), (cap, 1)),
+                batched_positions=np.full((cap, 3), HIDDEN_M, np.float32),
+                batched_scales=np.full(cap, SCALE * RADIUS, np.float32), batched_colors=np.zeros((cap, 3), np.uint8),
+                material="toon3", cast_shadow=False, receive_shadow=False, lod="off")
+        cap = len(self._marks.batched_positions)
+        pos = np.full((cap, 3), HIDDEN_M, np.float32)
+        col = np.zeros((cap, 3), np.uint8)
+        if units:
+            pos[:len(units)] = np.c_[self.positions[units], np.full(len(units), 0.06)]
+            col[:len(units)] = colors
+        self._marks.batched_positions, self._marks.batched_colors = pos, col
 
     def legend(self) -> str:
         swatch = lambda c: f"<span style='color:rgb{c}'>&#9679;</span>"  # noqa: E731
