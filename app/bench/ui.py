@@ -39,13 +39,14 @@ from app.runtime import Runtime
 from app.ui.scene import LiveView
 
 PAPER = default_network()
-FRAME_NODE = "/network/positive"  # one update of it per frame drawn
+FRAME_NODE = "/network/positive"  # one update of its scales per frame drawn
 
 
 def _frames_in(data: bytes, dctx: zstandard.ZstdDecompressor) -> int:
     """How many frames one websocket message of viser's carries."""
     return sum(1 for m in viser_messages(data, dctx)
-               if m.get("name") == FRAME_NODE and m.get("type") == "SceneNodeUpdateMessage")
+               if m.get("name") == FRAME_NODE and m.get("type") == "SceneNodeUpdateMessage"
+               and "batched_scales" in (m.get("updates") or {}))  # not its positions (sent when circles show or hide)
 
 
 async def _receive(port: int, start: threading.Event, stop: threading.Event, out: dict) -> None:
