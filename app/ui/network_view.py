@@ -136,6 +136,8 @@ class NetworkView:
                 self._bases[name] = self._base_mesh(f"/network/base_{name}", v, f, color)
         self._shown_key = None
         self._marks_shown = None
+        if not len(self.positions) and self._marks is not None:  # no units (draw skips them): no marks either
+            self._draw_marks([], set())
 
     def _base_mesh(self, name: str, v: np.ndarray, f: np.ndarray, color) -> Any:
         """A plain mesh of base discs that takes clicks and drags for the unit under the pointer."""
