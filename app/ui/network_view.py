@@ -4,12 +4,19 @@ Laid out beside the field by ``layout`` (each unit's ``position``; units
 without one get a row per group, in order). Each unit is an
 activation circle whose diameter shows |output|: a filled disc when the
 output is positive, an open ring when it is negative, over a light base disc
-(purple: gated; gold: the winner of its ``wta`` group) that takes the clicks
-and drags. Three batched meshes in all; the scales are quantized (1/32 of the
+(purple: gated; gold: the winner of its ``wta`` group; teal: clamped) that
+takes the clicks and drags. The base discs are plain meshes, one a color
+(the unit under the pointer is found from where the click or drag hit the
+ground), since software WebGL pays for each instance of a batched mesh; the
+discs and rings are two batched meshes; the scales are quantized (1/32 of the
 full circle) so that a frame re-sends them only when a circle visibly
-changes (viser skips an array equal to the last one sent). Links are one
-line-segments node re-sent only when the network changes; tags in flight are
-one point cloud with a color per tag. Group labels sit left of their rows,
+changes (viser skips an array equal to the last one sent), and a disc or
+ring with nothing to show is moved out of view, where viser's client culls
+it, rather than drawn at size 0 (software WebGL pays for its triangles all
+the same). Links are flat quads merged into one plain mesh per color
+(positive, negative, back, each in ``SHADES`` shades of the weight's size):
+a few draws instead of one instance a link, re-sent only when the network
+changes; tags in flight are one point cloud with a color per tag. Group labels sit left of their rows,
 heading labels (degrees, left turns on the left) under the choice columns.
 """
 
@@ -24,14 +31,18 @@ import viser
 from app.model import Network
 from app.runtime import Snapshot
 
-from .layout import SCALE, layout
-from .shapes import disc, ring
+from .layout import SCALE, layout, nearest_unit
+from .shapes import disc, discs_mesh, plain_color, ring, segments_mesh
 from .text import plain
 
 LABEL_SCALE = 0.75  # labels a little smaller than viser's default: a row is 15 px apart at 1280x720
 WIRE_MODIFIER: Literal["shift"] = "shift"  # a drag from a unit with this key held draws a link to where it is released
 
 RADIUS = 0.45  # layout units: the circle of |output| = 1
+LINK_WIDTH_M = 0.6  # a link's width: 1.5 px at the fitted view of a 1280x720 window
+SHADES = 4  # shades of a link's color, by |weight|: 0.25, 0.5, 0.75 and 1 (each link shown at its bucket's top)
+CULL_MAX = 1024  # unit meshes with at most this many instances move the circles with nothing to show out of view
+HIDDEN_M = -1000.0  # where instances with nothing to show go: out of every view, so the client culls them
 STEPS = 32  # circle sizes shown: |output| rounded to 1/32 (a pixel or less at the default zoom)
 POSITIVE, NEGATIVE, BASE = (30, 110, 220), (220, 60, 40), (222, 222, 222)
 GATED, WINNER, CLAMPED = (190, 160, 215), (240, 190, 40), (0, 170, 170)
@@ -48,12 +59,17 @@ class NetworkView:
         self._moves: dict[int, tuple[float, float]] = {}  # unit index -> world (x, y) while being dragged
         self._network: Network | None = None
         self._index: dict[str, int] = {}
-        self._meshes: tuple = ()  # base, positive and negative discs, one instance per unit
-        self._capacity = 0  # their instances: at least one per unit, the rest hidden (scale 0)
-        self._links: Any = None
+        self._meshes: tuple = ()  # positive discs and negative rings, one instance per unit
+        self._bases: dict[str, Any] = {}  # base disc meshes by color: plain and gated (they take clicks and drags)
+        self._marks: Any = None  # wta winners and clamped units: a few base discs recolored, one batched mesh
+        self._marks_shown: tuple | None = None  # (units, colors) drawn
+        self._drags: dict[tuple[int, str], int | None] = {}  # (browser, move or wire) -> the unit its drag holds
+        self._capacity = 0  # their instances: at least one per unit, the rest out of view
+        self._shown_key: tuple | None = None  # which units' discs and rings are in view
+        self._links: dict[str, Any] = {}  # link meshes by name (one a color)
         self._labels: list = []
         self._labels_shown: list | None = None
-        self._tags = server.scene.add_point_cloud("/network/tags", points=np.full((1, 3), -1000.0, np.float32),
+        self._tags = server.scene.add_point_cloud("/network/tags", points=np.full((1, 3), HIDDEN_M, np.float32),
                                                   colors=np.zeros((1, 3), dtype=np.uint8), point_size=SCALE * 0.35,
                                                   point_shape="circle")
         self._legend: Any = None  # where the legend goes (anything with a ``content``)
@@ -91,14 +107,11 @@ class NetworkView:
         for i, u in enumerate(net.units):
             if u.activation == "wta":
                 self._wta_groups.setdefault(u.group, []).append(i)
-        self._gated_colors = np.array([GATED if g else BASE for g in snap.gated], dtype=np.uint8).reshape(-1, 3)
         self._moves = {}
+        self._gated = np.asarray(snap.gated, dtype=bool).reshape(-1)
         if n > self._capacity or (n == 0) != (self._capacity == 0):
             self._build_units(capacity(n))
-        elif n:
-            self._place_units()
-            self._base.batched_scales = self._pad(np.full(n, SCALE * RADIUS, dtype=np.float32), 0.0)
-            self._base.batched_colors = self._pad(self._gated_colors, 0)
+        self._place_units()
         self._draw_links(snap)
         self._draw_labels(net)
 
@@ -109,67 +122,109 @@ class NetworkView:
         return out
 
     def _place_units(self) -> None:
-        """Every mesh's instances at their units (the spare ones far below the ground)."""
-        for h, z in zip(self._meshes, (0.05, 0.07, 0.07), strict=True):
-            p3 = np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
-            h.batched_positions = self._pad(p3, -1000.0)
+        """The base discs at their units (moved in place when their number is the same); the discs, rings and marks
+        above them follow at the next ``draw``."""
+        for name, sel, color in (("plain", ~self._gated, BASE), ("gated", self._gated, GATED)):
+            v, f = discs_mesh(self.positions[sel], SCALE * RADIUS, 0.05)
+            h = self._bases.get(name)
+            if h is not None and len(f) == len(h.faces) and len(f):
+                h.vertices = v
+                continue
+            if h is not None:
+                self._bases.pop(name).remove()
+            if len(f):
+                self._bases[name] = self._base_mesh(f"/network/base_{name}", v, f, color)
+        self._shown_key = None
+        self._marks_shown = None
+        if not len(self.positions) and self._marks is not None:  # no units (draw skips them): no marks either
+            self._draw_marks([], set())
+
+    def _base_mesh(self, name: str, v: np.ndarray, f: np.ndarray, color) -> Any:
+        """A plain mesh of base discs that takes clicks and drags for the unit under the pointer."""
+        h = self.server.scene.add_mesh_simple(name, v, f, color=plain_color(color), material="toon3", cast_shadow=False,
+                                              receive_shadow=False)
+        click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
+        if click is not None:
+            h.on_click(lambda event: click(event.client, self._unit_on_ray(event.ray_origin, event.ray_direction)))
+        if drag is not None:
+            h.on_drag(lambda event: drag(event.client, self._dragged(event, "move"), event.phase, event.end_position))
+        if wire is not None:
+            h.on_drag("left", modifier=WIRE_MODIFIER)(
+                lambda event: wire(event.client, self._dragged(event, "wire"), event.phase, event.end_position))
+        return h
+
+    def _dragged(self, event, kind: str) -> int | None:
+        """The unit a drag holds: the one under the pointer where it started, kept to its end (the unit follows
+        the pointer, so the start point is soon off its circle)."""
+        key = (event.client_id, kind)
+        if event.phase == "start" or key not in self._drags:
+            self._drags[key] = self._unit_at(event.start_position)
+        return self._drags.pop(key) if event.phase == "end" else self._drags[key]
+
+    def forget(self, client_id: int) -> None:
+        """A browser left: the drags it held go (one that left mid-drag sends no end)."""
+        for key in [k for k in list(self._drags) if k[0] == client_id]:
+            self._drags.pop(key, None)
+
+    def _unit_at(self, world) -> int | None:
+        """The unit whose circle holds the ground point ``world`` (where a drag started), if any."""
+        return None if world is None else nearest_unit(self.positions, (world[0], world[1]))
+
+    def _unit_on_ray(self, origin, direction) -> int | None:
+        """The unit whose circle a click's ray meets on the ground, if any."""
+        if origin is None or direction is None or abs(direction[2]) < 1e-9:
+            return None
+        t = -origin[2] / direction[2]
+        return self._unit_at((origin[0] + t * direction[0], origin[1] + t * direction[1]))
+
+    def _at(self, z: float) -> np.ndarray:
+        return np.c_[self.positions, np.full(len(self.positions), z)].astype(np.float32)
 
     def _build_units(self, cap: int) -> None:
+        """The discs and rings of |output|, ``cap`` instances each, all out of view until the next ``draw``."""
         for h in self._meshes:
             h.remove()
         self._meshes, self._capacity = (), cap
         if cap == 0:
             return
         scene = self.server.scene
-        n = len(self.positions)
-        p3 = self._pad(np.c_[self.positions, np.full(n, 0.05)].astype(np.float32), -1000.0)
+        hidden = np.full((cap, 3), HIDDEN_M, dtype=np.float32)
         wxyz = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (cap, 1))
-        n = cap
         disc_v, disc_f = disc()
         ring_v, ring_f = ring()
         common: dict[str, Any] = dict(material="toon3", cast_shadow=False, receive_shadow=False, lod="off")
-        # The base disc: the whole circle takes clicks and drags; its color marks gated units and wta winners.
-        self._base = scene.add_batched_meshes_simple(
-            "/network/base", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3,
-            batched_scales=self._pad(np.full(len(self.positions), SCALE * RADIUS, dtype=np.float32), 0.0),
-            batched_colors=self._pad(self._gated_colors, 0), **common)
         self._disc = scene.add_batched_meshes_simple(
-            "/network/positive", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
-            batched_scales=np.zeros(n, dtype=np.float32), batched_colors=POSITIVE, **common)
+            "/network/positive", disc_v, disc_f, batched_wxyzs=wxyz, batched_positions=hidden,
+            batched_scales=np.zeros(cap, dtype=np.float32), batched_colors=POSITIVE, **common)
         self._ring = scene.add_batched_meshes_simple(
-            "/network/negative", ring_v, ring_f, batched_wxyzs=wxyz, batched_positions=p3 + [0, 0, 0.02],
-            batched_scales=np.zeros(n, dtype=np.float32), batched_colors=NEGATIVE, **common)
-        click, drag, wire = self.on_unit_click, self.on_unit_drag, self.on_unit_wire
-        if click is not None:
-            self._base.on_click(lambda event: click(event.client, event.instance_index))
-        if drag is not None:
-            self._base.on_drag(lambda event: drag(event.client, event.instance_index, event.phase, event.end_position))
-        if wire is not None:
-            self._base.on_drag("left", modifier=WIRE_MODIFIER)(
-                lambda event: wire(event.client, event.instance_index, event.phase, event.end_position))
-        self._meshes = (self._base, self._disc, self._ring)
+            "/network/negative", ring_v, ring_f, batched_wxyzs=wxyz, batched_positions=hidden,
+            batched_scales=np.zeros(cap, dtype=np.float32), batched_colors=NEGATIVE, **common)
+        self._meshes = (self._disc, self._ring)
+        self._shown_key = None
 
     def _draw_links(self, snap: Snapshot) -> None:
-        """All links as one line-segments node (kept; its points and colors replaced)."""
+        """All links as flat quads, one mesh a color (its kind and shade); the meshes of colors gone are removed."""
         net, index = snap.network, self._index
+        meshes: dict[str, tuple] = {}
         if net.links:
             src = np.array([index[link.source] for link in net.links])
             tgt = np.array([index[link.target] for link in net.links])
             w = np.array([link.weight for link in net.links])
-            pts = np.stack([np.c_[self.positions[src], np.zeros(len(src))],
-                            np.c_[self.positions[tgt], np.zeros(len(tgt))]], axis=1).astype(np.float32)
-            base = np.where((w >= 0)[:, None], LINK_POS, LINK_NEG)
-            base = np.where(snap.back_links[:, None], LINK_BACK, base)
-            # Shade by the size of the weight: faint for small, full for |w| = 1.
-            shade = (255 - (255 - base) * (0.35 + 0.65 * np.abs(w))[:, None]).astype(np.uint8)
-            colors = np.repeat(shade[:, None, :], 2, axis=1)
-        else:
-            pts, colors = np.full((1, 2, 3), -1000.0, dtype=np.float32), np.zeros((1, 2, 3), dtype=np.uint8)
-        if self._links is None:
-            self._links = self.server.scene.add_line_segments("/network/links", pts, colors, thickness=1.5,
-                                                              thickness_units="screen")
-        else:
-            self._links.points, self._links.colors = pts, colors
+            kind = np.where(snap.back_links, 2, np.where(w >= 0, 0, 1))
+            level = np.clip(np.ceil(np.abs(w) * SHADES), 1, SHADES).astype(int)
+            for k, base in enumerate((LINK_POS, LINK_NEG, LINK_BACK)):
+                for lv in range(1, SHADES + 1):
+                    sel = (kind == k) & (level == lv)
+                    if sel.any():
+                        # Shade by the size of the weight: faint for small, full for |w| = 1.
+                        color = plain_color(255 - (255 - base) * (0.35 + 0.65 * lv / SHADES))
+                        v, f = segments_mesh(self.positions[src[sel]], self.positions[tgt[sel]], LINK_WIDTH_M, 0.0)
+                        meshes[f"/network/links/{k}_{lv}"] = (v, f, color)
+        for name in set(self._links) - set(meshes):
+            self._links.pop(name).remove()
+        for name, (v, f, color) in meshes.items():
+            self._links[name] = self.server.scene.add_mesh_simple(name, v, f, color=color, material="toon3",
+                                                                  cast_shadow=False, receive_shadow=False)
 
     def _draw_labels(self, net: Network) -> None:
         """Group labels beside their rows, heading labels under the columns: re-made only when they changed."""
@@ -208,15 +263,24 @@ class NetworkView:
             self._place_units()
         o = np.asarray(snap.outputs)
         size = (SCALE * RADIUS / STEPS * np.round(STEPS * np.clip(np.abs(o), 0.0, 1.0))).astype(np.float32)
-        self._disc.batched_scales = self._pad(np.where(o > 0, size, 0).astype(np.float32), 0.0)
-        self._ring.batched_scales = self._pad(np.where(o < 0, size, 0).astype(np.float32), 0.0)
-        colors = self._gated_colors.copy()
-        for members in self._wta_groups.values():
-            colors[members[int(np.argmax(np.asarray(snap.activations)[members]))]] = WINNER
-        for uid in snap.clamps:  # a clamped unit (held at a value: an experiment setting) is teal
-            if uid in self._index:
-                colors[self._index[uid]] = CLAMPED
-        self._base.batched_colors = self._pad(colors, 0)
+        positive, negative = (o > 0) & (size > 0), (o < 0) & (size > 0)
+        self._disc.batched_scales = self._pad(np.where(positive, size, 0).astype(np.float32), 0.0)
+        self._ring.batched_scales = self._pad(np.where(negative, size, 0).astype(np.float32), 0.0)
+        # Only the circles with something to show are in view (re-sent when that changes; past CULL_MAX units the
+        # positions would cost more on the wire than the culling saves: all stay at their units).
+        cull = self._capacity <= CULL_MAX
+        key = (positive.tobytes(), negative.tobytes()) if cull else (b"", b"")
+        if key != self._shown_key:
+            self._shown_key = key
+            top = self._at(0.07)
+            show_disc, show_ring = (positive, negative) if cull else (np.ones(len(o), bool),) * 2
+            self._disc.batched_positions = self._pad(np.where(show_disc[:, None], top, HIDDEN_M), HIDDEN_M)
+            self._ring.batched_positions = self._pad(np.where(show_ring[:, None], top, HIDDEN_M), HIDDEN_M)
+        acts = np.asarray(snap.activations)
+        winners = {members[int(np.argmax(acts[members]))] for members in self._wta_groups.values() if len(acts)}
+        # A clamped unit (held at a value: an experiment setting) is teal, over a winner's gold.
+        clamped = {self._index[uid] for uid in snap.clamps if uid in self._index}
+        self._draw_marks(sorted(winners | clamped), clamped)
         pts, cols = [], []
         for uid, tags in snap.tags.items():
             at = self._index.get(uid)
@@ -230,7 +294,32 @@ class NetworkView:
             self._tags.points = np.array(pts, dtype=np.float32)
             self._tags.colors = np.array(cols, dtype=np.uint8)
         else:
-            self._tags.points = np.full((1, 3), -1000.0, dtype=np.float32)  # none in flight: out of view
+            self._tags.points = np.full((1, 3), HIDDEN_M, dtype=np.float32)  # none in flight: out of view
+
+    def _draw_marks(self, units: list[int], clamped: set[int]) -> None:
+        """Base discs recolored (gold: wta winners; teal: clamped units, over a winner's gold): a batched mesh of a
+        few instances (one a wta group and a clamp) over the base discs, moved only when the units change."""
+        colors = tuple(CLAMPED if i in clamped else WINNER for i in units)
+        if (tuple(units), colors) == self._marks_shown:
+            return
+        self._marks_shown = (tuple(units), colors)
+        cap = capacity(len(units))
+        if self._marks is None or len(self._marks.batched_positions) < cap:
+            if self._marks is not None:
+                self._marks.remove()
+            v, f = disc()
+            self._marks = self.server.scene.add_batched_meshes_simple(
+                "/network/marks", v, f, batched_wxyzs=np.tile(np.array([1, 0, 0, 0], np.float32), (cap, 1)),
+                batched_positions=np.full((cap, 3), HIDDEN_M, np.float32),
+                batched_scales=np.full(cap, SCALE * RADIUS, np.float32), batched_colors=np.zeros((cap, 3), np.uint8),
+                material="toon3", cast_shadow=False, receive_shadow=False, lod="off")
+        cap = len(self._marks.batched_positions)
+        pos = np.full((cap, 3), HIDDEN_M, np.float32)
+        col = np.zeros((cap, 3), np.uint8)
+        if units:
+            pos[:len(units)] = np.c_[self.positions[units], np.full(len(units), 0.06)]
+            col[:len(units)] = colors
+        self._marks.batched_positions, self._marks.batched_colors = pos, col
 
     def legend(self) -> str:
         swatch = lambda c: f"<span style='color:rgb{c}'>&#9679;</span>"  # noqa: E731
