@@ -53,6 +53,10 @@ class PaperWeights:
     # (a fixed side, so that the choice does not swing from side to side as the vehicle turns). Less than
     # 0.6 x 0.05 - 0.4 - (0.6 x 0.05 + 0.4 - 1) = 0.2: a vetoed heading still loses to any other.
     pass_right: float = 0.15
+    # PASS LEFT instead of PASS RIGHT while the last choice was a left turn (LAST SIDE +1): the vehicle keeps
+    # turning in place the way it turned, instead of to and fro between two headings (level 1 froze that way
+    # on seeds 70, 71, 89). The same 0.15 to the left half: the bound above holds on either side.
+    pass_left: float = 0.15
     fuse_trajectory: float = 0.6  # SAFE PATH -> TURN CHOICES
     fuse_goal: float = 0.4  # FOLLOW GRADIENT -> TURN CHOICES (the two sum to 1: TURN CHOICES never clips)
     # SAFE TRAJECTORY's output: as its activation when safe, and -1 (a veto) for a trajectory
@@ -141,6 +145,24 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # NO SAFE PATH is 1 when every heading is unsafe (the least of the UNSAFE PATH outputs).
     no_way = b.single("no_safe_path", group_label="NO SAFE PATH", behavior="trajectory_selection",
                       activation="min", position=[float(k) / 2 + 1.5, 6.0])
+    # The side of the turn in force (+1 left, -1 right, 0 straight), and LAST SIDE, that side as it was when
+    # the VMT arrived: gated on LENGTH through a direct link from the first LENGTH unit, it updates once per
+    # VMT, at the first step, before TURN CHOICES revises, and holds the previous choice's side.
+    turn_side = b.single("turn_side", group_label="TURN SIDE", behavior="trajectory_selection",
+                         position=[-float(k) / 2 - 1.5, 8.0])
+    last_side = b.single("last_side", group_label="LAST SIDE", behavior="trajectory_selection",
+                         update_on=[LENGTH], position=[-float(k) / 2 - 1.5, 7.0])
+    # Its clock (the tag, not the value), the first link of the network: the search for back links takes it
+    # first, so the one back link of the loop CHOSEN TURN -> TURN SIDE -> LAST SIDE -> PASS ... -> TURN
+    # CHOICES -> CHOSEN TURN is TURN SIDE -> LAST SIDE, the memory itself, and every other link stays forward.
+    b.link(length[0], last_side, 0.0)
+    relu = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [1.0, 1.0]]}
+    # PASS LEFT: an obstacle dead ahead while the last turn was to the left; PASS RIGHT: one dead ahead
+    # otherwise (the last turn was to the right, or none).
+    pass_left = b.single("pass_left", group_label="PASS LEFT", behavior="trajectory_selection",
+                         activation="product", output=relu, position=[-float(k) / 2 - 1.5, 6.0])
+    pass_right = b.single("pass_right", group_label="PASS RIGHT", behavior="trajectory_selection", output=relu,
+                          position=[float(k) / 2 + 1.5, 7.0])
     turn = b.place_coded("turn_choices", k, group_label="TURN CHOICES", update_on=[LENGTH, OBSTACLE], labels=lab,
                          positions=_row(hs, 7.0))
     chosen = b.place_coded("chosen_turn", k, group_label="CHOSEN TURN", activation="wta", labels=lab,
@@ -195,10 +217,21 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     b.one_to_one(unsafe, turn, w.unsafe_veto)
     b.one_to_all(no_way, turn[1:-1], w.no_way)
     b.one_to_all(no_way, [turn[0], turn[-1]], w.no_way_edges)
-    for u, h in zip(unsafe, hs, strict=True):
-        if abs(h) == nearest:
-            b.one_to_all(u, [t for t, hh in zip(turn, hs, strict=True) if hh < 0], w.pass_right)
+    # An obstacle dead ahead is passed on the side last turned to, else on the right (a fixed side when
+    # there is no memory, so that the choice does not swing as the vehicle turns in front of it).
+    ahead_unsafe = [u for u, h in zip(unsafe, hs, strict=True) if abs(h) == nearest]
+    b.link(last_side, pass_left, 1.0)
+    for u in ahead_unsafe:
+        b.link(u, pass_left, 1.0)
+        b.link(u, pass_right, 1.0)
+    b.link(pass_left, pass_right, -1.0)
+    b.one_to_all(pass_right, [t for t, hh in zip(turn, hs, strict=True) if hh < 0], w.pass_right)
+    b.one_to_all(pass_left, [t for t, hh in zip(turn, hs, strict=True) if hh > 0], w.pass_left)
     b.one_to_one(turn, chosen, 1.0)
+    for c, h in zip(chosen, hs, strict=True):
+        if h:
+            b.link(c, turn_side, 1.0 if h > 0 else -1.0)
+    b.link(turn_side, last_side, 1.0)
     # Figure 12: the chosen SAFE PATH sets the speed; the chosen turn caps it (a sharp turn is slow).
     b.one_to_one(safe_path, csp, 1.0)
     b.one_to_one(chosen, csp, 1.0)
