@@ -236,6 +236,62 @@ def test_a_clear_gap_between_blocked_neighbors_stays_open_and_uncapped_penalties
             assert sp <= 0.05 and e.output("safe_speed") == 0.0
 
 
+# --- level 1 keeps turning the way it turned ------------------------------------------------------------
+
+
+def _ahead_blocked(left: float, right: float) -> tuple[np.ndarray, np.ndarray]:
+    """A rock dead ahead (0 and +-10 degrees blocked at 2 m), the left half clear to ``left`` of the range
+    and the right half to ``right`` (blocked there when below 1)."""
+    lengths = np.where(HEADINGS > 0, left, right)
+    lengths[np.abs(HEADINGS) <= 10] = 0.1
+    return lengths, (lengths < 1.0).astype(float)
+
+
+def passes_on_the_side_last_turned(net: Network) -> bool:
+    """After a left turn away from a rock, the next VMT with the rock still dead ahead and both sides
+    equally open turns left again; a fresh vehicle (no turn yet) passes on the right."""
+    fresh = Engine(net)
+    _settle(fresh, *_ahead_blocked(1.0, 1.0))
+    if HEADINGS[int(_group(fresh, "chosen_turn").argmax())] >= 0:
+        return False
+    e = Engine(net)
+    _settle(e, *_ahead_blocked(1.0, 0.3))  # only the left open: it turns left
+    if HEADINGS[int(_group(e, "chosen_turn").argmax())] <= 0:
+        return False
+    for m in (0.02, 0.04):  # ticks between VMTs leave the memory alone
+        e.set_input("movement", m)
+        e.settle()
+    _settle(e, *_ahead_blocked(1.0, 1.0))
+    return bool(HEADINGS[int(_group(e, "chosen_turn").argmax())] > 0)
+
+
+def test_level1_passes_a_rock_on_the_side_it_last_turned_to_and_without_the_memory_it_does_not():
+    """TURN SIDE, LAST SIDE, PASS LEFT / PASS RIGHT: a vehicle turning in place in front of a rock keeps
+    turning the way it turned (to and fro, level 1 froze on seeds 70, 71 and 89 of the reported set)."""
+    for net in (paper_level1(), paper(), paper_level3()):
+        assert passes_on_the_side_last_turned(net)
+        e = Engine(net)
+        _settle(e, *_ahead_blocked(1.0, 0.3))
+        assert e.output("turn_side") == 1.0 and e.output("last_side") == 0.0  # the side before this VMT
+        _settle(e, *_ahead_blocked(1.0, 1.0))
+        assert e.output("last_side") == 1.0
+    no_memory = _mutant(paper_level1(), drop_links=lambda link: link["source"] == "turn_side")
+    assert not passes_on_the_side_last_turned(no_memory)
+    fixed_right = _mutant(paper_level1(), drop_links=lambda link: link["source"] == "pass_left")
+    assert not passes_on_the_side_last_turned(fixed_right)
+
+
+def test_the_one_back_link_of_the_memory_loop_is_the_memory():
+    """CHOSEN TURN -> TURN SIDE -> LAST SIDE -> PASS ... -> TURN CHOICES -> CHOSEN TURN is a loop; the search
+    for back links makes TURN SIDE -> LAST SIDE the back link, so tags flow on every other link as before."""
+    from app.engine import compile_network
+
+    for net in (paper_level1(), paper(), paper_level3()):
+        back = {(link.source, link.target) for link, b in zip(net.links, compile_network(net).back_link, strict=True)
+                if b}
+        assert {lk for lk in back if not lk[0].startswith(("stall", "escape"))} == {("turn_side", "last_side")}
+
+
 # --- ESCAPE ---------------------------------------------------------------------------------------------
 
 
