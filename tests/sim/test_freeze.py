@@ -27,7 +27,8 @@ def test_no_standstill_longer_than_5_s_while_a_way_is_open(network, difficulty, 
 
 @pytest.mark.slow
 def test_level_1_alone_wanders_300_s_without_collision_or_a_freeze():
-    rows = sweep(str(NETWORKS / "paper_level1.json"), EpisodeSettings(), [0, 1], ["fusion"], workers=2)
+    # 153: turned to and fro in front of a rock for 115 s with PASS LEFT/RIGHT at 0.15 (see networks/README.md)
+    rows = sweep(str(NETWORKS / "paper_level1.json"), EpisodeSettings(), [0, 1, 153], ["fusion"], workers=2)
     for r in rows:
         assert r["end"] == "time" and r["time_s"] >= 300 and r["collisions"] == 0, r
         assert r["open_standstill_s"] <= 10.0, r
