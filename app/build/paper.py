@@ -240,11 +240,12 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     b.link(pass_left, pass_right, -1.0)
     b.one_to_all(pass_right, [t for t, hh in zip(turn, hs, strict=True) if hh < 0], w.pass_right)
     b.one_to_all(pass_left, [t for t, hh in zip(turn, hs, strict=True) if hh > 0], w.pass_left)
-    for unit, sign, edge, other in ((round_left, 1.0, turn[-1], turn[0]), (round_right, -1.0, turn[0], turn[-1])):
+    for unit, sign, this_way, other_way in ((round_left, 1.0, turn[-1], turn[0]),
+                                            (round_right, -1.0, turn[0], turn[-1])):
         b.link(no_way, unit, 1.0)
         b.link(last_side, unit, sign)
-        b.link(unit, edge, w.turn_round)
-        b.link(unit, other, -w.turn_round)
+        b.link(unit, this_way, w.turn_round)
+        b.link(unit, other_way, -w.turn_round)
     b.one_to_one(turn, chosen, 1.0)
     for c, h in zip(chosen, hs, strict=True):
         if h:
