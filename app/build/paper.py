@@ -59,12 +59,6 @@ class PaperWeights:
     # turning in place the way it turned, instead of to and fro between two headings (level 1 froze that way
     # on seeds 70, 71, 89). The same 0.19 to the left half: the bound above holds on either side.
     pass_left: float = 0.19
-    # TURN ROUND LEFT / RIGHT: with no safe path at all, the hard turn on the side last turned to gets +0.6
-    # and the other -0.6: the vehicle keeps turning round in place the way it turned until a way opens,
-    # whatever the goal and the two hard turns' SAFE PATH say (1.2 is more than a goal straight to one side,
-    # 0.4 x (1 + 1), with any SAFE PATH difference up to 0.4 / 0.6). Without it the goal's vote swung it
-    # back and forth in a pocket (hard seed 103).
-    turn_round: float = 0.6
     fuse_trajectory: float = 0.6  # SAFE PATH -> TURN CHOICES
     fuse_goal: float = 0.4  # FOLLOW GRADIENT -> TURN CHOICES (the two sum to 1: TURN CHOICES never clips)
     # SAFE TRAJECTORY's output: as its activation when safe, and -1 (a veto) for a trajectory
@@ -171,11 +165,6 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                          activation="product", output=relu, position=[-float(k) / 2 - 1.5, 6.0])
     pass_right = b.single("pass_right", group_label="PASS RIGHT", behavior="trajectory_selection", output=relu,
                           position=[float(k) / 2 + 1.5, 7.0])
-    # TURN ROUND LEFT / RIGHT: no safe path anywhere, and the last turn was to the left / right.
-    round_left = b.single("turn_round_left", group_label="TURN ROUND LEFT", behavior="trajectory_selection",
-                          activation="product", output=relu, position=[-float(k) / 2 - 1.5, 5.0])
-    round_right = b.single("turn_round_right", group_label="TURN ROUND RIGHT", behavior="trajectory_selection",
-                           activation="product", output=relu, position=[float(k) / 2 + 1.5, 5.0])
     turn = b.place_coded("turn_choices", k, group_label="TURN CHOICES", update_on=[LENGTH, OBSTACLE], labels=lab,
                          positions=_row(hs, 7.0))
     chosen = b.place_coded("chosen_turn", k, group_label="CHOSEN TURN", activation="wta", labels=lab,
@@ -240,12 +229,6 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     b.link(pass_left, pass_right, -1.0)
     b.one_to_all(pass_right, [t for t, hh in zip(turn, hs, strict=True) if hh < 0], w.pass_right)
     b.one_to_all(pass_left, [t for t, hh in zip(turn, hs, strict=True) if hh > 0], w.pass_left)
-    for unit, sign, this_way, other_way in ((round_left, 1.0, turn[-1], turn[0]),
-                                            (round_right, -1.0, turn[0], turn[-1])):
-        b.link(no_way, unit, 1.0)
-        b.link(last_side, unit, sign)
-        b.link(unit, this_way, w.turn_round)
-        b.link(unit, other_way, -w.turn_round)
     b.one_to_one(turn, chosen, 1.0)
     for c, h in zip(chosen, hs, strict=True):
         if h:

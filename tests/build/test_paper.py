@@ -96,7 +96,6 @@ def test_names_and_headings_follow_the_contract():
         "unsafe_path": "trajectory_selection", "no_safe_path": "trajectory_selection",
         "turn_side": "trajectory_selection", "last_side": "trajectory_selection",
         "pass_left": "trajectory_selection", "pass_right": "trajectory_selection",
-        "turn_round_left": "trajectory_selection", "turn_round_right": "trajectory_selection",
         "turn_choices": None, "chosen_turn": None, "chosen_safe_path": "trajectory_speed",
         "chosen_safe_path_value": "trajectory_speed", "safe_speed": "trajectory_speed",
         "turn_speed": "trajectory_speed", "ahead_speed": "trajectory_speed", "speed": "trajectory_speed",
