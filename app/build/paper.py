@@ -332,7 +332,19 @@ def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = Esca
     b.one_to_one([f"safe_path.{i}" for i in range(k)], open_, 1.0)
     b.one_to_one(goal, turn, w.cancel_goal)
     b.one_to_one(open_, turn, w.open_space)
-    b.one_to_all(escape, [t for t, h in zip(turn, hs, strict=True) if h < 0], w.side)
+    # The side it commits to is level 1's LAST SIDE: left after a left turn, else right (ESCAPE LEFT, and
+    # ESCAPE RIGHT = ESCAPE - ESCAPE LEFT), so that ESCAPE and level 1's pass side never pull apart.
+    relu = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [1.0, 1.0]]}
+    go_left = b.single("escape_left", group_label="ESCAPE LEFT", behavior="escape", activation="product",
+                       output=relu, position=[x + 1.0, 4.5])
+    go_right = b.single("escape_right", group_label="ESCAPE RIGHT", behavior="escape", output=relu,
+                        position=[x + 2.0, 4.5])
+    b.link(escape, go_left, 1.0)
+    b.link("last_side", go_left, 1.0)
+    b.link(escape, go_right, 1.0)
+    b.link(go_left, go_right, -1.0)
+    b.one_to_all(go_left, [t for t, h in zip(turn, hs, strict=True) if h > 0], w.side)
+    b.one_to_all(go_right, [t for t, h in zip(turn, hs, strict=True) if h < 0], w.side)
     return {"format": "finegrain.fragment", "version": 1, "name": "escape",
             "description": "ESCAPE (level 3): when PROGRESS toward the goal stalls, a latch cancels PURSUE "
                            "GOAL's votes and follows open space on the right until the stall drains.",

@@ -311,8 +311,9 @@ def test_escape_latches_on_a_stall_with_hysteresis_and_releases():
         stall.append(e.output("stall"))
         escape.append(e.output("escape"))
         if escape[-1]:
-            # ESCAPE cancels PURSUE GOAL: the choice is level 1's with a right bias, not toward +60.
-            assert HEADINGS[int(_group(e, "chosen_turn").argmax())] < 0
+            # ESCAPE cancels PURSUE GOAL: not toward +60 but the least turn on the side it last turned to
+            # (left, toward the goal, before it engaged).
+            assert HEADINGS[int(_group(e, "chosen_turn").argmax())] == 10
     on = escape.index(1.0)
     assert 6 <= on <= 10 and stall[on] >= 0.7 and all(s < 0.7 for s in stall[:on])
     off = escape.index(0.0, on)
@@ -334,3 +335,26 @@ def test_escape_updates_once_per_vmt_whatever_the_ticks_between():
         e.set_input("movement", m)
         e.settle()
     assert e.output("stall") == before
+
+
+def test_escape_commits_to_the_side_level_1_last_turned_to():
+    """ESCAPE LEFT / RIGHT read level 1's LAST SIDE: with two equal ways open and the goal cancelled, ESCAPE
+    takes the one on the side the vehicle turned to last; without ESCAPE LEFT (the old fixed commitment) it
+    takes the right, against level 1's PASS LEFT."""
+    def choice_after_left_turn(net: Network) -> float:
+        e = Engine(net)
+        lengths, obstacles = np.full(K, 0.1), np.ones(K)
+        left, right = HEADINGS.tolist().index(50), HEADINGS.tolist().index(-50)
+        only_left, obstacles_left = lengths.copy(), obstacles.copy()
+        only_left[left], obstacles_left[left] = 1.0, 0.0
+        both, obstacles_both = lengths.copy(), obstacles.copy()
+        both[[left, right]], obstacles_both[[left, right]] = 1.0, 0.0
+        for _ in range(12):  # stall until ESCAPE engages, turning left
+            _vmt_tick(e, 0.0, only_left, obstacles_left, 0.0)
+        assert e.output("escape") == 1.0 and e.output("last_side") == 1.0
+        _vmt_tick(e, 0.0, both, obstacles_both, 0.0)
+        return float(HEADINGS[int(_group(e, "chosen_turn").argmax())])
+
+    assert choice_after_left_turn(paper_level3()) == 50
+    fixed_right = _mutant(paper_level3(), drop_links=lambda link: link["source"] == "escape_left")  # the old ESCAPE
+    assert choice_after_left_turn(fixed_right) == -50
