@@ -284,10 +284,10 @@ class EscapeWeights:
     latch_at: float = 0.7
     cancel_goal: float = -0.4  # ESCAPE x FOLLOW GRADIENT -> TURN CHOICES: undoes PURSUE GOAL's 0.4 vote
     open_space: float = 0.1  # ESCAPE x SAFE PATH -> TURN CHOICES: open space counts 0.7 instead of 0.6
-    # ESCAPE -> TURN CHOICES of the right half: commit to turning right (round, or along the obstacle on
-    # the left), the side level 1 passes an obstacle dead ahead on: a left commitment fought PASS RIGHT
-    # and the vehicle turned to and fro in place. 0.7 + 0.25 < 1: TURN CHOICES does not clip; a vetoed
-    # right heading stays below any safe one.
+    # ESCAPE LEFT / RIGHT -> TURN CHOICES of that half: commit to the side level 1 last turned to (round, or
+    # along the obstacle on the other side), the side level 1 passes an obstacle dead ahead on too: a fixed
+    # side fought level 1's and the vehicle turned to and fro in place. 0.7 + 0.25 < 1: TURN CHOICES does
+    # not clip; a vetoed heading on that side stays below any safe one.
     side: float = 0.25
 
 
@@ -296,8 +296,9 @@ def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = Esca
 
     PROGRESS (the fall of the planner's cost-to-go per VMT) feeds a STALL integrator; a latch with
     hysteresis, ESCAPE, engages when STALL is high and then, through product units, cancels PURSUE
-    GOAL's votes, adds weight to open space and favors the right half (it follows the obstacle on its
-    left), while it drains STALL so that it releases and the goal is tried again.
+    GOAL's votes, adds weight to open space and favors the half of the side level 1 last turned to (LAST
+    SIDE: it keeps turning that way, or follows the obstacle on the other side), while it drains STALL so
+    that it releases and the goal is tried again.
     """
     hs = headings(k, span_deg)
     lab = _labels(hs)
@@ -347,7 +348,7 @@ def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = Esca
     b.one_to_all(go_right, [t for t, h in zip(turn, hs, strict=True) if h < 0], w.side)
     return {"format": "finegrain.fragment", "version": 1, "name": "escape",
             "description": "ESCAPE (level 3): when PROGRESS toward the goal stalls, a latch cancels PURSUE "
-                           "GOAL's votes and follows open space on the right until the stall drains.",
+                           "GOAL's votes and follows open space on the side it last turned to until the stall drains.",
             "behaviors": b.behaviors, "groups": b.groups, "units": b.units, "links": b.links,
             "meta": {"headings_deg": hs}}
 
