@@ -151,9 +151,9 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # the VMT arrived: gated on LENGTH through a direct link from the first LENGTH unit, it updates once per
     # VMT, at the first step, before TURN CHOICES revises, and holds the previous choice's side.
     turn_side = b.single("turn_side", group_label="TURN SIDE", behavior="trajectory_selection",
-                         position=[-float(k) / 2 - 1.5, 8.0])
+                         position=[float(k) / 2 + 1.5, 8.0])
     last_side = b.single("last_side", group_label="LAST SIDE", behavior="trajectory_selection",
-                         update_on=[LENGTH], position=[-float(k) / 2 - 1.5, 7.0])
+                         update_on=[LENGTH], position=[float(k) / 2 + 1.5, 7.5])
     # Its clock (the tag, not the value), the first link of the network: the search for back links takes it
     # first, so the one back link of the loop CHOSEN TURN -> TURN SIDE -> LAST SIDE -> PASS ... -> TURN
     # CHOICES -> CHOSEN TURN is TURN SIDE -> LAST SIDE, the memory itself, and every other link stays forward.
@@ -162,7 +162,7 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # PASS LEFT: an obstacle dead ahead while the last turn was to the left; PASS RIGHT: one dead ahead
     # otherwise (the last turn was to the right, or none).
     pass_left = b.single("pass_left", group_label="PASS LEFT", behavior="trajectory_selection",
-                         activation="product", output=relu, position=[-float(k) / 2 - 1.5, 6.0])
+                         activation="product", output=relu, position=[float(k) / 2 + 1.5, 6.5])
     pass_right = b.single("pass_right", group_label="PASS RIGHT", behavior="trajectory_selection", output=relu,
                           position=[float(k) / 2 + 1.5, 7.0])
     turn = b.place_coded("turn_choices", k, group_label="TURN CHOICES", update_on=[LENGTH, OBSTACLE], labels=lab,
