@@ -50,9 +50,15 @@ class PaperWeights:
     # they compete on SAFE PATH and the goal as usual.
     no_way_edges: float = 1.0
     # UNSAFE PATH straight ahead -> TURN CHOICES of the right half: pass an obstacle dead ahead on the right
-    # (a fixed side, so that the choice does not swing from side to side as the vehicle turns). Less than
-    # 0.6 x 0.05 - 0.4 - (0.6 x 0.05 + 0.4 - 1) = 0.2: a vetoed heading still loses to any other.
-    pass_right: float = 0.15
+    # when there is no memory of a turn (PASS RIGHT; PASS LEFT below). Less than 0.6 x 0.05 - 0.4 - (0.6 x
+    # 0.05 + 0.4 - 1) = 0.2: a vetoed heading still loses to any other; 0.19, as near that bound as it goes,
+    # so that the memory holds against a slightly better other side (0.15 let level 1 turn to and fro on
+    # seed 153 of the tuning set).
+    pass_right: float = 0.19
+    # PASS LEFT instead of PASS RIGHT while the last choice was a left turn (LAST SIDE +1): the vehicle keeps
+    # turning in place the way it turned, instead of to and fro between two headings (level 1 froze that way
+    # on seeds 70, 71, 89). The same 0.19 to the left half: the bound above holds on either side.
+    pass_left: float = 0.19
     fuse_trajectory: float = 0.6  # SAFE PATH -> TURN CHOICES
     fuse_goal: float = 0.4  # FOLLOW GRADIENT -> TURN CHOICES (the two sum to 1: TURN CHOICES never clips)
     # SAFE TRAJECTORY's output: as its activation when safe, and -1 (a veto) for a trajectory
@@ -147,6 +153,24 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     # NO SAFE PATH is 1 when every heading is unsafe (the least of the UNSAFE PATH outputs).
     no_way = b.single("no_safe_path", group_label="NO SAFE PATH", behavior="trajectory_selection",
                       activation="min", position=[float(k) / 2 + 2.0, 6.0])
+    # The side of the turn in force (+1 left, -1 right, 0 straight), and LAST SIDE, that side as it was when
+    # the VMT arrived: gated on LENGTH through a direct link from the first LENGTH unit, it updates once per
+    # VMT, at the first step, before TURN CHOICES revises, and holds the previous choice's side.
+    turn_side = b.single("turn_side", group_label="TURN SIDE", behavior="trajectory_selection",
+                         position=[float(k) / 2 + 2.0, 10.0])
+    last_side = b.single("last_side", group_label="LAST SIDE", behavior="trajectory_selection",
+                         update_on=[LENGTH], position=[float(k) / 2 + 2.0, 9.0])
+    # Its clock (the tag, not the value), the first link of the network: the search for back links takes it
+    # first, so the one back link of the loop CHOSEN TURN -> TURN SIDE -> LAST SIDE -> PASS ... -> TURN
+    # CHOICES -> CHOSEN TURN is TURN SIDE -> LAST SIDE, the memory itself, and every other link stays forward.
+    b.link(length[0], last_side, 0.0)
+    relu = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [1.0, 1.0]]}
+    # PASS LEFT: an obstacle dead ahead while the last turn was to the left; PASS RIGHT: one dead ahead
+    # otherwise (the last turn was to the right, or none).
+    pass_left = b.single("pass_left", group_label="PASS LEFT", behavior="trajectory_selection",
+                         activation="product", output=relu, position=[float(k) / 2 + 2.0, 7.0])
+    pass_right = b.single("pass_right", group_label="PASS RIGHT", behavior="trajectory_selection", output=relu,
+                          position=[float(k) / 2 + 2.0, 8.0])
     turn = b.place_coded("turn_choices", k, group_label="TURN CHOICES", update_on=[LENGTH, OBSTACLE], labels=lab,
                          positions=_row(hs, 10.0))
     chosen = b.place_coded("chosen_turn", k, group_label="CHOSEN TURN", activation="wta", labels=lab,
@@ -201,10 +225,21 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
     b.one_to_one(unsafe, turn, w.unsafe_veto)
     b.one_to_all(no_way, turn[1:-1], w.no_way)
     b.one_to_all(no_way, [turn[0], turn[-1]], w.no_way_edges)
-    for u, h in zip(unsafe, hs, strict=True):
-        if abs(h) == nearest:
-            b.one_to_all(u, [t for t, hh in zip(turn, hs, strict=True) if hh < 0], w.pass_right)
+    # An obstacle dead ahead is passed on the side last turned to, else on the right (a fixed side when
+    # there is no memory, so that the choice does not swing as the vehicle turns in front of it).
+    ahead_unsafe = [u for u, h in zip(unsafe, hs, strict=True) if abs(h) == nearest]
+    b.link(last_side, pass_left, 1.0)
+    for u in ahead_unsafe:
+        b.link(u, pass_left, 1.0)
+        b.link(u, pass_right, 1.0)
+    b.link(pass_left, pass_right, -1.0)
+    b.one_to_all(pass_right, [t for t, hh in zip(turn, hs, strict=True) if hh < 0], w.pass_right)
+    b.one_to_all(pass_left, [t for t, hh in zip(turn, hs, strict=True) if hh > 0], w.pass_left)
     b.one_to_one(turn, chosen, 1.0)
+    for c, h in zip(chosen, hs, strict=True):
+        if h:
+            b.link(c, turn_side, 1.0 if h > 0 else -1.0)
+    b.link(turn_side, last_side, 1.0)
     # Figure 12: the chosen SAFE PATH sets the speed; the chosen turn caps it (a sharp turn is slow).
     b.one_to_one(safe_path, csp, 1.0)
     b.one_to_one(chosen, csp, 1.0)
@@ -255,10 +290,10 @@ class EscapeWeights:
     latch_at: float = 0.7
     cancel_goal: float = -0.4  # ESCAPE x FOLLOW GRADIENT -> TURN CHOICES: undoes PURSUE GOAL's 0.4 vote
     open_space: float = 0.1  # ESCAPE x SAFE PATH -> TURN CHOICES: open space counts 0.7 instead of 0.6
-    # ESCAPE -> TURN CHOICES of the right half: commit to turning right (round, or along the obstacle on
-    # the left), the side level 1 passes an obstacle dead ahead on: a left commitment fought PASS RIGHT
-    # and the vehicle turned to and fro in place. 0.7 + 0.25 < 1: TURN CHOICES does not clip; a vetoed
-    # right heading stays below any safe one.
+    # ESCAPE LEFT / RIGHT -> TURN CHOICES of that half: commit to the side level 1 last turned to (round, or
+    # along the obstacle on the other side), the side level 1 passes an obstacle dead ahead on too: a fixed
+    # side fought level 1's and the vehicle turned to and fro in place. 0.7 + 0.25 < 1: TURN CHOICES does
+    # not clip; a vetoed heading on that side stays below any safe one.
     side: float = 0.25
 
 
@@ -267,15 +302,16 @@ def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = Esca
 
     PROGRESS (the fall of the planner's cost-to-go per VMT) feeds a STALL integrator; a latch with
     hysteresis, ESCAPE, engages when STALL is high and then, through product units, cancels PURSUE
-    GOAL's votes, adds weight to open space and favors the right half (it follows the obstacle on its
-    left), while it drains STALL so that it releases and the goal is tried again.
+    GOAL's votes, adds weight to open space and favors the half of the side level 1 last turned to (LAST
+    SIDE: it keeps turning that way, or follows the obstacle on the other side), while it drains STALL so
+    that it releases and the goal is tried again.
     """
     hs = headings(k, span_deg)
     lab = _labels(hs)
     b = NetworkBuilder()
     b.behavior("escape", 3, label="ESCAPE",
                meta={"priority": {"rank": 3, "active": {"when": "best_above", "threshold": 0.0}}})
-    x = float(k) / 2 + 4.5  # a column right of MOVEMENT and NO SAFE PATH, clear of their labels
+    x = float(k) / 2 + 7.0  # right of MOVEMENT and level 1's NO SAFE PATH, PASS and SIDE units: clear of their labels
     progress = b.single("progress", kind="input", tag=PROGRESS, group_label="PROGRESS", behavior="escape",
                         position=[x, -1.5])
     no_progress = b.single("no_progress", group_label="NO PROGRESS", behavior="escape",
@@ -303,10 +339,22 @@ def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = Esca
     b.one_to_one([f"safe_path.{i}" for i in range(k)], open_, 1.0)
     b.one_to_one(goal, turn, w.cancel_goal)
     b.one_to_one(open_, turn, w.open_space)
-    b.one_to_all(escape, [t for t, h in zip(turn, hs, strict=True) if h < 0], w.side)
+    # The side it commits to is level 1's LAST SIDE: left after a left turn, else right (ESCAPE LEFT, and
+    # ESCAPE RIGHT = ESCAPE - ESCAPE LEFT), so that ESCAPE and level 1's pass side never pull apart.
+    relu = {"fn": "piecewise", "points": [[-1.0, 0.0], [0.0, 0.0], [1.0, 1.0]]}
+    go_left = b.single("escape_left", group_label="ESCAPE LEFT", behavior="escape", activation="product",
+                       output=relu, position=[x, 7.0])
+    go_right = b.single("escape_right", group_label="ESCAPE RIGHT", behavior="escape", output=relu,
+                        position=[x, 9.0])
+    b.link(escape, go_left, 1.0)
+    b.link("last_side", go_left, 1.0)
+    b.link(escape, go_right, 1.0)
+    b.link(go_left, go_right, -1.0)
+    b.one_to_all(go_left, [t for t, h in zip(turn, hs, strict=True) if h > 0], w.side)
+    b.one_to_all(go_right, [t for t, h in zip(turn, hs, strict=True) if h < 0], w.side)
     return {"format": "finegrain.fragment", "version": 1, "name": "escape",
             "description": "ESCAPE (level 3): when PROGRESS toward the goal stalls, a latch cancels PURSUE "
-                           "GOAL's votes and follows open space on the right until the stall drains.",
+                           "GOAL's votes and follows open space on the side it last turned to until the stall drains.",
             "behaviors": b.behaviors, "groups": b.groups, "units": b.units, "links": b.links,
             "meta": {"headings_deg": hs}}
 

@@ -236,6 +236,62 @@ def test_a_clear_gap_between_blocked_neighbors_stays_open_and_uncapped_penalties
             assert sp <= 0.05 and e.output("safe_speed") == 0.0
 
 
+# --- level 1 keeps turning the way it turned ------------------------------------------------------------
+
+
+def _ahead_blocked(left: float, right: float) -> tuple[np.ndarray, np.ndarray]:
+    """A rock dead ahead (0 and +-10 degrees blocked at 2 m), the left half clear to ``left`` of the range
+    and the right half to ``right`` (blocked there when below 1)."""
+    lengths = np.where(HEADINGS > 0, left, right)
+    lengths[np.abs(HEADINGS) <= 10] = 0.1
+    return lengths, (lengths < 1.0).astype(float)
+
+
+def passes_on_the_side_last_turned(net: Network) -> bool:
+    """After a left turn away from a rock, the next VMT with the rock still dead ahead and both sides
+    equally open turns left again; a fresh vehicle (no turn yet) passes on the right."""
+    fresh = Engine(net)
+    _settle(fresh, *_ahead_blocked(1.0, 1.0))
+    if HEADINGS[int(_group(fresh, "chosen_turn").argmax())] >= 0:
+        return False
+    e = Engine(net)
+    _settle(e, *_ahead_blocked(1.0, 0.3))  # only the left open: it turns left
+    if HEADINGS[int(_group(e, "chosen_turn").argmax())] <= 0:
+        return False
+    for m in (0.02, 0.04):  # ticks between VMTs leave the memory alone
+        e.set_input("movement", m)
+        e.settle()
+    _settle(e, *_ahead_blocked(1.0, 1.0))
+    return bool(HEADINGS[int(_group(e, "chosen_turn").argmax())] > 0)
+
+
+def test_level1_passes_a_rock_on_the_side_it_last_turned_to_and_without_the_memory_it_does_not():
+    """TURN SIDE, LAST SIDE, PASS LEFT / PASS RIGHT: a vehicle turning in place in front of a rock keeps
+    turning the way it turned (to and fro, level 1 froze on seeds 70, 71 and 89 of the reported set)."""
+    for net in (paper_level1(), paper(), paper_level3()):
+        assert passes_on_the_side_last_turned(net)
+        e = Engine(net)
+        _settle(e, *_ahead_blocked(1.0, 0.3))
+        assert e.output("turn_side") == 1.0 and e.output("last_side") == 0.0  # the side before this VMT
+        _settle(e, *_ahead_blocked(1.0, 1.0))
+        assert e.output("last_side") == 1.0
+    no_memory = _mutant(paper_level1(), drop_links=lambda link: link["source"] == "turn_side")
+    assert not passes_on_the_side_last_turned(no_memory)
+    fixed_right = _mutant(paper_level1(), drop_links=lambda link: link["source"] == "pass_left")
+    assert not passes_on_the_side_last_turned(fixed_right)
+
+
+def test_the_one_back_link_of_the_memory_loop_is_the_memory():
+    """CHOSEN TURN -> TURN SIDE -> LAST SIDE -> PASS ... -> TURN CHOICES -> CHOSEN TURN is a loop; the search
+    for back links makes TURN SIDE -> LAST SIDE the back link, so tags flow on every other link as before."""
+    from app.engine import compile_network
+
+    for net in (paper_level1(), paper(), paper_level3()):
+        back = {(link.source, link.target) for link, b in zip(net.links, compile_network(net).back_link, strict=True)
+                if b}
+        assert {lk for lk in back if not lk[0].startswith(("stall", "escape"))} == {("turn_side", "last_side")}
+
+
 # --- ESCAPE ---------------------------------------------------------------------------------------------
 
 
@@ -255,8 +311,9 @@ def test_escape_latches_on_a_stall_with_hysteresis_and_releases():
         stall.append(e.output("stall"))
         escape.append(e.output("escape"))
         if escape[-1]:
-            # ESCAPE cancels PURSUE GOAL: the choice is level 1's with a right bias, not toward +60.
-            assert HEADINGS[int(_group(e, "chosen_turn").argmax())] < 0
+            # ESCAPE cancels PURSUE GOAL: not toward +60 but the least turn on the side it last turned to
+            # (left, toward the goal, before it engaged).
+            assert HEADINGS[int(_group(e, "chosen_turn").argmax())] == 10
     on = escape.index(1.0)
     assert 6 <= on <= 10 and stall[on] >= 0.7 and all(s < 0.7 for s in stall[:on])
     off = escape.index(0.0, on)
@@ -278,3 +335,26 @@ def test_escape_updates_once_per_vmt_whatever_the_ticks_between():
         e.set_input("movement", m)
         e.settle()
     assert e.output("stall") == before
+
+
+def test_escape_commits_to_the_side_level_1_last_turned_to():
+    """ESCAPE LEFT / RIGHT read level 1's LAST SIDE: with two equal ways open and the goal cancelled, ESCAPE
+    takes the one on the side the vehicle turned to last; without ESCAPE LEFT (the old fixed commitment) it
+    takes the right, against level 1's PASS LEFT."""
+    def choice_after_left_turn(net: Network) -> float:
+        e = Engine(net)
+        lengths, obstacles = np.full(K, 0.1), np.ones(K)
+        left, right = HEADINGS.tolist().index(50), HEADINGS.tolist().index(-50)
+        only_left, obstacles_left = lengths.copy(), obstacles.copy()
+        only_left[left], obstacles_left[left] = 1.0, 0.0
+        both, obstacles_both = lengths.copy(), obstacles.copy()
+        both[[left, right]], obstacles_both[[left, right]] = 1.0, 0.0
+        for _ in range(12):  # stall until ESCAPE engages, turning left
+            _vmt_tick(e, 0.0, only_left, obstacles_left, 0.0)
+        assert e.output("escape") == 1.0 and e.output("last_side") == 1.0
+        _vmt_tick(e, 0.0, both, obstacles_both, 0.0)
+        return float(HEADINGS[int(_group(e, "chosen_turn").argmax())])
+
+    assert choice_after_left_turn(paper_level3()) == 50
+    fixed_right = _mutant(paper_level3(), drop_links=lambda link: link["source"] == "escape_left")  # the old ESCAPE
+    assert choice_after_left_turn(fixed_right) == -50
