@@ -325,7 +325,8 @@ class VehicleEnv(gymnasium.Env):
             s = self.settings
             full = self.vehicle.max_speed * s.dt * s.vmt_every
             fall = self._field.cost(self._progress_from) - self._field.cost(here)
-            self._progress = float(np.clip(fall / full, -1.0, 1.0))
+            v = fall / full
+            self._progress = -1.0 if v < -1.0 else 1.0 if v > 1.0 else v  # np.clip's numbers, NaN too
         self._progress_from = here
 
     # --- sensing and ending -------------------------------------------------------------------------

@@ -82,3 +82,52 @@ def cost_to_go(free: np.ndarray, source: int, resolution: float) -> np.ndarray:
     """``grid_dijkstra`` with the planner's step lengths: ``resolution`` times the step's length in cells."""
     lengths = np.array([resolution * math.hypot(a, b) for a, b in zip(_DI.tolist(), _DJ.tolist(), strict=True)])
     return grid_dijkstra(free, source, lengths, _DI, _DJ, resolution / 2)
+
+
+@njit(cache=True)
+def field_slope(cost, spacing):
+    """The gradient field's arrays from a cost-to-go grid, in one pass and without temporaries: the cost with
+    unreachable cells raised to a wall 20 m above the highest reachable cost (``padded``), and the unit
+    vector down its slope (``dx``, ``dy``; 0 where flat). The same numbers, to the last bit, as
+    ``planner.field_slope_numpy`` (``np.gradient``'s differences: central inside, one-sided at the edges,
+    each divided by the same spacing; ``hypot`` and the divisions of the same values)."""
+    ny, nx = cost.shape
+    top = -np.inf
+    for i in range(ny):
+        for j in range(nx):
+            c = cost[i, j]
+            if math.isfinite(c) and c > top:
+                top = c
+    wall = (0.0 if top == -np.inf else top) + 20.0
+    padded = np.empty((ny, nx))
+    for i in range(ny):
+        for j in range(nx):
+            c = cost[i, j]
+            padded[i, j] = c if math.isfinite(c) else wall
+    dx = np.empty((ny, nx))
+    dy = np.empty((ny, nx))
+    two = 2.0 * spacing
+    for i in range(ny):
+        for j in range(nx):
+            if ny < 2:
+                gy = 0.0
+            elif i == 0:
+                gy = (padded[1, j] - padded[0, j]) / spacing
+            elif i == ny - 1:
+                gy = (padded[i, j] - padded[i - 1, j]) / spacing
+            else:
+                gy = (padded[i + 1, j] - padded[i - 1, j]) / two
+            if nx < 2:
+                gx = 0.0
+            elif j == 0:
+                gx = (padded[i, 1] - padded[i, 0]) / spacing
+            elif j == nx - 1:
+                gx = (padded[i, j] - padded[i, j - 1]) / spacing
+            else:
+                gx = (padded[i, j + 1] - padded[i, j - 1]) / two
+            norm = math.hypot(gx, gy)
+            if norm == 0.0:
+                norm = 1.0
+            dx[i, j] = -gx / norm
+            dy[i, j] = -gy / norm
+    return padded, dx, dy

@@ -149,6 +149,19 @@ def _grid_graph(ny: int, nx: int, resolution: float) -> tuple[csr_matrix, np.nda
     return _GRAPHS[key]
 
 
+def field_slope_numpy(cost: np.ndarray, spacing: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The gradient field's arrays from the cost-to-go ``cost``: the cost with unreachable cells raised to a
+    wall 20 m above the highest reachable cost (so the field slopes away from free space), and the unit vector
+    down its slope (x, y; 0 where flat). ``gridpath.field_slope`` (compiled, one pass) gives the same numbers."""
+    finite = np.isfinite(cost)
+    top = float(cost[finite].max()) if finite.any() else 0.0
+    padded = np.where(finite, cost, top + 20.0)
+    gy, gx = np.gradient(padded, spacing)
+    norm = np.hypot(gx, gy)
+    norm[norm == 0] = 1.0
+    return padded, -gx / norm, -gy / norm
+
+
 class GradientField:
     """The direction of the optimal route to the goal at any point (Figure 14).
 
@@ -164,14 +177,8 @@ class GradientField:
         cost = self.grid.cost_to_go(terrain.goal)
         self.cost_field = cost
         # Inside obstacles the cost is a wall that slopes away from free space.
-        finite = np.isfinite(cost)
-        top = float(cost[finite].max()) if finite.any() else 0.0
-        padded = np.where(finite, cost, top + 20.0)
-        gy, gx = np.gradient(padded, resolution)
-        norm = np.hypot(gx, gy)
-        norm[norm == 0] = 1.0
-        self._dx, self._dy = -gx / norm, -gy / norm
-        self._padded = padded
+        slope = field_slope_numpy if _gridpath is None else _gridpath.field_slope
+        self._padded, self._dx, self._dy = slope(cost, float(self.grid.resolution))
 
     def _bilinear(self, fields: tuple[np.ndarray, ...], p) -> list[float]:
         """Each of ``fields`` at ``p``, interpolated between the four nearest cell centres."""
@@ -272,9 +279,9 @@ class LearningMap:
         """Where each blocked trajectory of ``vmt`` ends at an obstacle: (n, 2) points in metres."""
         x, y, a = vmt.pose
         k = np.flatnonzero(vmt.blocked)
-        h = a + np.radians(np.asarray(vmt.headings_deg, dtype=float)[k])
+        h = a + _radians(tuple(vmt.headings_deg))[k]
         reach = np.asarray(vmt.distance, dtype=float)[k] + half_length + half_width
-        return np.c_[x + reach * np.cos(h), y + reach * np.sin(h)]
+        return np.column_stack((x + reach * np.cos(h), y + reach * np.sin(h)))
 
     def observe(self, points: np.ndarray, vehicle_xy) -> bool:
         """Enter the obstacle ``points`` into the map; recompute the field when a new cell is on the way.
@@ -284,8 +291,9 @@ class LearningMap:
         p = np.asarray(points, dtype=float).reshape(-1, 2)
         r = self.grid.resolution
         # Each point's cell as ``Grid.cell`` finds it (truncated, then clamped to the grid), and the disc round it.
-        cj = np.clip(np.clip(p[:, 0] / r, -1.0, nx).astype(np.intp), 0, nx - 1)
-        ci = np.clip(np.clip(p[:, 1] / r, -1.0, ny).astype(np.intp), 0, ny - 1)
+        # (np.minimum and np.maximum: np.clip's own numbers, without its wrapper's cost on a few points)
+        cj = np.minimum(np.maximum(np.minimum(np.maximum(p[:, 0] / r, -1.0), nx).astype(np.intp), 0), nx - 1)
+        ci = np.minimum(np.maximum(np.minimum(np.maximum(p[:, 1] / r, -1.0), ny).astype(np.intp), 0), ny - 1)
         i, j = (ci[:, None] + self._disc[0]).ravel(), (cj[:, None] + self._disc[1]).ravel()
         ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
         cells = i[ok] * nx + j[ok]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from app.sim.planner import GradientField, Grid, LearningMap
+from app.sim.planner import GradientField, Grid, LearningMap, field_slope_numpy
 from app.sim.planner import _gridpath as gridpath
 from app.sim.scenarios import make_terrain
 from app.sim.terrain import VEHICLE_RADIUS, generate
@@ -85,6 +85,23 @@ def test_compiled_cost_to_go_equals_scipys_on_terrains_and_learned_obstacles():
             assert np.array_equal(grid.cost_to_go(terrain.goal), grid.cost_to_go_scipy(terrain.goal))
             fields += 1
     assert fields == 80
+
+
+@pytest.mark.skipif(gridpath is None, reason="numba does not import: the planner computes the slope with numpy")
+def test_compiled_field_slope_equals_numpys():
+    """The gradient field's compiled slope (gridpath.field_slope) gives exactly numpy's numbers (np.gradient,
+    np.hypot) on the cost-to-go of seeded terrains, known and all obstacles, and on a grid nothing reaches."""
+    fields = 0
+    for terrain in _terrains():
+        for known_only in (True, False):
+            cost = Grid.of(terrain, known_only=known_only).cost_to_go(terrain.goal)
+            for a, b in zip(gridpath.field_slope(cost, 0.5), field_slope_numpy(cost, 0.5), strict=True):
+                assert np.array_equal(a, b)
+            fields += 1
+    nowhere = np.full((7, 9), np.inf)
+    for a, b in zip(gridpath.field_slope(nowhere, 0.5), field_slope_numpy(nowhere, 0.5), strict=True):
+        assert np.array_equal(a, b)
+    assert fields == 32
 
 
 def test_connected_finds_a_wall_that_closes_the_way():
