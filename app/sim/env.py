@@ -181,6 +181,7 @@ class VehicleEnv(gymnasium.Env):
         self.world = World(self._terrain, self.vehicle, dt=s.dt, substeps=s.substeps)
         self._field: GradientField | None
         self._map, self._field = self._plan() if s.pursue_goal else (None, None)
+        self._goal_xy = np.array(self._terrain.goal, dtype=np.float64)  # the observation's ``goal`` (copied)
         self._tick = 0
         self._metrics = Metrics()
         self._since_vmt = 0.0
@@ -253,7 +254,7 @@ class VehicleEnv(gymnasium.Env):
             "progress": np.array([self._progress]),
             "gradient": np.asarray(g, dtype=np.float64),
             "pose": np.array([x, y, math.remainder(a, math.tau)]),  # exact while |a| <= pi
-            "goal": np.array(self._terrain.goal, dtype=np.float64),
+            "goal": self._goal_xy.copy(),
         }
 
     def _gradient_inputs(self, x: float, y: float, a: float) -> np.ndarray:

@@ -34,17 +34,27 @@ def grid_dijkstra(free, source, lengths, di, dj, width):
     free cells, a step to neighbour k costing ``lengths[k]``; inf where no path is. ``source`` counts as free.
     ``width``: the buckets' width, at most half the shortest step, more than a quarter of the longest."""
     ny, nx = free.shape
-    n = ny * nx
+    # The grid inside a border of closed cells, so that no step needs a bounds check; ``closed``: blocked,
+    # border or settled (one test a step).
+    w = nx + 2
+    n = (ny + 2) * w
+    closed = np.ones(n, dtype=np.bool_)
+    for i in range(ny):
+        for j in range(nx):
+            closed[(i + 1) * w + j + 1] = not free[i, j]
+    step = np.empty(8, dtype=np.int64)
+    for m in range(8):
+        step[m] = di[m] * w + dj[m]
     dist = np.full(n, np.inf)
-    done = np.zeros(n, dtype=np.bool_)
-    flat = free.ravel()
     # Each bucket is a linked list of entries (cells) in one pool: a cell is entered each time its distance
     # falls, at most once per neighbour.
-    cell = np.empty(8 * n + 1, dtype=np.int32)
-    nxt = np.empty(8 * n + 1, dtype=np.int32)
+    cell = np.empty(8 * ny * nx + 1, dtype=np.int32)
+    nxt = np.empty(8 * ny * nx + 1, dtype=np.int32)
     head = np.full(_RING, -1, dtype=np.int32)
-    dist[source] = 0.0
-    cell[0], nxt[0], head[0] = source, -1, 0
+    s = (source // nx + 1) * w + source % nx + 1
+    closed[s] = False
+    dist[s] = 0.0
+    cell[0], nxt[0], head[0] = s, -1, 0
     used, waiting = 1, 1
     inv = 1.0 / width
     k = 0
@@ -55,17 +65,13 @@ def grid_dijkstra(free, source, lengths, di, dj, width):
             head[slot] = nxt[e]
             waiting -= 1
             u = cell[e]
-            if done[u]:
+            if closed[u]:
                 continue
-            done[u] = True
+            closed[u] = True
             d = dist[u]
-            i, j = u // nx, u % nx
             for m in range(8):
-                vi, vj = i + di[m], j + dj[m]
-                if vi < 0 or vi >= ny or vj < 0 or vj >= nx:
-                    continue
-                v = vi * nx + vj
-                if done[v] or not flat[v]:
+                v = u + step[m]
+                if closed[v]:
                     continue
                 nd = d + lengths[m]
                 if nd < dist[v]:
@@ -75,7 +81,11 @@ def grid_dijkstra(free, source, lengths, di, dj, width):
                     used += 1
                     waiting += 1
         k += 1
-    return dist.reshape(ny, nx)
+    out = np.empty((ny, nx))
+    for i in range(ny):
+        for j in range(nx):
+            out[i, j] = dist[(i + 1) * w + j + 1]
+    return out
 
 
 def cost_to_go(free: np.ndarray, source: int, resolution: float) -> np.ndarray:

@@ -201,9 +201,21 @@ class World:
         _cp.cpBodySetAngularVelocity(control, omega)
         _cp.cpBodySetVelocity(control, (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a)))
         h = self.dt / self.substeps
-        step = self.space.step
-        for _ in range(self.substeps):
-            step(h)
+        sp = self.space
+        if sp.threaded or sp._bodies_to_check or sp._add_later or sp._remove_later or sp._post_step_callbacks:
+            for _ in range(self.substeps):
+                sp.step(h)
+            return
+        # Nothing is queued for pymunk's ``Space.step`` to do around chipmunk's step (checks of new bodies, adds
+        # and removals asked for during a step, post-step callbacks; this world's one callback, ``_on_begin``,
+        # queues none): the C step itself, locked as ``Space.step`` locks it, without its Python wrapper.
+        raw = sp._space
+        sp._locked = True
+        try:
+            for _ in range(self.substeps):
+                _cp.cpSpaceStep(raw, h)
+        finally:
+            sp._locked = False
 
     # --- sensing --------------------------------------------------------------------------------
 
