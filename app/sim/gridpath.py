@@ -34,17 +34,27 @@ def grid_dijkstra(free, source, lengths, di, dj, width):
     free cells, a step to neighbour k costing ``lengths[k]``; inf where no path is. ``source`` counts as free.
     ``width``: the buckets' width, at most half the shortest step, more than a quarter of the longest."""
     ny, nx = free.shape
-    n = ny * nx
+    # The grid inside a border of closed cells, so that no step needs a bounds check; ``closed``: blocked,
+    # border or settled (one test a step).
+    w = nx + 2
+    n = (ny + 2) * w
+    closed = np.ones(n, dtype=np.bool_)
+    for i in range(ny):
+        for j in range(nx):
+            closed[(i + 1) * w + j + 1] = not free[i, j]
+    step = np.empty(8, dtype=np.int64)
+    for m in range(8):
+        step[m] = di[m] * w + dj[m]
     dist = np.full(n, np.inf)
-    done = np.zeros(n, dtype=np.bool_)
-    flat = free.ravel()
     # Each bucket is a linked list of entries (cells) in one pool: a cell is entered each time its distance
     # falls, at most once per neighbour.
-    cell = np.empty(8 * n + 1, dtype=np.int32)
-    nxt = np.empty(8 * n + 1, dtype=np.int32)
+    cell = np.empty(8 * ny * nx + 1, dtype=np.int32)
+    nxt = np.empty(8 * ny * nx + 1, dtype=np.int32)
     head = np.full(_RING, -1, dtype=np.int32)
-    dist[source] = 0.0
-    cell[0], nxt[0], head[0] = source, -1, 0
+    s = (source // nx + 1) * w + source % nx + 1
+    closed[s] = False
+    dist[s] = 0.0
+    cell[0], nxt[0], head[0] = s, -1, 0
     used, waiting = 1, 1
     inv = 1.0 / width
     k = 0
@@ -55,17 +65,13 @@ def grid_dijkstra(free, source, lengths, di, dj, width):
             head[slot] = nxt[e]
             waiting -= 1
             u = cell[e]
-            if done[u]:
+            if closed[u]:
                 continue
-            done[u] = True
+            closed[u] = True
             d = dist[u]
-            i, j = u // nx, u % nx
             for m in range(8):
-                vi, vj = i + di[m], j + dj[m]
-                if vi < 0 or vi >= ny or vj < 0 or vj >= nx:
-                    continue
-                v = vi * nx + vj
-                if done[v] or not flat[v]:
+                v = u + step[m]
+                if closed[v]:
                     continue
                 nd = d + lengths[m]
                 if nd < dist[v]:
@@ -75,10 +81,63 @@ def grid_dijkstra(free, source, lengths, di, dj, width):
                     used += 1
                     waiting += 1
         k += 1
-    return dist.reshape(ny, nx)
+    out = np.empty((ny, nx))
+    for i in range(ny):
+        for j in range(nx):
+            out[i, j] = dist[(i + 1) * w + j + 1]
+    return out
 
 
 def cost_to_go(free: np.ndarray, source: int, resolution: float) -> np.ndarray:
     """``grid_dijkstra`` with the planner's step lengths: ``resolution`` times the step's length in cells."""
     lengths = np.array([resolution * math.hypot(a, b) for a, b in zip(_DI.tolist(), _DJ.tolist(), strict=True)])
     return grid_dijkstra(free, source, lengths, _DI, _DJ, resolution / 2)
+
+
+@njit(cache=True)
+def field_slope(cost, spacing):
+    """The gradient field's arrays from a cost-to-go grid, in one pass and without temporaries: the cost with
+    unreachable cells raised to a wall 20 m above the highest reachable cost (``padded``), and the unit
+    vector down its slope (``dx``, ``dy``; 0 where flat). The same numbers, to the last bit, as
+    ``planner.field_slope_numpy`` (``np.gradient``'s differences: central inside, one-sided at the edges,
+    each divided by the same spacing; ``hypot`` and the divisions of the same values)."""
+    ny, nx = cost.shape
+    top = -np.inf
+    for i in range(ny):
+        for j in range(nx):
+            c = cost[i, j]
+            if math.isfinite(c) and c > top:
+                top = c
+    wall = (0.0 if top == -np.inf else top) + 20.0
+    padded = np.empty((ny, nx))
+    for i in range(ny):
+        for j in range(nx):
+            c = cost[i, j]
+            padded[i, j] = c if math.isfinite(c) else wall
+    dx = np.empty((ny, nx))
+    dy = np.empty((ny, nx))
+    two = 2.0 * spacing
+    for i in range(ny):
+        for j in range(nx):
+            if ny < 2:
+                gy = 0.0
+            elif i == 0:
+                gy = (padded[1, j] - padded[0, j]) / spacing
+            elif i == ny - 1:
+                gy = (padded[i, j] - padded[i - 1, j]) / spacing
+            else:
+                gy = (padded[i + 1, j] - padded[i - 1, j]) / two
+            if nx < 2:
+                gx = 0.0
+            elif j == 0:
+                gx = (padded[i, 1] - padded[i, 0]) / spacing
+            elif j == nx - 1:
+                gx = (padded[i, j] - padded[i, j - 1]) / spacing
+            else:
+                gx = (padded[i, j + 1] - padded[i, j - 1]) / two
+            norm = math.hypot(gx, gy)
+            if norm == 0.0:
+                norm = 1.0
+            dx[i, j] = -gx / norm
+            dy[i, j] = -gy / norm
+    return padded, dx, dy
