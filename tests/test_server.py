@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -18,6 +19,7 @@ import pytest
 
 from app.bench import soak
 from app.bench.clients import free_port
+from app.ui.network_view import SHADES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -38,7 +40,10 @@ def test_the_live_server_under_random_use_loses_nothing_and_leaks_nothing(reques
     assert r["revision"] == r["accepted_changes"]
     assert r["runtime_alive"] and r["faults"] == 0 and r["max_snapshot_age_s"] < 3.0
     assert r["ui_clients_left"] == 0 and r["ui_client_state_left"] == 0
-    assert r["scene_nodes"][0] == r["scene_nodes"][1]
+    # The scene keeps the nodes it had; the only ones that come are links' meshes of a color (kind and shade of
+    # |weight|) that no link had before: at most 3 x SHADES of them, so nothing grows with use.
+    link_mesh = re.compile(rf"/network/links/[0-2]_[1-{SHADES}]")
+    assert all(link_mesh.fullmatch(n) for n in r["scene_nodes_added"] + r["scene_nodes_removed"]), r
     assert r["threads"][1] <= r["threads"][0] + 20  # thread pools, not a thread per client (there were many)
     # Memory is flat once the undo log (200 networks) is full: the last two thirds add little.
     timeline = [m for t, m in r["rss_timeline"] if t >= r["seconds"] / 3]

@@ -188,6 +188,7 @@ def run(seconds: float = 120.0, http_clients: int = 3, seed: int = 0, max_body: 
     time.sleep(2.0)  # the UI drew its first frames
     start = {"rss_mb": rss_mb(), "threads": threading.active_count(),
              "scene_nodes": len(live.viser.scene._handle_from_node_name), "ticks": runtime.ticks_run}
+    nodes_before = set(live.viser.scene._handle_from_node_name)
     tally, ui = _Tally(), Counter[str]()
     stop = threading.Event()
     stalls = {"max_snapshot_age_s": 0.0}
@@ -222,6 +223,7 @@ def run(seconds: float = 120.0, http_clients: int = 3, seed: int = 0, max_body: 
     validate_network(final)
     end = {"rss_mb": rss_mb(), "threads": threading.active_count(),
            "scene_nodes": len(live.viser.scene._handle_from_node_name), "ticks": runtime.ticks_run}
+    nodes_after = set(live.viser.scene._handle_from_node_name)
     result = {
         "seconds": round(elapsed, 1), "requests": tally.requests, "statuses": dict(sorted(tally.statuses.items())),
         "by_kind": dict(sorted(tally.by_kind.items())), "server_errors": tally.server_errors[:10],
@@ -231,7 +233,10 @@ def run(seconds: float = 120.0, http_clients: int = 3, seed: int = 0, max_body: 
         "ui_connects": ui["ui_connects"], "ui_dropped": ui["ui_dropped"], "ui_mb": round(ui["ui_bytes"] / 2**20, 1),
         "ui_errors": {k: v for k, v in ui.items() if k.startswith("ui_error")},
         "ui_clients_left": len(live.viser.get_clients()), "ui_client_state_left": live.view.client_state_count(),
-        "scene_nodes": [start["scene_nodes"], end["scene_nodes"]], "threads": [start["threads"], end["threads"]],
+        "scene_nodes": [start["scene_nodes"], end["scene_nodes"]],
+        "scene_nodes_added": sorted(nodes_after - nodes_before),
+        "scene_nodes_removed": sorted(nodes_before - nodes_after),
+        "threads": [start["threads"], end["threads"]],
         "rss_mb": [round(start["rss_mb"], 1), round(end["rss_mb"], 1)], "rss_timeline": rss_timeline,
         "final_units": len(final["units"]),
     }
@@ -251,7 +256,8 @@ def format(r: dict[str, Any]) -> str:
         f"UI: {r['ui_connects']} websocket clients ({r['ui_dropped']} dropped mid-stream), {r['ui_mb']} MB received, "
         f"errors {r['ui_errors']}; left behind: {r['ui_clients_left']} clients, {r['ui_client_state_left']} "
         f"per-client states",
-        f"scene nodes {r['scene_nodes'][0]} -> {r['scene_nodes'][1]}, threads {r['threads'][0]} -> "
+        f"scene nodes {r['scene_nodes'][0]} -> {r['scene_nodes'][1]} (came {r['scene_nodes_added'] or 'none'}, went "
+        f"{r['scene_nodes_removed'] or 'none'}), threads {r['threads'][0]} -> "
         f"{r['threads'][1]}, RSS {r['rss_mb'][0]} -> {r['rss_mb'][1]} MB",
         "RSS over time (s, MB): " + ", ".join(f"{t:g}: {m:g}" for t, m in r["rss_timeline"]),
     ])
