@@ -7,18 +7,20 @@ once here, so that a step is a fixed, short sequence of array operations.
 
 from __future__ import annotations
 
+import itertools
+import operator
 from dataclasses import dataclass, field
 from typing import cast
 
 import numpy as np
 
-from app.model import Linear, Network, Tanh, link_ends, without_cyclic_gc
+from app.model import Linear, Network, link_ends, without_cyclic_gc
 from app.model.constants import ARBITRATIONS
 
 from .segments import SegmentReduce, plan_segments, stable_order
 
 # Links are laid out in one contiguous block per activation class (wta scores are sums).
-_CLASS_OF = {"sum": 0, "wta": 0, "product": 1, "max": 2, "min": 3}
+_CLASS_OF = {None: 0, "sum": 0, "wta": 0, "product": 1, "max": 2, "min": 3}  # None: sum, the default
 _CLASS_UFUNC = (np.add, np.multiply, np.maximum, np.minimum)
 
 
@@ -237,28 +239,63 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
 
 def search_nodes(net: Network) -> np.ndarray:
     """Each unit's node for the back-link search: a group's ``wta`` units share their first member's index."""
-    node = np.arange(len(net.units), dtype=np.intp)
-    first: dict[str, int] = {}
-    units = net.units
-    for i in _wta_units(net):
-        group = units[i].group
-        assert group is not None  # validated: a wta unit belongs to a group
-        node[i] = first.setdefault(group, i)
+    return _search_nodes(_UnitColumns.of(net.units))
+
+
+def _search_nodes(cols: _UnitColumns) -> np.ndarray:
+    node = np.arange(cols.n, dtype=np.intp)
+    wta, seg, _ = _wta_members(cols)
+    if wta.size:
+        _, first = np.unique(seg, return_index=True)  # each group's first member in units order
+        node[wta] = wta[first][seg]
     return node
 
 
-def _wta_units(net: Network) -> list[int]:
+@dataclass(frozen=True)
+class _UnitColumns:
+    """The unit fields the compile reads, one list per field in units order.
+
+    Read once, one field at a time: reading attributes of 100,000 pydantic
+    models costs about 70 ns each, so every further pass over the units used to
+    add a few milliseconds.
+    """
+
+    ids: list[str]
+    kind: list[str]
+    group: list[str | None]
+    activation: list[str | None]
+    output: list
+    update_on: list[list[str] | None]
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    @classmethod
+    def of(cls, units: list) -> _UnitColumns:
+        return cls(*(list(map(operator.attrgetter(name), units)) for name in
+                     ("id", "kind", "group", "activation", "output", "update_on")))
+
+
+def _wta_members(cols: _UnitColumns) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+    """The ``wta`` units in units order, each one's group number (groups in order of their first member), and
+    the group ids."""
     # Input units have no activation (a rule), so this is every compute unit with wta.
-    return [i for i, a in enumerate([u.activation for u in net.units]) if a == "wta"]
+    is_wta = map(operator.eq, cols.activation, itertools.repeat("wta"))
+    wta = np.flatnonzero(np.fromiter(is_wta, dtype=bool, count=cols.n))
+    groups = [cols.group[i] for i in wta.tolist()]  # validated: a wta unit belongs to a group
+    number = {g: k for k, g in enumerate(dict.fromkeys(groups))}
+    seg = np.fromiter(map(number.__getitem__, groups), dtype=np.intp, count=len(groups))
+    return wta, seg, cast(tuple[str, ...], tuple(number))
 
 
-def _by_output_fn(net: Network) -> dict[str, list[int]]:
-    """Units by the name of their output function, for those that give one (input units give none)."""
-    by_fn: dict[str, list[int]] = {}
-    for i, out in enumerate([u.output for u in net.units]):
-        if out is not None:
-            by_fn.setdefault(out.fn, []).append(i)
-    return by_fn
+def _by_output_fn(cols: _UnitColumns) -> dict[str, np.ndarray]:
+    """Units by the name of their output function, for those that give one (input units give none), in order
+    of each function's first unit."""
+    fns = [None if out is None else out.fn for out in cols.output]
+    code = {fn: k for k, fn in enumerate(dict.fromkeys(fns))}
+    codes = np.fromiter(map(code.__getitem__, fns), dtype=np.intp, count=len(fns))
+    return {fn: np.flatnonzero(codes == k) for fn, k in code.items() if fn is not None}
 
 
 @dataclass(frozen=True)
@@ -274,14 +311,14 @@ class Affine:
     floor: np.ndarray | None
 
 
-def _affine(net: Network, by_fn: dict[str, list[int]]) -> Affine:
-    n = len(net.units)
+def _affine(cols: _UnitColumns, by_fn: dict[str, np.ndarray]) -> Affine:
+    n = cols.n
     gain, bias, floor = np.ones(n), np.zeros(n), np.full(n, -np.inf)
-    linear = by_fn.get("linear", [])
-    outs = [cast(Linear, net.units[i].output) for i in linear]
-    gain[linear] = [o.gain for o in outs]
-    bias[linear] = [o.bias for o in outs]
-    floor[by_fn.get("relu", [])] = 0.0
+    linear = by_fn.get("linear", np.zeros(0, dtype=np.intp))
+    outs = [cast(Linear, cols.output[i]) for i in linear.tolist()]
+    gain[linear] = np.fromiter(map(operator.attrgetter("gain"), outs), dtype=float, count=len(outs))
+    bias[linear] = np.fromiter(map(operator.attrgetter("bias"), outs), dtype=float, count=len(outs))
+    floor[by_fn.get("relu", np.zeros(0, dtype=np.intp))] = 0.0
     return Affine(
         gain if (gain != 1).any() else None,
         bias if (bias != 0).any() else None,
@@ -295,21 +332,22 @@ _MAX_SHARED_CURVES = 8
 _INTERP_SAFE_Y = 1e150
 
 
-def _output_ops(net: Network, by_fn: dict[str, list[int]]) -> tuple[OutputOp, ...]:
+def _output_ops(cols: _UnitColumns, by_fn: dict[str, np.ndarray]) -> tuple[OutputOp, ...]:
     """The output functions that the affine pass does not cover."""
     ops = []
-    for fn, idx in sorted(by_fn.items(), key=lambda item: item[1][0]):  # in order of the first unit, as before
+    for fn, idx in by_fn.items():  # in order of the first unit, as before
         if fn not in ("threshold", "tanh", "piecewise"):
             continue
-        outs = [net.units[i].output_fn for i in idx]
+        outs = [cols.output[i] for i in idx.tolist()]
+        units = idx.astype(np.intp, copy=False)
         if fn == "threshold":
-            ops.append(OutputOp(fn, np.array(idx, dtype=np.intp),
-                                {k: np.array([getattr(o, k) for o in outs], float) for k in ("theta", "high", "low")}))
+            ops.append(OutputOp(fn, units, {k: np.fromiter(map(operator.attrgetter(k), outs), float, len(outs))
+                                            for k in ("theta", "high", "low")}))
         elif fn == "tanh":
-            ops.append(OutputOp(fn, np.array(idx, dtype=np.intp),
-                                {"gain": np.array([cast(Tanh, o).gain for o in outs], float)}))
+            ops.append(OutputOp(fn, units, {"gain": np.fromiter(map(operator.attrgetter("gain"), outs), float,
+                                                                len(outs))}))
         else:
-            ops.extend(_piecewise_ops(idx, outs))
+            ops.extend(_piecewise_ops(idx.tolist(), outs))
     return tuple(ops)
 
 
@@ -333,21 +371,19 @@ def _piecewise_ops(idx: list[int], outs: list) -> list[OutputOp]:
     return [OutputOp("piecewise", np.array(idx, dtype=np.intp), params)]
 
 
-def _wta_groups(net: Network) -> WtaGroups | None:
-    # cast: validated, a wta unit belongs to a group
-    members = [(cast(str, net.units[i].group), i) for i in _wta_units(net)]
-    if not members:
+def _wta_groups(cols: _UnitColumns) -> WtaGroups | None:
+    wta, seg, group_ids = _wta_members(cols)
+    if not wta.size:
         return None
-    group_order = {g: k for k, g in enumerate(dict.fromkeys(g for g, _ in members))}
-    members.sort(key=lambda m: (group_order[m[0]], m[1]))
-    seg = np.array([group_order[g] for g, _ in members], dtype=np.intp)
+    order = stable_order(seg, len(group_ids))  # group by group, each in units order
+    seg = seg[order]
     starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
     return WtaGroups(
-        units=np.array([i for _, i in members], dtype=np.intp),
+        units=wta[order].astype(np.intp, copy=False),
         starts=starts,
         segment=seg,
         position=np.arange(seg.size, dtype=np.intp),
-        group_ids=tuple(group_order),
+        group_ids=group_ids,
     )
 
 
@@ -369,39 +405,42 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
 
 
 def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetwork:
-    n = len(net.units)
     units = net.units
-    index = net.unit_index()
-    is_input = np.fromiter((u.kind == "input" for u in units), dtype=bool, count=n)
+    cols = _UnitColumns.of(units)
+    n = cols.n
+    index = dict(zip(cols.ids, range(n), strict=True))  # net.unit_index(), without a Python loop
+    is_input = np.fromiter(map(operator.eq, cols.kind, itertools.repeat("input")), dtype=bool, count=n)
 
     disabled_behaviors = {b.id for b in net.behaviors if not b.enabled}
     disabled = np.zeros(n, dtype=bool)
     if disabled_behaviors:
         off_groups = {g.id for g in net.groups if g.behavior in disabled_behaviors}
-        disabled = np.fromiter((u.group in off_groups for u in units), dtype=bool, count=n)
+        disabled = np.fromiter(map(off_groups.__contains__, cols.group), dtype=bool, count=n)
 
     inputs = np.flatnonzero(is_input)
-    tag_names = tuple(sorted({units[i].emitted_tag for i in inputs}))
+    emitted = [units[i].emitted_tag for i in inputs.tolist()]
+    tag_names = tuple(sorted(set(emitted)))
     tag_of = {t: k for k, t in enumerate(tag_names)}
     n_words = max(1, -(-len(tag_names) // 64))
     input_tag = np.full(n, -1, dtype=np.intp)
-    input_tag[inputs] = [tag_of[units[i].emitted_tag] for i in inputs]
+    input_tag[inputs] = np.fromiter(map(tag_of.__getitem__, emitted), dtype=np.intp, count=len(emitted))
+    # Input units have no update_on (a rule): these are the gated compute units. Their masks: one bit per
+    # (unit, tag) pair, set all at once.
+    gated = np.fromiter(map(operator.is_not, cols.update_on, itertools.repeat(None)), dtype=bool, count=n)
+    gated_units = np.flatnonzero(gated)
+    lists = [cols.update_on[i] or () for i in gated_units.tolist()]
+    counts = np.fromiter(map(len, lists), dtype=np.intp, count=len(lists))
+    k = np.fromiter(map(tag_of.__getitem__, itertools.chain.from_iterable(lists)), dtype=np.intp,
+                    count=int(counts.sum()))
     gate = np.zeros((n_words, n), dtype=np.uint64)
-    gated = np.zeros(n, dtype=bool)
-    # Input units have no update_on (a rule): these are the gated compute units.
-    for i, update_on in enumerate([u.update_on for u in units]):
-        if update_on is not None:
-            gated[i] = True
-            for t in update_on:
-                k = tag_of[t]
-                gate[k // 64, i] |= np.uint64(1) << np.uint64(k % 64)
+    np.bitwise_or.at(gate, (k // 64, np.repeat(gated_units, counts)), np.uint64(1) << (k % 64).astype(np.uint64))
 
     ends = link_ends(net)
     src, tgt, w = ends.source, ends.target, ends.weight
-    back = find_back_links(n, inputs.tolist(), src, tgt, search_nodes(net))
+    back = find_back_links(n, inputs.tolist(), src, tgt, _search_nodes(cols))
 
     # Value pass: one block per activation class, each laid out for its reduction.
-    unit_class = np.fromiter((_CLASS_OF[u.activation or "sum"] for u in units), dtype=np.intp, count=n)
+    unit_class = np.fromiter(map(_CLASS_OF.__getitem__, cols.activation), dtype=np.intp, count=n)
     link_class = unit_class[tgt]
     ops, orders, lo = [], [], 0
     for cls, ufunc in enumerate(_CLASS_UFUNC):
@@ -419,10 +458,10 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
     fwd_ptr = np.searchsorted(src[by_src], np.arange(n + 1)).astype(np.intp)
     fwd_reduce, fwd_order = plan_segments(np.bitwise_or, fwd, tgt, 0, layout)
 
-    by_fn = _by_output_fn(net)
+    by_fn = _by_output_fn(cols)
     return CompiledNetwork(
         network=net,
-        unit_ids=tuple(u.id for u in units),
+        unit_ids=tuple(cols.ids),
         index=index,
         is_input=is_input,
         compute_ungated=~is_input & ~gated,
@@ -433,7 +472,7 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
         tag_names=tag_names,
         n_words=n_words,
         input_tag=input_tag,
-        gated_units=np.flatnonzero(gated),
+        gated_units=gated_units,
         gate_of_gated=gate[:, gated],
         link_source=src,
         link_target=tgt,
@@ -444,9 +483,9 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
         value_weight=np.where(disabled[src], 0.0, w)[value_order],
         activation_ops=tuple(ops),
         gather_once=all(op.starts is not None for op in ops),
-        affine=_affine(net, by_fn),
-        output_ops=_output_ops(net, by_fn),
-        wta=_wta_groups(net),
+        affine=_affine(cols, by_fn),
+        output_ops=_output_ops(cols, by_fn),
+        wta=_wta_groups(cols),
         arbitration=arbitration,
         priority=_priority(net, disabled) if arbitration == "priority" else None,
         fwd_ptr=fwd_ptr,
