@@ -17,7 +17,7 @@ import numpy as np
 from app.model import Linear, Network, link_ends, without_cyclic_gc
 from app.model.constants import ARBITRATIONS
 
-from .segments import SegmentReduce, plan_segments, stable_order
+from .segments import SegmentReduce, plan_by_target, stable_order
 
 # Links are laid out in one contiguous block per activation class (wta scores are sums).
 _CLASS_OF = {None: 0, "sum": 0, "wta": 0, "product": 1, "max": 2, "min": 3}  # None: sum, the default
@@ -185,7 +185,7 @@ class CompiledNetwork:
 
 
 def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target: np.ndarray,
-                    node: np.ndarray | None = None) -> np.ndarray:
+                    node: np.ndarray | None = None, by_source: np.ndarray | None = None) -> np.ndarray:
     """The spec's depth-first search: from each unvisited input in units order, links in file order.
 
     ``node`` maps each unit to the search node it belongs to (default: itself):
@@ -194,19 +194,33 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
     member's in file order. A link to a node on the current search path is a
     back link; every other link (and every link the search never takes) is a
     forward link. Iterative, so that deep networks do not exhaust Python's stack.
+    ``by_source``: the links ordered by source, each source's in file order, if
+    the caller has it (``stable_order(source, n_units)``).
     """
+    if by_source is None:
+        by_source = stable_order(source, max(1, n_units))
     if node is None:
         node = np.arange(n_units, dtype=np.intp)
-    # Outgoing links by source node, then source unit (units order), then file order.
-    order = stable_order(node[source].astype(np.int64) * max(1, n_units) + source, max(1, n_units) ** 2)
-    ptr = np.searchsorted(node[source][order], np.arange(n_units + 1))
+    # Outgoing links by source node, then source unit (units order), then file order: the by-source order with
+    # each unit's run of links moved to its place among the units ordered by (node, unit). No sort of the links.
+    unit_order = stable_order(node, max(1, n_units))
+    if np.array_equal(unit_order, np.arange(n_units)):
+        order = by_source
+    else:
+        degree = np.bincount(source, minlength=n_units)
+        run_start = np.r_[0, np.cumsum(degree)[:-1]]
+        run = degree[unit_order]
+        shift = run_start[unit_order] - np.r_[0, np.cumsum(run)[:-1]]
+        order = by_source[np.arange(by_source.size) + np.repeat(shift, run)]
+    ptr = np.r_[0, np.cumsum(np.bincount(node[source], minlength=n_units))]
     try:
         from .kernel import back_link_search
     except ImportError:  # no numba: the same search in Python
         pass
     else:
-        return back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64), ptr.astype(np.int64),
-                                order.astype(np.int64), node[target].astype(np.int64))
+        return back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64, copy=False),
+                                ptr.astype(np.int64, copy=False), order.astype(np.int64, copy=False),
+                                node[target].astype(np.int64, copy=False))
     ptr = ptr.tolist()
     out_links = order.tolist()
     tgt = node[target].tolist()
@@ -437,26 +451,28 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
 
     ends = link_ends(net)
     src, tgt, w = ends.source, ends.target, ends.weight
-    back = find_back_links(n, inputs.tolist(), src, tgt, _search_nodes(cols))
+    # Two sorts of the links serve every layout below: by target and by source, each in file order within.
+    by_tgt = stable_order(tgt, max(1, n))
+    by_src = stable_order(src, max(1, n))
+    back = find_back_links(n, inputs.tolist(), src, tgt, _search_nodes(cols), by_src)
 
     # Value pass: one block per activation class, each laid out for its reduction.
     unit_class = np.fromiter(map(_CLASS_OF.__getitem__, cols.activation), dtype=np.intp, count=n)
-    link_class = unit_class[tgt]
+    class_by_tgt = unit_class[tgt[by_tgt]]
     ops, orders, lo = [], [], 0
     for cls, ufunc in enumerate(_CLASS_UFUNC):
-        ids = np.flatnonzero(link_class == cls)
+        ids = by_tgt[class_by_tgt == cls]
         if ids.size:
-            op, order = plan_segments(ufunc, ids, tgt, lo, layout)
+            op, order = plan_by_target(ufunc, ids, tgt, lo, layout)
             ops.append(op)
             orders.append(order)
             lo += order.size
     value_order = np.concatenate(orders) if orders else np.zeros(0, dtype=np.intp)
 
     # Tag pass: only forward links carry tags.
-    fwd = np.flatnonzero(~back)
-    by_src = fwd[stable_order(src[fwd], n)]
-    fwd_ptr = np.searchsorted(src[by_src], np.arange(n + 1)).astype(np.intp)
-    fwd_reduce, fwd_order = plan_segments(np.bitwise_or, fwd, tgt, 0, layout)
+    by_src = by_src[~back[by_src]]
+    fwd_ptr = np.r_[0, np.cumsum(np.bincount(src[by_src], minlength=n))].astype(np.intp)
+    fwd_reduce, fwd_order = plan_by_target(np.bitwise_or, by_tgt[~back[by_tgt]], tgt, 0, layout)
 
     by_fn = _by_output_fn(cols)
     return CompiledNetwork(

@@ -99,7 +99,14 @@ def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray
     """
     link_ids = np.sort(link_ids)
     tgt = link_target[link_ids]
-    by_target = link_ids[stable_order(tgt, int(tgt.max()) + 1 if tgt.size else 1)]
+    return plan_by_target(ufunc, link_ids[stable_order(tgt, int(tgt.max()) + 1 if tgt.size else 1)], link_target,
+                          lo, force)
+
+
+def plan_by_target(ufunc: np.ufunc, by_target: np.ndarray, link_target: np.ndarray, lo: int,
+                   force: str | None = None) -> tuple[SegmentReduce, np.ndarray]:
+    """``plan_segments`` of links already ordered by target, each target's in file order (a selection of
+    one such order of all links keeps it: the compile sorts once for all its plans)."""
     tgt_sorted = link_target[by_target]
     if tgt_sorted.size == 0:
         return SegmentReduce(ufunc, lo, lo, np.zeros(0, np.intp), np.zeros(0, np.intp), ()), by_target
@@ -116,12 +123,12 @@ def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray
     seg_rank[rank_of_segment] = np.arange(rank_of_segment.size)
     segment_of_link = np.repeat(np.arange(first.size), degree)
     position = np.arange(tgt_sorted.size) - first[segment_of_link]
-    # By position, then by rank: each (position, rank) is one link, so the sorted keys name the links.
-    n_seg = first.size
-    key = np.sort(position.astype(np.int64) * n_seg + seg_rank[segment_of_link])
-    layout = by_target[first[rank_of_segment[key % n_seg]] + key // n_seg]
     lengths = np.bincount(position)
-    offsets = lo + np.r_[0, np.cumsum(lengths)[:-1]]
-    columns = tuple((int(o), int(m)) for o, m in zip(offsets, lengths, strict=True))
+    offsets = np.r_[0, np.cumsum(lengths)[:-1]]
+    # Column k holds the targets of degree > k, which are the first lengths[k] by rank: link k of the target of
+    # rank r goes to offsets[k] + r (a scatter instead of sorting by (position, rank)).
+    layout = np.empty_like(by_target)
+    layout[offsets[position] + seg_rank[segment_of_link]] = by_target
+    columns = tuple((int(o), int(m)) for o, m in zip(lo + offsets, lengths, strict=True))
     plan = SegmentReduce(ufunc, lo, lo + layout.size, targets[rank_of_segment].astype(np.intp), None, columns)
     return plan, layout
