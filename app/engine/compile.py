@@ -10,11 +10,11 @@ from __future__ import annotations
 import itertools
 import operator
 from dataclasses import dataclass, field
-from typing import cast
+from typing import cast, get_args
 
 import numpy as np
 
-from app.model import Linear, Network, link_ends, without_cyclic_gc
+from app.model import Identity, Linear, Network, Piecewise, Relu, Tanh, Threshold, link_ends, without_cyclic_gc
 from app.model.constants import ARBITRATIONS
 
 from .segments import SegmentReduce, plan_by_target, stable_order
@@ -303,13 +303,24 @@ def _wta_members(cols: _UnitColumns) -> tuple[np.ndarray, np.ndarray, tuple[str,
     return wta, seg, cast(tuple[str, ...], tuple(number))
 
 
+# Each output function's model class and its name (its ``fn`` literal): the class is in the object's header,
+# so grouping by it reads no field of 100,000 scattered objects.
+_FN_OF_CLASS: dict[type, str] = {cls: get_args(cls.model_fields["fn"].annotation)[0]
+                                 for cls in (Identity, Linear, Threshold, Tanh, Relu, Piecewise)}
+
+
 def _by_output_fn(cols: _UnitColumns) -> dict[str, np.ndarray]:
     """Units by the name of their output function, for those that give one (input units give none), in order
     of each function's first unit."""
-    fns = [None if out is None else out.fn for out in cols.output]
-    code = {fn: k for k, fn in enumerate(dict.fromkeys(fns))}
-    codes = np.fromiter(map(code.__getitem__, fns), dtype=np.intp, count=len(fns))
-    return {fn: np.flatnonzero(codes == k) for fn, k in code.items() if fn is not None}
+    classes = list(map(type, cols.output))
+    code = {cls: k for k, cls in enumerate(dict.fromkeys(classes))}
+    codes = np.fromiter(map(code.__getitem__, classes), dtype=np.intp, count=len(classes))
+    by_fn: dict[str, np.ndarray] = {}
+    for cls, k in code.items():
+        if cls is not type(None):
+            units = np.flatnonzero(codes == k)
+            by_fn[_FN_OF_CLASS.get(cls) or cols.output[units[0]].fn] = units
+    return by_fn
 
 
 @dataclass(frozen=True)
@@ -325,13 +336,18 @@ class Affine:
     floor: np.ndarray | None
 
 
+def _numbers(outs: list, name: str) -> np.ndarray:
+    """The number field ``name`` of each of the output functions ``outs``, as floats."""
+    return np.fromiter(map(operator.attrgetter(name), outs), dtype=float, count=len(outs))
+
+
 def _affine(cols: _UnitColumns, by_fn: dict[str, np.ndarray]) -> Affine:
     n = cols.n
     gain, bias, floor = np.ones(n), np.zeros(n), np.full(n, -np.inf)
     linear = by_fn.get("linear", np.zeros(0, dtype=np.intp))
-    outs = [cast(Linear, cols.output[i]) for i in linear.tolist()]
-    gain[linear] = np.fromiter(map(operator.attrgetter("gain"), outs), dtype=float, count=len(outs))
-    bias[linear] = np.fromiter(map(operator.attrgetter("bias"), outs), dtype=float, count=len(outs))
+    outs = [cols.output[i] for i in linear.tolist()]
+    gain[linear] = _numbers(outs, "gain")
+    bias[linear] = _numbers(outs, "bias")
     floor[by_fn.get("relu", np.zeros(0, dtype=np.intp))] = 0.0
     return Affine(
         gain if (gain != 1).any() else None,
@@ -352,14 +368,12 @@ def _output_ops(cols: _UnitColumns, by_fn: dict[str, np.ndarray]) -> tuple[Outpu
     for fn, idx in by_fn.items():  # in order of the first unit, as before
         if fn not in ("threshold", "tanh", "piecewise"):
             continue
-        outs = [cols.output[i] for i in idx.tolist()]
         units = idx.astype(np.intp, copy=False)
+        outs = [cols.output[i] for i in idx.tolist()]
         if fn == "threshold":
-            ops.append(OutputOp(fn, units, {k: np.fromiter(map(operator.attrgetter(k), outs), float, len(outs))
-                                            for k in ("theta", "high", "low")}))
+            ops.append(OutputOp(fn, units, {k: _numbers(outs, k) for k in ("theta", "high", "low")}))
         elif fn == "tanh":
-            ops.append(OutputOp(fn, units, {"gain": np.fromiter(map(operator.attrgetter("gain"), outs), float,
-                                                                len(outs))}))
+            ops.append(OutputOp(fn, units, {"gain": _numbers(outs, "gain")}))
         else:
             ops.extend(_piecewise_ops(idx.tolist(), outs))
     return tuple(ops)
