@@ -451,3 +451,20 @@ class KernelNetwork:
                     self.gated, self.gate, self.in_ptr, self.in_src, self.in_w, self.fwd_ptr, self.fwd_src, self.par,
                     self.pw_units, self.pw_ptr, self.pw_x, self.pw_y, self.wta_ptr, self.wta_units, self.rest,
                     self.fusion, *self.priority)
+
+
+@njit(cache=True)
+def counting_order(key, bound):
+    """segments.stable_order by counting (keys in ``[0, bound)``): where each position goes when the keys are
+    sorted, equal keys in position order. O(keys + bound), no comparisons."""
+    start = np.zeros(bound + 1, dtype=np.int64)
+    for k in key:
+        start[k + 1] += 1
+    for b in range(bound):
+        start[b + 1] += start[b]
+    order = np.empty(key.size, dtype=np.intp)
+    for i in range(key.size):
+        k = key[i]
+        order[start[k]] = i
+        start[k] += 1
+    return order

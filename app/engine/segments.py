@@ -79,11 +79,19 @@ class SegmentReduce:
 
 
 def stable_order(key: np.ndarray, bound: int) -> np.ndarray:
-    """``np.argsort(key, kind="stable")`` for integer keys in ``[0, bound)``, faster: sorting the keys packed
-    with their positions (numpy's vectorized sort of plain integers, several times faster than an argsort)."""
+    """``np.argsort(key, kind="stable")`` for integer keys in ``[0, bound)``, faster: by counting in the compiled
+    kernel when numba is there (a few ms for a million keys), else by sorting the keys packed with their
+    positions (numpy's vectorized sort of plain integers, several times faster than an argsort)."""
     m = key.size
     if m == 0:
         return np.zeros(0, dtype=np.intp)
+    if bound <= 4 * m + 65536 and 0 <= int(key.min()) and int(key.max()) < bound:
+        try:
+            from .kernel import counting_order
+        except ImportError:  # no numba
+            pass
+        else:
+            return counting_order(key.astype(np.int64, copy=False), int(bound))
     if bound * m >= 2**62:  # would overflow: the plain way
         return np.argsort(key, kind="stable")
     packed = np.sort(key.astype(np.int64) * m + np.arange(m, dtype=np.int64))
