@@ -20,7 +20,10 @@ from app.model.constants import ARBITRATIONS
 from .segments import SegmentReduce, plan_by_target, stable_order
 
 # Links are laid out in one contiguous block per activation class (wta scores are sums).
-_CLASS_OF = {None: 0, "sum": 0, "wta": 0, "product": 1, "max": 2, "min": 3}  # None: sum, the default
+# Activations by code (None: sum, the default), and each code's class.
+_ACTIVATION_CODE = {None: 0, "sum": 0, "product": 1, "max": 2, "min": 3, "wta": 4}
+_WTA = 4
+_CLASS_OF_CODE = np.array([0, 1, 2, 3, 0], dtype=np.intp)
 _CLASS_UFUNC = (np.add, np.multiply, np.maximum, np.minimum)
 
 
@@ -253,12 +256,13 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
 
 def search_nodes(net: Network) -> np.ndarray:
     """Each unit's node for the back-link search: a group's ``wta`` units share their first member's index."""
-    return _search_nodes(_UnitColumns.of(net.units))
+    cols = _UnitColumns.of(net.units)
+    return _search_nodes(cols.n, _wta_members(cols, _activation_codes(cols)))
 
 
-def _search_nodes(cols: _UnitColumns) -> np.ndarray:
-    node = np.arange(cols.n, dtype=np.intp)
-    wta, seg, _ = _wta_members(cols)
+def _search_nodes(n: int, members: tuple[np.ndarray, np.ndarray, tuple[str, ...]]) -> np.ndarray:
+    node = np.arange(n, dtype=np.intp)
+    wta, seg, _ = members
     if wta.size:
         _, first = np.unique(seg, return_index=True)  # each group's first member in units order
         node[wta] = wta[first][seg]
@@ -291,12 +295,15 @@ class _UnitColumns:
                      ("id", "kind", "group", "activation", "output", "update_on")))
 
 
-def _wta_members(cols: _UnitColumns) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+def _activation_codes(cols: _UnitColumns) -> np.ndarray:
+    return np.fromiter(map(_ACTIVATION_CODE.__getitem__, cols.activation), dtype=np.intp, count=cols.n)
+
+
+def _wta_members(cols: _UnitColumns, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
     """The ``wta`` units in units order, each one's group number (groups in order of their first member), and
     the group ids."""
     # Input units have no activation (a rule), so this is every compute unit with wta.
-    is_wta = map(operator.eq, cols.activation, itertools.repeat("wta"))
-    wta = np.flatnonzero(np.fromiter(is_wta, dtype=bool, count=cols.n))
+    wta = np.flatnonzero(codes == _WTA)
     groups = [cols.group[i] for i in wta.tolist()]  # validated: a wta unit belongs to a group
     number = {g: k for k, g in enumerate(dict.fromkeys(groups))}
     seg = np.fromiter(map(number.__getitem__, groups), dtype=np.intp, count=len(groups))
@@ -399,8 +406,8 @@ def _piecewise_ops(idx: list[int], outs: list) -> list[OutputOp]:
     return [OutputOp("piecewise", np.array(idx, dtype=np.intp), params)]
 
 
-def _wta_groups(cols: _UnitColumns) -> WtaGroups | None:
-    wta, seg, group_ids = _wta_members(cols)
+def _wta_groups(members: tuple[np.ndarray, np.ndarray, tuple[str, ...]]) -> WtaGroups | None:
+    wta, seg, group_ids = members
     if not wta.size:
         return None
     order = stable_order(seg, len(group_ids))  # group by group, each in units order
@@ -468,16 +475,20 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
     # Two sorts of the links serve every layout below: by target and by source, each in file order within.
     by_tgt = stable_order(tgt, max(1, n))
     by_src = stable_order(src, max(1, n))
-    back = find_back_links(n, inputs.tolist(), src, tgt, _search_nodes(cols), by_src)
+    codes = _activation_codes(cols)
+    members = _wta_members(cols, codes)
+    back = find_back_links(n, inputs.tolist(), src, tgt, _search_nodes(n, members), by_src)
 
     # Value pass: one block per activation class, each laid out for its reduction.
-    unit_class = np.fromiter(map(_CLASS_OF.__getitem__, cols.activation), dtype=np.intp, count=n)
-    class_by_tgt = unit_class[tgt[by_tgt]]
+    unit_class = _CLASS_OF_CODE[codes]
+    tgt_by = tgt[by_tgt]
+    class_by_tgt = unit_class[tgt_by]
     ops, orders, lo = [], [], 0
     for cls, ufunc in enumerate(_CLASS_UFUNC):
-        ids = by_tgt[class_by_tgt == cls]
+        mask = class_by_tgt == cls
+        ids = by_tgt[mask]
         if ids.size:
-            op, order = plan_by_target(ufunc, ids, tgt, lo, layout)
+            op, order = plan_by_target(ufunc, ids, tgt, lo, layout, tgt_by[mask])
             ops.append(op)
             orders.append(order)
             lo += order.size
@@ -486,7 +497,8 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
     # Tag pass: only forward links carry tags.
     by_src = by_src[~back[by_src]]
     fwd_ptr = np.r_[0, np.cumsum(np.bincount(src[by_src], minlength=n))].astype(np.intp)
-    fwd_reduce, fwd_order = plan_by_target(np.bitwise_or, by_tgt[~back[by_tgt]], tgt, 0, layout)
+    forward = ~back[by_tgt]
+    fwd_reduce, fwd_order = plan_by_target(np.bitwise_or, by_tgt[forward], tgt, 0, layout, tgt_by[forward])
 
     by_fn = _by_output_fn(cols)
     return CompiledNetwork(
@@ -515,7 +527,7 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
         gather_once=all(op.starts is not None for op in ops),
         affine=_affine(cols, by_fn),
         output_ops=_output_ops(cols, by_fn),
-        wta=_wta_groups(cols),
+        wta=_wta_groups(members),
         arbitration=arbitration,
         priority=_priority(net, disabled) if arbitration == "priority" else None,
         fwd_ptr=fwd_ptr,

@@ -112,10 +112,12 @@ def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray
 
 
 def plan_by_target(ufunc: np.ufunc, by_target: np.ndarray, link_target: np.ndarray, lo: int,
-                   force: str | None = None) -> tuple[SegmentReduce, np.ndarray]:
+                   force: str | None = None, tgt_sorted: np.ndarray | None = None) -> tuple[SegmentReduce, np.ndarray]:
     """``plan_segments`` of links already ordered by target, each target's in file order (a selection of
-    one such order of all links keeps it: the compile sorts once for all its plans)."""
-    tgt_sorted = link_target[by_target]
+    one such order of all links keeps it: the compile sorts once for all its plans). ``tgt_sorted``:
+    ``link_target[by_target]`` if the caller has it."""
+    if tgt_sorted is None:
+        tgt_sorted = link_target[by_target]
     if tgt_sorted.size == 0:
         return SegmentReduce(ufunc, lo, lo, np.zeros(0, np.intp), np.zeros(0, np.intp), ()), by_target
     first = np.flatnonzero(np.r_[True, tgt_sorted[1:] != tgt_sorted[:-1]])
@@ -129,14 +131,14 @@ def plan_by_target(ufunc: np.ufunc, by_target: np.ndarray, link_target: np.ndarr
     rank_of_segment = stable_order(top - degree, top + 1)
     seg_rank = np.empty_like(rank_of_segment)
     seg_rank[rank_of_segment] = np.arange(rank_of_segment.size)
-    segment_of_link = np.repeat(np.arange(first.size), degree)
-    position = np.arange(tgt_sorted.size) - first[segment_of_link]
+    # (np.repeat over the segments: a sequential pass, where indexing by each link's segment gathers.)
+    position = np.arange(tgt_sorted.size) - np.repeat(first, degree)
     lengths = np.bincount(position)
     offsets = np.r_[0, np.cumsum(lengths)[:-1]]
     # Column k holds the targets of degree > k, which are the first lengths[k] by rank: link k of the target of
     # rank r goes to offsets[k] + r (a scatter instead of sorting by (position, rank)).
     layout = np.empty_like(by_target)
-    layout[offsets[position] + seg_rank[segment_of_link]] = by_target
+    layout[offsets[position] + np.repeat(seg_rank, degree)] = by_target
     columns = tuple((int(o), int(m)) for o, m in zip(lo + offsets, lengths, strict=True))
     plan = SegmentReduce(ufunc, lo, lo + layout.size, targets[rank_of_segment].astype(np.intp), None, columns)
     return plan, layout
