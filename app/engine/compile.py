@@ -221,9 +221,14 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
     except ImportError:  # no numba: the same search in Python
         pass
     else:
-        return back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64, copy=False),
-                                ptr.astype(np.int64, copy=False), order.astype(np.int64, copy=False),
-                                node[target].astype(np.int64, copy=False))
+        # The links' target nodes gathered in search order first (one vectorized gather): the search then
+        # reads them in sequence instead of at random.
+        in_order = back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64, copy=False),
+                                    ptr.astype(np.int64, copy=False), np.arange(order.size, dtype=np.int64),
+                                    node[target[order]].astype(np.int64, copy=False))
+        back = np.empty(order.size, dtype=bool)
+        back[order] = in_order
+        return back
     ptr = ptr.tolist()
     out_links = order.tolist()
     tgt = node[target].tolist()
