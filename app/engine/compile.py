@@ -284,7 +284,6 @@ class _UnitColumns:
     """
 
     ids: list[str]
-    kind: list[str]
     group: list[str | None]
     activation: list[str | None]
     output: list
@@ -297,7 +296,7 @@ class _UnitColumns:
     @classmethod
     def of(cls, units: list) -> _UnitColumns:
         return cls(*(list(map(operator.attrgetter(name), units)) for name in
-                     ("id", "kind", "group", "activation", "output", "update_on")))
+                     ("id", "group", "activation", "output", "update_on")))
 
 
 def _activation_codes(cols: _UnitColumns) -> np.ndarray:
@@ -449,7 +448,11 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
     cols = _UnitColumns.of(units)
     n = cols.n
     index = dict(zip(cols.ids, range(n), strict=True))  # net.unit_index(), without a Python loop
-    is_input = np.fromiter(map(operator.eq, cols.kind, itertools.repeat("input")), dtype=bool, count=n)
+    # Input units have no activation (a rule): only the units without one need their kind read.
+    no_activation = np.fromiter(map(operator.is_, cols.activation, itertools.repeat(None)), dtype=bool, count=n)
+    is_input = np.zeros(n, dtype=bool)
+    maybe = np.flatnonzero(no_activation)
+    is_input[maybe] = [units[i].kind == "input" for i in maybe.tolist()]
 
     disabled_behaviors = {b.id for b in net.behaviors if not b.enabled}
     disabled = np.zeros(n, dtype=bool)
