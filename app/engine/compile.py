@@ -504,7 +504,9 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
 
     # Tag pass: only forward links carry tags.
     by_src = by_src[~back[by_src]]
-    fwd_ptr = np.r_[0, np.cumsum(np.bincount(src[by_src], minlength=n))].astype(np.intp)
+    # Forward links per source: all of them less the few back links (no gather of every link).
+    fwd_ptr = np.r_[0, np.cumsum(np.bincount(src, minlength=n) - np.bincount(src[back], minlength=n))]
+    fwd_ptr = fwd_ptr.astype(np.intp)
     forward = ~back[by_tgt]
     fwd_reduce, fwd_order = plan_by_target(np.bitwise_or, by_tgt[forward], tgt, 0, layout, tgt_by[forward])
 
