@@ -507,6 +507,11 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
     # Forward links per source: all of them less the few back links (no gather of every link).
     fwd_ptr = np.r_[0, np.cumsum(np.bincount(src, minlength=n) - np.bincount(src[back], minlength=n))]
     fwd_ptr = fwd_ptr.astype(np.intp)
+    fwd_count = np.diff(fwd_ptr)
+    value_source = src[value_order]
+    # What a disabled behavior's unit sends is held at 0: its outgoing links carry nothing.
+    value_weight = w[value_order]
+    value_weight[disabled[value_source]] = 0.0
     forward = ~back[by_tgt]
     fwd_reduce, fwd_order = plan_by_target(np.bitwise_or, by_tgt[forward], tgt, 0, layout, tgt_by[forward])
 
@@ -530,9 +535,8 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
         link_target=tgt,
         link_weight=w,
         back_link=back,
-        value_source=src[value_order],
-        # What a disabled behavior's unit sends is held at 0: its outgoing links carry nothing.
-        value_weight=np.where(disabled[src], 0.0, w)[value_order],
+        value_source=value_source,
+        value_weight=value_weight,
         activation_ops=tuple(ops),
         gather_once=all(op.starts is not None for op in ops),
         affine=_affine(cols, by_fn),
@@ -541,8 +545,8 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
         arbitration=arbitration,
         priority=_priority(net, disabled) if arbitration == "priority" else None,
         fwd_ptr=fwd_ptr,
-        fwd_count=np.diff(fwd_ptr),
-        fwd_source=src[by_src],
+        fwd_count=fwd_count,
+        fwd_source=np.repeat(np.arange(n, dtype=np.intp), fwd_count),  # src[by_src], without the gather
         fwd_target=tgt[by_src],
         fwd_reduce=fwd_reduce,
         fwd_reduce_source=src[fwd_order],
