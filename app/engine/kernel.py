@@ -468,3 +468,16 @@ def counting_order(key, bound):
         order[start[k]] = i
         start[k] += 1
     return order
+
+
+@njit(cache=True)
+def column_layout(by_target, first, degree, rank, offsets):
+    """segments.plan_by_target's columns layout in one pass: link k of the segment (target) of rank r goes to
+    ``offsets[k] + r``."""
+    layout = np.empty_like(by_target)
+    for s in range(first.size):
+        r = rank[s]
+        f = first[s]
+        for k in range(degree[s]):
+            layout[offsets[k] + r] = by_target[f + k]
+    return layout

@@ -131,14 +131,27 @@ def plan_by_target(ufunc: np.ufunc, by_target: np.ndarray, link_target: np.ndarr
     rank_of_segment = stable_order(top - degree, top + 1)
     seg_rank = np.empty_like(rank_of_segment)
     seg_rank[rank_of_segment] = np.arange(rank_of_segment.size)
-    # (np.repeat over the segments: a sequential pass, where indexing by each link's segment gathers.)
-    position = np.arange(tgt_sorted.size) - np.repeat(first, degree)
-    lengths = np.bincount(position)
-    offsets = np.r_[0, np.cumsum(lengths)[:-1]]
     # Column k holds the targets of degree > k, which are the first lengths[k] by rank: link k of the target of
     # rank r goes to offsets[k] + r (a scatter instead of sorting by (position, rank)).
-    layout = np.empty_like(by_target)
-    layout[offsets[position] + np.repeat(seg_rank, degree)] = by_target
+    lengths = np.cumsum(np.bincount(degree)[::-1])[::-1][1:]  # targets of degree > k, k = 0 .. top-1
+    offsets = np.r_[0, np.cumsum(lengths)[:-1]]
+    try:
+        from .kernel import column_layout
+    except ImportError:  # no numba
+        layout = column_layout_numpy(by_target, first, degree, seg_rank, offsets)
+    else:
+        layout = column_layout(by_target, first, degree, seg_rank, offsets)
     columns = tuple((int(o), int(m)) for o, m in zip(lo + offsets, lengths, strict=True))
     plan = SegmentReduce(ufunc, lo, lo + layout.size, targets[rank_of_segment].astype(np.intp), None, columns)
     return plan, layout
+
+
+def column_layout_numpy(by_target: np.ndarray, first: np.ndarray, degree: np.ndarray, rank: np.ndarray,
+                        offsets: np.ndarray) -> np.ndarray:
+    """``kernel.column_layout`` in numpy (without numba): link k of the segment of rank r to ``offsets[k] + r``,
+    all links in one scatter."""
+    # (np.repeat over the segments: a sequential pass, where indexing by each link's segment gathers.)
+    position = np.arange(by_target.size) - np.repeat(first, degree)
+    layout = np.empty_like(by_target)
+    layout[offsets[position] + np.repeat(rank, degree)] = by_target
+    return layout

@@ -11,7 +11,8 @@ from hypothesis import strategies as st
 
 from app.build.random_network import random_network_data
 from app.engine import compile_network
-from app.engine.segments import stable_order
+from app.engine.kernel import column_layout
+from app.engine.segments import column_layout_numpy, plan_by_target, stable_order
 from app.model import validate_network
 
 from ..reference import back_links
@@ -152,3 +153,19 @@ def test_stable_order_is_the_stable_argsort(m, bound):
     for dtype in (np.int64, np.int32):
         order = stable_order(key.astype(dtype), bound)
         assert order.dtype == np.intp and np.array_equal(order, np.argsort(key, kind="stable"))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_columns_layout_is_the_same_with_and_without_numba(seed):
+    rng = np.random.default_rng(seed)
+    target = rng.integers(0, 300, 5000)
+    by_target = stable_order(target, 300)
+    plan, layout = plan_by_target(np.add, by_target, target, 0, "columns")
+    tgt_sorted = target[by_target]
+    first = np.flatnonzero(np.r_[True, tgt_sorted[1:] != tgt_sorted[:-1]])
+    degree = np.diff(np.r_[first, tgt_sorted.size])
+    rank = np.empty_like(first)
+    rank[stable_order(degree.max() - degree, degree.max() + 1)] = np.arange(first.size)
+    offsets = np.array([start for start, _ in plan.columns])
+    assert np.array_equal(column_layout_numpy(by_target, first, degree, rank, offsets), layout)
+    assert np.array_equal(column_layout(by_target, first, degree, rank, offsets), layout)
