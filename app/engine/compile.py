@@ -7,18 +7,23 @@ once here, so that a step is a fixed, short sequence of array operations.
 
 from __future__ import annotations
 
+import itertools
+import operator
 from dataclasses import dataclass, field
-from typing import cast
+from typing import cast, get_args
 
 import numpy as np
 
-from app.model import Linear, Network, Tanh, link_ends, without_cyclic_gc
+from app.model import Identity, Linear, Network, Piecewise, Relu, Tanh, Threshold, link_ends, without_cyclic_gc
 from app.model.constants import ARBITRATIONS
 
-from .segments import SegmentReduce, plan_segments, stable_order
+from .segments import SegmentReduce, plan_by_target, stable_order
 
 # Links are laid out in one contiguous block per activation class (wta scores are sums).
-_CLASS_OF = {"sum": 0, "wta": 0, "product": 1, "max": 2, "min": 3}
+# Activations by code (None: sum, the default), and each code's class.
+_ACTIVATION_CODE = {None: 0, "sum": 0, "product": 1, "max": 2, "min": 3, "wta": 4}
+_WTA = 4
+_CLASS_OF_CODE = np.array([0, 1, 2, 3, 0], dtype=np.intp)
 _CLASS_UFUNC = (np.add, np.multiply, np.maximum, np.minimum)
 
 
@@ -183,7 +188,7 @@ class CompiledNetwork:
 
 
 def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target: np.ndarray,
-                    node: np.ndarray | None = None) -> np.ndarray:
+                    node: np.ndarray | None = None, by_source: np.ndarray | None = None) -> np.ndarray:
     """The spec's depth-first search: from each unvisited input in units order, links in file order.
 
     ``node`` maps each unit to the search node it belongs to (default: itself):
@@ -192,19 +197,38 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
     member's in file order. A link to a node on the current search path is a
     back link; every other link (and every link the search never takes) is a
     forward link. Iterative, so that deep networks do not exhaust Python's stack.
+    ``by_source``: the links ordered by source, each source's in file order, if
+    the caller has it (``stable_order(source, n_units)``).
     """
+    if by_source is None:
+        by_source = stable_order(source, max(1, n_units))
     if node is None:
         node = np.arange(n_units, dtype=np.intp)
-    # Outgoing links by source node, then source unit (units order), then file order.
-    order = stable_order(node[source].astype(np.int64) * max(1, n_units) + source, max(1, n_units) ** 2)
-    ptr = np.searchsorted(node[source][order], np.arange(n_units + 1))
+    # Outgoing links by source node, then source unit (units order), then file order: the by-source order with
+    # each unit's run of links moved to its place among the units ordered by (node, unit). No sort of the links.
+    unit_order = stable_order(node, max(1, n_units))
+    if np.array_equal(unit_order, np.arange(n_units)):
+        order = by_source
+    else:
+        degree = np.bincount(source, minlength=n_units)
+        run_start = np.r_[0, np.cumsum(degree)[:-1]]
+        run = degree[unit_order]
+        shift = run_start[unit_order] - np.r_[0, np.cumsum(run)[:-1]]
+        order = by_source[np.arange(by_source.size) + np.repeat(shift, run)]
+    ptr = np.r_[0, np.cumsum(np.bincount(node[source], minlength=n_units))]
     try:
         from .kernel import back_link_search
     except ImportError:  # no numba: the same search in Python
         pass
     else:
-        return back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64), ptr.astype(np.int64),
-                                order.astype(np.int64), node[target].astype(np.int64))
+        # The links' target nodes gathered in search order first (one vectorized gather): the search then
+        # reads them in sequence instead of at random.
+        in_order = back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64, copy=False),
+                                    ptr.astype(np.int64, copy=False), np.arange(order.size, dtype=np.int64),
+                                    node[target[order]].astype(np.int64, copy=False))
+        back = np.empty(order.size, dtype=bool)
+        back[order] = in_order
+        return back
     ptr = ptr.tolist()
     out_links = order.tolist()
     tgt = node[target].tolist()
@@ -237,27 +261,76 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
 
 def search_nodes(net: Network) -> np.ndarray:
     """Each unit's node for the back-link search: a group's ``wta`` units share their first member's index."""
-    node = np.arange(len(net.units), dtype=np.intp)
-    first: dict[str, int] = {}
-    units = net.units
-    for i in _wta_units(net):
-        group = units[i].group
-        assert group is not None  # validated: a wta unit belongs to a group
-        node[i] = first.setdefault(group, i)
+    cols = _UnitColumns.of(net.units)
+    return _search_nodes(cols.n, _wta_members(cols, _activation_codes(cols)))
+
+
+def _search_nodes(n: int, members: tuple[np.ndarray, np.ndarray, tuple[str, ...]]) -> np.ndarray:
+    node = np.arange(n, dtype=np.intp)
+    wta, seg, _ = members
+    if wta.size:
+        _, first = np.unique(seg, return_index=True)  # each group's first member in units order
+        node[wta] = wta[first][seg]
     return node
 
 
-def _wta_units(net: Network) -> list[int]:
+@dataclass(frozen=True)
+class _UnitColumns:
+    """The unit fields the compile reads, one list per field in units order.
+
+    Read once, one field at a time: reading attributes of 100,000 pydantic
+    models costs about 70 ns each, so every further pass over the units used to
+    add a few milliseconds.
+    """
+
+    ids: list[str]
+    group: list[str | None]
+    activation: list[str | None]
+    output: list
+    update_on: list[list[str] | None]
+
+    @property
+    def n(self) -> int:
+        return len(self.ids)
+
+    @classmethod
+    def of(cls, units: list) -> _UnitColumns:
+        return cls(*(list(map(operator.attrgetter(name), units)) for name in
+                     ("id", "group", "activation", "output", "update_on")))
+
+
+def _activation_codes(cols: _UnitColumns) -> np.ndarray:
+    return np.fromiter(map(_ACTIVATION_CODE.__getitem__, cols.activation), dtype=np.intp, count=cols.n)
+
+
+def _wta_members(cols: _UnitColumns, codes: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[str, ...]]:
+    """The ``wta`` units in units order, each one's group number (groups in order of their first member), and
+    the group ids."""
     # Input units have no activation (a rule), so this is every compute unit with wta.
-    return [i for i, a in enumerate([u.activation for u in net.units]) if a == "wta"]
+    wta = np.flatnonzero(codes == _WTA)
+    groups = [cols.group[i] for i in wta.tolist()]  # validated: a wta unit belongs to a group
+    number = {g: k for k, g in enumerate(dict.fromkeys(groups))}
+    seg = np.fromiter(map(number.__getitem__, groups), dtype=np.intp, count=len(groups))
+    return wta, seg, cast(tuple[str, ...], tuple(number))
 
 
-def _by_output_fn(net: Network) -> dict[str, list[int]]:
-    """Units by the name of their output function, for those that give one (input units give none)."""
-    by_fn: dict[str, list[int]] = {}
-    for i, out in enumerate([u.output for u in net.units]):
-        if out is not None:
-            by_fn.setdefault(out.fn, []).append(i)
+# Each output function's model class and its name (its ``fn`` literal): the class is in the object's header,
+# so grouping by it reads no field of 100,000 scattered objects.
+_FN_OF_CLASS: dict[type, str] = {cls: get_args(cls.model_fields["fn"].annotation)[0]
+                                 for cls in (Identity, Linear, Threshold, Tanh, Relu, Piecewise)}
+
+
+def _by_output_fn(cols: _UnitColumns) -> dict[str, np.ndarray]:
+    """Units by the name of their output function, for those that give one (input units give none), in order
+    of each function's first unit."""
+    classes = list(map(type, cols.output))
+    code = {cls: k for k, cls in enumerate(dict.fromkeys(classes))}
+    codes = np.fromiter(map(code.__getitem__, classes), dtype=np.intp, count=len(classes))
+    by_fn: dict[str, np.ndarray] = {}
+    for cls, k in code.items():
+        if cls is not type(None):
+            units = np.flatnonzero(codes == k)
+            by_fn[_FN_OF_CLASS.get(cls) or cols.output[units[0]].fn] = units
     return by_fn
 
 
@@ -274,14 +347,19 @@ class Affine:
     floor: np.ndarray | None
 
 
-def _affine(net: Network, by_fn: dict[str, list[int]]) -> Affine:
-    n = len(net.units)
+def _numbers(outs: list, name: str) -> np.ndarray:
+    """The number field ``name`` of each of the output functions ``outs``, as floats."""
+    return np.fromiter(map(operator.attrgetter(name), outs), dtype=float, count=len(outs))
+
+
+def _affine(cols: _UnitColumns, by_fn: dict[str, np.ndarray]) -> Affine:
+    n = cols.n
     gain, bias, floor = np.ones(n), np.zeros(n), np.full(n, -np.inf)
-    linear = by_fn.get("linear", [])
-    outs = [cast(Linear, net.units[i].output) for i in linear]
-    gain[linear] = [o.gain for o in outs]
-    bias[linear] = [o.bias for o in outs]
-    floor[by_fn.get("relu", [])] = 0.0
+    linear = by_fn.get("linear", np.zeros(0, dtype=np.intp))
+    outs = [cols.output[i] for i in linear.tolist()]
+    gain[linear] = _numbers(outs, "gain")
+    bias[linear] = _numbers(outs, "bias")
+    floor[by_fn.get("relu", np.zeros(0, dtype=np.intp))] = 0.0
     return Affine(
         gain if (gain != 1).any() else None,
         bias if (bias != 0).any() else None,
@@ -295,21 +373,20 @@ _MAX_SHARED_CURVES = 8
 _INTERP_SAFE_Y = 1e150
 
 
-def _output_ops(net: Network, by_fn: dict[str, list[int]]) -> tuple[OutputOp, ...]:
+def _output_ops(cols: _UnitColumns, by_fn: dict[str, np.ndarray]) -> tuple[OutputOp, ...]:
     """The output functions that the affine pass does not cover."""
     ops = []
-    for fn, idx in sorted(by_fn.items(), key=lambda item: item[1][0]):  # in order of the first unit, as before
+    for fn, idx in by_fn.items():  # in order of the first unit, as before
         if fn not in ("threshold", "tanh", "piecewise"):
             continue
-        outs = [net.units[i].output_fn for i in idx]
+        units = idx.astype(np.intp, copy=False)
+        outs = [cols.output[i] for i in idx.tolist()]
         if fn == "threshold":
-            ops.append(OutputOp(fn, np.array(idx, dtype=np.intp),
-                                {k: np.array([getattr(o, k) for o in outs], float) for k in ("theta", "high", "low")}))
+            ops.append(OutputOp(fn, units, {k: _numbers(outs, k) for k in ("theta", "high", "low")}))
         elif fn == "tanh":
-            ops.append(OutputOp(fn, np.array(idx, dtype=np.intp),
-                                {"gain": np.array([cast(Tanh, o).gain for o in outs], float)}))
+            ops.append(OutputOp(fn, units, {"gain": _numbers(outs, "gain")}))
         else:
-            ops.extend(_piecewise_ops(idx, outs))
+            ops.extend(_piecewise_ops(idx.tolist(), outs))
     return tuple(ops)
 
 
@@ -333,21 +410,19 @@ def _piecewise_ops(idx: list[int], outs: list) -> list[OutputOp]:
     return [OutputOp("piecewise", np.array(idx, dtype=np.intp), params)]
 
 
-def _wta_groups(net: Network) -> WtaGroups | None:
-    # cast: validated, a wta unit belongs to a group
-    members = [(cast(str, net.units[i].group), i) for i in _wta_units(net)]
-    if not members:
+def _wta_groups(members: tuple[np.ndarray, np.ndarray, tuple[str, ...]]) -> WtaGroups | None:
+    wta, seg, group_ids = members
+    if not wta.size:
         return None
-    group_order = {g: k for k, g in enumerate(dict.fromkeys(g for g, _ in members))}
-    members.sort(key=lambda m: (group_order[m[0]], m[1]))
-    seg = np.array([group_order[g] for g, _ in members], dtype=np.intp)
+    order = stable_order(seg, len(group_ids))  # group by group, each in units order
+    seg = seg[order]
     starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
     return WtaGroups(
-        units=np.array([i for _, i in members], dtype=np.intp),
+        units=wta[order].astype(np.intp, copy=False),
         starts=starts,
         segment=seg,
         position=np.arange(seg.size, dtype=np.intp),
-        group_ids=tuple(group_order),
+        group_ids=group_ids,
     )
 
 
@@ -369,60 +444,81 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
 
 
 def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetwork:
-    n = len(net.units)
     units = net.units
-    index = net.unit_index()
-    is_input = np.fromiter((u.kind == "input" for u in units), dtype=bool, count=n)
+    cols = _UnitColumns.of(units)
+    n = cols.n
+    index = dict(zip(cols.ids, range(n), strict=True))  # net.unit_index(), without a Python loop
+    # Input units have no activation (a rule): only the units without one need their kind read.
+    no_activation = np.fromiter(map(operator.is_, cols.activation, itertools.repeat(None)), dtype=bool, count=n)
+    is_input = np.zeros(n, dtype=bool)
+    maybe = np.flatnonzero(no_activation)
+    is_input[maybe] = [units[i].kind == "input" for i in maybe.tolist()]
 
     disabled_behaviors = {b.id for b in net.behaviors if not b.enabled}
     disabled = np.zeros(n, dtype=bool)
     if disabled_behaviors:
         off_groups = {g.id for g in net.groups if g.behavior in disabled_behaviors}
-        disabled = np.fromiter((u.group in off_groups for u in units), dtype=bool, count=n)
+        disabled = np.fromiter(map(off_groups.__contains__, cols.group), dtype=bool, count=n)
 
     inputs = np.flatnonzero(is_input)
-    tag_names = tuple(sorted({units[i].emitted_tag for i in inputs}))
+    emitted = [units[i].emitted_tag for i in inputs.tolist()]
+    tag_names = tuple(sorted(set(emitted)))
     tag_of = {t: k for k, t in enumerate(tag_names)}
     n_words = max(1, -(-len(tag_names) // 64))
     input_tag = np.full(n, -1, dtype=np.intp)
-    input_tag[inputs] = [tag_of[units[i].emitted_tag] for i in inputs]
+    input_tag[inputs] = np.fromiter(map(tag_of.__getitem__, emitted), dtype=np.intp, count=len(emitted))
+    # Input units have no update_on (a rule): these are the gated compute units. Their masks: one bit per
+    # (unit, tag) pair, set all at once.
+    gated = np.fromiter(map(operator.is_not, cols.update_on, itertools.repeat(None)), dtype=bool, count=n)
+    gated_units = np.flatnonzero(gated)
+    lists = [cols.update_on[i] or () for i in gated_units.tolist()]
+    counts = np.fromiter(map(len, lists), dtype=np.intp, count=len(lists))
+    k = np.fromiter(map(tag_of.__getitem__, itertools.chain.from_iterable(lists)), dtype=np.intp,
+                    count=int(counts.sum()))
     gate = np.zeros((n_words, n), dtype=np.uint64)
-    gated = np.zeros(n, dtype=bool)
-    # Input units have no update_on (a rule): these are the gated compute units.
-    for i, update_on in enumerate([u.update_on for u in units]):
-        if update_on is not None:
-            gated[i] = True
-            for t in update_on:
-                k = tag_of[t]
-                gate[k // 64, i] |= np.uint64(1) << np.uint64(k % 64)
+    np.bitwise_or.at(gate, (k // 64, np.repeat(gated_units, counts)), np.uint64(1) << (k % 64).astype(np.uint64))
 
     ends = link_ends(net)
     src, tgt, w = ends.source, ends.target, ends.weight
-    back = find_back_links(n, inputs.tolist(), src, tgt, search_nodes(net))
+    # Two sorts of the links serve every layout below: by target and by source, each in file order within.
+    by_tgt = stable_order(tgt, max(1, n))
+    by_src = stable_order(src, max(1, n))
+    codes = _activation_codes(cols)
+    members = _wta_members(cols, codes)
+    back = find_back_links(n, inputs.tolist(), src, tgt, _search_nodes(n, members), by_src)
 
     # Value pass: one block per activation class, each laid out for its reduction.
-    unit_class = np.fromiter((_CLASS_OF[u.activation or "sum"] for u in units), dtype=np.intp, count=n)
-    link_class = unit_class[tgt]
+    unit_class = _CLASS_OF_CODE[codes]
+    tgt_by = tgt[by_tgt]
+    class_by_tgt = unit_class[tgt_by]
     ops, orders, lo = [], [], 0
     for cls, ufunc in enumerate(_CLASS_UFUNC):
-        ids = np.flatnonzero(link_class == cls)
+        mask = class_by_tgt == cls
+        ids = by_tgt[mask]
         if ids.size:
-            op, order = plan_segments(ufunc, ids, tgt, lo, layout)
+            op, order = plan_by_target(ufunc, ids, tgt, lo, layout, tgt_by[mask])
             ops.append(op)
             orders.append(order)
             lo += order.size
     value_order = np.concatenate(orders) if orders else np.zeros(0, dtype=np.intp)
 
     # Tag pass: only forward links carry tags.
-    fwd = np.flatnonzero(~back)
-    by_src = fwd[stable_order(src[fwd], n)]
-    fwd_ptr = np.searchsorted(src[by_src], np.arange(n + 1)).astype(np.intp)
-    fwd_reduce, fwd_order = plan_segments(np.bitwise_or, fwd, tgt, 0, layout)
+    by_src = by_src[~back[by_src]]
+    # Forward links per source: all of them less the few back links (no gather of every link).
+    fwd_ptr = np.r_[0, np.cumsum(np.bincount(src, minlength=n) - np.bincount(src[back], minlength=n))]
+    fwd_ptr = fwd_ptr.astype(np.intp)
+    fwd_count = np.diff(fwd_ptr)
+    value_source = src[value_order]
+    # What a disabled behavior's unit sends is held at 0: its outgoing links carry nothing.
+    value_weight = w[value_order]
+    value_weight[disabled[value_source]] = 0.0
+    forward = ~back[by_tgt]
+    fwd_reduce, fwd_order = plan_by_target(np.bitwise_or, by_tgt[forward], tgt, 0, layout, tgt_by[forward])
 
-    by_fn = _by_output_fn(net)
+    by_fn = _by_output_fn(cols)
     return CompiledNetwork(
         network=net,
-        unit_ids=tuple(u.id for u in units),
+        unit_ids=tuple(cols.ids),
         index=index,
         is_input=is_input,
         compute_ungated=~is_input & ~gated,
@@ -433,25 +529,24 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
         tag_names=tag_names,
         n_words=n_words,
         input_tag=input_tag,
-        gated_units=np.flatnonzero(gated),
+        gated_units=gated_units,
         gate_of_gated=gate[:, gated],
         link_source=src,
         link_target=tgt,
         link_weight=w,
         back_link=back,
-        value_source=src[value_order],
-        # What a disabled behavior's unit sends is held at 0: its outgoing links carry nothing.
-        value_weight=np.where(disabled[src], 0.0, w)[value_order],
+        value_source=value_source,
+        value_weight=value_weight,
         activation_ops=tuple(ops),
         gather_once=all(op.starts is not None for op in ops),
-        affine=_affine(net, by_fn),
-        output_ops=_output_ops(net, by_fn),
-        wta=_wta_groups(net),
+        affine=_affine(cols, by_fn),
+        output_ops=_output_ops(cols, by_fn),
+        wta=_wta_groups(members),
         arbitration=arbitration,
         priority=_priority(net, disabled) if arbitration == "priority" else None,
         fwd_ptr=fwd_ptr,
-        fwd_count=np.diff(fwd_ptr),
-        fwd_source=src[by_src],
+        fwd_count=fwd_count,
+        fwd_source=np.repeat(np.arange(n, dtype=np.intp), fwd_count),  # src[by_src], without the gather
         fwd_target=tgt[by_src],
         fwd_reduce=fwd_reduce,
         fwd_reduce_source=src[fwd_order],

@@ -79,11 +79,19 @@ class SegmentReduce:
 
 
 def stable_order(key: np.ndarray, bound: int) -> np.ndarray:
-    """``np.argsort(key, kind="stable")`` for integer keys in ``[0, bound)``, faster: sorting the keys packed
-    with their positions (numpy's vectorized sort of plain integers, several times faster than an argsort)."""
+    """``np.argsort(key, kind="stable")`` for integer keys in ``[0, bound)``, faster: by counting in the compiled
+    kernel when numba is there (a few ms for a million keys), else by sorting the keys packed with their
+    positions (numpy's vectorized sort of plain integers, several times faster than an argsort)."""
     m = key.size
     if m == 0:
         return np.zeros(0, dtype=np.intp)
+    if bound <= 4 * m + 65536 and 0 <= int(key.min()) and int(key.max()) < bound:
+        try:
+            from .kernel import counting_order
+        except ImportError:  # no numba
+            pass
+        else:
+            return counting_order(key.astype(np.int64, copy=False), int(bound))
     if bound * m >= 2**62:  # would overflow: the plain way
         return np.argsort(key, kind="stable")
     packed = np.sort(key.astype(np.int64) * m + np.arange(m, dtype=np.int64))
@@ -99,8 +107,17 @@ def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray
     """
     link_ids = np.sort(link_ids)
     tgt = link_target[link_ids]
-    by_target = link_ids[stable_order(tgt, int(tgt.max()) + 1 if tgt.size else 1)]
-    tgt_sorted = link_target[by_target]
+    return plan_by_target(ufunc, link_ids[stable_order(tgt, int(tgt.max()) + 1 if tgt.size else 1)], link_target,
+                          lo, force)
+
+
+def plan_by_target(ufunc: np.ufunc, by_target: np.ndarray, link_target: np.ndarray, lo: int,
+                   force: str | None = None, tgt_sorted: np.ndarray | None = None) -> tuple[SegmentReduce, np.ndarray]:
+    """``plan_segments`` of links already ordered by target, each target's in file order (a selection of
+    one such order of all links keeps it: the compile sorts once for all its plans). ``tgt_sorted``:
+    ``link_target[by_target]`` if the caller has it."""
+    if tgt_sorted is None:
+        tgt_sorted = link_target[by_target]
     if tgt_sorted.size == 0:
         return SegmentReduce(ufunc, lo, lo, np.zeros(0, np.intp), np.zeros(0, np.intp), ()), by_target
     first = np.flatnonzero(np.r_[True, tgt_sorted[1:] != tgt_sorted[:-1]])
@@ -114,14 +131,27 @@ def plan_segments(ufunc: np.ufunc, link_ids: np.ndarray, link_target: np.ndarray
     rank_of_segment = stable_order(top - degree, top + 1)
     seg_rank = np.empty_like(rank_of_segment)
     seg_rank[rank_of_segment] = np.arange(rank_of_segment.size)
-    segment_of_link = np.repeat(np.arange(first.size), degree)
-    position = np.arange(tgt_sorted.size) - first[segment_of_link]
-    # By position, then by rank: each (position, rank) is one link, so the sorted keys name the links.
-    n_seg = first.size
-    key = np.sort(position.astype(np.int64) * n_seg + seg_rank[segment_of_link])
-    layout = by_target[first[rank_of_segment[key % n_seg]] + key // n_seg]
-    lengths = np.bincount(position)
-    offsets = lo + np.r_[0, np.cumsum(lengths)[:-1]]
-    columns = tuple((int(o), int(m)) for o, m in zip(offsets, lengths, strict=True))
+    # Column k holds the targets of degree > k, which are the first lengths[k] by rank: link k of the target of
+    # rank r goes to offsets[k] + r (a scatter instead of sorting by (position, rank)).
+    lengths = np.cumsum(np.bincount(degree)[::-1])[::-1][1:]  # targets of degree > k, k = 0 .. top-1
+    offsets = np.r_[0, np.cumsum(lengths)[:-1]]
+    try:
+        from .kernel import column_layout
+    except ImportError:  # no numba
+        layout = column_layout_numpy(by_target, first, degree, seg_rank, offsets)
+    else:
+        layout = column_layout(by_target, first, degree, seg_rank, offsets)
+    columns = tuple((int(o), int(m)) for o, m in zip(lo + offsets, lengths, strict=True))
     plan = SegmentReduce(ufunc, lo, lo + layout.size, targets[rank_of_segment].astype(np.intp), None, columns)
     return plan, layout
+
+
+def column_layout_numpy(by_target: np.ndarray, first: np.ndarray, degree: np.ndarray, rank: np.ndarray,
+                        offsets: np.ndarray) -> np.ndarray:
+    """``kernel.column_layout`` in numpy (without numba): link k of the segment of rank r to ``offsets[k] + r``,
+    all links in one scatter."""
+    # (np.repeat over the segments: a sequential pass, where indexing by each link's segment gathers.)
+    position = np.arange(by_target.size) - np.repeat(first, degree)
+    layout = np.empty_like(by_target)
+    layout[offsets[position] + np.repeat(rank, degree)] = by_target
+    return layout
