@@ -42,7 +42,7 @@ from .choices import RUN_CHOICES, RunChoices
 from .edits import BaseEdit, EditError, ReplaceNetwork, apply_edits, describe
 from .explain import explain as explain_decision
 from .recorder import DEFAULT_RECORD_MINUTES, Recorder, RecordingError, RunConfig, trace_of
-from .undo import Change, Entry, Swap, UndoLog, difference
+from .undo import Change, Entry, Swap, UndoLog, big_swap, difference
 
 SPEED_FACTORS = SPEED_FACTOR_RANGE
 # The live engine is numpy's unless `serve --engine compiled` asks otherwise: clamps, what each unit's last
@@ -248,7 +248,7 @@ class Runtime:
             if expected_revision is not None and expected_revision != self._revision:
                 raise PreconditionFailed(f"the network is at revision {self._revision}, not {expected_revision}")
             change: Change | Swap
-            if len(batch) == 1 and isinstance(batch[0], ReplaceNetwork):
+            if len(batch) == 1 and isinstance(batch[0], ReplaceNetwork) and big_swap(self._network, batch[0].network):
                 old_net, new_net = self._network, batch[0].network  # validated when it was made
                 self._install(new_net)  # raises: nothing changed
                 change = Swap(old_net, new_net)

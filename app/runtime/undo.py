@@ -108,23 +108,32 @@ def _list_splices(key: str, a: list[Any], b: list[Any]) -> list[Splice]:
             for tag, i1, i2, j1, j2 in ops if tag != "equal"]
 
 
+def _objects(net: Network) -> int:
+    return len(net.units) + len(net.links) + len(net.groups) + len(net.behaviors)
+
+
+SWAP_OBJECTS = 20_000  # an import of a network this big (or away from one) keeps both whole (``Swap``)
+_MEMORY_PER_OBJECT = 1_100  # bytes a loaded object takes (tracemalloc: 620 KB for the paper's 554)
+
+
+def big_swap(old: Network, new: Network) -> bool:
+    """Whether replacing ``old`` by ``new`` is best kept as a ``Swap``: a difference of that size takes
+    seconds to find and to apply (and is all of both networks when they are unrelated)."""
+    return max(_objects(old), _objects(new)) >= SWAP_OBJECTS
+
+
 @dataclass(frozen=True)
 class Swap:
-    """One network replaced by another (an import): both kept as the objects they are, since networks are
-    never changed in place. A difference of two unrelated networks is all of both, and finding it (or
-    validating the result of applying it) costs seconds at 100,000 units; undo and redo then cost nothing."""
+    """One big network replaced by another (an import): both kept as the objects they are, since networks are
+    never changed in place, so undo and redo cost no difference and no validation. Counted at what the objects
+    take in memory, so the log's byte bound holds few of them (the newest entry always stays)."""
 
     old: Network
     new: Network
 
     @cached_property
     def bytes(self) -> int:
-        # An estimate, for the log's bound: about what the two networks' objects take as compact JSON.
-        return sum(_SIZE_PER_OBJECT * (len(n.units) + len(n.links) + len(n.groups) + len(n.behaviors))
-                   for n in (self.old, self.new))
-
-
-_SIZE_PER_OBJECT = 100
+        return _MEMORY_PER_OBJECT * (_objects(self.old) + _objects(self.new))
 
 
 @dataclass(frozen=True)

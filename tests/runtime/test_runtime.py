@@ -3,6 +3,7 @@ edits apply or fail cleanly, snapshots cannot be written to."""
 
 from __future__ import annotations
 
+import json
 import re
 import threading
 import time
@@ -97,19 +98,27 @@ def test_an_import_runs_the_file_as_one_undoable_change_and_says_how_long_it_too
     assert runtime.network()[0] == level1
 
 
-def test_an_import_keeps_both_networks_whole_and_edits_around_it_undo_in_order(runtime):
+@pytest.mark.parametrize("big", [False, True], ids=["paper-size: a difference", "big: both kept whole"])
+def test_an_import_and_edits_around_it_undo_and_redo_in_order(runtime, big):
+    from app.build.random_network import random_network_data
+    from app.runtime.undo import SWAP_OBJECTS
+
     before, _ = runtime.network()
-    level1 = load_network(default_network().parent / "paper_level1.json")
-    runtime.import_network((default_network().parent / "paper_level1.json").read_bytes())
-    link = level1.links[0]
+    raw = (json.dumps(random_network_data(6_000, SWAP_OBJECTS, seed=3)).encode() if big
+           else (default_network().parent / "paper_level1.json").read_bytes())
+    runtime.import_network(raw)
+    imported = runtime.network()[0]
+    link = imported.links[0]
     runtime.apply(edits.PatchLink(source=link.source, target=link.target, weight=-0.25))
     edited = runtime.network()[0]
     assert edited.links[0].weight == -0.25
     assert runtime.history()["undo"][1]["ops"] == ["replace_network"]
     runtime.undo()
-    assert runtime.network()[0] == level1
+    assert runtime.network()[0] == imported
     runtime.undo()
-    assert runtime.network()[0] is before  # the object itself: nothing re-read or re-validated
+    assert runtime.network()[0] == before
+    # A big import keeps the networks themselves: nothing re-read or re-validated on undo.
+    assert (runtime.network()[0] is before) == big
     runtime.redo()
     runtime.redo()
     assert runtime.network()[0] == edited

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
+import time
 import urllib.request
 from pathlib import Path
 
@@ -67,6 +68,19 @@ class Page:
         self.page.screenshot(path=str(path), clip=self.canvas())
         return np.asarray(Image.open(path).convert("L"), dtype=np.float32)
 
+    def settled_shot(self, name: str, timeout_s: float = 20.0):
+        """``shot`` once two in a row, a second apart, are the same view: the labels' glyphs are drawn a few a
+        frame after a page loads (seconds in software WebGL), so an early shot lacks some."""
+        last = self.shot(name)
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            self.page.wait_for_timeout(1000)
+            now = self.shot(name)
+            if _diff(now, last) < 0.05:
+                return now
+            last = now
+        return last
+
     def key(self, combo: str) -> None:
         self.page.keyboard.press(combo)
 
@@ -116,8 +130,7 @@ def test_top_view_and_reset_view_return_to_the_first_view(pw, server):
     p = Page(pw, ui)
     try:
         assert p.page.title() == "Finegrain"
-        p.page.wait_for_timeout(1500)
-        first = p.shot("ui-first-view-1280.png")
+        first = p.settled_shot("ui-first-view-1280.png")
         box = p.canvas()
         # A left drag on empty ground (above the network) tilts the view into 3D.
         x, y = box["x"] + box["width"] * 0.5, box["y"] + 30
