@@ -16,16 +16,16 @@ from __future__ import annotations
 
 import operator
 import weakref
-from dataclasses import dataclass
-from typing import Annotated, Any, Union, cast
+from typing import Annotated, Any, Union
 
 import msgspec
 import numpy as np
 from pydantic import ValidationError
-from pydantic_core import CoreSchema, SchemaValidator
 
+from .links import LinkEnds, LinkList
+from .linkscan import scan_links
 from .rules import NetworkRuleViolation
-from .schema import FORMAT, VERSION, Link, Network
+from .schema import FORMAT, MAX_LINKS, VERSION, Link, Network
 
 _RANGE = msgspec.Meta(ge=-1, le=1)
 
@@ -50,33 +50,16 @@ class _DocumentIn(msgspec.Struct, forbid_unknown_fields=True):
     behaviors: Any = msgspec.UNSET
     groups: Any = msgspec.UNSET
     units: Any = msgspec.UNSET
-    links: Union[list[_LinkIn], msgspec.UnsetType] = msgspec.UNSET
+    links: Union[msgspec.Raw, msgspec.UnsetType] = msgspec.UNSET  # read by scan_links, else as _LinkIn
     meta: Any = msgspec.UNSET
 
 
 _DECODER = msgspec.json.Decoder(_DocumentIn)
+_LINKS_DECODER = msgspec.json.Decoder(list[_LinkIn])
+# From this much text of links, the compiled scan reads them (below, msgspec's structs take less than loading
+# the scan's machine code from numba's cache).
+SCAN_FROM_BYTES = 1_000_000
 _FIELDS = _DocumentIn.__struct_fields__
-
-
-def _trusted_link_validator() -> SchemaValidator:
-    """``Link``'s own core schema with the checks msgspec made taken out: it makes ``Link`` objects exactly
-    as ``Link.model_validate`` does (fields set, defaults), without a Python call per weight."""
-    schema: dict[str, Any] = dict(Link.__pydantic_core_schema__)
-    fields = dict(schema["schema"]["fields"])
-    for name, kind in (("source", "str"), ("target", "str"), ("weight", "any")):
-        fields[name] = {**fields[name], "schema": {"type": kind}}
-    schema["schema"] = {**schema["schema"], "fields": fields}
-    schema.pop("ref", None)  # not a reference to the real one
-    # pydantic-core would reuse the class's own validator for a schema of a complete model class: for the
-    # time it builds this one, the class says it is not complete.
-    Link.__pydantic_complete__ = False
-    try:
-        return SchemaValidator(cast(CoreSchema, {"type": "list", "items_schema": schema}))
-    finally:
-        Link.__pydantic_complete__ = True
-
-
-_TRUSTED_LINKS = _trusted_link_validator()
 
 
 def _keys(value: Any) -> int:
@@ -112,15 +95,6 @@ def _key_colons(raw: bytes) -> int | None:
     if raw.count(b":") == direct:
         return direct
     return raw.translate(None, b" \t\r\n").count(b'":')
-
-
-@dataclass(frozen=True)
-class LinkEnds:
-    """The links of a network as arrays: unit index of each link's source and target, and its weight."""
-
-    source: np.ndarray
-    target: np.ndarray
-    weight: np.ndarray
 
 
 # The link arrays of networks that have them, by id(network); dropped with the network. (Not a private
@@ -164,7 +138,9 @@ def unit_indices(ids: list[str], names: list[str]) -> np.ndarray | None:
 
 
 def link_ends(net: Network) -> LinkEnds:
-    """``net``'s links as index arrays (kept from the fast load, else computed once and kept)."""
+    """``net``'s links as index arrays (a ``LinkList``'s own, else computed once and kept)."""
+    if isinstance(net.links, LinkList):
+        return net.links.ends
     kept = _LINK_ENDS.get(id(net))
     if kept is not None and kept[0] is net.links and len(kept[0]) == kept[1].source.size:
         return kept[1]
@@ -178,27 +154,42 @@ def link_ends(net: Network) -> LinkEnds:
     return ends
 
 
-def _links_valid(net: Network, links: list[_LinkIn]) -> LinkEnds | None:
-    """The link rules (ends are units, no link ends at an input unit, no link twice) on arrays, and the
-    arrays; None when one is broken (the plain path then names it)."""
-    ids = [u.id for u in net.units]  # distinct: the network's validator checked that
+def _read_links(text: msgspec.Raw, ids: list[str], scan_from: int) -> tuple[LinkList, int] | None:
+    """The links in ``text`` as a ``LinkList`` (ends checked to be units), and how many keys their objects
+    have; None when a link is not valid as msgspec and the ids check it (the plain path then names it)."""
+    if len(text) >= scan_from:
+        scanned = scan_links(text, ids)
+        if scanned is not None:
+            return LinkList(ids, *scanned), 3 * scanned[0].size
+    try:
+        links = _LINKS_DECODER.decode(text)
+    except (msgspec.DecodeError, msgspec.ValidationError):
+        return None
     src = unit_indices(ids, list(map(operator.attrgetter("source"), links)))
     tgt = unit_indices(ids, list(map(operator.attrgetter("target"), links)))
     if src is None or tgt is None:
         return None
-    is_input = np.fromiter((u.kind == "input" for u in net.units), dtype=bool, count=len(ids))
-    if is_input[tgt].any():
-        return None
-    pair = np.sort(src.astype(np.int64) * max(1, len(ids)) + tgt)  # (np.unique hashes: slower)
-    if pair.size and (pair[1:] == pair[:-1]).any():
-        return None
-    weight = np.fromiter(map(operator.attrgetter("weight"), links), dtype=np.float64, count=len(links))
-    return LinkEnds(src, tgt, weight)
+    weights = list(map(operator.attrgetter("weight"), links))
+    integral = np.fromiter(map(int.__instancecheck__, weights), dtype=bool, count=len(weights))
+    meta = {k: link.meta for k, link in enumerate(links) if link.meta is not msgspec.UNSET}
+    keys = 3 * len(links) + sum(_keys(m) + 1 for m in meta.values())
+    return LinkList(ids, src, tgt, np.array(weights, dtype=np.float64), integral, meta), keys
 
 
-def fast_parse_network(raw: str | bytes) -> Network | None:
+def _link_rules_hold(net: Network, links: LinkList) -> bool:
+    """The link rules that ``_read_links`` leaves: no link ends at an input unit, no link twice."""
+    ends = links.ends
+    is_input = np.fromiter((u.kind == "input" for u in net.units), dtype=bool, count=len(net.units))
+    if is_input[ends.target].any():
+        return False
+    pair = np.sort(ends.source.astype(np.int64) * max(1, len(net.units)) + ends.target)  # (np.unique: slower)
+    return not (pair.size and (pair[1:] == pair[:-1]).any())
+
+
+def fast_parse_network(raw: str | bytes, scan_from: int = SCAN_FROM_BYTES) -> Network | None:
     """The network in ``raw`` if it is a valid current-version network file, else None (the plain path then
-    gives the errors, or upgrades an older version)."""
+    gives the errors, or upgrades an older version). Its links are a ``LinkList``; ``scan_from``: from how
+    many bytes of links text ``scan_links`` reads them."""
     if isinstance(raw, str):
         try:
             raw = raw.encode("utf-8")
@@ -213,22 +204,24 @@ def fast_parse_network(raw: str | bytes) -> Network | None:
         return None
     if doc.format != FORMAT or type(doc.version) is not int or doc.version != VERSION:
         return None
-    links = [] if doc.links is msgspec.UNSET else doc.links
+    if doc.links is msgspec.UNSET:
+        return None  # links are required: the plain path says so
     given = {name: getattr(doc, name) for name in _FIELDS if getattr(doc, name) is not msgspec.UNSET}
-    keys = (len(given) + _keys(given.get("meta")) + _listed_keys(given.get("behaviors"), ("meta",))
-            + _listed_keys(given.get("groups"), ("meta",))
-            + _listed_keys(given.get("units"), ("meta",), shallow=("output",))
-            + 3 * len(links) + sum(_keys(link.meta) + 1 for link in links if link.meta is not msgspec.UNSET))
-    if keys != colons:
-        return None  # a key repeated in an object (or a string that starts with a colon)
-    if "links" in given:
-        given["links"] = _TRUSTED_LINKS.validate_python(msgspec.to_builtins(links))
+    given["links"] = []  # checked below, on arrays
     try:
         net = Network.model_validate(given, context={"link_rules": False})
     except (ValidationError, NetworkRuleViolation):
         return None
-    ends = _links_valid(net, links)
-    if ends is None:
+    read = _read_links(doc.links, [u.id for u in net.units], scan_from)
+    if read is None:
         return None
-    _remember(net, ends)
+    links, link_keys = read
+    keys = (len(given) + _keys(given.get("meta")) + _listed_keys(given.get("behaviors"), ("meta",))
+            + _listed_keys(given.get("groups"), ("meta",))
+            + _listed_keys(given.get("units"), ("meta",), shallow=("output",)) + link_keys)
+    if keys != colons:
+        return None  # a key repeated in an object (or a string that starts with a colon)
+    if len(links) > MAX_LINKS or not _link_rules_hold(net, links):
+        return None
+    net.__dict__["links"] = links  # the field was given (and validated, as arrays)
     return net

@@ -12,12 +12,16 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import (
     BaseModel,
+    BeforeValidator,
     ConfigDict,
     Field,
     ModelWrapValidatorHandler,
     PlainValidator,
+    SerializationInfo,
+    SerializerFunctionWrapHandler,
     ValidationInfo,
     WithJsonSchema,
+    WrapSerializer,
     model_validator,
 )
 from pydantic_core import PydanticCustomError
@@ -191,6 +195,27 @@ class Link(_Strict):
     meta: Meta | None = None
 
 
+def _links_as_list(value: Any) -> Any:
+    """A ``LinkList`` (links.py) given where links are validated: as the list of its links."""
+    from .links import LinkList
+
+    return list(value) if isinstance(value, LinkList) else value
+
+
+def _dump_links(value: Any, handler: SerializerFunctionWrapHandler, info: SerializationInfo) -> Any:
+    """A network's links as pydantic dumps a list of ``Link``; a ``LinkList`` from its arrays."""
+    from .links import LinkList
+
+    if not isinstance(value, LinkList):
+        return handler(value)
+    if info.include is not None or info.exclude is not None:
+        return handler(list(value))
+    return value.dump(info.mode, info.exclude_unset, info.exclude_none, info.exclude_defaults)
+
+
+# A network's links: a list of ``Link``, or (read by the fast path) a ``LinkList`` that makes them when read.
+Links = Annotated[list[Link], BeforeValidator(_links_as_list), WrapSerializer(_dump_links)]
+
 Version = Annotated[int, PlainValidator(_format_version), WithJsonSchema({"const": 1, "type": "integer"})]
 
 
@@ -213,7 +238,7 @@ class Network(_Document):
 
     format: Literal["finegrain.network"]
     units: list[Unit] = Field(max_length=MAX_UNITS)
-    links: list[Link] = Field(max_length=MAX_LINKS)
+    links: Links = Field(max_length=MAX_LINKS)
 
     @model_validator(mode="wrap")
     @classmethod
