@@ -23,7 +23,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from .links import LinkEnds, LinkList
-from .linkscan import scan_links
+from .linkscan import colons_outside, scan_links
 from .rules import NetworkRuleViolation
 from .schema import FORMAT, MAX_LINKS, VERSION, Link, Network
 
@@ -154,13 +154,14 @@ def link_ends(net: Network) -> LinkEnds:
     return ends
 
 
-def _read_links(text: msgspec.Raw, ids: list[str], scan_from: int) -> tuple[LinkList, int] | None:
-    """The links in ``text`` as a ``LinkList`` (ends checked to be units), and how many keys their objects
-    have; None when a link is not valid as msgspec and the ids check it (the plain path then names it)."""
+def _read_links(text: msgspec.Raw, ids: list[str], scan_from: int) -> tuple[LinkList, int, bool] | None:
+    """The links in ``text`` as a ``LinkList`` (ends checked to be units), how many keys their objects have,
+    and whether ``scan_links`` read them (then each object had its three keys once); None when a link is not
+    valid as msgspec and the ids check it (the plain path then names it)."""
     if len(text) >= scan_from:
         scanned = scan_links(text, ids)
         if scanned is not None:
-            return LinkList(ids, *scanned), 3 * scanned[0].size
+            return LinkList(ids, *scanned), 3 * scanned[0].size, True
     try:
         links = _LINKS_DECODER.decode(text)
     except (msgspec.DecodeError, msgspec.ValidationError):
@@ -173,7 +174,7 @@ def _read_links(text: msgspec.Raw, ids: list[str], scan_from: int) -> tuple[Link
     integral = np.fromiter(map(int.__instancecheck__, weights), dtype=bool, count=len(weights))
     meta = {k: link.meta for k, link in enumerate(links) if link.meta is not msgspec.UNSET}
     keys = 3 * len(links) + sum(_keys(m) + 1 for m in meta.values())
-    return LinkList(ids, src, tgt, np.array(weights, dtype=np.float64), integral, meta), keys
+    return LinkList(ids, src, tgt, np.array(weights, dtype=np.float64), integral, meta), keys, False
 
 
 def _link_rules_hold(net: Network, links: LinkList) -> bool:
@@ -195,9 +196,6 @@ def fast_parse_network(raw: str | bytes, scan_from: int = SCAN_FROM_BYTES) -> Ne
             raw = raw.encode("utf-8")
         except UnicodeEncodeError:
             return None
-    colons = _key_colons(raw)
-    if colons is None:
-        return None
     try:
         doc = _DECODER.decode(raw)
     except (msgspec.DecodeError, msgspec.ValidationError):
@@ -215,11 +213,15 @@ def fast_parse_network(raw: str | bytes, scan_from: int = SCAN_FROM_BYTES) -> Ne
     read = _read_links(doc.links, [u.id for u in net.units], scan_from)
     if read is None:
         return None
-    links, link_keys = read
+    links, link_keys, scanned = read
     keys = (len(given) + _keys(given.get("meta")) + _listed_keys(given.get("behaviors"), ("meta",))
             + _listed_keys(given.get("groups"), ("meta",))
-            + _listed_keys(given.get("units"), ("meta",), shallow=("output",)) + link_keys)
-    if keys != colons:
+            + _listed_keys(given.get("units"), ("meta",), shallow=("output",)))
+    # The scan checked the keys of each link itself: only the text around the links needs counting.
+    colons = colons_outside(raw, doc.links) if scanned else None
+    if colons is None:
+        colons, keys = _key_colons(raw), keys + link_keys
+    if colons is None or keys != colons:
         return None  # a key repeated in an object (or a string that starts with a colon)
     if len(links) > MAX_LINKS or not _link_rules_hold(net, links):
         return None

@@ -10,6 +10,7 @@ kept, so reading the same item twice gives the same object.
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, cast, overload
@@ -104,7 +105,7 @@ class LinkList(Sequence[Link]):
         if isinstance(k, slice):
             return [self._item(i) for i in range(*k.indices(len(self)))]
         n = len(self)
-        i = k.__index__()
+        i = operator.index(k)  # a TypeError for what is not an index, as a list's
         if i < 0:
             i += n
         if not 0 <= i < n:

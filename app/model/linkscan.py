@@ -29,6 +29,7 @@ except ImportError:  # no numba: the caller reads the links the slower way
 # Bytes of JSON text.
 _QUOTE, _COLON, _COMMA, _LBRACE, _RBRACE, _LBRACKET, _RBRACKET, _BACKSLASH = 34, 58, 44, 123, 125, 91, 93, 92
 _SOURCE, _TARGET, _WEIGHT = b"source", b"target", b"weight"
+_POW10 = np.array([10.0 ** k for k in range(23)])  # exact: 10**22 is the largest power of ten a double holds
 
 if HAVE_NUMBA:
 
@@ -148,11 +149,63 @@ if HAVE_NUMBA:
         return -1
 
     @njit(cache=True)
-    def _scan(buf, end_at, end_len, weight_text, is_float, keys):
+    def _number(buf, lo, hi):
+        """(True, value) of the JSON number ``buf[lo:hi]`` when it has at most 19 significant digits making at
+        most 2**53 and a decimal exponent within 22: then the value is one correctly rounded product or
+        quotient of two doubles that are exact, as every correct reader gives it (Clinger's fast path);
+        else (False, 0). The text is valid JSON (msgspec checked it)."""
+        i = lo
+        neg = buf[i] == 45
+        if neg:
+            i += 1
+        m = np.uint64(0)
+        digits, e = 0, 0
+        seen_point = False
+        while i < hi:
+            c = buf[i]
+            if c == 46:
+                seen_point = True
+            elif 48 <= c <= 57:
+                if m != 0 or c != 48:
+                    digits += 1
+                    if digits > 19:
+                        return False, 0.0
+                    m = m * np.uint64(10) + np.uint64(c - 48)
+                if seen_point:
+                    e -= 1
+            else:
+                break
+            i += 1
+        integer = not seen_point and i == hi
+        if i < hi:  # an exponent
+            i += 1
+            exp_neg = buf[i] == 45
+            if buf[i] == 45 or buf[i] == 43:
+                i += 1
+            x = 0
+            while i < hi:
+                x = x * 10 + (buf[i] - 48)
+                if x > 400:
+                    return False, 0.0
+                i += 1
+            e += -x if exp_neg else x
+        if m == 0:
+            v = 0.0
+        elif m > np.uint64(2**53) or e > 22 or e < -22:
+            return False, 0.0
+        elif e >= 0:
+            v = float(m) * _POW10[e]
+        else:
+            v = float(m) / _POW10[-e]
+        return True, -v if neg and not (integer and m == 0) else v  # the integer -0 is 0
+
+    @njit(cache=True)
+    def _scan(buf, end_at, end_len, weight_text, weight, is_float, exact, keys):
         """Read the links in ``buf`` (a JSON array's text): where the text of link k's source is
-        (``end_at[2k]``, ``end_len[2k]``) and of its target (``2k + 1``), its weight's text appended to
-        ``weight_text`` (comma-separated). Returns (links read, bytes of weight text), or (-1, 0) when the
-        text is not of the plain shape."""
+        (``end_at[2k]``, ``end_len[2k]``) and of its target (``2k + 1``), its weight (``exact[0]`` False
+        when ``_number`` did not read one) and the weight's text, appended to ``weight_text``
+        (comma-separated). Returns (links read, bytes of weight text), or (-1, 0) when the text is not of
+        the plain shape."""
         n_buf = buf.size
         i, n, w = 0, 0, 0
         i = _skip(buf, i)
@@ -204,6 +257,7 @@ if HAVE_NUMBA:
                         weight_text[w] = _COMMA
                         w += 1
                     frac = False
+                    lo = i
                     while i < n_buf and not (_space(buf[i]) or buf[i] == _COMMA or buf[i] == _RBRACE):
                         c = buf[i]
                         if c == 46 or c == 101 or c == 69:  # . e E: a float, else msgspec reads an int
@@ -212,6 +266,9 @@ if HAVE_NUMBA:
                         w += 1
                         i += 1
                     is_float[n] = frac
+                    ok, weight[n] = _number(buf, lo, i)
+                    if not ok:
+                        exact[0] = False
                 i = _skip(buf, i)
                 if i >= n_buf:
                     return -1, 0
@@ -237,6 +294,19 @@ if HAVE_NUMBA:
             return -1, 0
 
 
+def colons_outside(raw: bytes, part: msgspec.Raw) -> int | None:
+    """``fastload._key_colons`` of ``raw`` without the text of ``part`` (a piece of it), or None."""
+    if not HAVE_NUMBA:
+        return None
+    whole = np.frombuffer(raw, dtype=np.uint8)
+    piece = np.frombuffer(part, dtype=np.uint8)
+    at = piece.__array_interface__["data"][0] - whole.__array_interface__["data"][0]
+    if not (0 <= at and at + piece.size <= whole.size):
+        return None  # not a piece of raw's memory (if it is, it is that text)
+    before, after = key_colons(whole[:at]), key_colons(whole[at + piece.size:])
+    return None if before < 0 or after < 0 else before + after
+
+
 def scan_links(text: bytes | memoryview | msgspec.Raw, ids: list[str]) -> tuple[np.ndarray, np.ndarray,
                                                                                   np.ndarray, np.ndarray] | None:
     """The links in ``text`` (the JSON text of a ``links`` array) as (source, target, weight, integral)
@@ -256,18 +326,25 @@ def scan_links(text: bytes | memoryview | msgspec.Raw, ids: list[str]) -> tuple[
     end_at = np.empty(2 * cap, dtype=np.int64)
     end_len = np.empty(2 * cap, dtype=np.int64)
     is_float = np.empty(cap, dtype=np.bool_)
+    weight = np.empty(cap, dtype=np.float64)
+    exact = np.ones(1, dtype=np.bool_)
     weight_text = np.empty(buf.size + 2, dtype=np.uint8)
     keys = np.frombuffer(_SOURCE + _TARGET + _WEIGHT, dtype=np.uint8).reshape(3, 6)
-    n, w = _scan(buf, end_at, end_len, weight_text, is_float, keys)
+    n, w = _scan(buf, end_at, end_len, weight_text, weight, is_float, exact, keys)
     if n < 0:
         return None
     unit = np.empty(2 * n, dtype=np.intp)
     if not _resolve(buf, end_at, end_len, _table(id_bytes, id_off), id_bytes, id_off, unit):
         return None
-    try:
-        weights = _WEIGHTS.decode(b"[" + weight_text[:w].tobytes() + b"]")
-    except (msgspec.DecodeError, msgspec.ValidationError):
-        return None
-    if len(weights) != n:
-        return None
-    return unit[0::2].copy(), unit[1::2].copy(), np.array(weights, dtype=np.float64), ~is_float[:n]
+    if exact[0]:
+        weights = weight[:n].copy()
+        if not ((weights >= -1) & (weights <= 1)).all():
+            return None
+    else:  # a number _number does not read: msgspec reads them all
+        try:
+            weights = np.array(_WEIGHTS.decode(b"[" + weight_text[:w].tobytes() + b"]"), dtype=np.float64)
+        except (msgspec.DecodeError, msgspec.ValidationError):
+            return None
+        if weights.size != n:
+            return None
+    return unit[0::2].copy(), unit[1::2].copy(), weights, ~is_float[:n]

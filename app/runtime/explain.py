@@ -18,7 +18,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from app.model import Network
+from app.model import Network, link_ends
 
 NO_BEHAVIOR = "(no behavior)"
 _CHAIN_DEPTH = 12
@@ -70,8 +70,8 @@ def _structure(net: Network) -> _Structure:
     groups = {g.id: g.behavior for g in net.groups}
     index = net.unit_index()
     incoming: list[list[int]] = [[] for _ in net.units]
-    for k, link in enumerate(net.links):
-        incoming[index[link.target]].append(k)
+    for k, target in enumerate(link_ends(net).target.tolist()):
+        incoming[target].append(k)
     behavior_of = tuple((groups.get(u.group) if u.group is not None else None) or NO_BEHAVIOR for u in net.units)
     s = _Structure(index, behavior_of, tuple(tuple(x) for x in incoming))
     if len(_CACHE) > 8:

@@ -28,7 +28,7 @@ from typing import Any, Literal
 import numpy as np
 import viser
 
-from app.model import Network
+from app.model import Network, link_ends
 from app.runtime import Snapshot
 
 from .layout import SCALE, layout, nearest_unit
@@ -204,12 +204,11 @@ class NetworkView:
 
     def _draw_links(self, snap: Snapshot) -> None:
         """All links as flat quads, one mesh a color (its kind and shade); the meshes of colors gone are removed."""
-        net, index = snap.network, self._index
+        net = snap.network
         meshes: dict[str, tuple] = {}
         if net.links:
-            src = np.array([index[link.source] for link in net.links])
-            tgt = np.array([index[link.target] for link in net.links])
-            w = np.array([link.weight for link in net.links])
+            ends = link_ends(net)  # (arrays: a big network's Link objects are not made)
+            src, tgt, w = ends.source, ends.target, ends.weight
             kind = np.where(snap.back_links, 2, np.where(w >= 0, 0, 1))
             level = np.clip(np.ceil(np.abs(w) * SHADES), 1, SHADES).astype(int)
             for k, base in enumerate((LINK_POS, LINK_NEG, LINK_BACK)):

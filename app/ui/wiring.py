@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from app.model import Link, Network
+from app.model import Link, Network, link_ends
 from app.runtime import Runtime, Snapshot, edits
 
 from .commands import send
@@ -57,9 +57,9 @@ def nearest_link(net: Network, positions: np.ndarray, xy, within: float = NEAR_L
     """The index of the link whose segment passes nearest ``xy`` (world metres), if within ``within``."""
     if not net.links:
         return None
-    index = net.unit_index()
-    a = positions[[index[lk.source] for lk in net.links]]
-    b = positions[[index[lk.target] for lk in net.links]]
+    ends = link_ends(net)
+    a = positions[ends.source]
+    b = positions[ends.target]
     d = b - a
     t = np.clip(np.einsum("ij,ij->i", np.asarray(xy) - a, d) / np.maximum(np.einsum("ij,ij->i", d, d), 1e-12), 0, 1)
     dist = np.linalg.norm(a + t[:, None] * d - np.asarray(xy), axis=1)
