@@ -15,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from app.build.random_network import random_network_data
+from app.engine import Engine
 from app.model import Link, Network, dump_network, network_to_data, plain_parse_network
 from app.model.fastload import fast_parse_network
 from app.model.links import LinkList
@@ -176,3 +177,19 @@ def test_the_scans_numbers_are_every_readers(text):
     if ok:
         expected = float(json.loads(text))
         assert value == expected and np.signbit(value) == np.signbit(expected), text
+
+
+@pytest.mark.parametrize("backend", ["numpy", "compiled"])
+def test_a_scanned_network_steps_as_the_plain_one(backend):
+    text = json.dumps(random_network_data(400, 2_500, seed=4))
+    fast, plain = _both(text)
+    engines = [Engine(net, backend=backend) for net in (fast, plain)]
+    inputs = [u.id for u in plain.units if u.kind == "input"]
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        values = dict(zip(inputs, rng.uniform(-1, 1, len(inputs)).tolist(), strict=True))
+        for engine in engines:
+            engine.set_inputs(values)
+            engine.step(3)
+        assert np.array_equal(engines[0].outputs, engines[1].outputs)
+        assert np.array_equal(engines[0].activations, engines[1].activations)
