@@ -3,13 +3,16 @@
 A 100,000-unit network has about a million links; made one by one, the
 plain path (``json`` with its hooks, then pydantic, whose number validator is
 Python, then the rules, link by link on sets of strings) takes seconds. This
-path reads the same bytes with msgspec, which checks the links' types, keys
-and weight range in C, makes the ``Link`` objects with a validator that trusts
-those checks, validates everything else with the real models, and checks the
-rules between links on arrays. It only ever accepts what the plain path
-accepts: whenever anything is off (a syntax error, an unknown key, a repeated
-key, a broken rule, an older version), it gives up and the plain path runs,
-so every error keeps its message and its location.
+path reads the same bytes with msgspec, validates the units, groups and
+behaviors with the real models, and keeps the links as arrays (``LinkList``,
+links.py: ``Link`` objects are made only when one is read): a big file's links
+are read by one compiled pass (linkscan.py), a small file's, or links the pass
+does not take, by msgspec's structs, which check their types, keys and weight
+range in C. The rules between links and units are checked on arrays. It only
+ever accepts what the plain path accepts: whenever anything is off (a syntax
+error, an unknown key, a repeated key, a broken rule, an older version), it
+gives up and the plain path runs, so every error keeps its message and its
+location.
 """
 
 from __future__ import annotations
