@@ -120,7 +120,7 @@ class Engine:
         self._emitting: np.ndarray | None = np.zeros(0, dtype=np.intp)
         if self._kernel is not None:
             self._spare_T = np.zeros_like(self._T)
-            self._todo = np.zeros(n, dtype=np.uint8)  # the kernel's scratch: what is left to do per unit
+            self._todo, self._work = self._kernel.scratch()  # the kernel's scratch
             self._live = 0  # how many units emit a tag (0: none, the kernel skips the tag gather)
         self._scratch = np.empty(max([op.scratch_size for op in c.activation_ops], default=0))
         tag = np.maximum(c.input_tag, 0)
@@ -234,7 +234,8 @@ class Engine:
             return 0
         assert self._kernel is not None
         k, self._live = self._kernel.run(steps, until_quiet, self._live, self._A, self._O, self._T,
-                                         self._spare_A, self._spare_O, self._spare_T, self._todo)
+                                         self._spare_A, self._spare_O, self._spare_T, self._todo,
+                                         self._work)
         if k % 2:  # the state ended in the spares
             self._A, self._spare_A = self._spare_A, self._A
             self._O, self._spare_O = self._spare_O, self._O

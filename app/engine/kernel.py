@@ -10,7 +10,11 @@ group under priority arbitration) are finished after the pass, serially.
 Large networks split the pass into chunks of about equal links, run by
 numba's threads (as many as cores).
 
-``settle`` runs its steps inside one call: no Python work per step.
+``settle`` runs its steps inside one call: no Python work per step. In a
+serial network under fusion, the steps of a call after its first compute only
+the units whose sources' outputs or tags changed in the step before (a
+settle of the paper network changes a few dozen of its units a step); every
+other unit keeps its state, which is what computing it would give.
 Compiled with ``cache=True``: the first use on a machine compiles (see the
 README for the time); later processes load the cached machine code.
 """
@@ -100,12 +104,14 @@ def _outputs(lo, hi, units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y):
 
 
 @njit(cache=True)
-def _units(lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
-           fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
-    """Units ``lo:hi`` of one step; returns how many of the plain ones emit a tag."""
+def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
+           fwd_ptr, fwd_src, par):
+    """Units ``units[lo:hi]`` of one step (piecewise outputs left in ``todo``); returns how many of the plain ones
+    emit a tag."""
     words = T.shape[0]
     emitting = 0
-    for j in range(lo, hi):
+    for q in range(lo, hi):
+        j = units[q]
         kd = kind[j]
         if kd == _INPUT:
             nA[j] = A[j]
@@ -172,19 +178,19 @@ def _units(lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, g
             nO[j] = _scalar_output(f, a, par[j, 0], par[j, 1], par[j, 2])
         else:
             todo[j] = _OUTPUT
-    if pw_units.size:
-        q0, q1 = np.searchsorted(pw_units, lo), np.searchsorted(pw_units, hi)
-        _outputs(q0, q1, pw_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
     return emitting
 
 
 @njit(cache=True, parallel=True)
-def _units_parallel(chunks, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
-                    fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
+def _units_parallel(chunks, units, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
+                    in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
     emitting = 0
     for c in prange(chunks.size - 1):
-        emitting += _units(chunks[c], chunks[c + 1], tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate,
-                           in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
+        lo, hi = chunks[c], chunks[c + 1]
+        emitting += _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr,
+                           in_src, in_w, fwd_ptr, fwd_src, par)
+        q0, q1 = np.searchsorted(pw_units, lo), np.searchsorted(pw_units, hi)
+        _outputs(q0, q1, pw_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
     return emitting
 
 
@@ -219,6 +225,44 @@ def _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below,
 
 
 @njit(cache=True)
+def _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units):
+    """wta group ``g`` after the pass (its members' outputs left in ``todo``); returns how many of them emit."""
+    words = nT.shape[0]
+    g0, g1 = wta_ptr[g], wta_ptr[g + 1]
+    update = False
+    for m in range(g0, g1):
+        update = update or todo[wta_units[m]] == _DEFER_UPDATE
+    if update:  # ties go to the lowest group index
+        win = wta_units[g0]
+        for m in range(g0 + 1, g1):
+            if nA[wta_units[m]] > nA[win]:
+                win = wta_units[m]
+        live = False
+        for w in range(words):
+            union = np.uint64(0)
+            for m in range(g0, g1):
+                union |= nT[w, wta_units[m]]
+            for m in range(g0, g1):
+                nT[w, wta_units[m]] = union
+            live = live or union != 0
+        for m in range(g0, g1):
+            j = wta_units[m]
+            nA[j] = 1.0 if j == win else 0.0
+            todo[j] = _OUTPUT
+        if live:
+            return g1 - g0
+    else:
+        for m in range(g0, g1):
+            j = wta_units[m]
+            nA[j] = A[j]
+            nO[j] = O[j]
+            todo[j] = _DONE
+            for w in range(words):
+                nT[w, j] = 0
+    return 0
+
+
+@njit(cache=True)
 def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest,
             fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
     """Priority arbitration, then wta groups, then the other deferred units; returns how many emit."""
@@ -227,37 +271,7 @@ def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_un
         _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
     emitting = 0
     for g in range(wta_ptr.size - 1):
-        g0, g1 = wta_ptr[g], wta_ptr[g + 1]
-        update = False
-        for m in range(g0, g1):
-            update = update or todo[wta_units[m]] == _DEFER_UPDATE
-        if update:  # ties go to the lowest group index
-            win = wta_units[g0]
-            for m in range(g0 + 1, g1):
-                if nA[wta_units[m]] > nA[win]:
-                    win = wta_units[m]
-            live = False
-            for w in range(words):
-                union = np.uint64(0)
-                for m in range(g0, g1):
-                    union |= nT[w, wta_units[m]]
-                for m in range(g0, g1):
-                    nT[w, wta_units[m]] = union
-                live = live or union != 0
-            for m in range(g0, g1):
-                j = wta_units[m]
-                nA[j] = 1.0 if j == win else 0.0
-                todo[j] = _OUTPUT
-            if live:
-                emitting += g1 - g0
-        else:
-            for m in range(g0, g1):
-                j = wta_units[m]
-                nA[j] = A[j]
-                nO[j] = O[j]
-                todo[j] = _DONE
-                for w in range(words):
-                    nT[w, j] = 0
+        emitting += _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units)
     for j in rest:
         if todo[j] == _DEFER_UPDATE:
             nA[j] = _clip(nA[j])
@@ -278,25 +292,128 @@ def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_un
     return emitting
 
 
+@njit(cache=True, inline="always")
+def _differs(x, y):
+    """Whether two floats differ in their bits (a NaN always differs; so do 0.0 and -0.0)."""
+    return x != y or (x == 0.0 and math.copysign(1.0, x) != math.copysign(1.0, y))
+
+
 @njit(cache=True)
-def _run(steps, until_quiet, live, chunks, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
-         in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, fusion, p_src, p_w,
-         p_row, p_col, best_above, center_below, enabled, center):
+def _notes(units, count, A, O, T, nA, nO, nT, work, out_ptr, out_tgt):
+    """After ``units[:count]`` were computed from ``A, O, T`` into ``nA, nO, nT``: each whose state changed is
+    listed as moved, and the targets of each whose output or tags (what others read) changed are listed to
+    compute in the next step (``_sparse_step``'s lists in ``work``, both empty before). Returns (units listed
+    to compute, moved, the change in the number of units emitting)."""
+    n = A.size
+    words = T.shape[0]
+    nd, nm, live = 0, 0, 0
+    for q in range(count):
+        j = units[q]
+        read_changed = False
+        was, now = False, False
+        for w in range(words):
+            read_changed = read_changed or nT[w, j] != T[w, j]
+            was = was or T[w, j] != 0
+            now = now or nT[w, j] != 0
+        live += (1 if now else 0) - (1 if was else 0)
+        read_changed = read_changed or _differs(nO[j], O[j])
+        if read_changed or _differs(nA[j], A[j]):
+            work[n + j] = 1
+            work[3 * n + nm] = j
+            nm += 1
+        if read_changed:
+            for k in range(out_ptr[j], out_ptr[j + 1]):
+                t = out_tgt[k]
+                if work[t] == 0:
+                    work[t] = 1
+                    work[2 * n + nd] = t
+                    nd += 1
+    return nd, nm, live
+
+
+@njit(cache=True)
+def _sparse_step(live, nd, nm, units, A, O, T, nA, nO, nT, todo, work, kind, act, fn, gated, gate, in_ptr, in_src,
+                 in_w, fwd_ptr, fwd_src, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, group_of, out_ptr, out_tgt):
+    """One step that computes only the units listed in ``work`` (those whose sources' outputs or tags changed
+    in the step before, by ``_notes``); every other unit's new state is its present one, which is what
+    computing it would give: a unit's new state depends only on its sources' outputs and tags and on its own
+    state, and none of them changed. ``work``: flags listed, flags moved, the list to compute, the list moved,
+    the list being computed, flags of wta groups. Serial networks without priority arbitration only.
+    Returns (emitting, units listed for the next step, moved)."""
+    n = A.size
+    words = T.shape[0]
+    doing = work[4 * n:5 * n]
+    for q in range(nd):
+        doing[q] = work[2 * n + q]
+    # A wta group is finished as one: all its members are computed when one is.
+    groups = 5 * n
+    count = nd
+    for q in range(nd):
+        g = group_of[doing[q]]
+        if g >= 0 and work[groups + g] == 0:
+            work[groups + g] = 1
+            for m in range(wta_ptr[g], wta_ptr[g + 1]):
+                u = wta_units[m]
+                if work[u] == 0:
+                    work[u] = 1
+                    doing[count] = u
+                    count += 1
+    # A unit that moved in the step before and is not computed now keeps its present state.
+    for q in range(nm):
+        j = work[3 * n + q]
+        work[n + j] = 0
+        if work[j] == 0:
+            nA[j] = A[j]
+            nO[j] = O[j]
+            for w in range(words):
+                nT[w, j] = T[w, j]
+    for q in range(count):
+        work[doing[q]] = 0
+    # (who emits is counted from the states, in ``_notes``)
+    _units(doing, 0, count, True, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr,
+           fwd_src, par)
+    _outputs(0, count, doing, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
+    for g in range(wta_ptr.size - 1):
+        if work[groups + g]:
+            work[groups + g] = 0
+            _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units)
+            _outputs(wta_ptr[g], wta_ptr[g + 1], wta_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
+    nd, nm, change = _notes(doing, count, A, O, T, nA, nO, nT, work, out_ptr, out_tgt)
+    return live + change, nd, nm
+
+
+@njit(cache=True)
+def _run(steps, until_quiet, live, sparse, chunks, units, A, O, T, nA, nO, nT, todo, work, kind, act, fn, gated, gate,
+         in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, group_of,
+         out_ptr, out_tgt, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag). The state is in
-    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. Returns (steps, emitting)."""
+    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. With ``sparse``, the steps after
+    the first compute only the units whose sources changed (``_sparse_step``). Returns (steps, emitting)."""
     k = 0
+    nd, nm = 0, 0
+    n = kind.size
     while k < steps and (live > 0 or not until_quiet):
         src = (A, O, T) if k % 2 == 0 else (nA, nO, nT)
         dst = (nA, nO, nT) if k % 2 == 0 else (A, O, T)
+        if sparse and k > 0:
+            live, nd, nm = _sparse_step(live, nd, nm, units, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo,
+                                        work, kind, act, fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par,
+                                        pw_ptr, pw_x, pw_y, wta_ptr, wta_units, group_of, out_ptr, out_tgt)
+            k += 1
+            continue
         if chunks.size > 2:
-            live = _units_parallel(chunks, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind, act,
-                                   fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr,
+            live = _units_parallel(chunks, units, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind,
+                                   act, fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr,
                                    pw_x, pw_y)
         else:
-            live = _units(0, kind.size, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind, act, fn,
-                          gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
+            live = _units(units, 0, n, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind, act, fn,
+                          gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par)
+            _outputs(0, pw_units.size, pw_units, todo, dst[0], dst[1], fn, par, pw_ptr, pw_x, pw_y)
         live += _finish(src[0], src[1], dst[0], dst[1], dst[2], todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units,
                         rest, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
+        if sparse and k + 1 < steps:  # what the next (sparse) step computes: every unit was computed here
+            work[:2 * n] = 0
+            nd, nm, _ = _notes(units, n, src[0], src[1], src[2], dst[0], dst[1], dst[2], work, out_ptr, out_tgt)
         k += 1
     return k, live
 
@@ -361,9 +478,10 @@ def back_link_search(inputs, node, ptr, out_links, target_node):
 class KernelNetwork:
     """A compiled network laid out for the kernel (built from the numpy engine's arrays)."""
 
-    def __init__(self, c, threads: int | None = None, parallel_links: int = PARALLEL_LINKS):
+    def __init__(self, c, threads: int | None = None, parallel_links: int = PARALLEL_LINKS, sparse: bool = True):
         """``threads``: how many threads share a step (default: numba's, the cores present); the pass
-        runs on them when the network has at least ``parallel_links`` links."""
+        runs on them when the network has at least ``parallel_links`` links. ``sparse``: the steps after a
+        call's first compute only the units whose sources changed (serial networks under fusion only)."""
         net = c.network
         n = c.n_units
         order = np.argsort(c.link_target, kind="stable")
@@ -430,6 +548,15 @@ class KernelNetwork:
             zi = np.zeros(0, np.int64)
             self.priority = (zi, z, zi, zi, z, z, np.zeros(0, np.bool_), 0)
         self.chunks = self._chunks(numba.get_num_threads() if threads is None else threads, parallel_links)
+        self.units = np.arange(n, dtype=np.int64)  # the full pass's units, in order
+        # For the sparse steps: each unit's wta group (-1: none), and who reads each unit (its links by source).
+        self.group_of = np.full(n, -1, dtype=np.int64)
+        if g is not None:
+            self.group_of[self.wta_units] = np.repeat(np.arange(self.wta_ptr.size - 1), np.diff(self.wta_ptr))
+        by_source = np.argsort(self.in_src, kind="stable")
+        self.out_ptr = np.searchsorted(self.in_src[by_source], np.arange(n + 1)).astype(np.int64)
+        self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
+        self.sparse = bool(sparse and not self.parallel and not self.fusion.size and not self.rest.size)
 
     def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
         """Unit boundaries of about equal work (links + units) for the threads, or one chunk."""
@@ -444,13 +571,19 @@ class KernelNetwork:
     def parallel(self) -> bool:
         return self.chunks.size > 2
 
-    def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo) -> tuple[int, int]:
-        """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``: uint8 scratch per
-        unit); returns (steps run, emitting)."""
-        return _run(steps, until_quiet, live, self.chunks, A, O, T, nA, nO, nT, todo, self.kind, self.act, self.fn,
-                    self.gated, self.gate, self.in_ptr, self.in_src, self.in_w, self.fwd_ptr, self.fwd_src, self.par,
-                    self.pw_units, self.pw_ptr, self.pw_x, self.pw_y, self.wta_ptr, self.wta_units, self.rest,
-                    self.fusion, *self.priority)
+    def scratch(self) -> tuple[np.ndarray, np.ndarray]:
+        """An engine's scratch for ``run``: what is left to do per unit (uint8), and the sparse steps' lists."""
+        n = self.kind.size
+        return np.zeros(n, dtype=np.uint8), np.zeros(6 * n, dtype=np.int64)
+
+    def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo, work) -> tuple[int, int]:
+        """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``, ``work``: an engine's
+        ``scratch()``); returns (steps run, emitting)."""
+        return _run(steps, until_quiet, live, self.sparse, self.chunks, self.units, A, O, T, nA, nO, nT, todo, work,
+                    self.kind, self.act, self.fn, self.gated, self.gate, self.in_ptr, self.in_src, self.in_w,
+                    self.fwd_ptr, self.fwd_src, self.par, self.pw_units, self.pw_ptr, self.pw_x, self.pw_y,
+                    self.wta_ptr, self.wta_units, self.rest, self.group_of, self.out_ptr, self.out_tgt, self.fusion,
+                    *self.priority)
 
 
 @njit(cache=True)

@@ -98,6 +98,40 @@ def wta_loop_cases(draw):
     return data, draw(frames(data))
 
 
+def _kernel_state(engine: Engine) -> bytes:
+    return engine._A.tobytes() + engine._O.tobytes() + engine._T.tobytes()
+
+
+@settings(max_examples=examples(200), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.one_of(cases(acyclic=False), cases(acyclic=True), wta_loop_cases()), st.data())
+def test_sparse_steps_match_full_steps_bit_for_bit(case, data):
+    """The kernel's sparse steps (after a call's first, only the units whose sources changed) against every
+    unit computed in every step: the same activations, outputs and tags to the last bit, and the reference's;
+    the steps of each frame in one call, then settled."""
+    net_data, frame_list = case
+    net = validate_network(net_data)
+    engines = []
+    for sparse in (True, False):
+        compiled = compile_network(net)
+        compiled.kernel_cache["kernel"] = KernelNetwork(compiled, sparse=sparse)
+        engines.append(Engine(compiled, backend="compiled"))
+    assert engines[0]._kernel.sparse and not engines[1]._kernel.sparse
+    ref = Reference(net_data)
+    for k, frame in enumerate(frame_list):
+        steps = frame["steps"] + data.draw(st.integers(0, 3))
+        for e in engines:
+            e.set_inputs(frame["inputs"])
+            e.step(steps)
+        for uid, v in frame["inputs"].items():
+            ref.set_input(uid, v)
+        for _ in range(steps):
+            ref.step()
+        assert _kernel_state(engines[0]) == _kernel_state(engines[1]), f"frame {k}"
+        assert_same(engines[0], ref, f"frame {k} after {steps} steps")
+    assert engines[0].settle() == engines[1].settle()
+    assert _kernel_state(engines[0]) == _kernel_state(engines[1]), "settled"
+
+
 @pytest.mark.parametrize("backend", BACKENDS)
 @SETTINGS
 @given(wta_loop_cases(), LAYOUTS, TAG_PASSES)
