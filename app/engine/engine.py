@@ -180,14 +180,16 @@ class Engine:
             # One compiled call: what the numpy lines below do, without their dozen numpy calls per tick.
             if values.dtype != np.float64:
                 values = values.astype(np.float64)
-            r = self._set_inputs(idx, values, self._A, self._O, self._T, self._tag_word, self._tag_bit)
+            kn = self._kernel
+            r, live = self._set_inputs(idx, values, self._A, self._O, self._T, self._tag_word, self._tag_bit,
+                                       self._work, kn.out_ptr, kn.out_tgt)
             if r < 0:
                 k = -1 - r
                 raise EngineError(f"input {self.compiled.unit_ids[idx[k]]!r}: expected a finite number, "
                                   f"got {values[k]!r}")
             self.clipped_inputs += r
             self._emitting = None  # read from T when asked
-            self._live += idx.size
+            self._live += live
             return
         if not np.isfinite(values).all():
             k = int(np.flatnonzero(~np.isfinite(values))[0])
@@ -201,7 +203,8 @@ class Engine:
         self._T[self._tag_word[idx], idx] = self._tag_bit[idx]
         self._emitting = np.concatenate((self._emitters(), idx))
         if self._kernel is not None:
-            self._live += idx.size
+            self._live = int(np.count_nonzero(self._T.any(axis=0)))
+            self._written()
         if self._clamp_idx.size:  # a clamped input keeps its value; the stream's is kept for its release
             for k in np.flatnonzero(np.isin(idx, self._clamp_idx)).tolist():
                 self._stream[int(idx[k])] = float(a[k])
@@ -513,6 +516,7 @@ class Engine:
         self._clamp_idx = np.array(list(held), dtype=np.intp)
         self._clamp_val = np.array(list(held.values()), dtype=np.float64)
         self._A[i] = self._O[i] = v
+        self._written()
         if self.compiled.is_input[i]:
             self._emit(i)
 
@@ -527,6 +531,7 @@ class Engine:
         self._clamp_val = np.array(list(held.values()), dtype=np.float64)
         if self.compiled.is_input[i]:
             self._A[i] = self._O[i] = self._stream.pop(i, 0.0)
+            self._written()
             self._emit(i)
 
     def _unit_index(self, index: int) -> int:
@@ -535,7 +540,13 @@ class Engine:
             raise EngineError(f"no unit has the index {index!r}")
         return int(index)
 
+    def _written(self) -> None:
+        """The state was written here, not by the kernel: its next step computes every unit."""
+        if self._kernel is not None:
+            self._kernel.forget(self._work)
+
     def _emit(self, i: int) -> None:
+        self._written()
         self._T[:, i] = _ZERO
         self._T[self._tag_word[i], i] = self._tag_bit[i]
         self._emitting = np.concatenate((self._emitters(), np.array([i], dtype=np.intp)))
@@ -566,6 +577,7 @@ class Engine:
         self._emitting = np.flatnonzero(self._T.any(axis=0))
         if self._kernel is not None:
             self._live = self._emitting.size
+            self._written()
 
 
 def _priority_command(p, own_outputs: np.ndarray) -> tuple[np.ndarray, np.ndarray, int | None]:

@@ -46,6 +46,8 @@ def _clip(v):
     return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
 
 
+# Where ``work`` (the sparse steps' scratch, 6 n + 3) says whether its lists hold (1) and their lengths, over n.
+_VALID = 6
 # What the pass leaves in ``todo`` per unit: its output still to compute, or (deferred units) its decision.
 _DONE, _OUTPUT, _DEFER_UPDATE, _DEFER_KEEP = 0, 1, 2, 3
 
@@ -299,6 +301,20 @@ def _differs(x, y):
 
 
 @njit(cache=True)
+def _list_readers(j, nd, work, out_ptr, out_tgt):
+    """List the units that read unit ``j`` (its links' targets) to compute in the next sparse step, each once;
+    returns the list's new length (``nd`` before)."""
+    n = out_ptr.size - 1
+    for k in range(out_ptr[j], out_ptr[j + 1]):
+        t = out_tgt[k]
+        if work[t] == 0:
+            work[t] = 1
+            work[2 * n + nd] = t
+            nd += 1
+    return nd
+
+
+@njit(cache=True)
 def _notes(units, count, A, O, T, nA, nO, nT, work, out_ptr, out_tgt):
     """After ``units[:count]`` were computed from ``A, O, T`` into ``nA, nO, nT``: each whose state changed is
     listed as moved, and the targets of each whose output or tags (what others read) changed are listed to
@@ -322,12 +338,7 @@ def _notes(units, count, A, O, T, nA, nO, nT, work, out_ptr, out_tgt):
             work[3 * n + nm] = j
             nm += 1
         if read_changed:
-            for k in range(out_ptr[j], out_ptr[j + 1]):
-                t = out_tgt[k]
-                if work[t] == 0:
-                    work[t] = 1
-                    work[2 * n + nd] = t
-                    nd += 1
+            nd = _list_readers(j, nd, work, out_ptr, out_tgt)
     return nd, nm, live
 
 
@@ -387,15 +398,18 @@ def _run(steps, until_quiet, live, sparse, chunks, units, A, O, T, nA, nO, nT, t
          in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, group_of,
          out_ptr, out_tgt, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag). The state is in
-    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. With ``sparse``, the steps after
-    the first compute only the units whose sources changed (``_sparse_step``). Returns (steps, emitting)."""
+    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. With ``sparse``, a step computes
+    only the units whose sources changed (``_sparse_step``) when ``work`` says what changed since the spares'
+    state (after a step of this kernel, with nothing written since but inputs by ``set_inputs``); otherwise
+    every unit. ``live``: how many units emit a tag, exactly. Returns (steps, emitting)."""
     k = 0
-    nd, nm = 0, 0
     n = kind.size
+    nd, nm = work[_VALID * n + 1], work[_VALID * n + 2]
+    listed = sparse and work[_VALID * n] == 1
     while k < steps and (live > 0 or not until_quiet):
         src = (A, O, T) if k % 2 == 0 else (nA, nO, nT)
         dst = (nA, nO, nT) if k % 2 == 0 else (A, O, T)
-        if sparse and k > 0:
+        if listed:
             live, nd, nm = _sparse_step(live, nd, nm, units, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo,
                                         work, kind, act, fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par,
                                         pw_ptr, pw_x, pw_y, wta_ptr, wta_units, group_of, out_ptr, out_tgt)
@@ -411,22 +425,29 @@ def _run(steps, until_quiet, live, sparse, chunks, units, A, O, T, nA, nO, nT, t
             _outputs(0, pw_units.size, pw_units, todo, dst[0], dst[1], fn, par, pw_ptr, pw_x, pw_y)
         live += _finish(src[0], src[1], dst[0], dst[1], dst[2], todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units,
                         rest, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
-        if sparse and k + 1 < steps:  # what the next (sparse) step computes: every unit was computed here
+        if sparse:  # what the next (sparse) step computes: every unit was computed here
             work[:2 * n] = 0
             nd, nm, _ = _notes(units, n, src[0], src[1], src[2], dst[0], dst[1], dst[2], work, out_ptr, out_tgt)
+            listed = True
         k += 1
+    if listed:
+        work[_VALID * n], work[_VALID * n + 1], work[_VALID * n + 2] = 1, nd, nm
     return k, live
 
 
 @njit(cache=True)
-def set_inputs(idx, values, A, O, T, tag_word, tag_bit):
+def set_inputs(idx, values, A, O, T, tag_word, tag_bit, work, out_ptr, out_tgt):
     """``Engine.set_input_array`` in one call: input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its
-    activation and output, and emits its tag alone. Returns how many values were clipped, or ``-1 - k`` for
-    the first value ``k`` that is not finite (then nothing is set)."""
+    activation and output, and emits its tag alone. Returns (how many values were clipped, the change in the
+    number of units emitting), or (``-1 - k``, 0) for the first value ``k`` that is not finite (then nothing is
+    set). While ``work`` holds the sparse steps' lists, each input set and its targets are listed to compute."""
     for k in range(idx.size):
         if not np.isfinite(values[k]):
-            return -1 - k
-    clipped = 0
+            return -1 - k, 0
+    n = A.size
+    listing = work[_VALID * n] == 1
+    nd, nm = work[_VALID * n + 1], work[_VALID * n + 2]
+    clipped, live = 0, 0
     for k in range(idx.size):
         v = values[k]
         a = _clip(v)
@@ -435,10 +456,24 @@ def set_inputs(idx, values, A, O, T, tag_word, tag_bit):
         i = idx[k]
         A[i] = a
         O[i] = a
+        was = False
         for w in range(T.shape[0]):
+            was = was or T[w, i] != 0
             T[w, i] = 0
         T[tag_word[i], i] = tag_bit[i]
-    return clipped
+        live += (1 if T[tag_word[i], i] != 0 else 0) - (1 if was else 0)
+        if listing:
+            if work[n + i] == 0:
+                work[n + i] = 1
+                work[3 * n + nm] = i
+                nm += 1
+            if work[i] == 0:
+                work[i] = 1
+                work[2 * n + nd] = i
+                nd += 1
+            nd = _list_readers(i, nd, work, out_ptr, out_tgt)
+    work[_VALID * n + 1], work[_VALID * n + 2] = nd, nm
+    return clipped, live
 
 
 @njit(cache=True)
@@ -574,7 +609,12 @@ class KernelNetwork:
     def scratch(self) -> tuple[np.ndarray, np.ndarray]:
         """An engine's scratch for ``run``: what is left to do per unit (uint8), and the sparse steps' lists."""
         n = self.kind.size
-        return np.zeros(n, dtype=np.uint8), np.zeros(6 * n, dtype=np.int64)
+        return np.zeros(n, dtype=np.uint8), np.zeros(_VALID * n + 3, dtype=np.int64)
+
+    @staticmethod
+    def forget(work: np.ndarray) -> None:
+        """The state was written outside the kernel: the next step computes every unit."""
+        work[-3] = 0
 
     def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo, work) -> tuple[int, int]:
         """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``, ``work``: an engine's

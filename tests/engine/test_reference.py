@@ -107,7 +107,8 @@ def _kernel_state(engine: Engine) -> bytes:
 def test_sparse_steps_match_full_steps_bit_for_bit(case, data):
     """The kernel's sparse steps (after a call's first, only the units whose sources changed) against every
     unit computed in every step: the same activations, outputs and tags to the last bit, and the reference's;
-    the steps of each frame in one call, then settled."""
+    the steps of each frame in one call (the lists of what changed kept from call to call), then settled;
+    a frame may first hold a unit at a value (written outside the kernel: the next step computes all)."""
     net_data, frame_list = case
     net = validate_network(net_data)
     engines = []
@@ -116,18 +117,26 @@ def test_sparse_steps_match_full_steps_bit_for_bit(case, data):
         compiled.kernel_cache["kernel"] = KernelNetwork(compiled, sparse=sparse)
         engines.append(Engine(compiled, backend="compiled"))
     assert engines[0]._kernel.sparse and not engines[1]._kernel.sparse
-    ref = Reference(net_data)
+    ref: Reference | None = Reference(net_data)
     for k, frame in enumerate(frame_list):
         steps = frame["steps"] + data.draw(st.integers(0, 3))
+        held = data.draw(st.none() | st.tuples(st.integers(0, len(net.units) - 1), st.floats(-1, 1)))
         for e in engines:
+            if held is not None:
+                e.clamp(*held)
             e.set_inputs(frame["inputs"])
             e.step(steps)
-        for uid, v in frame["inputs"].items():
-            ref.set_input(uid, v)
-        for _ in range(steps):
-            ref.step()
+            if held is not None:
+                e.release(held[0])
         assert _kernel_state(engines[0]) == _kernel_state(engines[1]), f"frame {k}"
-        assert_same(engines[0], ref, f"frame {k} after {steps} steps")
+        if held is not None:  # the reference has no holds: it follows the engines' state from here
+            ref = None
+        if ref is not None:
+            for uid, v in frame["inputs"].items():
+                ref.set_input(uid, v)
+            for _ in range(steps):
+                ref.step()
+            assert_same(engines[0], ref, f"frame {k} after {steps} steps")
     assert engines[0].settle() == engines[1].settle()
     assert _kernel_state(engines[0]) == _kernel_state(engines[1]), "settled"
 
