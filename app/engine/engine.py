@@ -180,9 +180,8 @@ class Engine:
             # One compiled call: what the numpy lines below do, without their dozen numpy calls per tick.
             if values.dtype != np.float64:
                 values = values.astype(np.float64)
-            kn = self._kernel
             r, live = self._set_inputs(idx, values, self._A, self._O, self._T, self._tag_word, self._tag_bit,
-                                       self._work, kn.out_ptr, kn.out_tgt)
+                                       self._work)
             if r < 0:
                 k = -1 - r
                 raise EngineError(f"input {self.compiled.unit_ids[idx[k]]!r}: expected a finite number, "

@@ -11,10 +11,12 @@ Large networks split the pass into chunks of about equal links, run by
 numba's threads (as many as cores).
 
 ``settle`` runs its steps inside one call: no Python work per step. In a
-serial network under fusion, the steps of a call after its first compute only
-the units whose sources' outputs or tags changed in the step before (a
-settle of the paper network changes a few dozen of its units a step); every
-other unit keeps its state, which is what computing it would give.
+serial network under fusion, a step computes only the units that read a unit
+whose output or tags changed in the step before or that were set as inputs
+since (a settle of the paper network changes a few dozen of its units a
+step); every other unit keeps its state, which is what computing it would
+give. What changed is kept from call to call; a write to the state from
+outside the kernel makes the next step compute every unit (``forget``).
 Compiled with ``cache=True``: the first use on a machine compiles (see the
 README for the time); later processes load the cached machine code.
 """
@@ -46,8 +48,6 @@ def _clip(v):
     return -1.0 if v < -1.0 else 1.0 if v > 1.0 else v
 
 
-# Where ``work`` (the sparse steps' scratch, 6 n + 3) says whether its lists hold (1) and their lengths, over n.
-_VALID = 6
 # What the pass leaves in ``todo`` per unit: its output still to compute, or (deferred units) its decision.
 _DONE, _OUTPUT, _DEFER_UPDATE, _DEFER_KEEP = 0, 1, 2, 3
 
@@ -300,97 +300,11 @@ def _differs(x, y):
     return x != y or (x == 0.0 and math.copysign(1.0, x) != math.copysign(1.0, y))
 
 
-@njit(cache=True)
-def _list_readers(j, nd, work, out_ptr, out_tgt):
-    """List the units that read unit ``j`` (its links' targets) to compute in the next sparse step, each once;
-    returns the list's new length (``nd`` before)."""
-    n = out_ptr.size - 1
-    for k in range(out_ptr[j], out_ptr[j + 1]):
-        t = out_tgt[k]
-        if work[t] == 0:
-            work[t] = 1
-            work[2 * n + nd] = t
-            nd += 1
-    return nd
-
-
-@njit(cache=True)
-def _notes(units, count, A, O, T, nA, nO, nT, work, out_ptr, out_tgt):
-    """After ``units[:count]`` were computed from ``A, O, T`` into ``nA, nO, nT``: each whose state changed is
-    listed as moved, and the targets of each whose output or tags (what others read) changed are listed to
-    compute in the next step (``_sparse_step``'s lists in ``work``, both empty before). Returns (units listed
-    to compute, moved, the change in the number of units emitting)."""
-    n = A.size
-    words = T.shape[0]
-    nd, nm, live = 0, 0, 0
-    for q in range(count):
-        j = units[q]
-        read_changed = False
-        was, now = False, False
-        for w in range(words):
-            read_changed = read_changed or nT[w, j] != T[w, j]
-            was = was or T[w, j] != 0
-            now = now or nT[w, j] != 0
-        live += (1 if now else 0) - (1 if was else 0)
-        read_changed = read_changed or _differs(nO[j], O[j])
-        if read_changed or _differs(nA[j], A[j]):
-            work[n + j] = 1
-            work[3 * n + nm] = j
-            nm += 1
-        if read_changed:
-            nd = _list_readers(j, nd, work, out_ptr, out_tgt)
-    return nd, nm, live
-
-
-@njit(cache=True)
-def _sparse_step(live, nd, nm, units, A, O, T, nA, nO, nT, todo, work, kind, act, fn, gated, gate, in_ptr, in_src,
-                 in_w, fwd_ptr, fwd_src, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, group_of, out_ptr, out_tgt):
-    """One step that computes only the units listed in ``work`` (those whose sources' outputs or tags changed
-    in the step before, by ``_notes``); every other unit's new state is its present one, which is what
-    computing it would give: a unit's new state depends only on its sources' outputs and tags and on its own
-    state, and none of them changed. ``work``: flags listed, flags moved, the list to compute, the list moved,
-    the list being computed, flags of wta groups. Serial networks without priority arbitration only.
-    Returns (emitting, units listed for the next step, moved)."""
-    n = A.size
-    words = T.shape[0]
-    doing = work[4 * n:5 * n]
-    for q in range(nd):
-        doing[q] = work[2 * n + q]
-    # A wta group is finished as one: all its members are computed when one is.
-    groups = 5 * n
-    count = nd
-    for q in range(nd):
-        g = group_of[doing[q]]
-        if g >= 0 and work[groups + g] == 0:
-            work[groups + g] = 1
-            for m in range(wta_ptr[g], wta_ptr[g + 1]):
-                u = wta_units[m]
-                if work[u] == 0:
-                    work[u] = 1
-                    doing[count] = u
-                    count += 1
-    # A unit that moved in the step before and is not computed now keeps its present state.
-    for q in range(nm):
-        j = work[3 * n + q]
-        work[n + j] = 0
-        if work[j] == 0:
-            nA[j] = A[j]
-            nO[j] = O[j]
-            for w in range(words):
-                nT[w, j] = T[w, j]
-    for q in range(count):
-        work[doing[q]] = 0
-    # (who emits is counted from the states, in ``_notes``)
-    _units(doing, 0, count, True, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr,
-           fwd_src, par)
-    _outputs(0, count, doing, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
-    for g in range(wta_ptr.size - 1):
-        if work[groups + g]:
-            work[groups + g] = 0
-            _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units)
-            _outputs(wta_ptr[g], wta_ptr[g + 1], wta_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
-    nd, nm, change = _notes(doing, count, A, O, T, nA, nO, nT, work, out_ptr, out_tgt)
-    return live + change, nd, nm
+# The sparse steps' scratch (``work``, int64) in regions of n: flags and lists. To compute: flags, list; moved (the
+# state differs from the spares'): flags, list; the units being computed; wta groups to finish (flags); changed
+# in what others read (output, tags): flags, list. Then whether the lists hold and the three lists' lengths.
+_TODO_F, _MOVED_F, _TODO_L, _MOVED_L, _DOING, _GROUP_F, _CHANGED_F, _CHANGED_L, _VALID = range(9)
+_SET_LISTS = ((_TODO_F, _TODO_L), (_MOVED_F, _MOVED_L), (_CHANGED_F, _CHANGED_L))  # their lengths: after _VALID
 
 
 @njit(cache=True)
@@ -398,55 +312,127 @@ def _run(steps, until_quiet, live, sparse, chunks, units, A, O, T, nA, nO, nT, t
          in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, group_of,
          out_ptr, out_tgt, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag). The state is in
-    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. With ``sparse``, a step computes
-    only the units whose sources changed (``_sparse_step``) when ``work`` says what changed since the spares'
-    state (after a step of this kernel, with nothing written since but inputs by ``set_inputs``); otherwise
-    every unit. ``live``: how many units emit a tag, exactly. Returns (steps, emitting)."""
+    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. ``live``: how many units emit a
+    tag, exactly. Returns (steps, emitting).
+
+    With ``sparse`` (serial networks without priority arbitration), a step computes only the units that read a
+    unit whose output or tags changed in the step before (or that ``set_inputs`` set since), when ``work``
+    holds those lists (after a step of this kernel, with nothing written since but by ``set_inputs``);
+    otherwise every unit. Every other unit's new state is its present one, which is what computing it would
+    give: a unit's new state depends only on its sources' outputs and tags and on its own state, and none of
+    them changed. A wta group is computed as one."""
     k = 0
     n = kind.size
-    nd, nm = work[_VALID * n + 1], work[_VALID * n + 2]
-    listed = sparse and work[_VALID * n] == 1
+    words = T.shape[0]
+    tail = _VALID * n
+    listed = sparse and work[tail] == 1
+    nd, nm, nc = work[tail + 1], work[tail + 2], work[tail + 3]
     while k < steps and (live > 0 or not until_quiet):
         src = (A, O, T) if k % 2 == 0 else (nA, nO, nT)
         dst = (nA, nO, nT) if k % 2 == 0 else (A, O, T)
+        sA, sO, sT = src
+        dA, dO, dT = dst
         if listed:
-            live, nd, nm = _sparse_step(live, nd, nm, units, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo,
-                                        work, kind, act, fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par,
-                                        pw_ptr, pw_x, pw_y, wta_ptr, wta_units, group_of, out_ptr, out_tgt)
-            k += 1
-            continue
-        if chunks.size > 2:
-            live = _units_parallel(chunks, units, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind,
-                                   act, fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr,
-                                   pw_x, pw_y)
+            # The readers of what changed are computed, and with a wta member its whole group.
+            for q in range(nc):
+                j = work[_CHANGED_L * n + q]
+                work[_CHANGED_F * n + j] = 0
+                for r in range(out_ptr[j], out_ptr[j + 1]):
+                    t = out_tgt[r]
+                    if work[_TODO_F * n + t] == 0:  # (written out: a call that takes an array costs more)
+                        work[_TODO_F * n + t] = 1
+                        work[_TODO_L * n + nd] = t
+                        nd += 1
+            count = 0
+            for q in range(nd):
+                j = work[_TODO_L * n + q]
+                work[_DOING * n + count] = j
+                count += 1
+                g = group_of[j]
+                if g >= 0 and work[_GROUP_F * n + g] == 0:
+                    work[_GROUP_F * n + g] = 1
+                    for m in range(wta_ptr[g], wta_ptr[g + 1]):
+                        u = wta_units[m]
+                        if work[_TODO_F * n + u] == 0:
+                            work[_TODO_F * n + u] = 1
+                            work[_DOING * n + count] = u
+                            count += 1
+            # A unit that moved in the step before and is not computed now: its present state into the spares.
+            for q in range(nm):
+                j = work[_MOVED_L * n + q]
+                work[_MOVED_F * n + j] = 0
+                if work[_TODO_F * n + j] == 0:
+                    dA[j] = sA[j]
+                    dO[j] = sO[j]
+                    for w in range(words):
+                        dT[w, j] = sT[w, j]
+            for q in range(count):
+                work[_TODO_F * n + work[_DOING * n + q]] = 0
+            lo = _DOING * n
+            _units(work, lo, lo + count, True, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
+                   in_w, fwd_ptr, fwd_src, par)
+            _outputs(lo, lo + count, work, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
+            for g in range(wta_ptr.size - 1):
+                if work[_GROUP_F * n + g]:
+                    work[_GROUP_F * n + g] = 0
+                    _finish_group(g, sA, sO, dA, dO, dT, todo, wta_ptr, wta_units)
+                    _outputs(wta_ptr[g], wta_ptr[g + 1], wta_units, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
         else:
-            live = _units(units, 0, n, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind, act, fn,
-                          gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par)
-            _outputs(0, pw_units.size, pw_units, todo, dst[0], dst[1], fn, par, pw_ptr, pw_x, pw_y)
-        live += _finish(src[0], src[1], dst[0], dst[1], dst[2], todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units,
-                        rest, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
-        if sparse:  # what the next (sparse) step computes: every unit was computed here
-            work[:2 * n] = 0
-            nd, nm, _ = _notes(units, n, src[0], src[1], src[2], dst[0], dst[1], dst[2], work, out_ptr, out_tgt)
+            if chunks.size > 2:
+                live = _units_parallel(chunks, units, live > 0, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated,
+                                       gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
+            else:
+                live = _units(units, 0, n, live > 0, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated, gate, in_ptr,
+                              in_src, in_w, fwd_ptr, fwd_src, par)
+                _outputs(0, pw_units.size, pw_units, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
+            live += _finish(sA, sO, dA, dO, dT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, fusion,
+                            p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
+            count = n
+            if sparse:
+                work[:tail] = 0
+        if sparse:  # what moved and what changed in this step, and (sparse) who emits now
+            nd, nm, nc = 0, 0, 0
+            change = 0
+            for q in range(count):
+                j = work[_DOING * n + q] if listed else q
+                read_changed = False
+                was, now = False, False
+                for w in range(words):
+                    read_changed = read_changed or dT[w, j] != sT[w, j]
+                    was = was or sT[w, j] != 0
+                    now = now or dT[w, j] != 0
+                change += (1 if now else 0) - (1 if was else 0)
+                read_changed = read_changed or _differs(dO[j], sO[j])
+                if read_changed or _differs(dA[j], sA[j]):  # (each unit is here once: no flag to test)
+                    work[_MOVED_F * n + j] = 1
+                    work[_MOVED_L * n + nm] = j
+                    nm += 1
+                if read_changed:
+                    work[_CHANGED_F * n + j] = 1
+                    work[_CHANGED_L * n + nc] = j
+                    nc += 1
+            if listed:
+                live += change
             listed = True
         k += 1
     if listed:
-        work[_VALID * n], work[_VALID * n + 1], work[_VALID * n + 2] = 1, nd, nm
+        work[tail], work[tail + 1], work[tail + 2], work[tail + 3] = 1, nd, nm, nc
     return k, live
 
 
 @njit(cache=True)
-def set_inputs(idx, values, A, O, T, tag_word, tag_bit, work, out_ptr, out_tgt):
+def set_inputs(idx, values, A, O, T, tag_word, tag_bit, work):
     """``Engine.set_input_array`` in one call: input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its
     activation and output, and emits its tag alone. Returns (how many values were clipped, the change in the
     number of units emitting), or (``-1 - k``, 0) for the first value ``k`` that is not finite (then nothing is
-    set). While ``work`` holds the sparse steps' lists, each input set and its targets are listed to compute."""
+    set). While ``work`` holds the sparse steps' lists (``_run``), each input set is listed as moved, changed
+    and to compute."""
     for k in range(idx.size):
         if not np.isfinite(values[k]):
             return -1 - k, 0
     n = A.size
-    listing = work[_VALID * n] == 1
-    nd, nm = work[_VALID * n + 1], work[_VALID * n + 2]
+    tail = _VALID * n
+    listing = work[tail] == 1
     clipped, live = 0, 0
     for k in range(idx.size):
         v = values[k]
@@ -463,16 +449,13 @@ def set_inputs(idx, values, A, O, T, tag_word, tag_bit, work, out_ptr, out_tgt):
         T[tag_word[i], i] = tag_bit[i]
         live += (1 if T[tag_word[i], i] != 0 else 0) - (1 if was else 0)
         if listing:
-            if work[n + i] == 0:
-                work[n + i] = 1
-                work[3 * n + nm] = i
-                nm += 1
-            if work[i] == 0:
-                work[i] = 1
-                work[2 * n + nd] = i
-                nd += 1
-            nd = _list_readers(i, nd, work, out_ptr, out_tgt)
-    work[_VALID * n + 1], work[_VALID * n + 2] = nd, nm
+            for r in range(3):  # to compute, moved, changed: an input set twice is listed once
+                flags, lst = _SET_LISTS[r]
+                if work[flags * n + i] == 0:
+                    work[flags * n + i] = 1
+                    c = work[tail + 1 + r]
+                    work[lst * n + c] = i
+                    work[tail + 1 + r] = c + 1
     return clipped, live
 
 
@@ -515,8 +498,8 @@ class KernelNetwork:
 
     def __init__(self, c, threads: int | None = None, parallel_links: int = PARALLEL_LINKS, sparse: bool = True):
         """``threads``: how many threads share a step (default: numba's, the cores present); the pass
-        runs on them when the network has at least ``parallel_links`` links. ``sparse``: the steps after a
-        call's first compute only the units whose sources changed (serial networks under fusion only)."""
+        runs on them when the network has at least ``parallel_links`` links. ``sparse``: a step computes
+        only the units whose sources changed (``_run``; serial networks under fusion only)."""
         net = c.network
         n = c.n_units
         order = np.argsort(c.link_target, kind="stable")
@@ -609,12 +592,12 @@ class KernelNetwork:
     def scratch(self) -> tuple[np.ndarray, np.ndarray]:
         """An engine's scratch for ``run``: what is left to do per unit (uint8), and the sparse steps' lists."""
         n = self.kind.size
-        return np.zeros(n, dtype=np.uint8), np.zeros(_VALID * n + 3, dtype=np.int64)
+        return np.zeros(n, dtype=np.uint8), np.zeros(_VALID * n + 4, dtype=np.int64)
 
     @staticmethod
     def forget(work: np.ndarray) -> None:
         """The state was written outside the kernel: the next step computes every unit."""
-        work[-3] = 0
+        work[-4] = 0
 
     def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo, work) -> tuple[int, int]:
         """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``, ``work``: an engine's
