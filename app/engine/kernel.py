@@ -308,7 +308,7 @@ _SET_LISTS = ((_TODO_F, _TODO_L), (_MOVED_F, _MOVED_L), (_CHANGED_F, _CHANGED_L)
 
 
 @njit(cache=True)
-def _run(steps, until_quiet, live, sparse, chunks, units, A, O, T, nA, nO, nT, todo, work, kind, act, fn, gated, gate,
+def _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, sparse, chunks, units, kind, act, fn, gated, gate,
          in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, group_of,
          out_ptr, out_tgt, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag). The state is in
@@ -575,6 +575,14 @@ class KernelNetwork:
         self.out_ptr = np.searchsorted(self.in_src[by_source], np.arange(n + 1)).astype(np.int64)
         self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
         self.sparse = bool(sparse and not self.parallel and not self.fusion.size and not self.rest.size)
+        self._layout()
+
+    def _layout(self) -> None:
+        """``_run``'s arguments after the state, gathered once (``run`` is called every control tick)."""
+        self._args = (self.sparse, self.chunks, self.units, self.kind, self.act, self.fn, self.gated, self.gate,
+                      self.in_ptr, self.in_src, self.in_w, self.fwd_ptr, self.fwd_src, self.par, self.pw_units,
+                      self.pw_ptr, self.pw_x, self.pw_y, self.wta_ptr, self.wta_units, self.rest, self.group_of,
+                      self.out_ptr, self.out_tgt, self.fusion, *self.priority)
 
     def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
         """Unit boundaries of about equal work (links + units) for the threads, or one chunk."""
@@ -602,11 +610,7 @@ class KernelNetwork:
     def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo, work) -> tuple[int, int]:
         """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``, ``work``: an engine's
         ``scratch()``); returns (steps run, emitting)."""
-        return _run(steps, until_quiet, live, self.sparse, self.chunks, self.units, A, O, T, nA, nO, nT, todo, work,
-                    self.kind, self.act, self.fn, self.gated, self.gate, self.in_ptr, self.in_src, self.in_w,
-                    self.fwd_ptr, self.fwd_src, self.par, self.pw_units, self.pw_ptr, self.pw_x, self.pw_y,
-                    self.wta_ptr, self.wta_units, self.rest, self.group_of, self.out_ptr, self.out_tgt, self.fusion,
-                    *self.priority)
+        return _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, *self._args)
 
 
 @njit(cache=True)
