@@ -92,6 +92,7 @@ class NetworkController:
         ids = c.index
         self.network, self.compiled, self.problems = network, c, problems
         self.headings_deg = tuple(float(h) for h in (network.meta or {})["headings_deg"]) if not problems else ()
+        self._fan_shape = (len(self.headings_deg),)  # the observation's ``length`` (checked every tick)
         self._length = _group_index(network, c, "length")
         self._obstacle = _group_index(network, c, "obstacle")
         self._chosen = _group_index(network, c, "chosen_turn")
@@ -137,10 +138,12 @@ class NetworkController:
             self._run()
             self.last_action = np.array([0.0, 0.0])
             return self.last_action.copy()
-        if obs["length"].shape != (len(self.headings_deg),):
+        if obs["length"].shape != self._fan_shape:
             raise NetworkMismatch(f"the observation has {obs['length'].size} headings, the network "
                                   f"{len(self.headings_deg)}")
-        x, y, heading = np.asarray(obs["pose"], dtype=np.float64).tolist()
+        pose = obs["pose"]  # the env's own array is read as it is; anything else as numbers
+        x, y, heading = (pose if type(pose) is np.ndarray and pose.dtype == np.float64
+                         else np.asarray(pose, dtype=np.float64)).tolist()
         new_vmt = bool(obs["vmt_new"])
         # All of this tick's inputs in one call (the engine's per-call work does not grow with them).
         progress = new_vmt and self._progress is not None and "progress" in obs  # ESCAPE's clock: once per VMT

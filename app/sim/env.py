@@ -224,8 +224,8 @@ class VehicleEnv(gymnasium.Env):
         m.collisions = w.collisions
         m.min_clearance_m = w.clearance_min(m.min_clearance_m, pose)
         m.mean_speed_mps = m.path_length_m / m.time_s
-        terminated, truncated = self._check_end((x1, y1))
         goal_dist = math.dist((x1, y1), self._terrain.goal)
+        terminated, truncated = self._check_end(goal_dist)
         reward = (self._goal_dist - goal_dist) if self._pursuing else moved
         self._goal_dist = goal_dist
         reward -= s.collision_penalty * (w.collisions - collisions)
@@ -386,10 +386,11 @@ class VehicleEnv(gymnasium.Env):
         faults.check_fan(len(self._headings))
         self._fx.set(faults)
 
-    def _check_end(self, pos: tuple[float, float]) -> tuple[bool, bool]:
-        """(terminated, truncated) with the vehicle at ``pos``, with the end recorded in the metrics."""
+    def _check_end(self, goal_dist: float) -> tuple[bool, bool]:
+        """(terminated, truncated) with the vehicle ``goal_dist`` from the goal, with the end recorded in the
+        metrics."""
         s, m = self.settings, self._metrics
-        if self._pursuing and math.dist(pos, self._terrain.goal) <= s.goal_radius:
+        if self._pursuing and goal_dist <= s.goal_radius:
             m.reached_goal, m.end = True, "goal"
             return True, False
         if m.time_s >= s.max_time:
@@ -397,8 +398,8 @@ class VehicleEnv(gymnasium.Env):
             return False, True
         if not self._pursuing:  # wandering runs to the time limit
             return False, False
-        if self._best_goal - math.dist(pos, self._terrain.goal) >= 1.0:
-            self._best_goal = math.dist(pos, self._terrain.goal)
+        if self._best_goal - goal_dist >= 1.0:
+            self._best_goal = goal_dist
             self._best_at = m.time_s
         elif m.time_s - self._best_at >= s.stuck_time:
             m.end = "stuck"

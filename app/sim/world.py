@@ -231,33 +231,29 @@ class World:
         x, y, a = self.pose
         half_w, half_l = self.spec.width / 2, self.spec.length / 2
         k_n = len(headings_deg)
-        dist = np.empty(k_n)
-        blocked = np.zeros(k_n, dtype=bool)
         reach = range_m + half_l
         ends: list[tuple[float, float]] = []
-        candidates: list[list[int]] = []
         for hd in headings_deg:
             h = a + math.radians(hd)
             ends.append((x + reach * math.cos(h), y + reach * math.sin(h)))
+        # Per heading, the smallest alpha of a hit (1.0: none), over the candidates of the whole fan in one list of
+        # (heading, obstacle) pairs, heading by heading in obstacle order, as the boxes are compared.
+        best = [1.0] * k_n
         if k_n:
             e = np.array(ends).T
             pad = half_w + 1e-6
             left, bottom, right, top = self._obstacle_bbs
             near = ((left <= np.maximum(x, e[0])[:, None] + pad) & (right >= np.minimum(x, e[0])[:, None] - pad)
                     & (bottom <= np.maximum(y, e[1])[:, None] + pad) & (top >= np.minimum(y, e[1])[:, None] - pad))
-            candidates = [row.nonzero()[0].tolist() for row in near]
-        # Each candidate's own swept query, as ``shape.segment_query(start, end, half_w)`` makes it (a hit's
-        # alpha), through pymunk's C binding: the Python wrapper's result objects cost more than the query.
-        shapes, start, info = self._obstacles, (x, y), _ffi.new("cpSegmentQueryInfo *")
-        for k in range(k_n):
-            end = ends[k]
-            best = 1.0
-            for i in candidates[k]:
-                if _cp.cpShapeSegmentQuery(shapes[i]._shape, start, end, half_w, info) and info.alpha < best:
-                    best = info.alpha
-            travel = best * reach - half_l
-            dist[k] = max(0.0, min(range_m, travel))
-            blocked[k] = best < 1.0
+            heads, obstacles = near.nonzero()
+            # Each candidate's own swept query, as ``shape.segment_query(start, end, half_w)`` makes it (a hit's
+            # alpha), through pymunk's C binding: the Python wrapper's result objects cost more than the query.
+            shapes, start, info = self._obstacles, (x, y), _ffi.new("cpSegmentQueryInfo *")
+            for k, i in zip(heads.tolist(), obstacles.tolist(), strict=True):
+                if _cp.cpShapeSegmentQuery(shapes[i]._shape, start, ends[k], half_w, info) and info.alpha < best[k]:
+                    best[k] = info.alpha
+        dist = np.array([max(0.0, min(range_m, b * reach - half_l)) for b in best], dtype=np.float64)
+        blocked = np.array([b < 1.0 for b in best], dtype=bool)
         return VmtReading(tuple(headings_deg), dist, blocked, range_m, (x, y, a))
 
     def clearance(self, pose: tuple[float, float, float] | None = None) -> float:
