@@ -308,9 +308,8 @@ _SET_LISTS = ((_TODO_F, _TODO_L), (_MOVED_F, _MOVED_L), (_CHANGED_F, _CHANGED_L)
 
 
 @njit(cache=True)
-def _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, sparse, chunks, units, kind, act, fn, gated, gate,
-         in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, group_of,
-         out_ptr, out_tgt, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
+def _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, sparse, ints, floats, codes, srcs, at, par, gate,
+         center):
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag). The state is in
     ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. ``live``: how many units emit a
     tag, exactly. Returns (steps, emitting).
@@ -320,7 +319,39 @@ def _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, sparse, chun
     holds those lists (after a step of this kernel, with nothing written since but by ``set_inputs``);
     otherwise every unit. Every other unit's new state is its present one, which is what computing it would
     give: a unit's new state depends only on its sources' outputs and tags and on its own state, and none of
-    them changed. A wta group is computed as one."""
+    them changed. A wta group is computed as one.
+
+    The layout's arrays come in four packs by type (``KernelNetwork._layout``; ``at``: where each begins and
+    ends): a call costs numba about 70 ns an argument."""
+    chunks = ints[at[0]:at[1]]
+    units = ints[at[1]:at[2]]
+    in_ptr = ints[at[2]:at[3]]
+    fwd_ptr = ints[at[3]:at[4]]
+    pw_units = ints[at[4]:at[5]]
+    pw_ptr = ints[at[5]:at[6]]
+    wta_ptr = ints[at[6]:at[7]]
+    wta_units = ints[at[7]:at[8]]
+    rest = ints[at[8]:at[9]]
+    group_of = ints[at[9]:at[10]]
+    out_ptr = ints[at[10]:at[11]]
+    out_tgt = ints[at[11]:at[12]]
+    fusion = ints[at[12]:at[13]]
+    p_src = ints[at[13]:at[14]]
+    p_row = ints[at[14]:at[15]]
+    p_col = ints[at[15]:at[16]]
+    in_w = floats[at[17]:at[18]]
+    pw_x = floats[at[18]:at[19]]
+    pw_y = floats[at[19]:at[20]]
+    p_w = floats[at[20]:at[21]]
+    best_above = floats[at[21]:at[22]]
+    center_below = floats[at[22]:at[23]]
+    kind = codes[at[24]:at[25]]
+    act = codes[at[25]:at[26]]
+    fn = codes[at[26]:at[27]]
+    gated = codes[at[27]:at[28]]
+    enabled = codes[at[28]:at[29]]
+    in_src = srcs[at[30]:at[31]]
+    fwd_src = srcs[at[31]:at[32]]
     k = 0
     n = kind.size
     words = T.shape[0]
@@ -578,11 +609,19 @@ class KernelNetwork:
         self._layout()
 
     def _layout(self) -> None:
-        """``_run``'s arguments after the state, gathered once (``run`` is called every control tick)."""
-        self._args = (self.sparse, self.chunks, self.units, self.kind, self.act, self.fn, self.gated, self.gate,
-                      self.in_ptr, self.in_src, self.in_w, self.fwd_ptr, self.fwd_src, self.par, self.pw_units,
-                      self.pw_ptr, self.pw_x, self.pw_y, self.wta_ptr, self.wta_units, self.rest, self.group_of,
-                      self.out_ptr, self.out_tgt, self.fusion, *self.priority)
+        """``_run``'s arguments after the state, gathered once (``run`` is called every control tick): the layout's
+        arrays in four packs by type, in ``_run``'s order."""
+        p_src, p_w, p_row, p_col, best_above, center_below, enabled, center = self.priority
+        packs = [(self.chunks, self.units, self.in_ptr, self.fwd_ptr, self.pw_units, self.pw_ptr, self.wta_ptr,
+                  self.wta_units, self.rest, self.group_of, self.out_ptr, self.out_tgt, self.fusion, p_src, p_row,
+                  p_col),
+                 (self.in_w, self.pw_x, self.pw_y, p_w, best_above, center_below),
+                 (self.kind, self.act, self.fn, self.gated.view(np.uint8), enabled.view(np.uint8)),
+                 (self.in_src, self.fwd_src)]
+        dtypes = (np.int64, np.float64, np.uint8, np.uint32)
+        at = np.concatenate([np.r_[0, np.cumsum([a.size for a in pack])] for pack in packs]).astype(np.int64)
+        self._args = (self.sparse, *(np.concatenate(pack).astype(t) for pack, t in zip(packs, dtypes, strict=True)),
+                      at, self.par, self.gate, center)
 
     def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
         """Unit boundaries of about equal work (links + units) for the threads, or one chunk."""
