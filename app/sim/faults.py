@@ -57,7 +57,7 @@ class Faults(BaseModel):
 
     @property
     def any(self) -> bool:
-        return self != Faults()
+        return self != _NONE
 
     def check_fan(self, k: int) -> None:
         """Refuse rays that the fan of ``k`` headings does not have (ValueError naming the field)."""
@@ -65,6 +65,9 @@ class Faults(BaseModel):
             bad = [r for r in getattr(self, name) if r >= k]
             if bad:
                 raise ValueError(f"faults.{name}: ray {bad[0]} is not in the fan of {k} headings (0 to {k - 1})")
+
+
+_NONE = Faults()  # nothing wrong (frozen: one for every comparison, asked at every VMT)
 
 
 class FaultInjector:
