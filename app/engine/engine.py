@@ -120,7 +120,7 @@ class Engine:
         self._emitting: np.ndarray | None = np.zeros(0, dtype=np.intp)
         if self._kernel is not None:
             self._spare_T = np.zeros_like(self._T)
-            self._todo = np.zeros(n, dtype=np.uint8)  # the kernel's scratch: what is left to do per unit
+            self._todo, self._work = self._kernel.scratch()  # the kernel's scratch
             self._live = 0  # how many units emit a tag (0: none, the kernel skips the tag gather)
         self._scratch = np.empty(max([op.scratch_size for op in c.activation_ops], default=0))
         tag = np.maximum(c.input_tag, 0)
@@ -180,14 +180,15 @@ class Engine:
             # One compiled call: what the numpy lines below do, without their dozen numpy calls per tick.
             if values.dtype != np.float64:
                 values = values.astype(np.float64)
-            r = self._set_inputs(idx, values, self._A, self._O, self._T, self._tag_word, self._tag_bit)
+            r, live = self._set_inputs(idx, values, self._A, self._O, self._T, self._tag_word, self._tag_bit,
+                                       self._work)
             if r < 0:
                 k = -1 - r
                 raise EngineError(f"input {self.compiled.unit_ids[idx[k]]!r}: expected a finite number, "
                                   f"got {values[k]!r}")
             self.clipped_inputs += r
             self._emitting = None  # read from T when asked
-            self._live += idx.size
+            self._live += live
             return
         if not np.isfinite(values).all():
             k = int(np.flatnonzero(~np.isfinite(values))[0])
@@ -201,7 +202,8 @@ class Engine:
         self._T[self._tag_word[idx], idx] = self._tag_bit[idx]
         self._emitting = np.concatenate((self._emitters(), idx))
         if self._kernel is not None:
-            self._live += idx.size
+            self._live = int(np.count_nonzero(self._T.any(axis=0)))
+            self._written()
         if self._clamp_idx.size:  # a clamped input keeps its value; the stream's is kept for its release
             for k in np.flatnonzero(np.isin(idx, self._clamp_idx)).tolist():
                 self._stream[int(idx[k])] = float(a[k])
@@ -234,7 +236,8 @@ class Engine:
             return 0
         assert self._kernel is not None
         k, self._live = self._kernel.run(steps, until_quiet, self._live, self._A, self._O, self._T,
-                                         self._spare_A, self._spare_O, self._spare_T, self._todo)
+                                         self._spare_A, self._spare_O, self._spare_T, self._todo,
+                                         self._work)
         if k % 2:  # the state ended in the spares
             self._A, self._spare_A = self._spare_A, self._A
             self._O, self._spare_O = self._spare_O, self._O
@@ -512,6 +515,7 @@ class Engine:
         self._clamp_idx = np.array(list(held), dtype=np.intp)
         self._clamp_val = np.array(list(held.values()), dtype=np.float64)
         self._A[i] = self._O[i] = v
+        self._written()
         if self.compiled.is_input[i]:
             self._emit(i)
 
@@ -526,6 +530,7 @@ class Engine:
         self._clamp_val = np.array(list(held.values()), dtype=np.float64)
         if self.compiled.is_input[i]:
             self._A[i] = self._O[i] = self._stream.pop(i, 0.0)
+            self._written()
             self._emit(i)
 
     def _unit_index(self, index: int) -> int:
@@ -534,7 +539,13 @@ class Engine:
             raise EngineError(f"no unit has the index {index!r}")
         return int(index)
 
+    def _written(self) -> None:
+        """The state was written here, not by the kernel: its next step computes every unit."""
+        if self._kernel is not None:
+            self._kernel.forget(self._work)
+
     def _emit(self, i: int) -> None:
+        self._written()
         self._T[:, i] = _ZERO
         self._T[self._tag_word[i], i] = self._tag_bit[i]
         self._emitting = np.concatenate((self._emitters(), np.array([i], dtype=np.intp)))
@@ -565,6 +576,7 @@ class Engine:
         self._emitting = np.flatnonzero(self._T.any(axis=0))
         if self._kernel is not None:
             self._live = self._emitting.size
+            self._written()
 
 
 def _priority_command(p, own_outputs: np.ndarray) -> tuple[np.ndarray, np.ndarray, int | None]:

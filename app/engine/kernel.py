@@ -10,7 +10,13 @@ group under priority arbitration) are finished after the pass, serially.
 Large networks split the pass into chunks of about equal links, run by
 numba's threads (as many as cores).
 
-``settle`` runs its steps inside one call: no Python work per step.
+``settle`` runs its steps inside one call: no Python work per step. In a
+serial network under fusion, a step computes only the units that read a unit
+whose output or tags changed in the step before or that were set as inputs
+since (a settle of the paper network changes a few dozen of its units a
+step); every other unit keeps its state, which is what computing it would
+give. What changed is kept from call to call; a write to the state from
+outside the kernel makes the next step compute every unit (``forget``).
 Compiled with ``cache=True``: the first use on a machine compiles (see the
 README for the time); later processes load the cached machine code.
 """
@@ -100,12 +106,14 @@ def _outputs(lo, hi, units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y):
 
 
 @njit(cache=True)
-def _units(lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
-           fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
-    """Units ``lo:hi`` of one step; returns how many of the plain ones emit a tag."""
+def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
+           fwd_ptr, fwd_src, par):
+    """Units ``units[lo:hi]`` of one step (piecewise outputs left in ``todo``); returns how many of the plain ones
+    emit a tag."""
     words = T.shape[0]
     emitting = 0
-    for j in range(lo, hi):
+    for q in range(lo, hi):
+        j = units[q]
         kd = kind[j]
         if kd == _INPUT:
             nA[j] = A[j]
@@ -172,19 +180,19 @@ def _units(lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, g
             nO[j] = _scalar_output(f, a, par[j, 0], par[j, 1], par[j, 2])
         else:
             todo[j] = _OUTPUT
-    if pw_units.size:
-        q0, q1 = np.searchsorted(pw_units, lo), np.searchsorted(pw_units, hi)
-        _outputs(q0, q1, pw_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
     return emitting
 
 
 @njit(cache=True, parallel=True)
-def _units_parallel(chunks, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
-                    fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
+def _units_parallel(chunks, units, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
+                    in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
     emitting = 0
     for c in prange(chunks.size - 1):
-        emitting += _units(chunks[c], chunks[c + 1], tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate,
-                           in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
+        lo, hi = chunks[c], chunks[c + 1]
+        emitting += _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr,
+                           in_src, in_w, fwd_ptr, fwd_src, par)
+        q0, q1 = np.searchsorted(pw_units, lo), np.searchsorted(pw_units, hi)
+        _outputs(q0, q1, pw_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
     return emitting
 
 
@@ -219,6 +227,44 @@ def _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below,
 
 
 @njit(cache=True)
+def _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units):
+    """wta group ``g`` after the pass (its members' outputs left in ``todo``); returns how many of them emit."""
+    words = nT.shape[0]
+    g0, g1 = wta_ptr[g], wta_ptr[g + 1]
+    update = False
+    for m in range(g0, g1):
+        update = update or todo[wta_units[m]] == _DEFER_UPDATE
+    if update:  # ties go to the lowest group index
+        win = wta_units[g0]
+        for m in range(g0 + 1, g1):
+            if nA[wta_units[m]] > nA[win]:
+                win = wta_units[m]
+        live = False
+        for w in range(words):
+            union = np.uint64(0)
+            for m in range(g0, g1):
+                union |= nT[w, wta_units[m]]
+            for m in range(g0, g1):
+                nT[w, wta_units[m]] = union
+            live = live or union != 0
+        for m in range(g0, g1):
+            j = wta_units[m]
+            nA[j] = 1.0 if j == win else 0.0
+            todo[j] = _OUTPUT
+        if live:
+            return g1 - g0
+    else:
+        for m in range(g0, g1):
+            j = wta_units[m]
+            nA[j] = A[j]
+            nO[j] = O[j]
+            todo[j] = _DONE
+            for w in range(words):
+                nT[w, j] = 0
+    return 0
+
+
+@njit(cache=True)
 def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest,
             fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
     """Priority arbitration, then wta groups, then the other deferred units; returns how many emit."""
@@ -227,37 +273,7 @@ def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_un
         _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
     emitting = 0
     for g in range(wta_ptr.size - 1):
-        g0, g1 = wta_ptr[g], wta_ptr[g + 1]
-        update = False
-        for m in range(g0, g1):
-            update = update or todo[wta_units[m]] == _DEFER_UPDATE
-        if update:  # ties go to the lowest group index
-            win = wta_units[g0]
-            for m in range(g0 + 1, g1):
-                if nA[wta_units[m]] > nA[win]:
-                    win = wta_units[m]
-            live = False
-            for w in range(words):
-                union = np.uint64(0)
-                for m in range(g0, g1):
-                    union |= nT[w, wta_units[m]]
-                for m in range(g0, g1):
-                    nT[w, wta_units[m]] = union
-                live = live or union != 0
-            for m in range(g0, g1):
-                j = wta_units[m]
-                nA[j] = 1.0 if j == win else 0.0
-                todo[j] = _OUTPUT
-            if live:
-                emitting += g1 - g0
-        else:
-            for m in range(g0, g1):
-                j = wta_units[m]
-                nA[j] = A[j]
-                nO[j] = O[j]
-                todo[j] = _DONE
-                for w in range(words):
-                    nT[w, j] = 0
+        emitting += _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units)
     for j in rest:
         if todo[j] == _DEFER_UPDATE:
             nA[j] = _clip(nA[j])
@@ -278,38 +294,177 @@ def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_un
     return emitting
 
 
+@njit(cache=True, inline="always")
+def _differs(x, y):
+    """Whether two floats differ in their bits (a NaN always differs; so do 0.0 and -0.0)."""
+    return x != y or (x == 0.0 and math.copysign(1.0, x) != math.copysign(1.0, y))
+
+
+# The sparse steps' scratch (``work``, int64) in regions of n: flags and lists. To compute: flags, list; moved (the
+# state differs from the spares'): flags, list; the units being computed; wta groups to finish (flags); changed
+# in what others read (output, tags): flags, list. Then whether the lists hold and the three lists' lengths.
+_TODO_F, _MOVED_F, _TODO_L, _MOVED_L, _DOING, _GROUP_F, _CHANGED_F, _CHANGED_L, _VALID = range(9)
+_SET_LISTS = ((_TODO_F, _TODO_L), (_MOVED_F, _MOVED_L), (_CHANGED_F, _CHANGED_L))  # their lengths: after _VALID
+
+
 @njit(cache=True)
-def _run(steps, until_quiet, live, chunks, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
-         in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, fusion, p_src, p_w,
-         p_row, p_col, best_above, center_below, enabled, center):
+def _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, sparse, ints, floats, codes, srcs, at, par, gate,
+         center):
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag). The state is in
-    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. Returns (steps, emitting)."""
+    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. ``live``: how many units emit a
+    tag, exactly. Returns (steps, emitting).
+
+    With ``sparse`` (serial networks without priority arbitration), a step computes only the units that read a
+    unit whose output or tags changed in the step before (or that ``set_inputs`` set since), when ``work``
+    holds those lists (after a step of this kernel, with nothing written since but by ``set_inputs``);
+    otherwise every unit. Every other unit's new state is its present one, which is what computing it would
+    give: a unit's new state depends only on its sources' outputs and tags and on its own state, and none of
+    them changed. A wta group is computed as one.
+
+    The layout's arrays come in four packs by type (``KernelNetwork._layout``; ``at``: where each begins and
+    ends): a call costs numba about 70 ns an argument."""
+    chunks = ints[at[0]:at[1]]
+    units = ints[at[1]:at[2]]
+    in_ptr = ints[at[2]:at[3]]
+    fwd_ptr = ints[at[3]:at[4]]
+    pw_units = ints[at[4]:at[5]]
+    pw_ptr = ints[at[5]:at[6]]
+    wta_ptr = ints[at[6]:at[7]]
+    wta_units = ints[at[7]:at[8]]
+    rest = ints[at[8]:at[9]]
+    group_of = ints[at[9]:at[10]]
+    out_ptr = ints[at[10]:at[11]]
+    out_tgt = ints[at[11]:at[12]]
+    fusion = ints[at[12]:at[13]]
+    p_src = ints[at[13]:at[14]]
+    p_row = ints[at[14]:at[15]]
+    p_col = ints[at[15]:at[16]]
+    in_w = floats[at[17]:at[18]]
+    pw_x = floats[at[18]:at[19]]
+    pw_y = floats[at[19]:at[20]]
+    p_w = floats[at[20]:at[21]]
+    best_above = floats[at[21]:at[22]]
+    center_below = floats[at[22]:at[23]]
+    kind = codes[at[24]:at[25]]
+    act = codes[at[25]:at[26]]
+    fn = codes[at[26]:at[27]]
+    gated = codes[at[27]:at[28]]
+    enabled = codes[at[28]:at[29]]
+    in_src = srcs[at[30]:at[31]]
+    fwd_src = srcs[at[31]:at[32]]
     k = 0
+    n = kind.size
+    words = T.shape[0]
+    tail = _VALID * n
+    listed = sparse and work[tail] == 1
+    nd, nm, nc = work[tail + 1], work[tail + 2], work[tail + 3]
     while k < steps and (live > 0 or not until_quiet):
         src = (A, O, T) if k % 2 == 0 else (nA, nO, nT)
         dst = (nA, nO, nT) if k % 2 == 0 else (A, O, T)
-        if chunks.size > 2:
-            live = _units_parallel(chunks, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind, act,
-                                   fn, gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr,
-                                   pw_x, pw_y)
+        sA, sO, sT = src
+        dA, dO, dT = dst
+        if listed:
+            # The readers of what changed are computed, and with a wta member its whole group.
+            for q in range(nc):
+                j = work[_CHANGED_L * n + q]
+                work[_CHANGED_F * n + j] = 0
+                for r in range(out_ptr[j], out_ptr[j + 1]):
+                    t = out_tgt[r]
+                    if work[_TODO_F * n + t] == 0:  # (written out: a call that takes an array costs more)
+                        work[_TODO_F * n + t] = 1
+                        work[_TODO_L * n + nd] = t
+                        nd += 1
+            count = 0
+            for q in range(nd):
+                j = work[_TODO_L * n + q]
+                work[_DOING * n + count] = j
+                count += 1
+                g = group_of[j]
+                if g >= 0 and work[_GROUP_F * n + g] == 0:
+                    work[_GROUP_F * n + g] = 1
+                    for m in range(wta_ptr[g], wta_ptr[g + 1]):
+                        u = wta_units[m]
+                        if work[_TODO_F * n + u] == 0:
+                            work[_TODO_F * n + u] = 1
+                            work[_DOING * n + count] = u
+                            count += 1
+            # A unit that moved in the step before and is not computed now: its present state into the spares.
+            for q in range(nm):
+                j = work[_MOVED_L * n + q]
+                work[_MOVED_F * n + j] = 0
+                if work[_TODO_F * n + j] == 0:
+                    dA[j] = sA[j]
+                    dO[j] = sO[j]
+                    for w in range(words):
+                        dT[w, j] = sT[w, j]
+            for q in range(count):
+                work[_TODO_F * n + work[_DOING * n + q]] = 0
+            lo = _DOING * n
+            _units(work, lo, lo + count, True, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
+                   in_w, fwd_ptr, fwd_src, par)
+            _outputs(lo, lo + count, work, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
+            for g in range(wta_ptr.size - 1):
+                if work[_GROUP_F * n + g]:
+                    work[_GROUP_F * n + g] = 0
+                    _finish_group(g, sA, sO, dA, dO, dT, todo, wta_ptr, wta_units)
+                    _outputs(wta_ptr[g], wta_ptr[g + 1], wta_units, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
         else:
-            live = _units(0, kind.size, live > 0, src[0], src[1], src[2], dst[0], dst[1], dst[2], todo, kind, act, fn,
-                          gated, gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
-        live += _finish(src[0], src[1], dst[0], dst[1], dst[2], todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units,
-                        rest, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
+            if chunks.size > 2:
+                live = _units_parallel(chunks, units, live > 0, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated,
+                                       gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
+            else:
+                live = _units(units, 0, n, live > 0, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated, gate, in_ptr,
+                              in_src, in_w, fwd_ptr, fwd_src, par)
+                _outputs(0, pw_units.size, pw_units, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
+            live += _finish(sA, sO, dA, dO, dT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, fusion,
+                            p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
+            count = n
+            if sparse:
+                work[:tail] = 0
+        if sparse:  # what moved and what changed in this step, and (sparse) who emits now
+            nd, nm, nc = 0, 0, 0
+            change = 0
+            for q in range(count):
+                j = work[_DOING * n + q] if listed else q
+                read_changed = False
+                was, now = False, False
+                for w in range(words):
+                    read_changed = read_changed or dT[w, j] != sT[w, j]
+                    was = was or sT[w, j] != 0
+                    now = now or dT[w, j] != 0
+                change += (1 if now else 0) - (1 if was else 0)
+                read_changed = read_changed or _differs(dO[j], sO[j])
+                if read_changed or _differs(dA[j], sA[j]):  # (each unit is here once: no flag to test)
+                    work[_MOVED_F * n + j] = 1
+                    work[_MOVED_L * n + nm] = j
+                    nm += 1
+                if read_changed:
+                    work[_CHANGED_F * n + j] = 1
+                    work[_CHANGED_L * n + nc] = j
+                    nc += 1
+            if listed:
+                live += change
+            listed = True
         k += 1
+    if listed:
+        work[tail], work[tail + 1], work[tail + 2], work[tail + 3] = 1, nd, nm, nc
     return k, live
 
 
 @njit(cache=True)
-def set_inputs(idx, values, A, O, T, tag_word, tag_bit):
+def set_inputs(idx, values, A, O, T, tag_word, tag_bit, work):
     """``Engine.set_input_array`` in one call: input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its
-    activation and output, and emits its tag alone. Returns how many values were clipped, or ``-1 - k`` for
-    the first value ``k`` that is not finite (then nothing is set)."""
+    activation and output, and emits its tag alone. Returns (how many values were clipped, the change in the
+    number of units emitting), or (``-1 - k``, 0) for the first value ``k`` that is not finite (then nothing is
+    set). While ``work`` holds the sparse steps' lists (``_run``), each input set is listed as moved, changed
+    and to compute."""
     for k in range(idx.size):
         if not np.isfinite(values[k]):
-            return -1 - k
-    clipped = 0
+            return -1 - k, 0
+    n = A.size
+    tail = _VALID * n
+    listing = work[tail] == 1
+    clipped, live = 0, 0
     for k in range(idx.size):
         v = values[k]
         a = _clip(v)
@@ -318,10 +473,21 @@ def set_inputs(idx, values, A, O, T, tag_word, tag_bit):
         i = idx[k]
         A[i] = a
         O[i] = a
+        was = False
         for w in range(T.shape[0]):
+            was = was or T[w, i] != 0
             T[w, i] = 0
         T[tag_word[i], i] = tag_bit[i]
-    return clipped
+        live += (1 if T[tag_word[i], i] != 0 else 0) - (1 if was else 0)
+        if listing:
+            for r in range(3):  # to compute, moved, changed: an input set twice is listed once
+                flags, lst = _SET_LISTS[r]
+                if work[flags * n + i] == 0:
+                    work[flags * n + i] = 1
+                    c = work[tail + 1 + r]
+                    work[lst * n + c] = i
+                    work[tail + 1 + r] = c + 1
+    return clipped, live
 
 
 @njit(cache=True)
@@ -361,9 +527,10 @@ def back_link_search(inputs, node, ptr, out_links, target_node):
 class KernelNetwork:
     """A compiled network laid out for the kernel (built from the numpy engine's arrays)."""
 
-    def __init__(self, c, threads: int | None = None, parallel_links: int = PARALLEL_LINKS):
+    def __init__(self, c, threads: int | None = None, parallel_links: int = PARALLEL_LINKS, sparse: bool = True):
         """``threads``: how many threads share a step (default: numba's, the cores present); the pass
-        runs on them when the network has at least ``parallel_links`` links."""
+        runs on them when the network has at least ``parallel_links`` links. ``sparse``: a step computes
+        only the units whose sources changed (``_run``; serial networks under fusion only)."""
         net = c.network
         n = c.n_units
         order = np.argsort(c.link_target, kind="stable")
@@ -430,6 +597,31 @@ class KernelNetwork:
             zi = np.zeros(0, np.int64)
             self.priority = (zi, z, zi, zi, z, z, np.zeros(0, np.bool_), 0)
         self.chunks = self._chunks(numba.get_num_threads() if threads is None else threads, parallel_links)
+        self.units = np.arange(n, dtype=np.int64)  # the full pass's units, in order
+        # For the sparse steps: each unit's wta group (-1: none), and who reads each unit (its links by source).
+        self.group_of = np.full(n, -1, dtype=np.int64)
+        if g is not None:
+            self.group_of[self.wta_units] = np.repeat(np.arange(self.wta_ptr.size - 1), np.diff(self.wta_ptr))
+        by_source = np.argsort(self.in_src, kind="stable")
+        self.out_ptr = np.searchsorted(self.in_src[by_source], np.arange(n + 1)).astype(np.int64)
+        self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
+        self.sparse = bool(sparse and not self.parallel and not self.fusion.size and not self.rest.size)
+        self._layout()
+
+    def _layout(self) -> None:
+        """``_run``'s arguments after the state, gathered once (``run`` is called every control tick): the layout's
+        arrays in four packs by type, in ``_run``'s order."""
+        p_src, p_w, p_row, p_col, best_above, center_below, enabled, center = self.priority
+        packs = [(self.chunks, self.units, self.in_ptr, self.fwd_ptr, self.pw_units, self.pw_ptr, self.wta_ptr,
+                  self.wta_units, self.rest, self.group_of, self.out_ptr, self.out_tgt, self.fusion, p_src, p_row,
+                  p_col),
+                 (self.in_w, self.pw_x, self.pw_y, p_w, best_above, center_below),
+                 (self.kind, self.act, self.fn, self.gated.view(np.uint8), enabled.view(np.uint8)),
+                 (self.in_src, self.fwd_src)]
+        dtypes = (np.int64, np.float64, np.uint8, np.uint32)
+        at = np.concatenate([np.r_[0, np.cumsum([a.size for a in pack])] for pack in packs]).astype(np.int64)
+        self._args = (self.sparse, *(np.concatenate(pack).astype(t) for pack, t in zip(packs, dtypes, strict=True)),
+                      at, self.par, self.gate, center)
 
     def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
         """Unit boundaries of about equal work (links + units) for the threads, or one chunk."""
@@ -444,13 +636,20 @@ class KernelNetwork:
     def parallel(self) -> bool:
         return self.chunks.size > 2
 
-    def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo) -> tuple[int, int]:
-        """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``: uint8 scratch per
-        unit); returns (steps run, emitting)."""
-        return _run(steps, until_quiet, live, self.chunks, A, O, T, nA, nO, nT, todo, self.kind, self.act, self.fn,
-                    self.gated, self.gate, self.in_ptr, self.in_src, self.in_w, self.fwd_ptr, self.fwd_src, self.par,
-                    self.pw_units, self.pw_ptr, self.pw_x, self.pw_y, self.wta_ptr, self.wta_units, self.rest,
-                    self.fusion, *self.priority)
+    def scratch(self) -> tuple[np.ndarray, np.ndarray]:
+        """An engine's scratch for ``run``: what is left to do per unit (uint8), and the sparse steps' lists."""
+        n = self.kind.size
+        return np.zeros(n, dtype=np.uint8), np.zeros(_VALID * n + 4, dtype=np.int64)
+
+    @staticmethod
+    def forget(work: np.ndarray) -> None:
+        """The state was written outside the kernel: the next step computes every unit."""
+        work[-4] = 0
+
+    def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo, work) -> tuple[int, int]:
+        """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``, ``work``: an engine's
+        ``scratch()``); returns (steps run, emitting)."""
+        return _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, *self._args)
 
 
 @njit(cache=True)
