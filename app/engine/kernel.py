@@ -40,6 +40,10 @@ _INTERP_SAFE_Y = 1e150
 # From this many links the pass runs on numba's threads (below, waking them costs more than they save;
 # measured on 2 shared cores: 100,000 links ran as fast on one thread).
 PARALLEL_LINKS = 200_000
+# Up to this many links a step computes only what its sources changed (sparse steps): the vehicle's network
+# (363 links) settles in about half the time; at 2,000 and 100,000 links (bench engine's random networks,
+# half their units tagged) the lists cost more than they save, and every unit is computed.
+SPARSE_LINKS = 1_000
 _CHUNKS_PER_THREAD = 4
 
 
@@ -527,10 +531,12 @@ def back_link_search(inputs, node, ptr, out_links, target_node):
 class KernelNetwork:
     """A compiled network laid out for the kernel (built from the numpy engine's arrays)."""
 
-    def __init__(self, c, threads: int | None = None, parallel_links: int = PARALLEL_LINKS, sparse: bool = True):
+    def __init__(self, c, threads: int | None = None, parallel_links: int = PARALLEL_LINKS, sparse: bool = True,
+                 sparse_links: int = SPARSE_LINKS):
         """``threads``: how many threads share a step (default: numba's, the cores present); the pass
         runs on them when the network has at least ``parallel_links`` links. ``sparse``: a step computes
-        only the units whose sources changed (``_run``; serial networks under fusion only)."""
+        only the units whose sources changed (``_run``; serial networks under fusion with at most
+        ``sparse_links`` links)."""
         net = c.network
         n = c.n_units
         order = np.argsort(c.link_target, kind="stable")
@@ -605,7 +611,8 @@ class KernelNetwork:
         by_source = np.argsort(self.in_src, kind="stable")
         self.out_ptr = np.searchsorted(self.in_src[by_source], np.arange(n + 1)).astype(np.int64)
         self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
-        self.sparse = bool(sparse and not self.parallel and not self.fusion.size and not self.rest.size)
+        self.sparse = bool(sparse and int(self.in_ptr[-1]) <= sparse_links and not self.parallel
+                           and not self.fusion.size and not self.rest.size)
         self._layout()
 
     def _layout(self) -> None:

@@ -114,7 +114,7 @@ def test_sparse_steps_match_full_steps_bit_for_bit(case, data):
     engines = []
     for sparse in (True, False):
         compiled = compile_network(net)
-        compiled.kernel_cache["kernel"] = KernelNetwork(compiled, sparse=sparse)
+        compiled.kernel_cache["kernel"] = KernelNetwork(compiled, sparse=sparse, sparse_links=10**9)
         engines.append(Engine(compiled, backend="compiled"))
     assert engines[0]._kernel.sparse and not engines[1]._kernel.sparse
     ref: Reference | None = Reference(net_data)
