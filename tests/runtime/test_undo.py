@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import random
 import tracemalloc
 from pathlib import Path
@@ -55,14 +56,19 @@ def test_undo_after_many_edits_restores_the_paper_network_exactly_in_a_small_log
     paper = load_network(PAPER)
     rt = Runtime(paper, playing=False)
     rng = random.Random(7)
+    # The states to come back to, as compact text: the test's own, not what the runtime holds (as dicts they
+    # are 2-3 MB of the count, more for a fast-loaded network, whose dump makes new numbers and strings).
+    def state(net) -> str:
+        return json.dumps(network_to_data(net), sort_keys=True)
+
+    states = [state(paper)]
     tracemalloc.start()
     try:
         base = tracemalloc.get_traced_memory()[0]
-        states = [network_to_data(paper)]
         for k in range(n):
             rt.apply(_random_edit(rng, rt.network()[0], k))
             if k % 100 == 99:
-                states.append(network_to_data(rt.network()[0]))
+                states.append(state(rt.network()[0]))
         grown = tracemalloc.get_traced_memory()[0] - base
     finally:
         tracemalloc.stop()
@@ -74,11 +80,11 @@ def test_undo_after_many_edits_restores_the_paper_network_exactly_in_a_small_log
     for k in range(n):
         rt.undo()
         if k % 100 == 99:
-            assert network_to_data(rt.network()[0]) == states[-1 - (k + 1) // 100]
+            assert state(rt.network()[0]) == states[-1 - (k + 1) // 100]
     assert network_to_data(rt.network()[0]) == network_to_data(paper)
     for _ in range(n):
         rt.redo()
-    assert network_to_data(rt.network()[0]) == states[-1]
+    assert state(rt.network()[0]) == states[-1]
 
 
 def test_the_history_lists_changes_newest_first_and_a_new_edit_drops_the_redo_side():

@@ -146,7 +146,9 @@ def test_top_view_and_reset_view_return_to_the_first_view(pw, server):
         p.key("t")
         p.page.wait_for_timeout(2500)
         back = p.shot("ui-top-view-again.png")
-        assert _diff(back, first) < 0.5, (_diff(back, first), _diff(tilted, first))
+        # The same view drawn again differs in sub-pixel edges, more the denser the network (0.55 for the paper
+        # network's three levels with their labels); a moved view by 14 (the tilt above).
+        assert _diff(back, first) < 1.0, (_diff(back, first), _diff(tilted, first))
         # Tilt again, then viser's own Reset View (in its settings): the same first view.
         p.page.mouse.move(x, y)
         p.page.mouse.down()
@@ -160,7 +162,7 @@ def test_top_view_and_reset_view_return_to_the_first_view(pw, server):
         p.page.wait_for_timeout(2500)
         p.page.locator("svg.tabler-icon-adjustments, svg.tabler-icon-arrow-back").first.click()
         reset = p.shot("ui-reset-view.png")
-        assert _diff(reset, first) < 0.5, _diff(reset, first)
+        assert _diff(reset, first) < 1.0, _diff(reset, first)
         assert not p.errors, p.errors
     finally:
         p.close()
