@@ -515,9 +515,10 @@ class Engine:
         self._clamp_idx = np.array(list(held), dtype=np.intp)
         self._clamp_val = np.array(list(held.values()), dtype=np.float64)
         self._A[i] = self._O[i] = v
-        self._written()
         if self.compiled.is_input[i]:
-            self._emit(i)
+            self._emit(i)  # which also marks the state written
+        else:
+            self._written()
 
     def release(self, index: int) -> None:
         """Let unit ``index`` go: an input takes its stream's last value again and emits its tag (so the
@@ -530,8 +531,7 @@ class Engine:
         self._clamp_val = np.array(list(held.values()), dtype=np.float64)
         if self.compiled.is_input[i]:
             self._A[i] = self._O[i] = self._stream.pop(i, 0.0)
-            self._written()
-            self._emit(i)
+            self._emit(i)  # which also marks the state written
 
     def _unit_index(self, index: int) -> int:
         n = self.compiled.n_units

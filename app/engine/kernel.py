@@ -611,8 +611,8 @@ class KernelNetwork:
         by_source = np.argsort(self.in_src, kind="stable")
         self.out_ptr = np.searchsorted(self.in_src[by_source], np.arange(n + 1)).astype(np.int64)
         self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
-        self.sparse = bool(sparse and int(self.in_ptr[-1]) <= sparse_links and not self.parallel
-                           and not self.fusion.size and not self.rest.size)
+        self._sparse = bool(sparse and int(self.in_ptr[-1]) <= sparse_links and not self.parallel
+                            and not self.fusion.size and not self.rest.size)
         self._layout()
 
     def _layout(self) -> None:
@@ -627,7 +627,7 @@ class KernelNetwork:
                  (self.in_src, self.fwd_src)]
         dtypes = (np.int64, np.float64, np.uint8, np.uint32)
         at = np.concatenate([np.r_[0, np.cumsum([a.size for a in pack])] for pack in packs]).astype(np.int64)
-        self._args = (self.sparse, *(np.concatenate(pack).astype(t) for pack, t in zip(packs, dtypes, strict=True)),
+        self._args = (self._sparse, *(np.concatenate(pack).astype(t) for pack, t in zip(packs, dtypes, strict=True)),
                       at, self.par, self.gate, center)
 
     def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
@@ -638,6 +638,11 @@ class KernelNetwork:
         work = self.in_ptr + np.arange(n + 1)
         cuts = np.searchsorted(work, np.linspace(0, work[-1], threads * _CHUNKS_PER_THREAD + 1))
         return np.unique(np.r_[0, cuts[1:-1], n]).astype(np.int64)
+
+    @property
+    def sparse(self) -> bool:
+        """Whether steps compute only what their sources changed (fixed at construction: packed into the args)."""
+        return self._sparse
 
     @property
     def parallel(self) -> bool:
