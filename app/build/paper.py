@@ -311,7 +311,7 @@ def escape_fragment(k: int = 15, span_deg: float = 70.0, w: EscapeWeights = Esca
     b = NetworkBuilder()
     b.behavior("escape", 3, label="ESCAPE",
                meta={"priority": {"rank": 3, "active": {"when": "best_above", "threshold": 0.0}}})
-    x = float(k) / 2 + 7.0  # right of MOVEMENT and level 1's NO SAFE PATH, PASS and SIDE units: clear of their labels
+    x = float(k) / 2 + 8.5  # right of MOVEMENT and level 1's NO SAFE PATH, PASS and SIDE units: clear of their labels
     progress = b.single("progress", kind="input", tag=PROGRESS, group_label="PROGRESS", behavior="escape",
                         position=[x, -1.5])
     no_progress = b.single("no_progress", group_label="NO PROGRESS", behavior="escape",

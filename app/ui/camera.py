@@ -15,15 +15,17 @@ same centre, farther away.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
 import viser
 
-from .layout import SCALE
+from .layout import LABEL_CHAR_PX, SCALE
 
 FOV_DEG = 30.0  # a narrow field of view from high above looks nearly orthographic
 REF_ASPECT = 0.9  # the canvas between the two panels of a 1280x720 window (652x720 px)
+REF_PX = 648.0  # that canvas's width in pixels
 MARGIN = 1.05  # room around the content
 LABEL_ROOM_M = 1.2 * SCALE  # below the lowest row: the heading labels
 
@@ -49,15 +51,24 @@ class TopView:
                 height / 2 - (world_xy[1] - self.look_at[1]) * px_per_m)
 
 
-def content_bounds(field_size: tuple[float, float], units_xy: np.ndarray) -> tuple[float, float, float, float]:
+def content_bounds(field_size: tuple[float, float], units_xy: np.ndarray,
+                   labels: Iterable[tuple[str, str, float, float, str]] = ()) -> tuple[float, float, float, float]:
     """(x min, y min, x max, y max) in metres of what the view must show: the field and every unit's circle, with
-    the heading labels under the rows and room on the right for a label centred over the last unit."""
+    the heading labels under the rows, room on the right for a label centred over the last unit, and the labels
+    that start right of a unit (``layout.group_labels``' "center-left" ones) whole at the reference canvas."""
     w, h = field_size
     lo, hi = np.array([0.0, 0.0]), np.array([w, h])
     if len(units_xy):
         lo = np.minimum(lo, units_xy.min(axis=0) - [SCALE * 0.6, LABEL_ROOM_M])
         hi = np.maximum(hi, units_xy.max(axis=0) + [SCALE * 2.0, SCALE * 0.6])  # right: a label over the last unit
-    return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
+    x1 = float(hi[0])
+    for _, text, x, _, anchor in labels:
+        if anchor == "center-left":
+            # The text is a fixed number of pixels: at the reference canvas (REF_PX wide, the view MARGIN times
+            # the bounds) its metres are k times the bounds' width, so x + k (x1 - x0) <= x1 holds from this x1.
+            k = len(text) * LABEL_CHAR_PX * MARGIN / REF_PX
+            x1 = max(x1, (x - k * float(lo[0])) / (1.0 - k))
+    return float(lo[0]), float(lo[1]), x1, float(hi[1])
 
 
 def top_view(bounds: tuple[float, float, float, float], aspect: float = REF_ASPECT) -> TopView:

@@ -31,7 +31,7 @@ import viser
 from app.model import Network, link_ends
 from app.runtime import Snapshot
 
-from .layout import SCALE, layout, nearest_unit
+from .layout import SCALE, group_labels, layout, nearest_unit
 from .shapes import disc, discs_mesh, plain_color, ring, segments_mesh
 from .text import plain
 
@@ -227,11 +227,8 @@ class NetworkView:
 
     def _draw_labels(self, net: Network) -> None:
         """Group labels beside their rows, heading labels under the columns: re-made only when they changed."""
-        labels = []
-        for g in net.groups:
-            members = [i for i, u in enumerate(net.units) if u.group == g.id]
-            if members:
-                labels.append((f"/network/labels/{g.id}", g.label or g.id, *_label_place(self.positions, members)))
+        labels = [(f"/network/labels/{gid}", text, x, y, anchor)
+                  for gid, text, x, y, anchor in group_labels(net, self.positions)]
         labels += [(f"/network/headings/{k}", text, x, y, "top-center")
                    for k, (x, y, text) in enumerate(heading_labels(net, self.positions))]
         if labels == self._labels_shown:
@@ -334,18 +331,6 @@ def capacity(n: int) -> int:
     """Instances of the unit meshes for ``n`` units: room to grow (a power of two, at least 64), so that adding
     units does not re-make them."""
     return 0 if n == 0 else max(64, 1 << math.ceil(math.log2(n * 1.25)))
-
-
-def _label_place(positions: np.ndarray, members: list[int]) -> tuple[float, float, Any]:
-    """Where a group's label goes: left of its row, or above it when other units sit left of it in the same row
-    (MOVEMENT beside SAFE TRAJECTORY), so that it never covers a circle."""
-    x0, x1 = positions[members, 0].min(), positions[members, 0].max()
-    y = float(np.median(positions[members, 1]))
-    others = np.delete(positions, members, axis=0)
-    crowded = len(others) and np.any((np.abs(others[:, 1] - y) < SCALE * 0.5) & (others[:, 0] < x0))
-    if crowded:
-        return float((x0 + x1) / 2), float(positions[members, 1].max() + SCALE * 0.5), "bottom-center"
-    return float(x0 - SCALE * 0.7), y, "center-right"
 
 
 def heading_labels(net: Network, positions: np.ndarray) -> list[tuple[float, float, str]]:

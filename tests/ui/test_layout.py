@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import itertools
 import json
+import math
 
 import numpy as np
+import pytest
 
 from app.model import load_network, network_to_data, parse_network
-from app.resources import default_network
-from app.ui.camera import REF_ASPECT, content_bounds, top_view
-from app.ui.layout import FIELD_M, GAP_M, HALF_ROW, ORIGIN, SCALE, layout, to_layout
+from app.resources import default_network, networks_dir
+from app.ui.camera import REF_ASPECT, REF_PX, content_bounds, top_view
+from app.ui.layout import FIELD_M, GAP_M, HALF_ROW, LABEL_CHAR_PX, ORIGIN, SCALE, group_labels, layout, to_layout
+from app.ui.network_view import RADIUS
 
 
 def test_the_network_sits_right_of_the_field_and_the_camera_frames_both():
@@ -54,3 +58,44 @@ def test_units_without_a_position_get_a_row_per_group_above_the_others():
         assert np.all(ys == ys[0]) and ys[0] > ORIGIN[1] + SCALE * placed  # one row, above the placed units
         heights.add(ys[0])
     assert len(heights) == len(rows) == 2  # a row per group
+
+
+LABEL_PX_HIGH = 10.0  # a label's glyphs at the UI's scale (5.8 px a character wide), measured on screenshots
+
+
+def _label_boxes(labels, view, w, h):
+    """Each label's box in pixels on a w x h canvas, from its anchor (text LABEL_CHAR_PX a character)."""
+    boxes = []
+    for _, text, x, y, anchor in labels:
+        px, py = view.project((x, y), w, h)
+        tw = len(text) * LABEL_CHAR_PX
+        left = {"center-left": px, "center-right": px - tw}.get(anchor, px - tw / 2)
+        top = {"bottom-center": py - LABEL_PX_HIGH, "top-center": py}.get(anchor, py - LABEL_PX_HIGH / 2)
+        boxes.append((text, left, top, left + tw, top + LABEL_PX_HIGH))
+    return boxes
+
+
+@pytest.mark.parametrize(("name", "into_field_px"), [("paper.json", 0), ("paper_level1.json", 0),
+                                                     ("paper_level3.json", 16)])
+def test_group_labels_at_the_first_view_cover_no_circle_no_other_label_and_stay_on_the_canvas(name, into_field_px):
+    """At the reference canvas (a 1280x720 window between its panels), every group label is whole on the canvas,
+    clear of every unit's circle and of every other label, and off the field (the three levels' wider view lets
+    the longest row label reach 15 px into it; 25 px before these labels were placed). A label placement that
+    puts the memory units' labels left of them (into the links and their neighbours' labels) fails this."""
+    net = load_network(networks_dir() / name)
+    units = layout(net)
+    labels = group_labels(net, units)
+    view = top_view(content_bounds((FIELD_M, FIELD_M), units, labels), REF_ASPECT)
+    w, h = REF_PX, REF_PX / REF_ASPECT
+    boxes = _label_boxes(labels, view, w, h)
+    field_right = view.project((FIELD_M, 0.0), w, h)[0]
+    r = SCALE * RADIUS * h / 2 / view.half_height_m()  # a full circle's radius in pixels
+    centres = [view.project(xy, w, h) for xy in units]
+    for text, x0, y0, x1, y1 in boxes:
+        assert 0 <= x0 and x1 <= w and 0 <= y0 and y1 <= h, (text, x0, x1)
+        assert x0 >= field_right - into_field_px, (text, x0, field_right)
+        for cx, cy in centres:  # the nearest point of the box to the centre is farther than the radius
+            assert math.dist((cx, cy), (min(max(cx, x0), x1), min(max(cy, y0), y1))) > r * 0.8, (text, cx, cy)
+    for (a, *ba), (b, *bb) in itertools.combinations(boxes, 2):
+        apart = ba[2] <= bb[0] or bb[2] <= ba[0] or ba[3] <= bb[1] or bb[3] <= ba[1]
+        assert apart, (a, b)
