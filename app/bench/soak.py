@@ -25,6 +25,7 @@ from __future__ import annotations
 import asyncio
 import json
 import random
+import shutil
 import tempfile
 import threading
 import time
@@ -242,6 +243,7 @@ def run(seconds: float = 120.0, http_clients: int = 3, seed: int = 0, max_body: 
     }
     live.rest.should_exit = True
     rest.join(15)
+    shutil.rmtree(folder, ignore_errors=True)  # the saves made by the soak's clients
     return result
 
 

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import re
+import shutil
 import signal
 import socket
 import subprocess
@@ -38,6 +40,7 @@ def _state(api: int) -> dict:
 
 
 SAVES = Path(tempfile.mkdtemp(prefix="finegrain-ui-saves-"))  # saves and autosaves of these tests go here
+atexit.register(shutil.rmtree, SAVES, ignore_errors=True)
 _START: dict = {}  # api port -> the network the server started with (its camera is fitted to it)
 
 
