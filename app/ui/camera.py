@@ -21,7 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 import viser
 
-from .layout import LABEL_CHAR_PX, SCALE
+from app.model import Network
+
+from .layout import LABEL_CHAR_PX, SCALE, group_labels, layout
 
 FOV_DEG = 30.0  # a narrow field of view from high above looks nearly orthographic
 REF_ASPECT = 0.9  # the canvas between the two panels of a 1280x720 window (652x720 px)
@@ -81,6 +83,12 @@ def top_view(bounds: tuple[float, float, float, float], aspect: float = REF_ASPE
     cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
     return TopView(position=(cx, cy, half / math.tan(fov / 2)), look_at=(cx, cy, 0.0), up_direction=(0.0, 1.0, 0.0),
                    fov=fov)
+
+
+def fitted_view(field_size: tuple[float, float], net: Network, aspect: float = REF_ASPECT) -> TopView:
+    """The 2D view of ``net`` beside a field of ``field_size``: every circle and label, on a canvas of ``aspect``."""
+    units = layout(net)
+    return top_view(content_bounds(field_size, units, group_labels(net, units)), aspect)
 
 
 def set_initial(server: viser.ViserServer, view: TopView) -> None:

@@ -41,7 +41,7 @@ from .field import FieldView
 from .files import Files, ResumeOffer
 from .help import ClientHelp, Legend
 from .inspector import HISTORY, Inspector
-from .layout import group_labels, layout, nearest_unit
+from .layout import nearest_unit
 from .network_view import NetworkView
 from .plots import StatusLine, TurnSpeedPlot
 from .timeline import Timeline
@@ -172,9 +172,7 @@ class LiveView:
             self._helps.pop(client.client_id, None)
 
     def _fit(self, snap: Snapshot, aspect: float = camera.REF_ASPECT) -> camera.TopView:
-        units = layout(snap.network)
-        return camera.top_view(camera.content_bounds(snap.terrain.size, units, group_labels(snap.network, units)),
-                               aspect)
+        return camera.fitted_view(snap.terrain.size, snap.network, aspect)
 
     def top_view(self, client: viser.ClientHandle | None) -> None:
         """Back to the 2D view from above, fitted to this browser's canvas (from any tilt, pan or zoom)."""

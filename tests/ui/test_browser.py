@@ -266,13 +266,13 @@ def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):
 def _screen(page, api: int, unit_id: str) -> tuple[float, float]:
     """Where a unit's circle is on the page, from the camera the UI fits to the page's canvas (top-down)."""
     from app.model import parse_network
-    from app.ui.camera import content_bounds, top_view
+    from app.ui.camera import fitted_view
     from app.ui.layout import FIELD_M, layout
 
     start = parse_network(json.dumps(_START[api]))
     net = parse_network(json.dumps(_network(api)))
     box = page.locator("canvas[data-engine]").first.bounding_box()
-    view = top_view(content_bounds((FIELD_M, FIELD_M), layout(start)), box["width"] / box["height"])
+    view = fitted_view((FIELD_M, FIELD_M), start, box["width"] / box["height"])
     x, y = view.project(layout(net)[net.unit_index()[unit_id]], box["width"], box["height"])
     return box["x"] + x, box["y"] + y
 

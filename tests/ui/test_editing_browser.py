@@ -100,10 +100,11 @@ _START: dict = {}  # the network each server started with: the camera is fitted 
 
 
 def _view(box: dict):
-    from app.ui.camera import content_bounds, top_view
+    from app.model import parse_network
+    from app.ui.camera import fitted_view
     from app.ui.layout import FIELD_M
 
-    return top_view(content_bounds((FIELD_M, FIELD_M), _world(_START["net"])), box["width"] / box["height"])
+    return fitted_view((FIELD_M, FIELD_M), parse_network(json.dumps(_START["net"])), box["width"] / box["height"])
 
 
 @pytest.fixture(scope="module")

@@ -133,8 +133,13 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
             steps = _get(api, f"/api/recording/ticks/{vmt + 1}/steps")
             assert any(u["tags"] for uid, u in steps[1]["units"].items() if uid.startswith("safe_trajectory"))
             page.wait_for_timeout(1500)  # the keys did not turn the view (the timeline puts the camera back)
-            page.mouse.click(*_screen(page, api, "safe_trajectory.7"))
-            page.get_by_text("safe_trajectory.7 (compute)").wait_for(timeout=10000)
+            selected = page.get_by_text("safe_trajectory.7 (compute)")
+            for _ in range(3):  # a click while the camera still settles back can miss (seen once in CI): again
+                page.mouse.click(*_screen(page, api, "safe_trajectory.7"))
+                _until(selected.is_visible, 5)
+                if selected.is_visible():
+                    break
+            selected.wait_for(timeout=5000)
             unit = steps[1]["units"]["safe_trajectory.7"]
             _until(lambda: _inspector_values(page, "safe_trajectory.7") == (round(unit["activation"], 3),
                                                                               round(unit["output"], 3)), 10)
