@@ -577,9 +577,10 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--faults", metavar="FILE.json", default=None,
                        help="inject faults (dead, stuck, noisy rays; lost or delayed VMTs; a faulty motor): "
                             "a JSON object of the fields of GET /api/sim/faults")
-        p.add_argument("--map", choices=["learn", "static"], default="learn",
+        p.add_argument("--map", choices=["learn", "static", "full"], default="learn",  # app.sim.env.MAPS
                        help="the planner's map: learn (obstacles the VMT sees enter it and the gradient field is "
-                            "recomputed; the default) or static (the known obstacles only)")
+                            "recomputed; the default), static (the known obstacles only) or full (a diagnostic: "
+                            "every obstacle, known or not, from the start)")
 
     r = sub.add_parser("run", help="one headless episode of the vehicle; prints its metrics")
     episode_flags(r)

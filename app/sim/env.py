@@ -35,7 +35,8 @@ the goal is not pursued), minus ``collision_penalty`` per new contact, plus
 The planner learns (``map="learn"``, the default): the obstacles each VMT sees
 enter its map and the gradient field is recomputed when they lie on the way
 (``LearningMap``, app/sim/planner.py); ``map="static"`` plans once on the known
-obstacles.
+obstacles; ``map="full"`` (a diagnostic, not the default) learns on a map that holds every obstacle, known or
+not, from the start: where an episode fails with it too, what the planner did not know is not the cause.
 
 Randomness (terrain, VMT noise and dropout) comes only from the seed:
 ``reset(seed=s)`` builds terrain ``s`` and the generator ``np_random`` from
@@ -66,6 +67,7 @@ from .world import VehicleSpec, VmtReading, World
 PAPER_HEADINGS_DEG = tuple(float(h) for h in range(-70, 71, 10))  # networks/paper.json's fan
 RESET_OPTIONS = ("scenario", "difficulty")  # what ``reset(options=...)`` may change, for this and later episodes
 _SEED_BOUND = 2**31
+MAPS = ("learn", "static", "full")  # the planner's maps (``EpisodeSettings.map``)
 
 
 class VehicleEnv(gymnasium.Env):
@@ -303,10 +305,10 @@ class VehicleEnv(gymnasium.Env):
         return self._map
 
     def _plan(self) -> tuple[LearningMap | None, GradientField]:
-        if self.settings.map not in ("learn", "static"):
-            raise ValueError(f"EpisodeSettings.map: expected 'learn' or 'static', got {self.settings.map!r}")
-        if self.settings.map == "learn":
-            m = LearningMap(self._terrain)
+        if self.settings.map not in MAPS:
+            raise ValueError(f"EpisodeSettings.map: expected 'learn', 'static' or 'full', got {self.settings.map!r}")
+        if self.settings.map != "static":  # "full", a diagnostic: it knows every obstacle from the start, and learns
+            m = LearningMap(self._terrain, known_only=self.settings.map == "learn")
             return m, m.field
         return None, GradientField(self._terrain)
 

@@ -31,7 +31,9 @@ class EpisodeSettings:
     sensor_range: float = 20.0  # m
     steps_per_tick: int | None = None  # network controller: None settles the network every tick
     gradient: str = "direction"  # or "per_heading": the paper's planned improvement
-    map: str = "learn"  # the planner's map: "learn" (what the VMT sees enters it) or "static" (known obstacles)
+    # the planner's map: "learn" (what the VMT sees enters it), "static" (known obstacles) or "full" (a diagnostic:
+    # every obstacle, known or not, from the start; it learns too)
+    map: str = "learn"
     vmt_noise: float = 0.0  # standard deviation of range noise, m
     vmt_dropout: float = 0.0  # chance that a VMT is lost
     goal_radius: float = 2.5  # m: terminated within this of the goal

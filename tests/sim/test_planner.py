@@ -151,3 +151,23 @@ def test_learning_map_observes_as_point_by_point():
             new, on_the_way = _observe_reference(slow, points, xy)
             assert np.array_equal(fast.grid.blocked, slow.grid.blocked)
             assert fast.learned_cells - before == new and fast._pending == (pending or on_the_way)
+
+
+def test_full_map_knows_every_obstacle_from_the_start():
+    """``map="full"`` (the diagnostic oracle) plans on every obstacle, known or not, and still learns;
+    ``map="learn"`` on the known ones only; an unknown map is refused by name."""
+    from app.sim.env import VehicleEnv
+    from app.sim.episode import EpisodeSettings
+
+    terrain = generate(3, "hard")
+    every, known = Grid.of(terrain, known_only=False).blocked, Grid.of(terrain).blocked
+    assert (every & ~known).any()  # the terrain has obstacles the known map lacks
+    for map_ in ("full", "learn"):
+        env = VehicleEnv(EpisodeSettings(difficulty="hard", map=map_))
+        env.reset(seed=3)  # the first VMT is learned at once
+        assert env.planner_map is not None
+        planned = env.planner_map.grid.blocked
+        assert not (known & ~planned).any()
+        assert (every & ~planned).any() == (map_ == "learn")  # only the learning map lacks what it has not seen
+    with pytest.raises(ValueError, match="'learn', 'static' or 'full'.*'oracle'"):
+        VehicleEnv(EpisodeSettings(map="oracle")).reset(seed=0)
