@@ -24,29 +24,24 @@ _DJ = np.array([1, -1, 0, 0, 1, -1, 1, -1], dtype=np.int64)
 
 # Cells are settled by buckets of half the shortest step: a step from a cell of bucket k lands in a later bucket
 # (k + 2, or k + 1 after rounding), so every cell of the lowest open bucket has its final distance, in whatever
-# order the bucket is read (Dial's algorithm). Unweighted, a step spans at most 4 buckets (a diagonal is 2.83):
-# 8 are open; a cell's weight (at least 1) lengthens its steps, and the ring grows with the largest weight.
+# order the bucket is read (Dial's algorithm). A step spans at most 4 buckets (a diagonal is 2.83): 8 are open.
 _RING = 8
 
 
 @njit(cache=True)
-def grid_dijkstra(free, source, lengths, di, dj, width, weight, ring):
+def grid_dijkstra(free, source, lengths, di, dj, width):
     """Path length from ``source`` (a flat index) to every cell of the (ny, nx) bool grid ``free`` through
-    free cells, a step to neighbour k from cell u to cell v costing ``lengths[k]`` times the mean of their
-    ``weight`` (each at least 1; all 1: the plain length); inf where no path is. ``source`` counts as free.
-    ``width``: the buckets' width, at most half the shortest step; ``ring``: open buckets, more than the
-    longest weighted step over ``width`` plus one."""
+    free cells, a step to neighbour k costing ``lengths[k]``; inf where no path is. ``source`` counts as free.
+    ``width``: the buckets' width, at most half the shortest step, more than a quarter of the longest."""
     ny, nx = free.shape
     # The grid inside a border of closed cells, so that no step needs a bounds check; ``closed``: blocked,
     # border or settled (one test a step).
     w = nx + 2
     n = (ny + 2) * w
     closed = np.ones(n, dtype=np.bool_)
-    wt = np.ones(n)
     for i in range(ny):
         for j in range(nx):
             closed[(i + 1) * w + j + 1] = not free[i, j]
-            wt[(i + 1) * w + j + 1] = weight[i, j]
     step = np.empty(8, dtype=np.int64)
     for m in range(8):
         step[m] = di[m] * w + dj[m]
@@ -55,7 +50,7 @@ def grid_dijkstra(free, source, lengths, di, dj, width, weight, ring):
     # falls, at most once per neighbour.
     cell = np.empty(8 * ny * nx + 1, dtype=np.int32)
     nxt = np.empty(8 * ny * nx + 1, dtype=np.int32)
-    head = np.full(ring, -1, dtype=np.int32)
+    head = np.full(_RING, -1, dtype=np.int32)
     s = (source // nx + 1) * w + source % nx + 1
     closed[s] = False
     dist[s] = 0.0
@@ -64,7 +59,7 @@ def grid_dijkstra(free, source, lengths, di, dj, width, weight, ring):
     inv = 1.0 / width
     k = 0
     while waiting:
-        slot = k % ring
+        slot = k % _RING
         while head[slot] != -1:
             e = head[slot]
             head[slot] = nxt[e]
@@ -78,10 +73,10 @@ def grid_dijkstra(free, source, lengths, di, dj, width, weight, ring):
                 v = u + step[m]
                 if closed[v]:
                     continue
-                nd = d + lengths[m] * (0.5 * (wt[u] + wt[v]))  # all weights 1: exactly ``lengths[m]``
+                nd = d + lengths[m]
                 if nd < dist[v]:
                     dist[v] = nd
-                    b = int(nd * inv) % ring
+                    b = int(nd * inv) % _RING
                     cell[used], nxt[used], head[b] = v, head[b], used
                     used += 1
                     waiting += 1
@@ -93,17 +88,10 @@ def grid_dijkstra(free, source, lengths, di, dj, width, weight, ring):
     return out
 
 
-def cost_to_go(free: np.ndarray, source: int, resolution: float, weight: np.ndarray | None = None) -> np.ndarray:
-    """``grid_dijkstra`` with the planner's step lengths: ``resolution`` times the step's length in cells, times
-    the mean ``weight`` of the step's two cells (None: all 1)."""
+def cost_to_go(free: np.ndarray, source: int, resolution: float) -> np.ndarray:
+    """``grid_dijkstra`` with the planner's step lengths: ``resolution`` times the step's length in cells."""
     lengths = np.array([resolution * math.hypot(a, b) for a, b in zip(_DI.tolist(), _DJ.tolist(), strict=True)])
-    if weight is None:
-        weight, top = np.ones(free.shape), 1.0
-    else:
-        weight = np.ascontiguousarray(weight, dtype=np.float64)
-        top = float(weight.max()) if weight.size else 1.0
-    ring = max(_RING, int(math.ceil(float(lengths.max()) * top / (resolution / 2))) + 2)
-    return grid_dijkstra(free, source, lengths, _DI, _DJ, resolution / 2, weight, ring)
+    return grid_dijkstra(free, source, lengths, _DI, _DJ, resolution / 2)
 
 
 @njit(cache=True)

@@ -16,7 +16,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt, label
+from scipy.ndimage import label
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
@@ -85,16 +85,15 @@ class Grid:
         free[gi, gj] = True
         return free, int(gi * self.shape[1] + gj)
 
-    def cost_to_go(self, goal, weight: np.ndarray | None = None) -> np.ndarray:
-        """Path length (m) from every cell to the goal through free cells (8-connected); inf where none. With
-        ``weight`` (per cell, at least 1) a step costs its length times the mean weight of its two cells.
+    def cost_to_go(self, goal) -> np.ndarray:
+        """Path length (m) from every cell to the goal through free cells (8-connected); inf where none.
         Compiled (``gridpath.py``) when numba imports, else ``cost_to_go_scipy``: the same numbers."""
         if _gridpath is None:
-            return self.cost_to_go_scipy(goal, weight)
+            return self.cost_to_go_scipy(goal)
         free, source = self._free(goal)
-        return _gridpath.cost_to_go(free, source, self.resolution, weight)
+        return _gridpath.cost_to_go(free, source, self.resolution)
 
-    def cost_to_go_scipy(self, goal, weight: np.ndarray | None = None) -> np.ndarray:
+    def cost_to_go_scipy(self, goal) -> np.ndarray:
         """``cost_to_go`` by scipy's Dijkstra over the grid's graph (the planner's first algorithm)."""
         ny, nx = self.shape
         free, source = self._free(goal)
@@ -103,11 +102,7 @@ class Grid:
         # cell gets an infinite length (the graph's structure is built once per grid shape).
         ok = free.ravel()
         graph = graph.copy()
-        data = graph.data
-        if weight is not None:
-            w = np.asarray(weight, dtype=np.float64).ravel()
-            data = data * (0.5 * (w[a] + w[b]))
-        graph.data = np.where(ok[a] & ok[b], data, np.inf)
+        graph.data = np.where(ok[a] & ok[b], graph.data, np.inf)
         dist = dijkstra(graph, directed=True, indices=source)
         return dist.reshape(ny, nx)
 
@@ -171,27 +166,15 @@ class GradientField:
     """The direction of the optimal route to the goal at any point (Figure 14).
 
     Observes the known obstacles only. ``direction(p)`` is a unit vector (or
-    None where the goal cannot be reached); ``cost(p)`` the cost-to-go,
-    interpolated: the path length to the goal, with each metre within
-    ``CLEARANCE_M`` of a blocked cell dearer (up to ``1 + CLEARANCE_COST``
-    beside one, falling linearly to 1), so that the route keeps to the middle
-    of a passage and prefers a wide one to a gap of a cell or two that level 1
-    will not take (the grid's obstacles are inflated only by the vehicle's
-    radius and a quarter metre).
+    None where the goal cannot be reached); ``cost(p)`` the path length to the
+    goal, interpolated.
     """
 
-    CLEARANCE_M = 2.5
-    CLEARANCE_COST = 3.0
-
-    def __init__(self, terrain: Terrain, resolution: float = 0.5, grid: Grid | None = None,
-                 weight: np.ndarray | None = None):
-        """On ``grid`` (the known obstacles of ``terrain`` when None); ``weight``: each cell's cost per metre
-        added to the clearance's (at least 0; None: none)."""
+    def __init__(self, terrain: Terrain, resolution: float = 0.5, grid: Grid | None = None):
+        """On ``grid`` (the known obstacles of ``terrain`` when None)."""
         self.grid = grid if grid is not None else Grid.of(terrain, known_only=True, resolution=resolution)
         self.goal = terrain.goal
-        near = distance_transform_edt(~self.grid.blocked) * self.grid.resolution  # to the nearest blocked cell
-        clearance = 1.0 + self.CLEARANCE_COST * np.maximum(0.0, 1.0 - near / self.CLEARANCE_M)
-        cost = self.grid.cost_to_go(terrain.goal, clearance if weight is None else clearance + weight)
+        cost = self.grid.cost_to_go(terrain.goal)
         self.cost_field = cost
         # Inside obstacles the cost is a wall that slopes away from free space.
         slope = field_slope_numpy if _gridpath is None else _gridpath.field_slope
@@ -272,27 +255,15 @@ class LearningMap:
     within ``ON_THE_WAY_M`` of the vehicle's cost-to-go), and at most once per ``EVERY_VMTS`` VMTs; cells
     off the way wait for the next recompute.
     ``field`` is a new ``GradientField`` after each recompute (the old one is never changed).
-
-    It also learns where the vehicle stalls: at each VMT, in proportion to how little the cost-to-go fell
-    since the last one (1 when it fell by nothing, 0 from ``STALL_FALL_M``: NO PROGRESS's curve), the cells
-    within ``STALL_RADIUS_M`` of the vehicle cost ``STALL_COST`` more per metre (``stall``: flat cell index
-    -> added cost). When the vehicle's cell has grown dearer by ``STALL_REPLAN`` since the last recompute,
-    the field is recomputed with those costs: a place the field leads to and level 1 will not pass (a gap
-    the grid thinks open, a pocket of unseen rocks) grows dear until another route is cheaper, instead of
-    leading the vehicle back into it until the stuck limit (issue 17's `hard` loops).
     """
 
     ON_THE_WAY_M = 1.0
     EVERY_VMTS = 2  # at most one recompute per second at 2 Hz: the route round a rock is redrawn once as it is seen
-    JOIN_M = 6.0  # neighbouring headings' obstacle points at most this far apart are one face
-    STALL_COST = 1.0  # per VMT stalled, added to the cost per metre of the cells round the vehicle
-    STALL_RADIUS_M = 2.0
-    STALL_REPLAN = 3.0  # the vehicle's cell this much dearer since the last recompute: recompute
-    STALL_FALL_M = 0.8  # a cost-to-go fall per VMT from which the vehicle is not stalled (0.4 of full speed)
 
     def __init__(self, terrain: Terrain, resolution: float = 0.5, inflate: float = VEHICLE_RADIUS + 0.25,
                  known_only: bool = True):
-        """``known_only=False``: the map holds every obstacle, known or not, from the start (``--map full``)."""
+        """``known_only=False``: the map holds every obstacle, known or not, from the start (``--map full``, a
+        diagnostic)."""
         self.terrain, self.inflate = terrain, inflate
         self.grid = Grid.of(terrain, known_only=known_only, resolution=resolution)
         self.field = GradientField(terrain, grid=Grid(self.grid.blocked.copy(), resolution))
@@ -306,34 +277,14 @@ class LearningMap:
         di, dj = np.meshgrid(d, d, indexing="ij")
         keep = np.hypot(di, dj) * resolution <= inflate
         self._disc = (di[keep], dj[keep])
-        d = np.arange(-int(math.ceil(self.STALL_RADIUS_M / resolution)),
-                      int(math.ceil(self.STALL_RADIUS_M / resolution)) + 1)
-        di, dj = np.meshgrid(d, d, indexing="ij")
-        keep = np.hypot(di, dj) * resolution <= self.STALL_RADIUS_M
-        self._stall_disc = (di[keep], dj[keep])
-        # A dict, not a grid: few cells have a cost, and a recording's keyframe copies it.
-        self.stall: dict[int, float] = {}
-        self._stall_seen: dict[int, float] = {}  # ``stall`` as the last recompute used it
-        self._last_xy: tuple[float, float] | None = None
 
     def obstacle_points(self, vmt, half_length: float, half_width: float) -> np.ndarray:
-        """Where each blocked trajectory of ``vmt`` ends at an obstacle: (n, 2) points in metres; then, where two
-        neighbouring headings both end at one and their points are at most ``JOIN_M`` apart, points every half
-        metre or less between them (one face: a wall seen on every tenth degree is not a row of discs with
-        gaps the field leads through)."""
+        """Where each blocked trajectory of ``vmt`` ends at an obstacle: (n, 2) points in metres."""
         x, y, a = vmt.pose
         k = np.flatnonzero(vmt.blocked)
         h = a + _radians(tuple(vmt.headings_deg))[k]
         reach = np.asarray(vmt.distance, dtype=float)[k] + half_length + half_width
-        pts = np.column_stack((x + reach * np.cos(h), y + reach * np.sin(h)))
-        between = []
-        for m in np.flatnonzero(np.diff(k) == 1).tolist():
-            p, q = pts[m], pts[m + 1]
-            d = float(np.hypot(*(q - p)))
-            if d <= self.JOIN_M:
-                n = int(d / 0.5)
-                between += [p + (q - p) * t / (n + 1) for t in range(1, n + 1)]
-        return np.vstack([pts, np.array(between)]) if between else pts
+        return np.column_stack((x + reach * np.cos(h), y + reach * np.sin(h)))
 
     def observe(self, points: np.ndarray, vehicle_xy) -> bool:
         """Enter the obstacle ``points`` into the map; recompute the field when a new cell is on the way.
@@ -359,45 +310,16 @@ class LearningMap:
             here = self.field.cost(vehicle_xy)
             dist = np.hypot((j + 0.5) * r - vehicle_xy[0], (i + 0.5) * r - vehicle_xy[1])
             self._pending |= bool(np.any(np.isfinite(cost) & (dist + cost <= here + self.ON_THE_WAY_M)))
-        self._pending |= self._note_stall(vehicle_xy)
         if not self._pending or self._since < self.EVERY_VMTS:
             return False
         self._recompute()
         return True
 
-    def _note_stall(self, vehicle_xy) -> bool:
-        """Make the cells round the vehicle dearer by how little it progressed since the last VMT; True when
-        its cell grew ``STALL_REPLAN`` dearer since the last recompute."""
-        last, self._last_xy = self._last_xy, (float(vehicle_xy[0]), float(vehicle_xy[1]))
-        fall = 0.0 if last is None else self.field.cost(last) - self.field.cost(vehicle_xy)
-        stalled = min(1.0, max(0.0, 1.0 - fall / self.STALL_FALL_M))
-        ny, nx = self.grid.shape
-        vi, vj = self.grid.cell(vehicle_xy)
-        if stalled:
-            i, j = vi + self._stall_disc[0], vj + self._stall_disc[1]
-            ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
-            add = self.STALL_COST * stalled
-            for c in (i[ok] * nx + j[ok]).tolist():
-                self.stall[c] = self.stall.get(c, 0.0) + add
-        here = vi * nx + vj
-        return self.stall.get(here, 0.0) - self._stall_seen.get(here, 0.0) >= self.STALL_REPLAN
-
-    def _weight(self) -> np.ndarray | None:
-        """What stalling added to each cell's cost per metre, for the next field (None: nothing)."""
-        if not self.stall:
-            return None
-        w = np.zeros(self.grid.shape)
-        cells = np.fromiter(self.stall.keys(), dtype=np.intp, count=len(self.stall))
-        w.flat[cells] += np.fromiter(self.stall.values(), dtype=np.float64, count=len(self.stall))
-        return w
-
     def _recompute(self) -> None:
         import time
 
         t0 = time.perf_counter()
-        self.field = GradientField(self.terrain, grid=Grid(self.grid.blocked.copy(), self.grid.resolution),
-                                   weight=self._weight())
-        self._stall_seen = dict(self.stall)
+        self.field = GradientField(self.terrain, grid=Grid(self.grid.blocked.copy(), self.grid.resolution))
         self.recompute_s += time.perf_counter() - t0
         self.recomputes += 1
         self._pending, self._since = False, 0

@@ -155,7 +155,7 @@ def test_learning_map_observes_as_point_by_point():
 
 def test_full_map_knows_every_obstacle_from_the_start():
     """``map="full"`` (the diagnostic oracle) plans on every obstacle, known or not, and still learns;
-    ``map="learn"`` on the known ones only; an unknown map is refused by name."""
+    ``map="learn"`` on the known ones and what it has seen; an unknown map is refused by name."""
     from app.sim.env import VehicleEnv
     from app.sim.episode import EpisodeSettings
 
