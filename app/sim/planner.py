@@ -260,9 +260,12 @@ class LearningMap:
     ON_THE_WAY_M = 1.0
     EVERY_VMTS = 2  # at most one recompute per second at 2 Hz: the route round a rock is redrawn once as it is seen
 
-    def __init__(self, terrain: Terrain, resolution: float = 0.5, inflate: float = VEHICLE_RADIUS + 0.25):
+    def __init__(self, terrain: Terrain, resolution: float = 0.5, inflate: float = VEHICLE_RADIUS + 0.25,
+                 known_only: bool = True):
+        """``known_only=False``: the map holds every obstacle, known or not, from the start (``--map full``, a
+        diagnostic)."""
         self.terrain, self.inflate = terrain, inflate
-        self.grid = Grid.of(terrain, known_only=True, resolution=resolution)
+        self.grid = Grid.of(terrain, known_only=known_only, resolution=resolution)
         self.field = GradientField(terrain, grid=Grid(self.grid.blocked.copy(), resolution))
         self.recomputes = 0
         self.recompute_s = 0.0  # wall time spent recomputing
