@@ -8,12 +8,15 @@ A worker that fails is reported with its seed, and the other rows are kept.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import importlib
 import math
 import os
+import signal
 import statistics
-from collections.abc import Callable, Collection, Iterable
+import threading
+from collections.abc import Callable, Collection, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, replace
 from pathlib import Path
@@ -95,12 +98,18 @@ def sweep(network_path: str, settings: EpisodeSettings, seeds: list[int], arbitr
     if backend == "ray":
         rows = _ray_sweep(todo, ray_address, progress)
     elif workers <= 1:
-        for job in todo:
-            rows.append(run_one(*job))
-            if progress:
-                progress(rows[-1])
+        with _ctrl_c_between_episodes() as interrupted:
+            for job in todo:
+                rows.append(run_one(*job))
+                if progress:
+                    progress(rows[-1])
+                if interrupted.is_set():
+                    raise KeyboardInterrupt
     else:
-        pool = ProcessPoolExecutor(max_workers=workers)
+        # Ctrl-C reaches the workers too (one process group): they finish the episode they run, this process
+        # stops collecting and drops the rest.
+        pool = ProcessPoolExecutor(max_workers=workers, initializer=signal.signal,
+                                   initargs=(signal.SIGINT, signal.SIG_IGN))
         try:
             futures = {pool.submit(run_one, *job): job for job in todo}
             for fut in as_completed(futures):
@@ -116,6 +125,23 @@ def sweep(network_path: str, settings: EpisodeSettings, seeds: list[int], arbitr
     order = {a: i for i, a in enumerate(arbitrations)}
     rows.sort(key=lambda r: (order[r["arbitration"]], r["seed"]))
     return rows
+
+
+@contextlib.contextmanager
+def _ctrl_c_between_episodes() -> Iterator[threading.Event]:
+    """Ctrl-C ends a sweep in this process after the episode it interrupts: the handler only sets a flag, so no
+    KeyboardInterrupt is raised inside an episode (one was lost there now and then: a test found the sweep still
+    running episodes a minute after Ctrl-C; where it was swallowed was not found), and no row is left half made.
+    Outside the main thread (where handlers cannot be set) Ctrl-C is left as it is."""
+    interrupted = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield interrupted
+        return
+    before = signal.signal(signal.SIGINT, lambda *_: interrupted.set())
+    try:
+        yield interrupted
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def _ray_sweep(todo: list, address: str | None, progress) -> list[dict[str, Any]]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -96,6 +97,28 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_p
     assert [r for r in rows if r["seed"] in {k["seed"] for k in kept}] == kept
     fresh = sw.sweep(str(PAPER), EpisodeSettings(max_time=300), list(range(last + 3)), ["fusion"], workers=1)
     assert [{k: r[k] for k in sw.COLUMNS} for r in fresh] == rows
+
+
+@pytest.mark.slow
+def test_ctrl_c_at_any_moment_of_an_in_process_sweep_ends_it(tmp_path):
+    """Ctrl-C at seeded random moments, six times: each sweep exits (130) within seconds. Before the handler that
+    defers it to the end of the episode, one Ctrl-C in about five was lost and the sweep ran on."""
+    rng = random.Random(3)
+    for k in range(6):
+        out = tmp_path / f"r{k}.csv"
+        proc = subprocess.Popen([sys.executable, "-m", "app", "sweep", "--seeds", "0-9999", "--workers", "1",
+                                 "--out", str(out), "--max-time", "300", "--quiet"], stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            while not (out.exists() and len(sw.read_csv(out)) >= 1):
+                assert proc.poll() is None, proc.communicate()
+                time.sleep(0.05)
+            time.sleep(rng.uniform(0.0, 1.5))
+            os.killpg(proc.pid, signal.SIGINT)
+            _, err = proc.communicate(timeout=60)
+        finally:
+            proc.kill()
+        assert proc.returncode == 130 and "--resume" in err, (k, err)
 
 
 @pytest.mark.slow
