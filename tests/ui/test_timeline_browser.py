@@ -134,11 +134,15 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
             assert any(u["tags"] for uid, u in steps[1]["units"].items() if uid.startswith("safe_trajectory"))
             page.wait_for_timeout(1500)  # the keys did not turn the view (the timeline puts the camera back)
             selected = page.get_by_text("safe_trajectory.7 (compute)")
-            for _ in range(3):  # a click while the camera still settles back can miss (seen once in CI): again
+            for _ in range(3):
                 page.mouse.click(*_screen(page, api, "safe_trajectory.7"))
                 _until(selected.is_visible, 5)
                 if selected.is_visible():
                     break
+                # The click missed: now and then (3 CI runs of about 10) the view after the keys is not the
+                # one before them (the timeline's camera restore races the page's own turn). Top view, again.
+                _key(page, "t")
+                page.wait_for_timeout(2500)
             selected.wait_for(timeout=5000)
             unit = steps[1]["units"]["safe_trajectory.7"]
             _until(lambda: _inspector_values(page, "safe_trajectory.7") == (round(unit["activation"], 3),
