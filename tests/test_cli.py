@@ -348,3 +348,14 @@ def test_the_speed_command_is_exactly_the_networks_speed_output(tmp_path):
     chosen = out[:, [ids.index(f"chosen_turn.{k}") for k in range(15)]]
     assert (chosen.sum(axis=1) == 1).all()
     assert data["speed_cmd_mps"].min() < 1 and data["speed_cmd_mps"].max() > 3  # it slows for turns and goes
+
+
+def test_the_map_flag_offers_the_envs_maps():
+    """``--map``'s choices are written out in the parser (importing app.sim at start-up would cost every command
+    about a second): they must stay the env's ``MAPS``."""
+    from app.cli import build_parser
+    from app.sim.env import MAPS
+
+    for command in ("run", "sweep"):
+        sub = next(a for a in build_parser()._actions if a.dest == "command").choices[command]
+        assert tuple(next(a for a in sub._actions if a.dest == "map").choices) == MAPS

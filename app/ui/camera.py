@@ -23,7 +23,7 @@ import viser
 
 from app.model import Network
 
-from .layout import LABEL_CHAR_PX, SCALE, group_labels, layout
+from .layout import LABEL_CHAR_PX, SCALE, Anchor, group_labels, layout
 
 FOV_DEG = 30.0  # a narrow field of view from high above looks nearly orthographic
 REF_ASPECT = 0.9  # the canvas between the two panels of a 1280x720 window (652x720 px)
@@ -54,7 +54,7 @@ class TopView:
 
 
 def content_bounds(field_size: tuple[float, float], units_xy: np.ndarray,
-                   labels: Iterable[tuple[str, str, float, float, str]] = ()) -> tuple[float, float, float, float]:
+                   labels: Iterable[tuple[str, str, float, float, Anchor]] = ()) -> tuple[float, float, float, float]:
     """(x min, y min, x max, y max) in metres of what the view must show: the field and every unit's circle, with
     the heading labels under the rows, room on the right for a label centred over the last unit, and the labels
     that start right of a unit (``layout.group_labels``' "center-left" ones) whole at the reference canvas."""

@@ -11,7 +11,7 @@ import pytest
 
 from app.model import load_network, network_to_data, parse_network
 from app.resources import default_network, networks_dir
-from app.ui.camera import REF_ASPECT, REF_PX, content_bounds, top_view
+from app.ui.camera import REF_ASPECT, REF_PX, content_bounds, fitted_view, top_view
 from app.ui.layout import FIELD_M, GAP_M, HALF_ROW, LABEL_CHAR_PX, ORIGIN, SCALE, group_labels, layout, to_layout
 from app.ui.network_view import RADIUS
 
@@ -85,7 +85,7 @@ def test_group_labels_at_the_first_view_cover_no_circle_no_other_label_and_stay_
     net = load_network(networks_dir() / name)
     units = layout(net)
     labels = group_labels(net, units)
-    view = top_view(content_bounds((FIELD_M, FIELD_M), units, labels), REF_ASPECT)
+    view = fitted_view((FIELD_M, FIELD_M), net)  # the view the UI opens with
     w, h = REF_PX, REF_PX / REF_ASPECT
     boxes = _label_boxes(labels, view, w, h)
     field_right = view.project((FIELD_M, 0.0), w, h)[0]
