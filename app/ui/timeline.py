@@ -26,9 +26,11 @@ thread reads them under one lock.
 
 from __future__ import annotations
 
+import asyncio
 import math
 import threading
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
@@ -98,6 +100,13 @@ def _hold_camera(client: viser.ClientHandle) -> None:
         timer = threading.Timer(0.5, restore)
         _held_cameras[client.client_id] = (view, timer)
         timer.start()
+
+
+def _raised(done) -> None:
+    """Print what a key's command raised on the executor, as viser prints its own callbacks' errors."""
+    exc = done.exception()
+    if exc is not None:
+        traceback.print_exception(exc)
 
 
 def strip_html(marks: list[dict], first: int, last: int, current: int | None) -> str:
@@ -177,10 +186,13 @@ class Timeline:
 
     @staticmethod
     def _on_key(fn):
-        def on_key(event) -> None:  # viser gives a key's event its browser
+        async def on_key(event) -> None:  # viser gives a key's event its browser
+            # A coroutine runs on viser's event loop as the key's message arrives, before the camera the page
+            # turned for that key (which it sends after): the camera held is the one before the key. A plain
+            # callback ran on viser's thread pool, and under load read the turned camera (the view stayed turned).
             if event.client is not None:
                 _hold_camera(event.client)
-            send(event.client, fn)
+            asyncio.get_running_loop().run_in_executor(None, send, event.client, fn).add_done_callback(_raised)
         return on_key
 
     # --- commands (viser's threads, tests) ------------------------------------------------------

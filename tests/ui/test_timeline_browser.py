@@ -139,8 +139,9 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
                 _until(selected.is_visible, 5)
                 if selected.is_visible():
                     break
-                # The click missed: now and then (3 CI runs of about 10) the view after the keys is not the
-                # one before them (the timeline's camera restore races the page's own turn). Top view, again.
+                # The click missed: in 3 CI runs of about 10 the view after the keys was not the one before
+                # them (the camera held was read on viser's thread pool, after the page's turn; the keys now
+                # hold it on the event loop, as the key arrives). Kept: Top view, and click again.
                 _key(page, "t")
                 page.wait_for_timeout(2500)
             selected.wait_for(timeout=5000)
