@@ -7,7 +7,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-APP = ROOT / "app"
+APP = ROOT / "app" / "finegrain"
 
 
 def allowed_arrows() -> dict[str, set[str] | None]:
@@ -32,14 +32,14 @@ def allowed_arrows() -> dict[str, set[str] | None]:
 
 def _room(module: str) -> str | None:
     parts = module.split(".")
-    return parts[1] if parts[0] == "app" and len(parts) > 1 else None
+    return parts[1] if parts[0] == "finegrain" and len(parts) > 1 else None
 
 
 def imports_between_rooms() -> set[tuple[str, str, str]]:
     """(importing file, its room, the room it imports) for every import of ours in app/."""
     found = set()
     for path in APP.rglob("*.py"):
-        rel = path.relative_to(ROOT).with_suffix("")
+        rel = path.relative_to(APP.parent).with_suffix("")
         here = list(rel.parts)
         if here[-1] == "__init__":
             here = here[:-1]

@@ -11,14 +11,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from app.model import load_network
+from finegrain.model import load_network
 
 from .model.test_rules import RULES, SPEC_EXAMPLE, mutate
 
 
 def run(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True, cwd=cwd)
+    return subprocess.run([sys.executable, "-m", "finegrain", *args], capture_output=True, text=True, cwd=cwd)
 
 
 def sampled(cases, every: int = 4, ids=None):
@@ -217,7 +216,7 @@ def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expect
     f = tmp_path / "net.json"
     # NaN/Infinity cannot be written as JSON; the CLI refuses them at parse time instead.
     f.write_text(json.dumps(mutate(change)))
-    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "finegrain", "validate", str(f)], capture_output=True, text=True)
     assert r.returncode != 0
     assert r.stdout == ""
     assert "Traceback" not in r.stderr
@@ -239,14 +238,14 @@ def test_cli_validate_reports_rule_on_stderr_only(tmp_path, what, change, expect
 def test_cli_validate_refuses_non_networks(tmp_path, text, words):
     f = tmp_path / "net.json"
     f.write_text(text)
-    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "finegrain", "validate", str(f)], capture_output=True, text=True)
     assert r.returncode == 1 and r.stdout == "" and words in r.stderr and "Traceback" not in r.stderr
 
 
 def test_cli_validate_summary(tmp_path):
     f = tmp_path / "net.json"
     f.write_text(json.dumps(SPEC_EXAMPLE))
-    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "finegrain", "validate", str(f)], capture_output=True, text=True)
     assert r.returncode == 0 and r.stderr == ""
     assert r.stdout.count("\n") == 1 and "4 units (2 input, 2 compute), 3 links" in r.stdout
 
@@ -309,14 +308,14 @@ def test_cli_sweep_writes_csv_summary_and_plot(tmp_path):
 def test_serve_resumes_from_an_autosave_newer_than_its_network_file(tmp_path):
     import os
 
-    from app.cli import _resume
-    from app.model import Unit, load_network
-    from app.model.store import NetworkStore
-    from app.runtime import edits
-    from app.runtime.edits import apply_edits
+    from finegrain.cli import _resume
+    from finegrain.model import Unit, load_network
+    from finegrain.model.store import NetworkStore
+    from finegrain.runtime import edits
+    from finegrain.runtime.edits import apply_edits
 
     source = tmp_path / "mine.json"
-    from app.resources import default_network
+    from finegrain.resources import default_network
 
     source.write_text(default_network().read_text())
     net = load_network(source)
@@ -337,7 +336,7 @@ def test_serve_resumes_from_an_autosave_newer_than_its_network_file(tmp_path):
 def test_the_speed_command_is_exactly_the_networks_speed_output(tmp_path):
     """All control is in the network: the speed command is SPEED x the maximum speed at every tick, and CHOSEN
     TURN names one heading at every tick."""
-    from app.sim.world import VehicleSpec
+    from finegrain.sim.world import VehicleSpec
 
     r = run("run", "--seed", "184", "--max-time", "20", "--trace", str(tmp_path / "t.npz"))
     assert r.returncode == 0, r.stderr
@@ -351,10 +350,10 @@ def test_the_speed_command_is_exactly_the_networks_speed_output(tmp_path):
 
 
 def test_the_map_flag_offers_the_envs_maps():
-    """``--map``'s choices are written out in the parser (importing app.sim at start-up would cost every command
+    """``--map``'s choices are written out in the parser (importing finegrain.sim at start-up would cost every command
     about a second): they must stay the env's ``MAPS``."""
-    from app.cli import build_parser
-    from app.sim.env import MAPS
+    from finegrain.cli import build_parser
+    from finegrain.sim.env import MAPS
 
     for command in ("run", "sweep"):
         sub = next(a for a in build_parser()._actions if a.dest == "command").choices[command]

@@ -8,12 +8,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+from finegrain.engine import Engine
+from finegrain.model import load_network, merge_fragment, validate_network
+from finegrain.runtime import Runtime
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from app.engine import Engine
-from app.model import load_network, merge_fragment, validate_network
-from app.runtime import Runtime
 
 from .strategies import examples, networks
 
@@ -70,7 +69,7 @@ def test_no_field_of_a_network_file_is_run_as_code(tmp_path):
     net = validate_network(data)
     Engine(net).step(3)
     assert net.name == payload and not marker.exists()
-    for path in (ROOT / "app").rglob("*.py"):
+    for path in (ROOT / "app" / "finegrain").rglob("*.py"):
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):
             if isinstance(node, ast.Call) and isinstance(node.func, ast.Name):

@@ -12,15 +12,10 @@ from pathlib import Path
 import pytest
 import schemathesis
 from fastapi.testclient import TestClient
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-from hypothesis_jsonschema import from_schema
-from schemathesis.specs.openapi.checks import positive_data_acceptance
-
-from app import cli
-from app.api.app import create_app
-from app.api.security import Access
-from app.model import (
+from finegrain import cli
+from finegrain.api.app import create_app
+from finegrain.api.security import Access
+from finegrain.model import (
     Network,
     NetworkError,
     NetworkStore,
@@ -30,7 +25,11 @@ from app.model import (
     parse_network,
     validate_network,
 )
-from app.runtime import Runtime
+from finegrain.runtime import Runtime
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis_jsonschema import from_schema
+from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from .strategies import examples
 

@@ -12,19 +12,20 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-
-from app.bench.clients import free_port
+from finegrain.bench.clients import free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_pyproject_lists_every_package_of_app():
+def test_pyproject_lists_every_package_of_finegrain():
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
-    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "app").rglob("__init__.py")}
+    found = {".".join(p.parent.relative_to(ROOT / "app").parts) for p in (ROOT / "app").rglob("__init__.py")}
     listed = set(config["packages"])
     assert found <= listed, f"add to [tool.setuptools] packages: {sorted(found - listed)}"
+    assert config["package-dir"][""] == "app"  # app/ is the source root: no top-level `app` is installed
+    assert all(not p.startswith("app") for p in listed)
     for package, folder in config["package-dir"].items():
-        assert package in listed and (ROOT / folder).is_dir()
+        assert (package in listed or package == "") and (ROOT / folder).is_dir()
 
 
 def _get(url: str) -> tuple[int, bytes]:
@@ -40,7 +41,7 @@ def test_a_wheel_installed_elsewhere_serves_the_page_the_docs_and_the_default_ne
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
                    check=True)
-    assert (target / "app" / "_data" / "networks" / "paper.json").is_file()
+    assert (target / "finegrain" / "_data" / "networks" / "paper.json").is_file()
     env = {**os.environ, "PYTHONPATH": str(target), "XDG_DATA_HOME": str(tmp_path / "data")}
     port, ui_port = free_port(), free_port()
     # From /: nothing of the checkout is on the path or in the current folder.

@@ -1,6 +1,6 @@
-"""``serve`` (app/server.py) as a user runs it: both ports answer, SIGTERM ends it, a taken port is one message;
+"""``serve`` (finegrain/server.py) as a user runs it: both ports answer, SIGTERM ends it, a taken port is one message;
 and the soak: the live server (runtime, UI, gate, REST) under random valid and invalid use from HTTP and UI
-clients for a bounded time (``--soak-seconds``, default 100). Prints its report; see app/bench/soak.py."""
+clients for a bounded time (``--soak-seconds``, default 100). Prints its report; see finegrain/bench/soak.py."""
 
 from __future__ import annotations
 
@@ -16,10 +16,9 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-
-from app.bench import soak
-from app.bench.clients import free_port
-from app.ui.network_view import SHADES
+from finegrain.bench import soak
+from finegrain.bench.clients import free_port
+from finegrain.ui.network_view import SHADES
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,7 +54,7 @@ def test_the_live_server_under_random_use_loses_nothing_and_leaks_nothing(reques
 @pytest.mark.slow
 def test_serve_answers_on_both_ports_and_exits_on_sigterm():
     api, ui = free_port(), free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui)],
+    proc = subprocess.Popen([sys.executable, "-m", "finegrain", "serve", "--port", str(api), "--viser-port", str(ui)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
@@ -90,7 +89,7 @@ def test_serve_exits_with_a_message_when_the_ui_port_is_taken():
     with socket.socket() as taken:
         taken.bind(("127.0.0.1", 0))
         taken.listen()
-        r = subprocess.run([sys.executable, "-m", "app", "serve", "--port", str(free_port()), "--viser-port",
+        r = subprocess.run([sys.executable, "-m", "finegrain", "serve", "--port", str(free_port()), "--viser-port",
                             str(taken.getsockname()[1]), "--autosave-every", "0"], cwd=ROOT, capture_output=True,
                            text=True, timeout=60)
     assert r.returncode == 1 and "could not listen" in r.stderr and "Traceback" not in r.stderr, r.stderr

@@ -6,10 +6,9 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
-
-from app.api.app import create_app
-from app.model import load_network
-from app.runtime import Runtime
+from finegrain.api.app import create_app
+from finegrain.model import load_network
+from finegrain.runtime import Runtime
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 

@@ -7,11 +7,10 @@ import re
 
 import pytest
 from fastapi.testclient import TestClient
-
-from app.api.app import create_app
-from app.model import NetworkStore, backup_of, load_network
-from app.resources import networks_dir
-from app.runtime import Runtime
+from finegrain.api.app import create_app
+from finegrain.model import NetworkStore, backup_of, load_network
+from finegrain.resources import networks_dir
+from finegrain.runtime import Runtime
 
 NETWORKS = networks_dir()
 

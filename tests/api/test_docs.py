@@ -10,12 +10,11 @@ from urllib.parse import urlsplit
 
 import pytest
 import uvicorn
-
-from app.api.app import create_app
-from app.api.docs import assets_dir
-from app.bench.clients import free_port
-from app.model import NetworkStore, load_network
-from app.runtime import Runtime
+from finegrain.api.app import create_app
+from finegrain.api.docs import assets_dir
+from finegrain.bench.clients import free_port
+from finegrain.model import NetworkStore, load_network
+from finegrain.runtime import Runtime
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 CHROMIUM = "/usr/bin/chromium"

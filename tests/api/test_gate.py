@@ -12,10 +12,9 @@ import pytest
 import uvicorn
 import viser
 import websockets
-
-from app.api.gate import viser_gate
-from app.api.security import Access
-from app.bench.clients import free_port, viser_browser
+from finegrain.api.gate import viser_gate
+from finegrain.api.security import Access
+from finegrain.bench.clients import free_port, viser_browser
 
 
 @pytest.fixture()

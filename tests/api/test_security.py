@@ -16,14 +16,13 @@ import pytest
 import uvicorn
 import viser
 from fastapi.testclient import TestClient
-
-from app.api.app import create_app
-from app.api.gate import viser_gate
-from app.api.security import DRAIN_BOUND, Access
-from app.bench.clients import free_port
-from app.model import NetworkStore, load_network
-from app.resources import default_network
-from app.runtime import Runtime
+from finegrain.api.app import create_app
+from finegrain.api.gate import viser_gate
+from finegrain.api.security import DRAIN_BOUND, Access
+from finegrain.bench.clients import free_port
+from finegrain.model import NetworkStore, load_network
+from finegrain.resources import default_network
+from finegrain.runtime import Runtime
 
 PAPER = default_network()
 LOCAL = "http://127.0.0.1"
@@ -54,7 +53,7 @@ def api(request, tmp_path):
 
 
 def _big_body(rt) -> bytes:
-    from app.model import network_to_data
+    from finegrain.model import network_to_data
 
     return json.dumps({**network_to_data(rt.network()[0]), "description": "x" * BIG}).encode()
 

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.mark.slow
 def test_bench_serve_runs_and_reports():
-    r = subprocess.run([sys.executable, "-m", "app", "bench", "serve", "--seconds", "2", "--json"],
+    r = subprocess.run([sys.executable, "-m", "finegrain", "bench", "serve", "--seconds", "2", "--json"],
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)

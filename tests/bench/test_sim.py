@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import pytest
-
-from app.bench import sim as bench_sim
+from finegrain.bench import sim as bench_sim
 
 
 @pytest.mark.slow

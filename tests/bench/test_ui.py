@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
-from app.bench import ui
-from app.build.random_network import random_network
-from app.model import load_network
+from finegrain.bench import ui
+from finegrain.build.random_network import random_network
+from finegrain.model import load_network
 
 
 @pytest.mark.slow

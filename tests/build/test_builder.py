@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
-
-from app.build import NetworkBuilder, random_network
-from app.engine import Engine
-from app.model import NetworkError
+from finegrain.build import NetworkBuilder, random_network
+from finegrain.engine import Engine
+from finegrain.model import NetworkError
 
 
 def test_place_coded_groups_and_link_patterns():

@@ -8,14 +8,13 @@ import sys
 
 import numpy as np
 import pytest
+from finegrain.build.paper import headings, level1_builder, paper, paper_level1, pursue_goal_fragment
+from finegrain.build.shipped import shipped_files, stale_files
+from finegrain.engine import CompileError, Engine
+from finegrain.model import load_fragment, load_network, merge_fragment, network_to_data
+from finegrain.resources import networks_dir
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from app.build.paper import headings, level1_builder, paper, paper_level1, pursue_goal_fragment
-from app.build.shipped import shipped_files, stale_files
-from app.engine import CompileError, Engine
-from app.model import load_fragment, load_network, merge_fragment, network_to_data
-from app.resources import networks_dir
 
 from ..strategies import examples
 
@@ -50,7 +49,8 @@ def chosen(engine: Engine) -> int:
 
 def test_shipped_files_match_the_code():
     assert stale_files() == []
-    r = subprocess.run([sys.executable, "-m", "app", "networks", "build", "--check"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "finegrain", "networks", "build", "--check"], capture_output=True,
+                       text=True)
     assert r.returncode == 0, r.stderr
 
 
@@ -163,7 +163,7 @@ def test_priority_from_the_cli(tmp_path):
                                               | {f"behavior_2.{c}": v for c, v in B2.items()}, "steps": 3}]}))
     outs = {}
     for arb in ("fusion", "priority"):
-        r = subprocess.run([sys.executable, "-m", "app", "eval", str(NETWORKS / "compromise.json"), "--frames",
+        r = subprocess.run([sys.executable, "-m", "finegrain", "eval", str(NETWORKS / "compromise.json"), "--frames",
                             str(frames), "--arbitration", arb], capture_output=True, text=True)
         assert r.returncode == 0, r.stderr
         last = json.loads(r.stdout)["steps"][-1]["outputs"]

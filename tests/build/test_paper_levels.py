@@ -1,4 +1,4 @@
-"""The levels of competence of app/build/paper.py, and paper tests that fail on a mutated network.
+"""The levels of competence of finegrain/build/paper.py, and paper tests that fail on a mutated network.
 
 Each property is a function of a network, checked over a seeded batch of VMTs: it holds on the shipped
 network and fails on each mutant (the latch removed, the vetoes removed, ...), so a test that passes
@@ -11,10 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from app.build.paper import escape_fragment, headings, paper, paper_level1, paper_level3, pursue_goal_fragment
-from app.engine import Engine
-from app.model import Network, load_fragment, load_network, merge_fragment, network_to_data, validate_network
+from finegrain.build.paper import escape_fragment, headings, paper, paper_level1, paper_level3, pursue_goal_fragment
+from finegrain.engine import Engine
+from finegrain.model import Network, load_fragment, load_network, merge_fragment, network_to_data, validate_network
 
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 HEADINGS = np.array(headings(), dtype=float)
@@ -284,7 +283,7 @@ def test_level1_passes_a_rock_on_the_side_it_last_turned_to_and_without_the_memo
 def test_the_one_back_link_of_the_memory_loop_is_the_memory():
     """CHOSEN TURN -> TURN SIDE -> LAST SIDE -> PASS ... -> TURN CHOICES -> CHOSEN TURN is a loop; the search
     for back links makes TURN SIDE -> LAST SIDE the back link, so tags flow on every other link as before."""
-    from app.engine import compile_network
+    from finegrain.engine import compile_network
 
     for net in (paper_level1(), paper(), paper_level3()):
         back = {(link.source, link.target) for link, b in zip(net.links, compile_network(net).back_link, strict=True)

@@ -5,11 +5,10 @@ from __future__ import annotations
 import json
 
 import pytest
-
-from app.engine import Engine
-from app.engine.evaluate import evaluate
-from app.model import Frames, dump_fragment, dump_network, load_fragment, load_network, merge_fragment
-from app.resources import networks_dir
+from finegrain.engine import Engine
+from finegrain.engine.evaluate import evaluate
+from finegrain.model import Frames, dump_fragment, dump_network, load_fragment, load_network, merge_fragment
+from finegrain.resources import networks_dir
 
 NETWORKS = networks_dir()
 FILES = sorted(p for p in NETWORKS.rglob("*.json")

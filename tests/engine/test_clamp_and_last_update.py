@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from app.engine import Engine, EngineError
-from app.model import validate_network
+from finegrain.engine import Engine, EngineError
+from finegrain.model import validate_network
 
 
 def _gated() -> Engine:

@@ -7,11 +7,10 @@ import math
 
 import numpy as np
 import pytest
-
-from app.build import NetworkBuilder, random_network
-from app.engine import Engine, EngineError, compile_network
-from app.engine.kernel import KernelNetwork
-from app.model import validate_network
+from finegrain.build import NetworkBuilder, random_network
+from finegrain.engine import Engine, EngineError, compile_network
+from finegrain.engine.kernel import KernelNetwork
+from finegrain.model import validate_network
 
 from ..reference import Reference
 
@@ -270,7 +269,7 @@ def test_layouts_and_tag_passes_agree_on_a_large_random_network():
 def test_backends_agree_on_the_paper_network(arbitration):
     """The compiled kernel against the numpy engine on the vehicle network, with a disabled behavior
     and, under priority, the fusion group replaced by the commanding behavior's choice."""
-    from app.build.paper import paper
+    from finegrain.build.paper import paper
 
     net = paper()
     data = net.model_dump(mode="json", exclude_unset=True)

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from finegrain.engine import Engine, compile_network
+from finegrain.engine.kernel import KernelNetwork
+from finegrain.model import validate_network
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-
-from app.engine import Engine, compile_network
-from app.engine.kernel import KernelNetwork
-from app.model import validate_network
 
 from ..reference import Reference, back_links
 from ..strategies import examples, frames, networks, wta_loop_networks

@@ -9,9 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from fastapi.testclient import TestClient
-
-from app.model import Fragment, network_json_schema
-from app.resources import static_dir
+from finegrain.model import Fragment, network_json_schema
+from finegrain.resources import static_dir
 
 DOC = static_dir() / "network-format.md"
 ROOTS = ("network", "fragment", "behaviors[]", "groups[]", "units[]", "links[]")
@@ -106,9 +105,9 @@ def test_the_checker_sees_a_wrong_name():
 
 
 def test_the_landing_page_links_the_document_and_serves_it(tmp_path):
-    from app.api.app import create_app
-    from app.model import NetworkStore, load_network
-    from app.runtime import Runtime
+    from finegrain.api.app import create_app
+    from finegrain.model import NetworkStore, load_network
+    from finegrain.runtime import Runtime
 
     assert 'href="/network-format.md"' in (static_dir() / "index.html").read_text()
     paper = Path(__file__).resolve().parents[2] / "networks" / "paper.json"

@@ -8,8 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-
-from app.model import NetworkError, parse_json
+from finegrain.model import NetworkError, parse_json
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 
@@ -103,7 +102,7 @@ def test_a_big_file_names_the_field_through_the_cli(tmp_path):
     text = _replace_nth(json.dumps(data, indent=2), '"weight": ', '"weight": NaN, "was": ', len(data["links"]) - 3)
     f = tmp_path / "big.json"
     f.write_text(text)
-    r = subprocess.run([sys.executable, "-m", "app", "validate", str(f)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "finegrain", "validate", str(f)], capture_output=True, text=True)
     assert r.returncode == 1 and r.stdout == ""
     line, column = _at(text, "NaN")
     assert r.stderr == (f"error: {f}: links[{len(data['links']) - 3}].weight: the file is not valid JSON: NaN is not "

@@ -11,17 +11,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from finegrain.build.random_network import random_network_data
+from finegrain.engine import Engine
+from finegrain.model import Link, Network, dump_network, network_to_data, plain_parse_network
+from finegrain.model.fastload import fast_parse_network
+from finegrain.model.links import LinkList
+from finegrain.model.linkscan import _number, scan_links
+from finegrain.runtime import Runtime
+from finegrain.runtime.edits import AddLink, DeleteUnit, PatchLink, apply_edits
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from app.build.random_network import random_network_data
-from app.engine import Engine
-from app.model import Link, Network, dump_network, network_to_data, plain_parse_network
-from app.model.fastload import fast_parse_network
-from app.model.links import LinkList
-from app.model.linkscan import _number, scan_links
-from app.runtime import Runtime
-from app.runtime.edits import AddLink, DeleteUnit, PatchLink, apply_edits
 from tests.strategies import examples
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"

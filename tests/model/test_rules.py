@@ -5,8 +5,7 @@ from __future__ import annotations
 import copy
 
 import pytest
-
-from app.model import NetworkError, validate_network
+from finegrain.model import NetworkError, validate_network
 
 SPEC_EXAMPLE = {
     "format": "finegrain.network",

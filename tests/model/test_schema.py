@@ -6,10 +6,9 @@ import json
 import subprocess
 import sys
 
+from finegrain.model import dump_json_schema, dump_network, network_to_data, parse_network, validate_network
+from finegrain.resources import static_dir
 from hypothesis import given, settings
-
-from app.model import dump_json_schema, dump_network, network_to_data, parse_network, validate_network
-from app.resources import static_dir
 
 from ..strategies import examples, networks
 from .test_rules import SPEC_EXAMPLE, mutate
@@ -39,7 +38,7 @@ def test_round_trip_of_random_networks(data):
 
 def test_static_json_schema_is_in_sync():
     assert (static_dir() / "network.schema.json").read_text() == dump_json_schema()
-    r = subprocess.run([sys.executable, "-m", "app", "schema", "--check"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "finegrain", "schema", "--check"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
 
 

@@ -12,8 +12,7 @@ import threading
 from pathlib import Path
 
 import pytest
-
-from app.model import (
+from finegrain.model import (
     NetworkError,
     NetworkStore,
     StoreError,
@@ -23,9 +22,9 @@ from app.model import (
     load_or_recover,
     validate_network,
 )
-from app.model import io as model_io
-from app.model.schema import MAX_TEXT, MAX_UNITS
-from app.model.store import lock_path
+from finegrain.model import io as model_io
+from finegrain.model.schema import MAX_TEXT, MAX_UNITS
+from finegrain.model.store import lock_path
 
 ROOT = Path(__file__).resolve().parents[2]
 PAPER = ROOT / "networks" / "paper.json"
@@ -49,7 +48,7 @@ def test_saves_and_autosaves_leave_only_the_files_and_their_backups(tmp_path):
 _HOLD = """
 import fcntl, sys
 from pathlib import Path
-from app.model.store import lock_path
+from finegrain.model.store import lock_path
 with open(lock_path(Path(sys.argv[1])), "a") as f:
     fcntl.flock(f, fcntl.LOCK_EX)
     print("held", flush=True)
@@ -91,7 +90,7 @@ def test_a_save_replaces_the_file_and_keeps_the_previous_version(tmp_path):
 
 _HALF_WRITE = """
 import resource, signal, sys
-from app.model import NetworkStore, load_network
+from finegrain.model import NetworkStore, load_network
 signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails with EFBIG instead
 resource.setrlimit(resource.RLIMIT_FSIZE, (20000, 20000))
 try:

@@ -5,12 +5,11 @@ from __future__ import annotations
 import time
 
 import pytest
-
-from app.model import NetworkStore, Unit, load_network
-from app.resources import default_network
-from app.runtime import Runtime
-from app.runtime.autosave import Autosaver
-from app.runtime.edits import AddUnit
+from finegrain.model import NetworkStore, Unit, load_network
+from finegrain.resources import default_network
+from finegrain.runtime import Runtime
+from finegrain.runtime.autosave import Autosaver
+from finegrain.runtime.edits import AddUnit
 
 
 @pytest.fixture()

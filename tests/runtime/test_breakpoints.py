@@ -7,10 +7,9 @@ import math
 from pathlib import Path
 
 import pytest
+from finegrain.model import load_network
+from finegrain.runtime import Breakpoint, Faults, Runtime, explain
 from pydantic import TypeAdapter
-
-from app.model import load_network
-from app.runtime import Breakpoint, Faults, Runtime, explain
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 ALL_BLOCKED = {"dead_blocked": list(range(15))}

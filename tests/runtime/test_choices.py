@@ -5,10 +5,9 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-
-from app.model import load_network
-from app.resources import default_network
-from app.runtime import RunChoices, Runtime, SettingsError
+from finegrain.model import load_network
+from finegrain.resources import default_network
+from finegrain.runtime import RunChoices, Runtime, SettingsError
 
 
 @pytest.fixture(scope="module")
@@ -49,10 +48,10 @@ def test_the_choices_are_read_only(runtime):
 
 
 def test_the_state_names_the_engine_backend_in_use():
-    from app.engine import Engine
-    from app.model import load_network
-    from app.resources import default_network
-    from app.runtime import Runtime
+    from finegrain.engine import Engine
+    from finegrain.model import load_network
+    from finegrain.resources import default_network
+    from finegrain.runtime import Runtime
 
     rt = Runtime(load_network(default_network()), playing=False)
     state = rt.snapshot().as_dict()

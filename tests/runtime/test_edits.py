@@ -5,9 +5,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
-from app.model import NetworkError, load_network, network_to_data
-from app.runtime.edits import (
+from finegrain.model import NetworkError, load_network, network_to_data
+from finegrain.runtime.edits import (
     EDIT_ADAPTER,
     AddBehavior,
     AddGroup,

@@ -7,10 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from app.engine import Engine, compile_network
-from app.model import load_network, network_to_data, validate_network
-from app.runtime import Runtime, explain, function_text, update_state
+from finegrain.engine import Engine, compile_network
+from finegrain.model import load_network, network_to_data, validate_network
+from finegrain.runtime import Runtime, explain, function_text, update_state
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 RANGE_M = 20.0
@@ -127,7 +126,7 @@ def test_clamping_obstacle_on_the_heading_taken_turns_away_within_one_vmt_and_re
 
 
 def test_a_clamp_survives_a_recompile_and_a_reset_and_leaves_the_file_alone():
-    from app.runtime import edits
+    from finegrain.runtime import edits
 
     rt = Runtime(load_network(PAPER), seed=0, playing=False)
     rt.clamp("safe_path.3", -0.5)

@@ -9,10 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from app.cli import main as cli_main
-from app.model import load_network
-from app.runtime import RecordingError, Runtime, edits
+from finegrain.cli import main as cli_main
+from finegrain.model import load_network
+from finegrain.runtime import RecordingError, Runtime, edits
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 
@@ -80,7 +79,7 @@ def test_going_back_across_contacts_repeats_them_bit_for_bit(paper):
 
 
 def test_keyframes_every_10_ticks_as_a_few_numbers_and_near_a_contact_every_50th_as_a_pymunk_copy(paper):
-    from app.sim.world import World, WorldState
+    from finegrain.sim.world import World, WorldState
 
     rt = Runtime(paper, seed=0, difficulty="hard", playing=False)
     rt.apply(_fast_and_blind(paper))  # the edit's keyframe at tick 0; then the schedule

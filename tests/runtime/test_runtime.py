@@ -11,11 +11,10 @@ import time
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
-
-from app.api.app import create_app
-from app.model import Unit, load_network
-from app.resources import default_network
-from app.runtime import Runtime, edits
+from finegrain.api.app import create_app
+from finegrain.model import Unit, load_network
+from finegrain.resources import default_network
+from finegrain.runtime import Runtime, edits
 
 
 @pytest.fixture()
@@ -100,8 +99,8 @@ def test_an_import_runs_the_file_as_one_undoable_change_and_says_how_long_it_too
 
 @pytest.mark.parametrize("big", [False, True], ids=["paper-size: a difference", "big: both kept whole"])
 def test_an_import_and_edits_around_it_undo_and_redo_in_order(runtime, big):
-    from app.build.random_network import random_network_data
-    from app.runtime.undo import SWAP_OBJECTS
+    from finegrain.build.random_network import random_network_data
+    from finegrain.runtime.undo import SWAP_OBJECTS
 
     before, _ = runtime.network()
     raw = (json.dumps(random_network_data(6_000, SWAP_OBJECTS, seed=3)).encode() if big
@@ -125,7 +124,7 @@ def test_an_import_and_edits_around_it_undo_and_redo_in_order(runtime, big):
 
 
 def test_an_import_message_groups_thousands():
-    from app.runtime.runtime import Imported
+    from finegrain.runtime.runtime import Imported
 
     assert Imported(3, 100_000, 862_000, 0.94, 0.31).message() == (
         "loaded 100,000 units, 862,000 links in 1.2 s (read 0.9 s, installed 0.3 s)")

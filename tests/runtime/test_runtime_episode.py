@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-from app.model import Unit, load_network
-from app.resources import default_network
-from app.runtime import Runtime, edits
+from finegrain.model import Unit, load_network
+from finegrain.resources import default_network
+from finegrain.runtime import Runtime, edits
 
 
 def _finish(rt: Runtime) -> None:

@@ -8,13 +8,12 @@ import tracemalloc
 from pathlib import Path
 
 import pytest
+from finegrain.model import load_network, network_to_data
+from finegrain.runtime import Runtime
+from finegrain.runtime import edits as E
+from finegrain.runtime.undo import Entry, UndoLog, difference
 from hypothesis import given, settings
 from hypothesis import strategies as st
-
-from app.model import load_network, network_to_data
-from app.runtime import Runtime
-from app.runtime import edits as E
-from app.runtime.undo import Entry, UndoLog, difference
 
 from ..strategies import examples
 

@@ -11,15 +11,14 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 import pytest
-
-from app.engine import Engine, compile_network
-from app.model import load_network
-from app.resources import default_network, networks_dir
-from app.runtime import edits
-from app.sim.controller import NetworkController, RandomPolicy, network_episode
-from app.sim.env import ENV_ID
-from app.sim.episode import EpisodeSettings, run_episode
-from app.sim.sweep import run_one
+from finegrain.engine import Engine, compile_network
+from finegrain.model import load_network
+from finegrain.resources import default_network, networks_dir
+from finegrain.runtime import edits
+from finegrain.sim.controller import NetworkController, RandomPolicy, network_episode
+from finegrain.sim.env import ENV_ID
+from finegrain.sim.episode import EpisodeSettings, run_episode
+from finegrain.sim.sweep import run_one
 
 PAPER = default_network()
 
@@ -84,26 +83,26 @@ def test_use_carries_the_engine_over_and_keeps_the_held_turn():
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "finegrain", *args], capture_output=True, text=True)
 
 
 @pytest.mark.slow
 def test_sweep_runs_a_user_policy_on_the_same_seeds(tmp_path: Path):
     out = tmp_path / "r.csv"
-    r = cli("sweep", "--policy", "app.sim.controller:random_policy", "--seeds", "0-1", "--max-time", "10",
+    r = cli("sweep", "--policy", "finegrain.sim.controller:random_policy", "--seeds", "0-1", "--max-time", "10",
             "--workers", "1", "--out", str(out), "--quiet")
     assert r.returncode == 0, r.stderr
     rows = list(csv.DictReader(out.open()))
     assert [(row["network"], row["seed"], row["error"]) for row in rows] == [
-        ("app.sim.controller:random_policy", "0", ""), ("app.sim.controller:random_policy", "1", "")]
-    row = run_one(str(PAPER), EpisodeSettings(max_time=10).__dict__, 1, policy="app.sim.controller:random_policy")
+        ("finegrain.sim.controller:random_policy", "0", ""), ("finegrain.sim.controller:random_policy", "1", "")]
+    row = run_one(str(PAPER), EpisodeSettings(max_time=10).__dict__, 1, policy="finegrain.sim.controller:random_policy")
     assert row["time_s"] == float(rows[1]["time_s"]) and row["end"] == rows[1]["end"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("spec, words", [("nowhere", "expected module:callable"),
-                                         ("app.sim.nope:f", "No module named 'app.sim.nope'"),
-                                         ("app.sim.controller:nope", "has no attribute 'nope'")])
+                                         ("finegrain.sim.nope:f", "No module named 'finegrain.sim.nope'"),
+                                         ("finegrain.sim.controller:nope", "has no attribute 'nope'")])
 def test_sweep_refuses_a_policy_it_cannot_load_in_one_line(spec, words):
     r = cli("sweep", "--policy", spec, "--seeds", "0", "--quiet")
     assert r.returncode == 2 and r.stdout == ""

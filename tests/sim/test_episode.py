@@ -7,11 +7,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from app.model import load_network
-from app.resources import networks_dir
-from app.sim.controller import NetworkController, NetworkMismatch, network_episode
-from app.sim.episode import EpisodeSettings, run_episode
+from finegrain.model import load_network
+from finegrain.resources import networks_dir
+from finegrain.sim.controller import NetworkController, NetworkMismatch, network_episode
+from finegrain.sim.episode import EpisodeSettings, run_episode
 
 NETWORKS = networks_dir()
 PAPER = NETWORKS / "paper.json"

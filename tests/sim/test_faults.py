@@ -8,13 +8,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from finegrain.model import load_network
+from finegrain.sim.controller import network_episode
+from finegrain.sim.env import VehicleEnv
+from finegrain.sim.episode import EpisodeSettings, run_episode
+from finegrain.sim.faults import Faults
 from pydantic import ValidationError
-
-from app.model import load_network
-from app.sim.controller import network_episode
-from app.sim.env import VehicleEnv
-from app.sim.episode import EpisodeSettings, run_episode
-from app.sim.faults import Faults
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 STRAIGHT = np.array([0.0, 1.0])  # keep the heading, full speed

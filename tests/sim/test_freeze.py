@@ -5,10 +5,9 @@ The README's figures run the same check on seeds 0-99."""
 from __future__ import annotations
 
 import pytest
-
-from app.resources import networks_dir
-from app.sim.episode import EpisodeSettings
-from app.sim.sweep import sweep
+from finegrain.resources import networks_dir
+from finegrain.sim.episode import EpisodeSettings
+from finegrain.sim.sweep import sweep
 
 NETWORKS = networks_dir()
 

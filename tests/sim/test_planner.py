@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from app.sim.planner import GradientField, Grid, LearningMap, field_slope_numpy
-from app.sim.planner import _gridpath as gridpath
-from app.sim.scenarios import make_terrain
-from app.sim.terrain import VEHICLE_RADIUS, generate
+from finegrain.sim.planner import GradientField, Grid, LearningMap, field_slope_numpy
+from finegrain.sim.planner import _gridpath as gridpath
+from finegrain.sim.scenarios import make_terrain
+from finegrain.sim.terrain import VEHICLE_RADIUS, generate
 
 
 def test_gradient_field_points_round_a_known_wall():
@@ -156,8 +155,8 @@ def test_learning_map_observes_as_point_by_point():
 def test_full_map_knows_every_obstacle_from_the_start():
     """``map="full"`` (the diagnostic oracle) plans on every obstacle, known or not, and still learns;
     ``map="learn"`` on the known ones and what it has seen; an unknown map is refused by name."""
-    from app.sim.env import VehicleEnv
-    from app.sim.episode import EpisodeSettings
+    from finegrain.sim.env import VehicleEnv
+    from finegrain.sim.episode import EpisodeSettings
 
     terrain = generate(3, "hard")
     every, known = Grid.of(terrain, known_only=False).blocked, Grid.of(terrain).blocked

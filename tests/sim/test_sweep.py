@@ -13,10 +13,9 @@ import time
 from pathlib import Path
 
 import pytest
-
-from app.sim import sweep as sw
-from app.sim.episode import EpisodeSettings
-from app.sim.sweep import run_one, sweep
+from finegrain.sim import sweep as sw
+from finegrain.sim.episode import EpisodeSettings
+from finegrain.sim.sweep import run_one, sweep
 
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 PAPER = NETWORKS / "paper.json"
@@ -24,7 +23,7 @@ FAST = ("--max-time", "30", "--quiet")
 
 
 def cli(*args, **kw):
-    return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True, text=True, **kw)
+    return subprocess.run([sys.executable, "-m", "finegrain", *args], capture_output=True, text=True, **kw)
 
 
 def pairs(path: Path) -> list[tuple[str, str]]:
@@ -73,7 +72,7 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_p
     out = tmp_path / "r.csv"
     # Far more episodes than can run before the timeout: Ctrl-C must drop the ones not started.
     args = ("sweep", "--seeds", "0-9999", "--workers", workers, "--out", str(out), "--max-time", "300", "--quiet")
-    proc = subprocess.Popen([sys.executable, "-m", "app", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    proc = subprocess.Popen([sys.executable, "-m", "finegrain", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     try:
         while not (out.exists() and len(sw.read_csv(out)) >= 2):
@@ -106,7 +105,7 @@ def test_ctrl_c_at_any_moment_of_an_in_process_sweep_ends_it(tmp_path):
     rng = random.Random(3)
     for k in range(6):
         out = tmp_path / f"r{k}.csv"
-        proc = subprocess.Popen([sys.executable, "-m", "app", "sweep", "--seeds", "0-9999", "--workers", "1",
+        proc = subprocess.Popen([sys.executable, "-m", "finegrain", "sweep", "--seeds", "0-9999", "--workers", "1",
                                  "--out", str(out), "--max-time", "300", "--quiet"], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, start_new_session=True)
         try:

@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 
 import pytest
-
-from app.sim.scenarios import SCENARIOS, make_terrain
-from app.sim.terrain import DIFFICULTIES, generate
+from finegrain.sim.scenarios import SCENARIOS, make_terrain
+from finegrain.sim.terrain import DIFFICULTIES, generate
 
 
 @pytest.mark.parametrize("difficulty", list(DIFFICULTIES))

@@ -11,13 +11,12 @@ import math
 import numpy as np
 import pymunk
 import pytest
-
-from app.resources import networks_dir
-from app.sim.env import VehicleEnv
-from app.sim.episode import EpisodeSettings
-from app.sim.scenarios import make_terrain
-from app.sim.terrain import Rock, Terrain, Wall
-from app.sim.world import OBSTACLE, World
+from finegrain.resources import networks_dir
+from finegrain.sim.env import VehicleEnv
+from finegrain.sim.episode import EpisodeSettings
+from finegrain.sim.scenarios import make_terrain
+from finegrain.sim.terrain import Rock, Terrain, Wall
+from finegrain.sim.world import OBSTACLE, World
 
 from .test_episode import run
 

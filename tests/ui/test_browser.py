@@ -47,7 +47,7 @@ _START: dict = {}  # api port -> the network the server started with (its camera
 def _serve(*extra: str, fresh: bool = True):
     """A real ``serve``; ``fresh``: not resumed from an autosave an earlier test left in SAVES."""
     api, ui = _free_port(), _free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "app", "serve", "--port", str(api), "--viser-port", str(ui),
+    proc = subprocess.Popen([sys.executable, "-m", "finegrain", "serve", "--port", str(api), "--viser-port", str(ui),
                              "--networks-dir", str(SAVES), "--max-body-mb", "1",
                              *(["--fresh"] if fresh else []), *extra],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
@@ -265,9 +265,9 @@ def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):
 
 def _screen(page, api: int, unit_id: str) -> tuple[float, float]:
     """Where a unit's circle is on the page, from the camera the UI fits to the page's canvas (top-down)."""
-    from app.model import parse_network
-    from app.ui.camera import fitted_view
-    from app.ui.layout import FIELD_M, layout
+    from finegrain.model import parse_network
+    from finegrain.ui.camera import fitted_view
+    from finegrain.ui.layout import FIELD_M, layout
 
     start = parse_network(json.dumps(_START[api]))
     net = parse_network(json.dumps(_network(api)))

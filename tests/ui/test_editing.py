@@ -7,15 +7,14 @@ import json
 
 import numpy as np
 import pytest
-
-from app.model import load_network, network_to_data, parse_network
-from app.resources import default_network
-from app.ui.editor import next_free_id
-from app.ui.keys import KEYS, help_table
-from app.ui.layout import layout
-from app.ui.network_view import capacity, heading_labels
-from app.ui.text import numbers, plain
-from app.ui.wiring import nearest_link, nearest_unit, parse_weight
+from finegrain.model import load_network, network_to_data, parse_network
+from finegrain.resources import default_network
+from finegrain.ui.editor import next_free_id
+from finegrain.ui.keys import KEYS, help_table
+from finegrain.ui.layout import layout
+from finegrain.ui.network_view import capacity, heading_labels
+from finegrain.ui.text import numbers, plain
+from finegrain.ui.wiring import nearest_link, nearest_unit, parse_weight
 
 
 @pytest.mark.parametrize("text, value", [("-0.6", -0.6), ("-.6", -0.6), (" +1 ", 1.0), ("0", 0.0),
@@ -89,8 +88,8 @@ def test_every_key_is_in_the_help():
 def test_the_episode_end_says_how_it_ended():
     import dataclasses
 
-    from app.runtime import Runtime
-    from app.ui.episode import ending
+    from finegrain.runtime import Runtime
+    from finegrain.ui.episode import ending
 
     snap = Runtime(load_network(default_network()), playing=False).snapshot()
     assert ending(snap) is None

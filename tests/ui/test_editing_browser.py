@@ -89,8 +89,8 @@ class Page:
 
 
 def _world(net: dict) -> np.ndarray:
-    from app.model import parse_network
-    from app.ui.layout import layout
+    from finegrain.model import parse_network
+    from finegrain.ui.layout import layout
 
     return layout(parse_network(json.dumps(net)))
 
@@ -100,9 +100,9 @@ _START: dict = {}  # the network each server started with: the camera is fitted 
 
 
 def _view(box: dict):
-    from app.model import parse_network
-    from app.ui.camera import fitted_view
-    from app.ui.layout import FIELD_M
+    from finegrain.model import parse_network
+    from finegrain.ui.camera import fitted_view
+    from finegrain.ui.layout import FIELD_M
 
     return fitted_view((FIELD_M, FIELD_M), parse_network(json.dumps(_START["net"])), box["width"] / box["height"])
 
@@ -204,8 +204,8 @@ def _drag(page, a, b, steps: int = 10) -> None:
 
 def _clickable_link(net: dict) -> tuple[tuple[str, str], np.ndarray]:
     """A link and a point on its line that is off every unit and clearly nearest to that link (world metres)."""
-    from app.model import parse_network
-    from app.ui.wiring import nearest_link
+    from finegrain.model import parse_network
+    from finegrain.ui.wiring import nearest_link
 
     model, world = parse_network(json.dumps(net)), _world(net)
     index = model.unit_index()

@@ -8,12 +8,11 @@ import math
 
 import numpy as np
 import pytest
-
-from app.model import load_network, network_to_data, parse_network
-from app.resources import default_network, networks_dir
-from app.ui.camera import REF_ASPECT, REF_PX, content_bounds, fitted_view, top_view
-from app.ui.layout import FIELD_M, GAP_M, HALF_ROW, LABEL_CHAR_PX, ORIGIN, SCALE, group_labels, layout, to_layout
-from app.ui.network_view import RADIUS
+from finegrain.model import load_network, network_to_data, parse_network
+from finegrain.resources import default_network, networks_dir
+from finegrain.ui.camera import REF_ASPECT, REF_PX, content_bounds, fitted_view, top_view
+from finegrain.ui.layout import FIELD_M, GAP_M, HALF_ROW, LABEL_CHAR_PX, ORIGIN, SCALE, group_labels, layout, to_layout
+from finegrain.ui.network_view import RADIUS
 
 
 def test_the_network_sits_right_of_the_field_and_the_camera_frames_both():

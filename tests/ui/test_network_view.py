@@ -12,14 +12,13 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import viser
-
-from app.bench.clients import free_port
-from app.model import load_network
-from app.resources import default_network
-from app.runtime import Runtime
-from app.ui.network_view import HIDDEN_M, RADIUS, SCALE
-from app.ui.scene import LiveView
-from app.ui.shapes import SIDES, arrows_mesh, discs_mesh, plain_color, segments_mesh
+from finegrain.bench.clients import free_port
+from finegrain.model import load_network
+from finegrain.resources import default_network
+from finegrain.runtime import Runtime
+from finegrain.ui.network_view import HIDDEN_M, RADIUS, SCALE
+from finegrain.ui.scene import LiveView
+from finegrain.ui.shapes import SIDES, arrows_mesh, discs_mesh, plain_color, segments_mesh
 
 
 @pytest.fixture

@@ -13,14 +13,13 @@ from pathlib import Path
 import pytest
 import viser
 import zstandard
+from finegrain.bench.clients import free_port, viser_browser, viser_messages
+from finegrain.model import Link, Unit, load_network
+from finegrain.resources import default_network
+from finegrain.runtime import Runtime, edits
+from finegrain.ui.scene import LiveView
 
-from app.bench.clients import free_port, viser_browser, viser_messages
-from app.model import Link, Unit, load_network
-from app.resources import default_network
-from app.runtime import Runtime, edits
-from app.ui.scene import LiveView
-
-UI = Path(__file__).resolve().parents[2] / "app" / "ui"
+UI = Path(__file__).resolve().parents[2] / "app" / "finegrain" / "ui"
 
 # The shared panel as users know it: (kind of element, label), top to bottom (None: no label).
 SHARED_PANEL = [
@@ -136,7 +135,7 @@ def test_the_ui_imports_only_the_runtime_and_the_model():
             names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
                      [node.module or ""] if isinstance(node, ast.ImportFrom) and node.level == 0 else [])
             for name in names:
-                if name == "app" or name.startswith("app."):
+                if name == "finegrain" or name.startswith("finegrain."):
                     assert name.split(".")[1] in ("runtime", "model", "ui"), f"{path.name} imports {name}"
 
 

@@ -9,14 +9,13 @@ import io
 import numpy as np
 import pytest
 import viser
-
-from app.bench.clients import free_port
-from app.model import load_network
-from app.resources import default_network
-from app.runtime import Runtime
-from app.ui import keys
-from app.ui.scene import LiveView
-from app.ui.timeline import strip_html, trail_of
+from finegrain.bench.clients import free_port
+from finegrain.model import load_network
+from finegrain.resources import default_network
+from finegrain.runtime import Runtime
+from finegrain.ui import keys
+from finegrain.ui.scene import LiveView
+from finegrain.ui.timeline import strip_html, trail_of
 
 
 @pytest.fixture
@@ -50,7 +49,7 @@ def test_scrubbing_draws_the_recorded_tick_and_pauses(live):
     assert t.tick_slider.value == 25 and t.tick_slider.max == 60
     # The network view shows the recorded outputs: disc sizes from the recorded tick.
     o = rt.recorder.get(25).outputs.astype(np.float64)
-    from app.ui.network_view import RADIUS, SCALE, STEPS
+    from finegrain.ui.network_view import RADIUS, SCALE, STEPS
 
     shown = SCALE * RADIUS / STEPS * np.round(STEPS * np.clip(np.abs(o), 0, 1))  # sizes are quantized
     assert np.allclose(view.network._disc.batched_scales[:o.size], np.where(o > 0, shown, 0), atol=1e-6)
@@ -77,7 +76,7 @@ def test_scrubbing_draws_the_recorded_ticks_decision_and_inspector_reads_its_las
         [{k: h[k] for k in keep} for h in live_out["headings"]]
     assert d.last["without"] == live_out["without"] and "not kept" not in d.text
     snap = rt.recorded_snapshot(25)  # what the inspector reads: held since the VMT's update, at tick 21
-    from app.runtime import update_state
+    from finegrain.runtime import update_state
 
     assert update_state(snap, "turn_choices.7").startswith("holding since step") and ", tick 21;" in \
         update_state(snap, "turn_choices.7")

@@ -1,0 +1,28 @@
+"""Typed dependencies of the routes: the runtime they talk to, and the revision an ``If-Match`` names."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends, Header, Request
+
+from finegrain.runtime import Runtime
+
+
+def _runtime(request: Request) -> Runtime:
+    return request.app.state.runtime
+
+
+def _if_match(if_match: Annotated[str | None, Header(description="the revision the edit expects (an ETag)")]
+              = None) -> int | None:
+    if if_match is None:
+        return None
+    tag = if_match.strip().removeprefix("W/").strip('"')
+    try:
+        return int(tag)
+    except ValueError:
+        return -1  # matches no revision: 412
+
+
+RuntimeDep = Annotated[Runtime, Depends(_runtime)]
+IfMatch = Annotated[int | None, Depends(_if_match)]
