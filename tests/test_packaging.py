@@ -43,6 +43,17 @@ def test_a_wheel_installed_elsewhere_serves_the_page_the_docs_and_the_default_ne
                    check=True)
     assert (target / "finegrain" / "_data" / "networks" / "paper.json").is_file()
     env = {**os.environ, "PYTHONPATH": str(target), "XDG_DATA_HOME": str(tmp_path / "data")}
+    assert not (target / "app").exists()
+    # The README's one-liner, from /, on the installed package (not the checkout).
+    one_liner = ("import importlib.util, finegrain as fg;"
+                 "print(fg.__file__, fg.__version__, importlib.util.find_spec('app'));"
+                 "env, ctl = fg.network_episode(fg.load_network(fg.shipped_network('paper')), fg.EpisodeSettings());"
+                 "print(fg.run_episode(env, ctl, 3))")
+    r = subprocess.run([sys.executable, "-c", one_liner], cwd="/", env=env, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    where, version, app_spec = r.stdout.splitlines()[0].split()
+    assert where.startswith(str(target)) and version == wheel.name.split("-")[1] and app_spec == "None"
+    assert "'reached_goal': True" in r.stdout
     port, ui_port = free_port(), free_port()
     # From /: nothing of the checkout is on the path or in the current folder.
     proc = subprocess.Popen([str(target / "bin" / "finegrain"), "serve", "--port", str(port), "--viser-port",

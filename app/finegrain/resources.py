@@ -31,6 +31,20 @@ def networks_dir() -> Path:
     return _shipped("networks")
 
 
+def shipped_networks() -> tuple[str, ...]:
+    """The names of the shipped networks (``networks/NAME.json``), sorted."""
+    return tuple(sorted(p.stem for p in networks_dir().glob("*.json")))
+
+
+def shipped_network(name: str) -> Path:
+    """The path of the shipped network ``name`` (``"paper"``, ``"paper_level1"``, ``"paper_level3"``,
+    ``"compromise"``); raises ``ValueError`` naming the shipped ones for any other name."""
+    path = networks_dir() / f"{name}.json"
+    if not isinstance(name, str) or "/" in name or not path.is_file():
+        raise ValueError(f"shipped_network: no shipped network {name!r}; shipped: {', '.join(shipped_networks())}")
+    return path
+
+
 def default_network() -> Path:
     """The network ``serve``, ``run`` and the benches start from when none is named."""
     return networks_dir() / "paper.json"

@@ -272,8 +272,8 @@ def validate_network(data: Any) -> Network:
 
 
 def parse_network(text: str | bytes) -> Network:
-    """The network in a file's text. A valid current-version file takes the fast path (``fastload.py``); any
-    other text takes the plain one, which names every problem."""
+    """The ``Network`` in a file's text (``str`` or ``bytes``); raises ``NetworkError`` naming every problem.
+    A valid current-version file takes the fast path (``fastload.py``); any other text takes the plain one."""
     with without_cyclic_gc():
         return fast_parse_network(text) or plain_parse_network(text)
 
@@ -297,7 +297,8 @@ def _load(path: str | Path, parse: Any) -> Any:
 
 
 def load_network(path: str | Path) -> Network:
-    """Read and validate a network file; errors name the file and every problem."""
+    """Read and validate the network file at ``path``; return the ``Network``. Raises ``NetworkError`` (naming the
+    file and every problem) for an invalid file, also when the file cannot be read."""
     return _load(path, parse_network)
 
 
@@ -307,7 +308,8 @@ def network_to_data(net: Network) -> dict[str, Any]:
 
 
 def dump_network(net: Network) -> str:
-    """Canonical text of a network file: two-space indent, a final newline."""
+    """The canonical text of ``net`` as a network file (format v1, two-space indent, a final newline); what
+    ``parse_network`` reads back equal."""
     return json.dumps(network_to_data(net), indent=2, ensure_ascii=False) + "\n"
 
 

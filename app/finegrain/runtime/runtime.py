@@ -202,6 +202,12 @@ class Runtime:
         self._thread.start()
         return self
 
+    def __enter__(self) -> "Runtime":
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
     def stop(self, timeout: float = 5.0) -> None:
         self._stop.set()
         self._queue.put(None)
