@@ -12,7 +12,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any, Literal, get_type_hints
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, create_model, field_validator
 
 from finegrain.model import error_path
 from finegrain.sim.episode import EpisodeSettings
@@ -70,20 +70,13 @@ class StudySpec(BaseModel):
     faults: list[Faults] | None = Field(default=None, description="fault sets, each a dimension value; none: none")
     settings: dict[str, Any] = Field(default={}, description=f"EpisodeSettings fields: {', '.join(SETTINGS_FIELDS)}")
 
-    @field_validator("scenarios")
+    @field_validator("scenarios", "difficulties")
     @classmethod
-    def _scenarios(cls, v: list[str]) -> list[str]:
-        for s in v:
-            if s not in SCENARIOS:
-                raise ValueError(f"unknown scenario {s!r} (choose from {', '.join(SCENARIOS)})")
-        return v
-
-    @field_validator("difficulties")
-    @classmethod
-    def _difficulties(cls, v: list[str]) -> list[str]:
-        for d in v:
-            if d not in DIFFICULTIES:
-                raise ValueError(f"unknown difficulty {d!r} (choose from {', '.join(DIFFICULTIES)})")
+    def _known(cls, v: list[str], info: ValidationInfo) -> list[str]:
+        known, what = (SCENARIOS, "scenario") if info.field_name == "scenarios" else (DIFFICULTIES, "difficulty")
+        for name in v:
+            if name not in known:
+                raise ValueError(f"unknown {what} {name!r} (choose from {', '.join(known)})")
         return v
 
     @field_validator("seeds")
