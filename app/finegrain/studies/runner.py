@@ -17,7 +17,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from finegrain import __version__
 from finegrain.model import Network, load_network, parse_network
@@ -31,6 +31,7 @@ from .store import Store, StoreError
 from .versions import SHORT
 
 BACKENDS = ("process", "ray")
+K = TypeVar("K")  # what a job is known by (an episode of a study, a suite's episode)
 METRIC_KEYS = ("reached_goal", "collisions", "time_s", "path_length_m", "min_clearance_m", "mean_speed_mps",
                "vmt_count", "clipped_inputs", "end", "open_standstill_s", "shortest_m")
 
@@ -184,11 +185,7 @@ def run_study(study: ResolvedStudy, store: Store, workers: int | None = None, ba
     """Run the episodes of ``study`` not yet in ``store`` and write each row as it ends; return the study's
     record. ``progress(done, total, row)`` sees each row (and once at the start with ``row`` None). Setting
     ``cancel`` stops it after the episodes under way; Ctrl-C in the main thread does the same."""
-    if backend not in BACKENDS:
-        raise ValueError(f"backend: {backend!r} is not one of {', '.join(BACKENDS)}")
     workers = default_workers() if workers is None else workers
-    if workers < 1:
-        raise ValueError(f"workers: expected at least 1, got {workers}")
     store.create_study(study.id, study.spec.name, study.record(), len(study.episodes), __version__)
     done = store.done_rows(study.id)
     todo = [ep for ep in study.episodes if ep.row not in done]
@@ -209,49 +206,62 @@ def run_study(study: ResolvedStudy, store: Store, workers: int | None = None, ba
 
     jobs = [(ep, (ep.cell.version, texts[ep.cell.version], settings_data(ep.settings), ep.seed)) for ep in todo]
     try:
-        with _ctrl_c_sets(cancel):
-            if backend == "ray":
-                _run_on_ray(jobs, finished, cancel, ray_address)
-            elif workers == 1:
-                for ep, args in jobs:
-                    if cancel.is_set():
-                        break
-                    finished(ep, run_job(*args))
-            else:
-                _run_on_pool(jobs, finished, cancel, workers)
+        execute(jobs, finished, workers, backend, cancel, ray_address)
     except Exception as exc:
         store.set_status(study.id, "failed", f"{type(exc).__name__}: {exc}")
         raise
-    store.set_status(study.id, "cancelled" if cancel.is_set() else "done")
+    store.set_status(study.id, "cancelled" if cancel.is_set() and count < len(study.episodes) else "done")
     return store.study(study.id)
 
 
-def _run_on_pool(jobs: Sequence[tuple[Episode, tuple]], finished: Callable[[Episode, dict], None],
+def execute(jobs: Sequence[tuple[K, tuple]], finished: Callable[[K, dict[str, Any]], None], workers: int,
+            backend: str = "process", cancel: threading.Event | None = None, ray_address: str | None = None) -> None:
+    """Run ``run_job(*args)`` for each ``(key, args)`` of ``jobs`` in this process (one worker), on a process
+    pool or on Ray, and call ``finished(key, result)`` in this thread as each ends, in the order they end.
+    ``cancel`` (or Ctrl-C in the main thread) stops it after the jobs under way."""
+    if backend not in BACKENDS:
+        raise ValueError(f"backend: {backend!r} is not one of {', '.join(BACKENDS)}")
+    if workers < 1:
+        raise ValueError(f"workers: expected at least 1, got {workers}")
+    cancel = cancel if cancel is not None else threading.Event()
+    with _ctrl_c_sets(cancel):
+        if backend == "ray":
+            _run_on_ray(jobs, finished, cancel, ray_address)
+        elif workers == 1:
+            for key, args in jobs:
+                if cancel.is_set():
+                    break
+                finished(key, run_job(*args))
+        else:
+            _run_on_pool(jobs, finished, cancel, workers)
+
+
+def _run_on_pool(jobs: Sequence[tuple[K, tuple]], finished: Callable[[K, dict], None],
                  cancel: threading.Event, workers: int) -> None:
     # Workers ignore Ctrl-C (one process group): they finish their episode; this process stops handing out.
     pool = ProcessPoolExecutor(max_workers=workers, initializer=signal.signal, initargs=(signal.SIGINT, signal.SIG_IGN))
     try:
         pending = list(jobs)
-        running: dict[Future, Episode] = {}
+        running: dict[Future, K] = {}
         while pending or running:
             while pending and len(running) < 2 * workers and not cancel.is_set():
-                ep, args = pending.pop(0)
-                running[pool.submit(run_job, *args)] = ep
+                key, args = pending.pop(0)
+                running[pool.submit(run_job, *args)] = key
             if not running:
                 break
             ready, _ = wait(running, timeout=0.25, return_when=FIRST_COMPLETED)
             for fut in ready:
-                ep = running.pop(fut)
+                key = running.pop(fut)
                 try:
                     result = fut.result()
                 except Exception as exc:  # the worker process itself died
                     result = {"metrics": {}, "error": f"worker crashed: {type(exc).__name__}: {exc}"}
-                finished(ep, result)
+                finished(key, result)
     finally:
         pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_on_ray(jobs: Sequence[tuple[Episode, tuple]], finished: Callable[[Episode, dict], None],
+def _run_on_ray(jobs: Sequence[tuple[K, tuple]], finished: Callable[[K, dict], None],
                 cancel: threading.Event, address: str | None) -> None:
     try:
         import ray
@@ -262,8 +272,8 @@ def _run_on_ray(jobs: Sequence[tuple[Episode, tuple]], finished: Callable[[Episo
         ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
     try:
         remote = ray.remote(run_job)
-        episode_of = {remote.remote(*args): ep for ep, args in jobs}
-        pending = list(episode_of)
+        key_of = {remote.remote(*args): key for key, args in jobs}
+        pending = list(key_of)
         while pending and not cancel.is_set():
             ready, pending = ray.wait(pending, num_returns=1, timeout=0.25)
             for ref in ready:
@@ -271,7 +281,7 @@ def _run_on_ray(jobs: Sequence[tuple[Episode, tuple]], finished: Callable[[Episo
                     result = ray.get(ref)
                 except Exception as exc:  # a worker died
                     result = {"metrics": {}, "error": f"worker crashed: {type(exc).__name__}: {exc}"}
-                finished(episode_of[ref], result)
+                finished(key_of[ref], result)
         for ref in pending:
             ray.cancel(ref)
     finally:

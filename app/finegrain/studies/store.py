@@ -20,7 +20,7 @@ from typing import Any
 from finegrain.model import Network, parse_network
 from finegrain.resources import saves_dir
 
-from .versions import SHORT, Version, canonical_text, version_id
+from .versions import Version, canonical_text, version_id
 
 APPLICATION_ID = 0x46475244  # "FGRD": marks the file as ours
 SCHEMA = 1
@@ -28,19 +28,20 @@ DB_NAME = "finegrain.db"
 _HEADER = b"SQLite format 3\x00"
 
 _TABLES = """
-CREATE TABLE IF NOT EXISTS versions (
+CREATE TABLE IF NOT EXISTS fg_versions (
     id TEXT PRIMARY KEY, parent TEXT, message TEXT NOT NULL, created REAL NOT NULL, network TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS version_names (name TEXT PRIMARY KEY, version TEXT NOT NULL REFERENCES versions(id));
-CREATE TABLE IF NOT EXISTS studies (
+CREATE TABLE IF NOT EXISTS fg_version_names (name TEXT PRIMARY KEY, version TEXT NOT NULL REFERENCES fg_versions(id));
+CREATE TABLE IF NOT EXISTS fg_studies (
     id TEXT PRIMARY KEY, name TEXT NOT NULL, spec TEXT NOT NULL, status TEXT NOT NULL, total INTEGER NOT NULL,
     created REAL NOT NULL, updated REAL NOT NULL, error TEXT, package_version TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS rows (
-    study TEXT NOT NULL REFERENCES studies(id), row INTEGER NOT NULL, network TEXT NOT NULL,
+CREATE TABLE IF NOT EXISTS fg_rows (
+    study TEXT NOT NULL REFERENCES fg_studies(id), row INTEGER NOT NULL, network TEXT NOT NULL,
     version TEXT NOT NULL, arbitration TEXT NOT NULL, scenario TEXT NOT NULL, difficulty TEXT NOT NULL,
     faults TEXT NOT NULL, seed INTEGER NOT NULL, reached_goal INTEGER, collisions INTEGER, time_s REAL,
     path_length_m REAL, end_reason TEXT, stuck_reason TEXT, longest_standstill_s REAL, failure_tick INTEGER,
     error TEXT NOT NULL, data TEXT NOT NULL, PRIMARY KEY (study, row));
-CREATE INDEX IF NOT EXISTS rows_by_end ON rows (study, end_reason);
+CREATE INDEX IF NOT EXISTS fg_rows_by_end ON fg_rows (study, end_reason);
+CREATE TABLE IF NOT EXISTS fg_suites (name TEXT PRIMARY KEY, data TEXT NOT NULL, updated REAL NOT NULL);
 """
 ROW_COLUMNS = ("row", "network", "version", "arbitration", "scenario", "difficulty", "faults", "seed",
                "reached_goal", "collisions", "time_s", "path_length_m", "end", "stuck_reason",
@@ -163,7 +164,7 @@ class Store:
         if parent is not None:
             parent = self.resolve(parent)
         with self._write() as conn:
-            conn.execute("INSERT OR IGNORE INTO versions VALUES (?, ?, ?, ?, ?)",
+            conn.execute("INSERT OR IGNORE INTO fg_versions VALUES (?, ?, ?, ?, ?)",
                          (vid, parent if parent != vid else None, message, time.time(), canonical_text(network)))
             if name is not None:
                 self._name(conn, vid, name)
@@ -182,15 +183,15 @@ class Store:
             raise StoreError(f"version name {name!r}: 1-100 characters, no slashes, no surrounding spaces")
         if all(c in "0123456789abcdef" for c in name) and len(name) >= 4:
             raise StoreError(f"version name {name!r}: it would read as a version id; choose another")
-        conn.execute("INSERT OR REPLACE INTO version_names VALUES (?, ?)", (name, vid))
+        conn.execute("INSERT OR REPLACE INTO fg_version_names VALUES (?, ?)", (name, vid))
 
     def resolve(self, ref: str) -> str:
         """The full id of the version ``ref``: a name, a full id or a unique prefix of at least 4 hex digits."""
-        named = self._read("SELECT version FROM version_names WHERE name = ?", (ref,))
+        named = self._read("SELECT version FROM fg_version_names WHERE name = ?", (ref,))
         if named:
             return named[0]["version"]
         if len(ref) >= 4 and all(c in "0123456789abcdef" for c in ref):
-            found = self._read("SELECT id FROM versions WHERE id LIKE ? LIMIT 2", (ref + "%",))
+            found = self._read("SELECT id FROM fg_versions WHERE id LIKE ? LIMIT 2", (ref + "%",))
             if len(found) == 1:
                 return found[0]["id"]
             if len(found) > 1:
@@ -199,8 +200,8 @@ class Store:
 
     def version(self, ref: str) -> Version:
         vid = self.resolve(ref)
-        row = self._read("SELECT id, parent, message, created FROM versions WHERE id = ?", (vid,))[0]
-        names = tuple(r["name"] for r in self._read("SELECT name FROM version_names WHERE version = ? ORDER BY name",
+        row = self._read("SELECT id, parent, message, created FROM fg_versions WHERE id = ?", (vid,))[0]
+        names = tuple(r["name"] for r in self._read("SELECT name FROM fg_version_names WHERE version = ? ORDER BY name",
                                                     (vid,)))
         return Version(row["id"], row["parent"], row["message"], row["created"], names)
 
@@ -208,15 +209,15 @@ class Store:
         return parse_network(self.network_text(ref))
 
     def network_text(self, ref: str) -> str:
-        return self._read("SELECT network FROM versions WHERE id = ?", (self.resolve(ref),))[0]["network"]
+        return self._read("SELECT network FROM fg_versions WHERE id = ?", (self.resolve(ref),))[0]["network"]
 
     def versions(self) -> list[Version]:
         """Every version, newest first."""
         names: dict[str, list[str]] = {}
-        for r in self._read("SELECT name, version FROM version_names ORDER BY name"):
+        for r in self._read("SELECT name, version FROM fg_version_names ORDER BY name"):
             names.setdefault(r["version"], []).append(r["name"])
         return [Version(r["id"], r["parent"], r["message"], r["created"], tuple(names.get(r["id"], ())))
-                for r in self._read("SELECT id, parent, message, created FROM versions ORDER BY created DESC, id")]
+                for r in self._read("SELECT id, parent, message, created FROM fg_versions ORDER BY created DESC, id")]
 
     # --- studies ----------------------------------------------------------------------------------
 
@@ -224,25 +225,25 @@ class Store:
         """Record a study (queued) unless it is already there; True when it is new."""
         now = time.time()
         with self._write() as conn:
-            cur = conn.execute("INSERT OR IGNORE INTO studies VALUES (?, ?, ?, 'queued', ?, ?, ?, NULL, ?)",
+            cur = conn.execute("INSERT OR IGNORE INTO fg_studies VALUES (?, ?, ?, 'queued', ?, ?, ?, NULL, ?)",
                                (study_id, name, json.dumps(spec, sort_keys=True), total, now, now, package_version))
             return cur.rowcount == 1
 
     def set_status(self, study_id: str, status: str, error: str | None = None) -> None:
         with self._write() as conn:
-            conn.execute("UPDATE studies SET status = ?, error = ?, updated = ? WHERE id = ?",
+            conn.execute("UPDATE fg_studies SET status = ?, error = ?, updated = ? WHERE id = ?",
                          (status, error, time.time(), study_id))
 
     def study(self, study_id: str) -> dict[str, Any]:
-        found = self._read("SELECT * FROM studies WHERE id = ?", (study_id,))
+        found = self._read("SELECT * FROM fg_studies WHERE id = ?", (study_id,))
         if not found and len(study_id) >= 4:
-            found = self._read("SELECT * FROM studies WHERE id LIKE ? LIMIT 2", (study_id + "%",))
+            found = self._read("SELECT * FROM fg_studies WHERE id LIKE ? LIMIT 2", (study_id + "%",))
             if len(found) > 1:
                 raise StoreError(f"study {study_id!r}: more than one study starts so; give more digits")
         if not found:
             raise StoreError(f"no study {study_id!r} in {self.path}")
         r = found[0]
-        done = self._read("SELECT count(*) AS n FROM rows WHERE study = ?", (r["id"],))[0]["n"]
+        done = self._read("SELECT count(*) AS n FROM fg_rows WHERE study = ?", (r["id"],))[0]["n"]
         return {"id": r["id"], "name": r["name"], "spec": json.loads(r["spec"]), "status": r["status"],
                 "total": r["total"], "done": done, "created": r["created"], "updated": r["updated"],
                 "error": r["error"], "package_version": r["package_version"]}
@@ -251,28 +252,28 @@ class Store:
         """Every study, newest first, with its count of rows done."""
         return [{"id": r["id"], "name": r["name"], "status": r["status"], "total": r["total"], "done": r["done"],
                  "created": r["created"]}
-                for r in self._read("SELECT s.*, (SELECT count(*) FROM rows WHERE study = s.id) AS done "
-                                    "FROM studies s ORDER BY created DESC")]
+                for r in self._read("SELECT s.*, (SELECT count(*) FROM fg_rows WHERE study = s.id) AS done "
+                                    "FROM fg_studies s ORDER BY created DESC")]
 
     def add_row(self, study_id: str, row: dict[str, Any]) -> None:
         """Write one finished episode's row (its metrics and all that replays it), as it ends."""
         values = [row.get(c) for c in ROW_COLUMNS]
         with self._write() as conn:
-            conn.execute(f"INSERT OR REPLACE INTO rows (study, {', '.join(_SORTABLE[c] for c in ROW_COLUMNS)}, "
+            conn.execute(f"INSERT OR REPLACE INTO fg_rows (study, {', '.join(_SORTABLE[c] for c in ROW_COLUMNS)}, "
                          f"data) VALUES (?, {', '.join('?' for _ in ROW_COLUMNS)}, ?)",
                          (study_id, *values, json.dumps(row, sort_keys=True, allow_nan=False)))
-            conn.execute("UPDATE studies SET updated = ? WHERE id = ?", (time.time(), study_id))
+            conn.execute("UPDATE fg_studies SET updated = ? WHERE id = ?", (time.time(), study_id))
 
     def done_rows(self, study_id: str) -> set[int]:
         """The rows already written without an error (a resumed study runs the others)."""
-        return {r["row"] for r in self._read("SELECT row FROM rows WHERE study = ? AND error = ''", (study_id,))}
+        return {r["row"] for r in self._read("SELECT row FROM fg_rows WHERE study = ? AND error = ''", (study_id,))}
 
     def rows(self, study_id: str, end: str | None = None, order: str = "row", descending: bool = False,
              offset: int = 0, limit: int | None = None) -> list[dict[str, Any]]:
         """The study's rows, whole, filtered by ``end`` and sorted by any row column."""
         if order not in _SORTABLE:
             raise StoreError(f"rows: cannot sort by {order!r} (one of {', '.join(ROW_COLUMNS)})")
-        sql = "SELECT data FROM rows WHERE study = ?"
+        sql = "SELECT data FROM fg_rows WHERE study = ?"
         args: list[Any] = [study_id]
         if end is not None:
             sql += " AND end_reason = ?"
@@ -283,16 +284,25 @@ class Store:
 
     def count_rows(self, study_id: str, end: str | None = None) -> int:
         if end is None:
-            return self._read("SELECT count(*) AS n FROM rows WHERE study = ?", (study_id,))[0]["n"]
-        return self._read("SELECT count(*) AS n FROM rows WHERE study = ? AND end_reason = ?",
+            return self._read("SELECT count(*) AS n FROM fg_rows WHERE study = ?", (study_id,))[0]["n"]
+        return self._read("SELECT count(*) AS n FROM fg_rows WHERE study = ? AND end_reason = ?",
                           (study_id, end))[0]["n"]
 
     def row(self, study_id: str, n: int) -> dict[str, Any]:
-        found = self._read("SELECT data FROM rows WHERE study = ? AND row = ?", (study_id, n))
+        found = self._read("SELECT data FROM fg_rows WHERE study = ? AND row = ?", (study_id, n))
         if not found:
             raise StoreError(f"study {study_id}: no row {n}")
         return json.loads(found[0]["data"])
 
+    # --- suites -----------------------------------------------------------------------------------
 
-def short(vid: str) -> str:
-    return vid[:SHORT]
+    def put_suite(self, name: str, data: dict[str, Any]) -> None:
+        with self._write() as conn:
+            conn.execute("INSERT OR REPLACE INTO fg_suites VALUES (?, ?, ?)", (name, json.dumps(data), time.time()))
+
+    def suite_data(self, name: str) -> dict[str, Any] | None:
+        found = self._read("SELECT data FROM fg_suites WHERE name = ?", (name,))
+        return json.loads(found[0]["data"]) if found else None
+
+    def suite_names(self) -> list[str]:
+        return [r["name"] for r in self._read("SELECT name FROM fg_suites ORDER BY name")]
