@@ -358,3 +358,126 @@ def test_the_map_flag_offers_the_envs_maps():
     for command in ("run", "sweep"):
         sub = next(a for a in build_parser()._actions if a.dest == "command").choices[command]
         assert tuple(next(a for a in sub._actions if a.dest == "map").choices) == MAPS
+
+
+# --- the parser: every flag's help, --version, the benches, networks build ------------------------------
+
+
+def _parsers(parser, path=("finegrain",)):
+    """(path, parser) for the parser and every subcommand's under it, a bench's arguments loaded."""
+    import argparse
+
+    yield path, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _parsers(sub.filled(), (*path, name))
+
+
+def test_every_flag_of_every_command_has_help():
+    import argparse
+
+    from finegrain.bench import BENCHES
+    from finegrain.cli import build_parser
+
+    walked = {path: p for path, p in _parsers(build_parser())}
+    assert {("finegrain", "bench", name) for name in BENCHES} <= set(walked)
+    assert ("finegrain", "networks", "build") in walked and ("finegrain", "serve") in walked
+    missing = [f"{' '.join(path)} {'/'.join(a.option_strings) or a.dest}"
+               for path, p in walked.items() for a in p._actions
+               if not isinstance(a, argparse._HelpAction) and (not a.help or a.help == argparse.SUPPRESS)]
+    assert not missing, "flags without help text:\n" + "\n".join(missing)
+    # Each command declares a flag once (serve shares --network, --scenario, --difficulty with run and sweep).
+    for path, p in walked.items():
+        flags = [s for a in p._actions for s in a.option_strings]
+        assert len(flags) == len(set(flags)), path
+
+
+def test_the_written_out_choices_are_the_models_constants():
+    """The parser writes out the arbitrations and engine backends (importing finegrain.model at start-up would
+    cost every command half a second): they must stay the model's."""
+    from finegrain import cli
+    from finegrain.model import constants
+
+    assert cli.ARBITRATIONS == constants.ARBITRATIONS and cli.DEFAULT_ARBITRATION == constants.DEFAULT_ARBITRATION
+    assert cli.ENGINE_BACKENDS == constants.ENGINE_BACKENDS
+
+
+def test_version_has_one_source():
+    from importlib.metadata import version
+
+    import finegrain
+
+    assert finegrain.__version__ == version("finegrain")
+    exe = Path(sys.executable).parent / "finegrain"
+    for r in (run("--version"), subprocess.run([str(exe), "--version"], capture_output=True, text=True)):
+        assert r.returncode == 0 and r.stdout == f"finegrain {finegrain.__version__}\n" and r.stderr == ""
+
+
+HEAVY = ("numba", "numpy", "pymunk", "viser", "pydantic", "scipy", "fastapi")
+
+
+@pytest.mark.parametrize("args", [["--version"], ["--help"], ["bench", "--help"], ["run", "--help"]])
+def test_help_and_version_import_nothing_heavy(args):
+    """What the CLI imports to answer: no numba, pymunk, viser... and no bench's module."""
+    script = f"""import sys
+from finegrain.cli import main
+try:
+    main(sys.argv[1:])
+except SystemExit:
+    pass
+heavy = {HEAVY!r}
+print("IMPORTED", sorted(m for m in sys.modules if m.split(".")[0] in heavy or m.startswith("finegrain.bench.")))
+"""
+    r = subprocess.run([sys.executable, "-c", script, *args], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-1] == "IMPORTED []"
+
+
+def test_a_bench_help_loads_its_module_and_shows_only_its_flags():
+    r = run("bench", "serve", "--help")
+    assert r.returncode == 0, r.stderr
+    assert "--seconds" in r.stdout and "--json" in r.stdout and "default 20" in r.stdout
+    assert "--sizes" not in r.stdout and "--browser" not in r.stdout and "--repeat" not in r.stdout
+    assert "50 requests a second" in r.stdout  # its docstring heads its help
+
+
+@pytest.mark.parametrize("args, words", sampled([
+    (["bench", "sim", "--seconds", "5"], "unrecognized arguments: --seconds 5"),
+    (["bench", "sim", "--sizes", "400/2000"], "unrecognized arguments: --sizes"),
+    (["bench", "serve", "--seconds", "0"], "--seconds: expected a positive number of seconds, got '0'"),
+    (["bench", "ui", "--seconds", "nan"], "--seconds: expected a positive number of seconds, got 'nan'"),
+    (["bench", "engine", "--sizes", "10/5", "--network", "x.json"], "not allowed with argument"),
+    (["bench", "engine", "--sizes", "1/5"], "--sizes: '1/5' needs at least 2 units"),
+    (["bench", "sim", "--repeat", "0", "--engine", "numpy"], "--repeat must be at least 1"),
+    (["bench"], "the following arguments are required: BENCH"),
+    (["networks", "build", "paper", "nope"], "'nope' is not a shipped network; they are paper_level1, paper,"),
+], every=3))
+def test_bench_and_networks_misuse_one_line_exit_2(args, words):
+    r = run(*args)
+    assert r.returncode == 2 and r.stdout == "" and "Traceback" not in r.stderr
+    assert words in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_networks_build_builds_and_checks_only_the_networks_named(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    from finegrain.build import shipped
+    from finegrain.cli import main
+
+    shutil.copytree(NETWORKS, tmp_path / "networks")
+    monkeypatch.setattr(shipped, "NETWORKS_DIR", tmp_path / "networks")
+    for rel in ("paper.json", "behaviors/escape.json", "compromise.json"):
+        (tmp_path / "networks" / rel).write_text("{}")
+    assert main(["networks", "build", "paper", "escape"]) == 0
+    assert capsys.readouterr().out == "wrote paper.json, behaviors/escape.json\n"
+    assert (tmp_path / "networks" / "paper.json").read_text() == (NETWORKS / "paper.json").read_text()
+    assert (tmp_path / "networks" / "compromise.json").read_text() == "{}"  # not named: left as it was
+    assert main(["networks", "build", "--check", "paper", "escape"]) == 0
+    assert "networks/paper.json, networks/behaviors/escape.json matches the code" in capsys.readouterr().out
+    assert main(["networks", "build", "--check"]) == 1
+    assert capsys.readouterr().err == ("error: networks/compromise.json differs from what the code generates: "
+                                       "run `finegrain networks build`\n")
+    assert main(["networks", "build"]) == 0 and capsys.readouterr().out == "wrote compromise.json\n"
+    assert main(["networks", "build", "compromise"]) == 0
+    assert capsys.readouterr().out == "networks/compromise.json: up to date\n"

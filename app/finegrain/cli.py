@@ -1,39 +1,49 @@
-"""The command line: ``python -m app`` (or ``finegrain``) COMMAND ...
+"""The command line: ``finegrain`` (or ``python -m finegrain``) COMMAND ...
 
 Every error a user can cause (a bad file, a bad flag, a bad frame) ends with
 one message per problem on standard error, nothing on standard output, and a
 non-zero exit status; never a traceback.
+
+Start-up imports nothing heavy (``finegrain.model`` brings numpy and numba): each
+command imports what it needs when it runs, and a bench's module is imported only
+when that bench runs or its ``--help`` is asked, so ``--help`` and ``--version``
+answer at once.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import json
 import os
 import re
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import NoReturn, Sequence
+from typing import Any, NoReturn, Sequence
 
-from finegrain.model import (
-    Fragment,
-    Frames,
-    Network,
-    NetworkError,
-    dump_json_schema,
-    load_network,
-    merge_fragment,
-    parse_json,
-    validate_model,
-)
-from finegrain.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, ENGINE_BACKENDS
+from finegrain import __version__
+from finegrain.bench import BENCHES
 from finegrain.resources import default_network, saves_dir, static_dir
 
 SCHEMA_PATH = static_dir() / "network.schema.json"
+# finegrain.model.constants' ARBITRATIONS, DEFAULT_ARBITRATION and ENGINE_BACKENDS, written out: importing
+# finegrain.model at start-up costs every command half a second (tests/test_cli.py checks they stay equal).
+ARBITRATIONS = ("fusion", "priority")
+DEFAULT_ARBITRATION = "fusion"
+ENGINE_BACKENDS = ("auto", "numpy", "compiled")
 
 
 class UsageError(Exception):
     """A problem with what the user asked for; printed as is, exit status 2."""
+
+
+class Problems(Exception):
+    """Problems with a file the user gave, one line each; exit status 1."""
+
+    def __init__(self, lines: list[str]):
+        self.lines = lines
 
 
 def _fail(lines: Sequence[str], status: int = 1) -> int:
@@ -42,16 +52,14 @@ def _fail(lines: Sequence[str], status: int = 1) -> int:
     return status
 
 
-def _load(path: str):
+def load_network_file(path: str):
+    """The network in the file at ``path``, or ``Problems`` naming the file and each field."""
+    from finegrain.model import NetworkError, load_network
+
     try:
         return load_network(path)
     except NetworkError as err:
-        raise _Problems([f"{path}: {line}" if line else path for line in err.lines()]) from None
-
-
-class _Problems(Exception):
-    def __init__(self, lines: list[str]):
-        self.lines = lines
+        raise Problems([f"{path}: {line}" if line else path for line in err.lines()]) from None
 
 
 def _compile(net, arbitration: str, path: str):
@@ -60,7 +68,7 @@ def _compile(net, arbitration: str, path: str):
     try:
         return compile_network(net, arbitration=arbitration)
     except CompileError as exc:
-        raise _Problems([f"{path}: {exc}"]) from None
+        raise Problems([f"{path}: {exc}"]) from None
 
 
 # --- commands ----------------------------------------------------------------------------
@@ -75,18 +83,22 @@ def _describe(net, c) -> str:
 
 def _read_document(path: str):
     """The parsed JSON of a file and the document it says it is (``format``)."""
+    from finegrain.model import NetworkError, parse_json
+
     try:
         raw = Path(path).read_bytes()
     except OSError as exc:
-        raise _Problems([f"{path}: cannot read: {exc.strerror}"]) from None
+        raise Problems([f"{path}: cannot read: {exc.strerror}"]) from None
     try:
         data = parse_json(raw)
     except NetworkError as err:
-        raise _Problems([f"{path}: {line}" for line in err.lines()]) from None
+        raise Problems([f"{path}: {line}" for line in err.lines()]) from None
     return data, (data.get("format") if isinstance(data, dict) else None)
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    from finegrain.model import Network, NetworkError, validate_model
+
     data, kind = _read_document(args.file)
     if kind == "finegrain.fragment":
         return _validate_fragment(args, data)
@@ -95,7 +107,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     try:
         net = validate_model(Network, data)
     except NetworkError as err:
-        raise _Problems([f"{args.file}: {line}" if line else args.file for line in err.lines()]) from None
+        raise Problems([f"{args.file}: {line}" if line else args.file for line in err.lines()]) from None
     c = _compile(net, DEFAULT_ARBITRATION, args.file)
     print(f"{args.file}: valid network {net.name or '(unnamed)'!r}: {_describe(net, c)}")
     return 0
@@ -106,10 +118,12 @@ _MERGED_ITEM = re.compile(r"\b(behaviors|groups|units|links)\[(\d+)\]")
 
 def _validate_fragment(args: argparse.Namespace, data) -> int:
     """A fragment on its own (its objects), or ``--into`` a network: merged and checked as a whole."""
+    from finegrain.model import Fragment, NetworkError, merge_fragment, validate_model
+
     try:
         frag = validate_model(Fragment, data, what="fragment")
     except NetworkError as err:
-        raise _Problems([f"{args.file}: {line}" if line else args.file for line in err.lines()]) from None
+        raise Problems([f"{args.file}: {line}" if line else args.file for line in err.lines()]) from None
     name = frag.name or "(unnamed)"
     counts = (f"{len(frag.units)} units, {len(frag.links)} links, {len(frag.groups)} groups, "
               f"{len(frag.behaviors)} behaviors")
@@ -120,12 +134,12 @@ def _validate_fragment(args: argparse.Namespace, data) -> int:
                  f"{', ...' if len(outside) > 5 else ''}): check them with --into NETWORK" if outside else "")
         print(f"{args.file}: valid fragment {name!r}: {counts}{needs}")
         return 0
-    net = _load(args.into)
+    net = load_network_file(args.into)
     sizes = {key: len(getattr(net, key)) for key in ("behaviors", "groups", "units", "links")}
     try:
         merged = merge_fragment(net, frag)
     except NetworkError as err:
-        raise _Problems([_merged_problem(p, sizes, args.file, args.into) for p in err.problems]) from None
+        raise Problems([_merged_problem(p, sizes, args.file, args.into) for p in err.problems]) from None
     c = _compile(merged, DEFAULT_ARBITRATION, f"{args.file} into {args.into}")
     print(f"{args.file}: valid fragment {name!r} ({counts}) into {args.into}: merged network: "
           f"{_describe(merged, c)}")
@@ -151,32 +165,35 @@ def _merged_problem(problem, sizes: dict[str, int], fragment: str, network: str)
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from finegrain.engine.evaluate import evaluate
+    from finegrain.model import Frames, NetworkError, parse_json, validate_model
 
-    net = _load(args.network)
+    net = load_network_file(args.network)
     compiled = _compile(net, args.arbitration, args.network)
     try:
         raw = Path(args.frames).read_bytes()
     except OSError as exc:
-        raise _Problems([f"{args.frames}: cannot read: {exc.strerror}"]) from None
+        raise Problems([f"{args.frames}: cannot read: {exc.strerror}"]) from None
     try:
         frames = validate_model(Frames, parse_json(raw, what="frames file"), what="frames file")
     except NetworkError as err:
-        raise _Problems([f"{args.frames}: {line}" for line in err.lines()]) from None
+        raise Problems([f"{args.frames}: {line}" for line in err.lines()]) from None
     try:
         result = evaluate(compiled, frames)
     except ValueError as exc:
-        raise _Problems([f"{args.frames}: {exc}"]) from None
+        raise Problems([f"{args.frames}: {exc}"]) from None
     json.dump(result, sys.stdout, separators=(",", ":"))
     sys.stdout.write("\n")
     return 0
 
 
 def cmd_schema(args: argparse.Namespace) -> int:
+    from finegrain.model import dump_json_schema
+
     text = dump_json_schema()
     if args.check:
         current = SCHEMA_PATH.read_text() if SCHEMA_PATH.exists() else ""
         if current != text:
-            raise _Problems([f"{SCHEMA_PATH} is out of date: run `python -m app schema --write`"])
+            raise Problems([f"{SCHEMA_PATH} is out of date: run `finegrain schema --write`"])
         print(f"{SCHEMA_PATH} is up to date")
     elif args.write:
         SCHEMA_PATH.write_text(text)
@@ -187,21 +204,28 @@ def cmd_schema(args: argparse.Namespace) -> int:
 
 
 def cmd_networks(args: argparse.Namespace) -> int:
-    from finegrain.build.shipped import NETWORKS_DIR, stale_files, write_files
+    from finegrain.build.shipped import NETWORKS_DIR, shipped_files, stale_files, write_files
 
+    files = shipped_files()
+    by_name = {Path(rel).stem: rel for rel in files}  # networks/behaviors/escape.json is "escape"
+    for name in args.names:
+        if name not in by_name:
+            raise UsageError(f"networks build: {name!r} is not a shipped network; they are {', '.join(by_name)}")
+    chosen = {by_name[n]: files[by_name[n]] for n in args.names} if args.names else files
+    which = ", ".join(f"networks/{rel}" for rel in chosen) if args.names else "every shipped network"
     if args.check:
-        stale = stale_files()
+        stale = stale_files(NETWORKS_DIR, files=chosen)
         if stale:
-            raise _Problems([f"networks/{rel} differs from what the code generates: run `python -m app networks build`"
-                             for rel in stale])
-        print(f"{NETWORKS_DIR}: every shipped network matches the code")
+            raise Problems([f"networks/{rel} differs from what the code generates: run `finegrain networks build`"
+                            for rel in stale])
+        print(f"{NETWORKS_DIR}: {which} matches the code")
     else:
-        written = write_files()
-        print(f"wrote {', '.join(written)}" if written else "networks/ is up to date")
+        written = write_files(NETWORKS_DIR, files=chosen)
+        print(f"wrote {', '.join(written)}" if written else f"{which}: up to date")
     return 0
 
 
-def _parse_seeds(text: str) -> list[int]:
+def parse_seeds(text: str) -> list[int]:
     seeds: list[int] = []
     try:
         for part in text.split(","):
@@ -239,18 +263,19 @@ def _faults(path: str):
     """The faults of a JSON file (``finegrain/sim/faults.py``'s ``Faults``); each problem names its field."""
     from pydantic import ValidationError
 
+    from finegrain.model import NetworkError, parse_json
     from finegrain.sim.faults import Faults
 
     try:
         raw = Path(path).read_bytes()
     except OSError as exc:
-        raise _Problems([f"{path}: cannot read: {exc.strerror}"]) from None
+        raise Problems([f"{path}: cannot read: {exc.strerror}"]) from None
     try:
         return Faults.model_validate(parse_json(raw, what="faults file"))
     except NetworkError as err:
-        raise _Problems([f"{path}: {line}" for line in err.lines()]) from None
+        raise Problems([f"{path}: {line}" for line in err.lines()]) from None
     except ValidationError as err:
-        raise _Problems([f"{path}: {'.'.join(map(str, e['loc'])) or '(file)'}: {e['msg']}" for e in err.errors()]) \
+        raise Problems([f"{path}: {'.'.join(map(str, e['loc'])) or '(file)'}: {e['msg']}" for e in err.errors()]) \
             from None
 
 
@@ -259,7 +284,7 @@ def _episode(args: argparse.Namespace, arbitration: str):
     from finegrain.sim.controller import NetworkMismatch, network_episode
 
     settings = _episode_settings(args, arbitration)
-    net = _load(args.network)
+    net = load_network_file(args.network)
     try:
         return network_episode(net, settings)
     except NetworkMismatch as exc:
@@ -268,7 +293,7 @@ def _episode(args: argparse.Namespace, arbitration: str):
         raise UsageError(f"--faults: {exc}") from None
 
 
-def _use_engine(args: argparse.Namespace) -> str:
+def use_engine(args: argparse.Namespace) -> str:
     """Make ``--engine`` the backend of every engine this command (and its worker processes) makes;
     return the one that runs."""
     from finegrain.engine import BACKEND_VARIABLE, EngineError, resolve_backend
@@ -284,7 +309,7 @@ def _use_engine(args: argparse.Namespace) -> str:
 def cmd_run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    _use_engine(args)
+    use_engine(args)
     from finegrain.sim.episode import run_episode
 
     env, controller = _episode(args, args.arbitration)
@@ -318,10 +343,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    from finegrain.model.constants import ARBITRATIONS
     from finegrain.sim import sweep as sw
 
-    _use_engine(args)
-    seeds = _parse_seeds(args.seeds)
+    use_engine(args)
+    seeds = parse_seeds(args.seeds)
     arbitrations = [a.strip() for a in args.arbitration.split(",")]
     for a in arbitrations:
         if a not in ARBITRATIONS:
@@ -389,6 +415,8 @@ def _resume(network_path: str, autosave: Path, network):
     newer than its file and differs from it; None otherwise (an autosave that does not load is said and left)."""
     import time
 
+    from finegrain.model import NetworkError, load_network
+
     source = Path(network_path)
     if not autosave.exists() or (source.exists() and autosave.stat().st_mtime <= source.stat().st_mtime):
         return None
@@ -432,7 +460,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if resumed is not None:
         print(f"finegrain: {resumed[0]}", file=sys.stderr, flush=True)
         network = resumed[2]
-    _use_engine(args)
+    use_engine(args)
     from finegrain.runtime.runtime import live_backend
 
     print(f"finegrain: engine backend {live_backend()} (--engine {args.engine}; the live server runs numpy unless "
@@ -448,156 +476,129 @@ def cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_bench(args: argparse.Namespace) -> int:
-    if args.target in ("serve", "ui", "soak"):
-        import importlib
-
-        if args.target == "ui" and args.browser:
-            from finegrain.bench import ui_browser
-
-            row = ui_browser.measure(seconds=8.0 if args.seconds is None else args.seconds)
-            print(json.dumps(row, indent=2) if args.json else ui_browser.format(row))
-            return 0
-        bench_timed = importlib.import_module(f"finegrain.bench.{args.target}")
-        seconds = {"serve": 20.0, "ui": 10.0, "soak": 120.0}[args.target] if args.seconds is None else args.seconds
-        if not seconds > 0:
-            raise UsageError("--seconds must be positive")
-        result = bench_timed.run(seconds=seconds)
-        print(json.dumps(result, indent=2) if args.json else bench_timed.format(result))
-        return 0
-    if args.target == "record":
-        from finegrain.bench import record as bench_record
-
-        result = bench_record.run()
-        print(json.dumps(result, indent=2) if args.json else bench_record.format(result))
-        return 0
-    if args.target == "sim":
-        from finegrain.bench import sim as bench_sim
-
-        # Both backends side by side (where numba imports), unless --engine names one.
-        used = _use_engine(args)
-        backends = bench_sim.BACKENDS if args.engine == "auto" and used == "compiled" else (used,)
-        if args.repeat < 1:
-            raise UsageError("--repeat must be at least 1")
-        result = bench_sim.run(_parse_seeds(args.seeds or "0-4"), backends=backends, repeat=args.repeat)
-        print(json.dumps(result, indent=2) if args.json else bench_sim.format(result))
-        return 0
-    if args.target == "engine":
-        from finegrain.bench import engine as bench
-
-        # Both backends side by side, unless --engine names one.
-        backends = bench.BACKENDS if args.engine == "auto" else (_use_engine(args),)
-        if args.network:
-            if args.sizes is not None:
-                raise UsageError("--network and --sizes: give one of them")
-            _load(args.network)  # a clear error for a bad file, before any timing
-            show = None if args.json else (lambda row: print(bench.format_file_row(row), flush=True))
-            if show:
-                print("engine step and settle after fresh random inputs vs. CSR weighted sum (medians)")
-            result = bench.run_file(args.network, seed=args.seed, backends=backends, progress=show)
-            if args.json:
-                print(json.dumps(result, indent=2))
-            return 0
-        sizes = bench.SIZES if args.sizes is None else tuple(_parse_size(s) for s in args.sizes.split(","))
-        if args.json:
-            result = bench.run(sizes=sizes, seed=args.seed, backends=backends)
-            print(json.dumps(result, indent=2))
-        else:
-            print("engine step vs. CSR weighted sum on the same links (medians)")
-            bench.run(sizes=sizes, seed=args.seed, backends=backends,
-                      progress=lambda row: print(bench.format_row(row), flush=True))
-        return 0
-    _use_engine(args)
-    raise UsageError(f"unknown benchmark {args.target!r}")
-
-
-def _parse_size(text: str) -> tuple[int, int]:
-    try:
-        units, links = text.split("/")
-        size = int(units), int(links)
-    except ValueError:
-        raise UsageError(f"--sizes: {text!r} is not UNITS/LINKS (for example 400/2000)") from None
-    if size[0] < 2 or size[1] < 1:
-        raise UsageError(f"--sizes: {text!r} needs at least 2 units and 1 link")
-    return size
-
-
 # --- parser ------------------------------------------------------------------------------
 
 
 class _Parser(argparse.ArgumentParser):
+    """One line and exit 2 on a bad flag; with ``fill``, the arguments are added when the parser is first
+    used (parsing or help): a bench's module, and what it imports, is loaded only then."""
+
+    def __init__(self, *args: Any, fill: Callable[[_Parser], None] | None = None, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self._fill = fill
+
+    def filled(self) -> _Parser:
+        if self._fill is not None:
+            fill, self._fill = self._fill, None
+            fill(self)
+        return self
+
+    def parse_known_args(self, *args: Any, **kwargs: Any) -> Any:  # how a subcommand's parser is run
+        return super(_Parser, self.filled()).parse_known_args(*args, **kwargs)
+
+    def format_help(self) -> str:
+        return super(_Parser, self.filled()).format_help()
+
     def error(self, message: str) -> NoReturn:  # one line and exit 2, as argparse does, without usage noise
         self.exit(2, f"error: {self.prog}: {message}\n")
 
 
-def _engine_flag(p: argparse.ArgumentParser, extra: str = "") -> None:
+def engine_flag(p: argparse.ArgumentParser, extra: str = "") -> None:
     p.add_argument("--engine", choices=ENGINE_BACKENDS, default="auto",
                    help="engine backend: compiled (numba), numpy, or auto (compiled when numba imports)"
                         + (f"; {extra}" if extra else ""))
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m app", description="Fine-grained behavior networks for mobile robots.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+def _subcommands(p: argparse.ArgumentParser, dest: str, what: str) -> Any:
+    return p.add_subparsers(dest=dest, required=True, metavar=dest.upper(), parser_class=_Parser,
+                            help=f"{what}; `{p.prog} {dest.upper()} --help` tells its flags")
 
-    v = sub.add_parser("validate", help="check a network or fragment file against format v1")
+
+def _command(sub: Any, name: str, help: str, **kwargs: Any) -> _Parser:
+    """A command's parser: its line in its parent's help also heads its own ``--help``."""
+    return sub.add_parser(name, help=help, description=help, **kwargs)
+
+
+def _add_validate(sub: Any) -> None:
+    v = _command(sub, "validate", "check a network or fragment file against format v1")
     v.add_argument("file", help="a network file, or a fragment (format finegrain.fragment)")
     v.add_argument("--into", metavar="NETWORK", help="check the fragment merged into this network file")
     v.set_defaults(run=cmd_validate)
 
-    e = sub.add_parser("eval", help="run frames of inputs through a network offline; print every step as JSON")
-    e.add_argument("network")
+
+def _add_eval(sub: Any) -> None:
+    e = _command(sub, "eval", "run frames of inputs through a network offline; print every step as JSON")
+    e.add_argument("network", help="the network file")
     e.add_argument("--frames", required=True, help="JSON file {\"frames\": [{\"inputs\": {...}, \"steps\": N}]}")
     e.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION,
                    help="fusion (as the network is written) or priority (the subsumption baseline)")
     e.set_defaults(run=cmd_eval)
 
-    s = sub.add_parser("schema", help="print the JSON Schema of format v1 (or --write / --check the static copy)")
+
+def _add_schema(sub: Any) -> None:
+    s = _command(sub, "schema", "print the JSON Schema of format v1 (or --write / --check the static copy)")
     g = s.add_mutually_exclusive_group()
     g.add_argument("--write", action="store_true",
                    help=f"write it to {SCHEMA_PATH.relative_to(SCHEMA_PATH.parent.parent)}")
     g.add_argument("--check", action="store_true", help="fail if the static copy differs from the models")
     s.set_defaults(run=cmd_schema)
 
-    n = sub.add_parser("networks", help="regenerate the shipped networks in networks/ from code (or --check them)")
-    n.add_argument("action", choices=["build"])
-    n.add_argument("--check", action="store_true", help="fail if a shipped file differs from what the code generates")
-    n.set_defaults(run=cmd_networks)
 
-    def episode_flags(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--network", default=str(default_network()), help="default: the shipped paper.json")
-        p.add_argument("--scenario", default="random", help="a named scenario (default: random terrain)")
-        p.add_argument("--difficulty", default="default", help="easy, default or hard")
-        p.add_argument("--max-time", type=float, default=300.0, help="seconds of simulated time")
-        p.add_argument("--steps-per-tick", type=int, default=None,
-                       help="network steps per control tick (default: settle every tick)")
-        p.add_argument("--gradient", choices=["direction", "per_heading"], default="direction",
-                       help="GRADIENT FIELD inputs: agreement with the field's direction, or each heading's "
-                            "own decrease of cost-to-go (the paper's planned improvement)")
-        p.add_argument("--faults", metavar="FILE.json", default=None,
-                       help="inject faults (dead, stuck, noisy rays; lost or delayed VMTs; a faulty motor): "
-                            "a JSON object of the fields of GET /api/sim/faults")
-        p.add_argument("--map", choices=["learn", "static", "full"], default="learn",  # finegrain.sim.env.MAPS
-                       help="the planner's map: learn (obstacles the VMT sees enter it and the gradient field is "
-                            "recomputed; the default), static (the known obstacles only) or full (a diagnostic: "
-                            "every obstacle, known or not, from the start)")
+def _add_networks(sub: Any) -> None:
+    n = _command(sub, "networks", "the shipped networks in networks/, generated from code")
+    b = _command(_subcommands(n, "action", "what to do with them"), "build",
+                 "regenerate the shipped networks (or --check them)")
+    b.add_argument("names", nargs="*", metavar="NAME",
+                   help="only these, by file name without .json (for example paper escape; default: all)")
+    b.add_argument("--check", action="store_true", help="fail if a shipped file differs from what the code generates")
+    b.set_defaults(run=cmd_networks)
 
-    r = sub.add_parser("run", help="one headless episode of the vehicle; prints its metrics")
-    episode_flags(r)
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION)
-    r.add_argument("--json", action="store_true")
+
+def _world_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--network", default=str(default_network()), help="the network file (default: the shipped "
+                                                                     "paper.json)")
+    p.add_argument("--scenario", default="random", help="a named scenario (default: random terrain)")
+    p.add_argument("--difficulty", default="default", help="easy, default or hard")
+
+
+def _episode_flags(p: argparse.ArgumentParser) -> None:
+    _world_flags(p)
+    p.add_argument("--max-time", type=float, default=300.0, help="seconds of simulated time (default 300)")
+    p.add_argument("--steps-per-tick", type=int, default=None,
+                   help="network steps per control tick (default: settle every tick)")
+    p.add_argument("--gradient", choices=["direction", "per_heading"], default="direction",
+                   help="GRADIENT FIELD inputs: agreement with the field's direction, or each heading's "
+                        "own decrease of cost-to-go (the paper's planned improvement)")
+    p.add_argument("--faults", metavar="FILE.json", default=None,
+                   help="inject faults (dead, stuck, noisy rays; lost or delayed VMTs; a faulty motor): "
+                        "a JSON object of the fields of GET /api/sim/faults")
+    p.add_argument("--map", choices=["learn", "static", "full"], default="learn",  # finegrain.sim.env.MAPS
+                   help="the planner's map: learn (obstacles the VMT sees enter it and the gradient field is "
+                        "recomputed; the default), static (the known obstacles only) or full (a diagnostic: "
+                        "every obstacle, known or not, from the start)")
+    engine_flag(p)
+
+
+def _add_run(sub: Any) -> None:
+    r = _command(sub, "run", "one headless episode of the vehicle; prints its metrics")
+    _episode_flags(r)
+    r.add_argument("--seed", type=int, default=0, help="the episode's seed: its terrain, start and goal")
+    r.add_argument("--arbitration", choices=ARBITRATIONS, default=DEFAULT_ARBITRATION,
+                   help="fusion (the paper's votes summed) or priority (the subsumption baseline)")
+    r.add_argument("--json", action="store_true", help="print the metrics as one JSON object")
     r.add_argument("--trace", help="write per tick the trajectory, the commands (turn_cmd_deg, speed_cmd_mps) "
                                    "and every unit's output (.npz, or .csv)")
-    _engine_flag(r)
     r.set_defaults(run=cmd_run)
 
-    w = sub.add_parser("sweep", help="many episodes in parallel; CSV, summary table and plot")
-    episode_flags(w)
-    w.add_argument("--seeds", default="0-99", help="for example 0-99 or 1,5,9")
+
+def _add_sweep(sub: Any) -> None:
+    w = _command(sub, "sweep", "many episodes in parallel; CSV, summary table and plot")
+    _episode_flags(w)
+    w.add_argument("--seeds", default="0-99", help="for example 0-99 or 1,5,9 (default 0-99)")
     w.add_argument("--arbitration", default=DEFAULT_ARBITRATION, help="fusion, priority or fusion,priority")
-    w.add_argument("--workers", type=int, default=2)
-    w.add_argument("--backend", choices=["process", "ray"], default="process")
+    w.add_argument("--workers", type=int, default=2, help="episodes run at once (default 2)")
+    w.add_argument("--backend", choices=["process", "ray"], default="process",
+                   help="where the workers run: processes of this machine, or Ray (pip install -e \".[cluster]\")")
     w.add_argument("--ray-address", default=None, help="join this Ray cluster (default: a local Ray)")
     w.add_argument("--policy", default=None, metavar="MODULE:CALLABLE",
                    help="drive with this policy instead of the network: a factory called with the env, returning "
@@ -606,46 +607,67 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--resume", action="store_true",
                    help="keep the rows already in --out and run only the seeds (per arbitration) not there yet")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
-    _engine_flag(w)
     w.set_defaults(run=cmd_sweep)
 
-    sv = sub.add_parser("serve", help="the live server: runtime, viser UI and REST API")
-    sv.add_argument("--network", default=str(default_network()), help="default: the shipped paper.json")
-    sv.add_argument("--seed", type=int, default=0)
-    sv.add_argument("--scenario", default="random")
-    sv.add_argument("--difficulty", default="default")
+
+def _add_serve(sub: Any) -> None:
+    sv = _command(sub, "serve", "the live server: runtime, viser UI and REST API")
+    _world_flags(sv)
+    sv.add_argument("--seed", type=int, default=0, help="the seed of the first episode (its terrain, start and goal)")
     sv.add_argument("--host", default="127.0.0.1", help="both servers listen here (default: this machine only)")
-    sv.add_argument("--port", type=int, default=8000, help="REST API and landing page")
-    sv.add_argument("--viser-port", type=int, default=8080, help="the viser UI")
+    sv.add_argument("--port", type=int, default=8000, help="REST API and landing page (default 8000)")
+    sv.add_argument("--viser-port", type=int, default=8080, help="the viser UI (default 8080)")
     sv.add_argument("--networks-dir", default=str(saves_dir()),
                     help="the folder saves go to (POST /api/network/save, the UI's Save); autosaves go to its "
                          "autosave/ (default: ./networks if there is one, else ~/.local/share/finegrain/networks)")
-    sv.add_argument("--autosave-every", type=int, default=5, help="save the running network every N changes (0: off)")
+    sv.add_argument("--autosave-every", type=int, default=5,
+                    help="save the running network every N changes (0: off; default 5)")
     sv.add_argument("--fresh", action="store_true",
                     help="start on --network even when its autosave is newer (by default the server resumes from it)")
-    sv.add_argument("--max-body-mb", type=float, default=5.0, help="largest request body or upload (413 above)")
+    sv.add_argument("--max-body-mb", type=float, default=5.0,
+                    help="largest request body or upload (413 above; default 5)")
     sv.add_argument("--record-minutes", type=float, default=10.0,
-                    help="how much simulated time the recording keeps (the timeline, GET /api/recording)")
+                    help="how much simulated time the recording keeps (the timeline, GET /api/recording; default 10)")
     sv.add_argument("--allowed-host", action="append", default=[],
                     help="another Host name the servers answer to (repeatable; loopback names always are)")
-    _engine_flag(sv)
+    engine_flag(sv)
     sv.set_defaults(run=cmd_serve)
 
-    b = sub.add_parser("bench", help="benchmarks: engine, sim, serve, ui, soak, record")
-    b.add_argument("target", choices=["engine", "sim", "serve", "ui", "soak", "record"])
-    b.add_argument("--seconds", type=float, default=None,
-                   help="bench serve: how long to load the API (default 20); bench ui: per case (default 10); "
-                        "bench soak: how long (default 120)")
-    b.add_argument("--seeds", help="bench sim: episodes to run (default 0-4)")
-    b.add_argument("--repeat", type=int, default=3, help="bench sim: passes over the seeds; the median is reported")
-    b.add_argument("--json", action="store_true", help="print the results as JSON")
-    b.add_argument("--sizes", help="comma-separated UNITS/LINKS (default 400/2000,10000/100000,100000/1000000)")
-    b.add_argument("--seed", type=int, default=0)
-    b.add_argument("--network", help="bench engine: time this network file (load, compile, step, settle)")
-    _engine_flag(b, "bench engine and bench sim: both side by side unless one is named")
-    b.add_argument("--browser", action="store_true",
-                   help="bench ui: frames per second chromium renders (software WebGL, 1280x720), paused and playing")
-    b.set_defaults(run=cmd_bench)
+
+def _bench_summary(name: str) -> str:
+    """The first line of the bench's docstring, read without importing its module (``--help`` stays light):
+    a docstring starting "``finegrain bench engine``: one engine step against ..." gives "one engine step
+    against ..."."""
+    import ast
+
+    spec = importlib.util.find_spec(f"finegrain.bench.{name}")
+    doc = ast.get_docstring(ast.parse(Path(spec.origin).read_bytes())) if spec and spec.origin else None
+    return re.sub(r"^``[^`]*``:\s*", "", (doc or "").split("\n", 1)[0]).rstrip(".")
+
+
+def _fill_bench(name: str, p: _Parser) -> None:
+    module = importlib.import_module(f"finegrain.bench.{name}")
+    p.description = module.__doc__
+    module.add_arguments(p)
+    p.set_defaults(run=module.main)
+
+
+def _fill_benches(b: _Parser) -> None:
+    benches = _subcommands(b, "bench", "the benchmark")
+    for name in BENCHES:
+        benches.add_parser(name, help=_bench_summary(name), formatter_class=argparse.RawDescriptionHelpFormatter,
+                           fill=lambda p, name=name: _fill_bench(name, p))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="finegrain", description="Fine-grained behavior networks for mobile robots "
+                                              "(Rosenblatt & Payton 1989).")
+    p.add_argument("--version", action="version", version=f"finegrain {__version__}",
+                   help="print the version of finegrain and exit")
+    sub = _subcommands(p, "command", "the command")
+    for add in (_add_serve, _add_run, _add_sweep, _add_validate, _add_eval, _add_networks, _add_schema):
+        add(sub)
+    _command(sub, "bench", f"benchmarks: {', '.join(BENCHES)}", fill=_fill_benches)
     return p
 
 
@@ -653,10 +675,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.run(args)
-    except _Problems as err:
+    except Problems as err:
         return _fail(err.lines)
     except UsageError as err:
         return _fail([str(err)], status=2)
     except KeyboardInterrupt:
         return 130
-

@@ -1,4 +1,4 @@
-"""``python -m app bench engine``: one engine step against a plain CSR weighted sum.
+"""``finegrain bench engine``: one engine step against a plain CSR weighted sum.
 
 For each size a seeded random network is built (``finegrain.build.random_network``)
 and stepped under two tag loads:
@@ -26,6 +26,7 @@ tick after a VMT), beside the CSR product of its links.
 
 from __future__ import annotations
 
+import argparse
 import json
 import statistics
 import time
@@ -33,8 +34,10 @@ from typing import Any
 
 import numpy as np
 
+from finegrain.bench import json_flag
 from finegrain.build import random_network
 from finegrain.build.random_network import random_network_data
+from finegrain.cli import UsageError, engine_flag, load_network_file, use_engine
 from finegrain.engine import Engine, compile_network
 from finegrain.model import Network, parse_network
 
@@ -242,3 +245,46 @@ def format_row(row: dict[str, Any]) -> str:
     return (f"{row['units']:>7} units {row['links']:>8} links  {row['backend']:<8}  {row['tag_load']:<9}  "
             f"step {row['step_s'] * 1e6:8.1f} us"
             f"  {csr}  tags on {row['emitting_share'] * 100:5.1f}% of units")
+
+
+# --- finegrain bench engine ------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--sizes", metavar="UNITS/LINKS,...",
+                       help="the random networks, comma-separated (default 400/2000,10000/100000,100000/1000000)")
+    which.add_argument("--network", metavar="FILE", help="time this network file instead: load, compile, step, settle")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random networks and inputs (default 0)")
+    engine_flag(parser, "auto here times both, side by side")
+    json_flag(parser)
+
+
+def main(args: argparse.Namespace) -> int:
+    backends = BACKENDS if args.engine == "auto" else (use_engine(args),)
+    if args.network:
+        load_network_file(args.network)  # a clear error for a bad file, before any timing
+        show = None if args.json else (lambda row: print(format_file_row(row), flush=True))
+        if show:
+            print("engine step and settle after fresh random inputs vs. CSR weighted sum (medians)")
+        result = run_file(args.network, seed=args.seed, backends=backends, progress=show)
+    else:
+        sizes = SIZES if args.sizes is None else tuple(_parse_size(s) for s in args.sizes.split(","))
+        if not args.json:
+            print("engine step vs. CSR weighted sum on the same links (medians)")
+        result = run(sizes=sizes, seed=args.seed, backends=backends,
+                     progress=None if args.json else (lambda row: print(format_row(row), flush=True)))
+    if args.json:
+        print(json.dumps(result, indent=2))
+    return 0
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        units, links = text.split("/")
+        size = int(units), int(links)
+    except ValueError:
+        raise UsageError(f"--sizes: {text!r} is not UNITS/LINKS (for example 400/2000)") from None
+    if size[0] < 2 or size[1] < 1:
+        raise UsageError(f"--sizes: {text!r} needs at least 2 units and 1 link")
+    return size

@@ -1,4 +1,4 @@
-"""``python -m app bench record``: what recording every tick costs, and how fast going back and scrubbing are.
+"""``finegrain bench record``: what recording every tick costs, and how fast going back and scrubbing are.
 
 For each network a real runtime (its thread not started: commands run here, as
 tests do) plays a seeded episode of the default scenario, recording:
@@ -24,6 +24,7 @@ its network steps (re-derived, and again from the cache), and one scrubbed frame
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import statistics
@@ -36,6 +37,7 @@ import viser
 from fastapi.testclient import TestClient
 
 from finegrain.api.app import create_app
+from finegrain.bench import json_flag, report
 from finegrain.bench.clients import free_port
 from finegrain.build.paper import paper
 from finegrain.build.random_network import random_network
@@ -190,3 +192,14 @@ def format(result: dict[str, Any]) -> str:
             f"  scrubbed frame {ms('scrubbed_frame')}; a network step's frame {ms('scrubbed_step_frame')}",
         ]
     return "\n".join(lines)
+
+
+# --- finegrain bench record ------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    json_flag(parser)
+
+
+def main(args: argparse.Namespace) -> int:
+    return report(args, run(), format)

@@ -1,4 +1,4 @@
-"""``python -m app bench serve``: the control loop's rate while the REST API is under load.
+"""``finegrain bench serve``: the control loop's rate while the REST API is under load.
 
 A real runtime runs ``networks/paper.json`` in real time behind a real
 uvicorn on a free local port; a client sends 50 requests a second for
@@ -10,6 +10,7 @@ due, overruns per minute, and the median and 95th percentile latency of
 
 from __future__ import annotations
 
+import argparse
 import statistics
 import threading
 import time
@@ -20,6 +21,7 @@ import httpx
 import uvicorn
 
 from finegrain.api.app import create_app
+from finegrain.bench import json_flag, report, seconds_flag
 from finegrain.bench.clients import free_port
 from finegrain.model import load_network
 from finegrain.resources import default_network
@@ -82,3 +84,15 @@ def format(r: dict[str, Any]) -> str:
             f"control loop ran {r['ticks_run']} of {r['ticks_due']} ticks due ({r['tick_rate_share'] * 100:.1f} %), "
             f"{r['overruns_per_minute']} overruns/min; GET /api/state median {r['state_ms_median']} ms "
             f"(p95 {r['state_ms_p95']}), unit edit median {r['edit_ms_median']} ms (p95 {r['edit_ms_p95']})")
+
+
+# --- finegrain bench serve -------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    seconds_flag(parser, "to load the API", 20.0)
+    json_flag(parser)
+
+
+def main(args: argparse.Namespace) -> int:
+    return report(args, run(seconds=args.seconds), format)

@@ -1,4 +1,4 @@
-"""``python -m app bench sim``: headless speed of the paper network's episodes.
+"""``finegrain bench sim``: headless speed of the paper network's episodes.
 
 Runs ``networks/paper.json`` with fusion on the default difficulty, one
 episode per seed, with the static planner map and with the learning map (the
@@ -17,6 +17,7 @@ controller's own work). The speeds come from passes without that timing.
 
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
 import time
@@ -24,6 +25,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from finegrain.bench import json_flag, report
+from finegrain.cli import UsageError, engine_flag, parse_seeds, use_engine
 from finegrain.model import load_network
 from finegrain.resources import default_network
 from finegrain.sim.controller import network_episode
@@ -160,3 +163,22 @@ def format(result: dict[str, Any]) -> str:
     lines.append(f"{result['rows'][0]['sim_s']:.1f} s simulated per pass; ends of the last passes: "
                  + ", ".join(f"{k} {v}" for k, v in sorted(ends.items())))
     return "\n".join(lines)
+
+
+# --- finegrain bench sim ---------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--seeds", default="0-4", help="the episodes, for example 0-4 or 1,5,9 (default 0-4)")
+    parser.add_argument("--repeat", type=int, default=3,
+                        help="passes over the seeds; the median is reported (default 3)")
+    engine_flag(parser, "auto here runs both, side by side, where numba imports")
+    json_flag(parser)
+
+
+def main(args: argparse.Namespace) -> int:
+    used = use_engine(args)
+    backends = BACKENDS if args.engine == "auto" and used == "compiled" else (used,)
+    if args.repeat < 1:
+        raise UsageError("--repeat must be at least 1")
+    return report(args, run(parse_seeds(args.seeds), backends=backends, repeat=args.repeat), format)

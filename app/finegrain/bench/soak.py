@@ -1,4 +1,4 @@
-"""``python -m app bench soak``: the live server under random valid and invalid use, for a while.
+"""``finegrain bench soak``: the live server under random valid and invalid use, for a while.
 
 One process runs what ``serve`` runs (``LiveServer``: the runtime on
 ``networks/paper.json`` in real time, viser and the UI, the gate, the REST
@@ -22,6 +22,7 @@ RSS at start and end.
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import json
 import random
@@ -36,6 +37,7 @@ from typing import Any
 import httpx
 import websockets
 
+from finegrain.bench import json_flag, report, seconds_flag
 from finegrain.bench.clients import free_port, viser_browser
 from finegrain.model import load_network, validate_network
 from finegrain.resources import default_network
@@ -263,3 +265,15 @@ def format(r: dict[str, Any]) -> str:
         f"{r['threads'][1]}, RSS {r['rss_mb'][0]} -> {r['rss_mb'][1]} MB",
         "RSS over time (s, MB): " + ", ".join(f"{t:g}: {m:g}" for t, m in r["rss_timeline"]),
     ])
+
+
+# --- finegrain bench soak --------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    seconds_flag(parser, "the clients use the server", 120.0)
+    json_flag(parser)
+
+
+def main(args: argparse.Namespace) -> int:
+    return report(args, run(seconds=args.seconds), format)

@@ -1,4 +1,4 @@
-"""``python -m app bench ui``: the cost of one frame of UI updates, and the frames a client gets.
+"""``finegrain bench ui``: the cost of one frame of UI updates, and the frames a client gets.
 
 For each network (``networks/paper.json``, and a generated network of 5,000
 units and 20,000 links) a real runtime runs it in real time, a real viser
@@ -18,6 +18,7 @@ client received per frame, and the frames per second it actually received
 
 from __future__ import annotations
 
+import argparse
 import asyncio
 import contextlib
 import dataclasses
@@ -31,6 +32,7 @@ import numpy as np
 import viser
 import zstandard
 
+from finegrain.bench import json_flag, report, seconds_flag
 from finegrain.bench.clients import free_port, viser_browser, viser_messages
 from finegrain.build.random_network import random_network
 from finegrain.model import Network, load_network
@@ -128,3 +130,23 @@ def format(rows: list[dict[str, Any]]) -> str:
                      f"{r['fps_received']:>9.1f}")
     lines.append("targets at 5,000 units: under 2 ms and 64 KB a frame; at least 20 frames a second received")
     return "\n".join(lines)
+
+
+# --- finegrain bench ui ----------------------------------------------------------------------------
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    seconds_flag(parser, "each case runs (default 10; with --browser: each state, default 8)", None)
+    parser.add_argument("--browser", action="store_true",
+                        help="instead: the frames a second chromium renders (software WebGL, 1280x720), paused "
+                             "and playing (finegrain/bench/ui_browser.py)")
+    json_flag(parser)
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.browser:
+        from finegrain.bench import ui_browser
+
+        return report(args, ui_browser.measure(seconds=8.0 if args.seconds is None else args.seconds),
+                      ui_browser.format)
+    return report(args, run(seconds=10.0 if args.seconds is None else args.seconds), format)

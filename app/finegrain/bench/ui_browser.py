@@ -1,4 +1,4 @@
-"""``python -m app bench ui --browser``: frames per second a real browser renders, paused and playing.
+"""``finegrain bench ui --browser``: frames per second a real browser renders, paused and playing.
 
 A real runtime runs ``networks/paper.json``, a real viser server draws it
 through the UI's ``LiveView`` at 20 frames a second, and Debian chromium

@@ -1,4 +1,4 @@
-"""The network files shipped in ``networks/``, generated from code (``python -m app networks build``)."""
+"""The network files shipped in ``networks/``, generated from code (``finegrain networks build``)."""
 
 from __future__ import annotations
 
@@ -25,15 +25,16 @@ def shipped_files() -> dict[str, str]:
     }
 
 
-def stale_files(root: Path = NETWORKS_DIR) -> list[str]:
-    """The shipped files that differ from what the code generates (or are missing)."""
-    return [rel for rel, text in shipped_files().items()
+def stale_files(root: Path = NETWORKS_DIR, files: dict[str, str] | None = None) -> list[str]:
+    """The shipped files (or those of ``files``, some of ``shipped_files()``) that differ from what the code
+    generates (or are missing)."""
+    return [rel for rel, text in (shipped_files() if files is None else files).items()
             if not (root / rel).exists() or (root / rel).read_text() != text]
 
 
-def write_files(root: Path = NETWORKS_DIR) -> list[str]:
+def write_files(root: Path = NETWORKS_DIR, files: dict[str, str] | None = None) -> list[str]:
     written = []
-    for rel, text in shipped_files().items():
+    for rel, text in (shipped_files() if files is None else files).items():
         path = root / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         if not path.exists() or path.read_text() != text:
