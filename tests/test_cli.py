@@ -1,4 +1,5 @@
-"""The CLI as a user runs it: ``eval``, ``bench engine``, ``validate``, ``run``, ``sweep``, bad flags."""
+"""The CLI as a user runs it: ``eval``, ``bench engine``, ``validate``, ``run``, ``sweep``, ``networks build``,
+``--version``, bad flags, and the parser itself (every flag has help; start-up imports nothing heavy)."""
 
 from __future__ import annotations
 
