@@ -494,10 +494,12 @@ class _Parser(argparse.ArgumentParser):
         return self
 
     def parse_known_args(self, *args: Any, **kwargs: Any) -> Any:  # how a subcommand's parser is run
-        return super(_Parser, self.filled()).parse_known_args(*args, **kwargs)
+        self.filled()
+        return super().parse_known_args(*args, **kwargs)
 
     def format_help(self) -> str:
-        return super(_Parser, self.filled()).format_help()
+        self.filled()
+        return super().format_help()
 
     def error(self, message: str) -> NoReturn:  # one line and exit 2, as argparse does, without usage noise
         self.exit(2, f"error: {self.prog}: {message}\n")
