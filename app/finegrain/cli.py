@@ -23,7 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any, NoReturn, Sequence
 
-from finegrain import __version__
+from finegrain import __version__, studies_cli
 from finegrain.bench import BENCHES
 from finegrain.resources import default_network, saves_dir, static_dir
 
@@ -669,6 +669,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = _subcommands(p, "command", "the command")
     for add in (_add_serve, _add_run, _add_sweep, _add_validate, _add_eval, _add_networks, _add_schema):
         add(sub)
+    for add_studies in (studies_cli.add_versions, studies_cli.add_study, studies_cli.add_suite):
+        add_studies(_command, _subcommands, sub)
     _command(sub, "bench", f"benchmarks: {', '.join(BENCHES)}", fill=_fill_benches)
     return p
 
@@ -679,7 +681,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.run(args)
     except Problems as err:
         return _fail(err.lines)
-    except UsageError as err:
+    except (UsageError, studies_cli.CommandError) as err:
         return _fail([str(err)], status=2)
     except KeyboardInterrupt:
         return 130

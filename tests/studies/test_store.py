@@ -49,7 +49,7 @@ def test_a_corrupt_or_foreign_file_is_refused_and_left_as_it_was(tmp_path, paper
     written = Store(torn)
     written.add_version(paper)
     written.close()  # its pages moved from the log into the file
-    torn.write_bytes(torn.read_bytes()[:5000] + b"\xff" * 3000 + torn.read_bytes()[8000:])
+    torn.write_bytes(torn.read_bytes()[:4096] + b"\xff" * 4096 + torn.read_bytes()[8192:])  # page 2: a table
     for path, why in ((junk, "not an SQLite file"), (foreign, "another program"), (torn, "corrupt")):
         before = path.read_bytes()
         with pytest.raises(StoreError, match=f"{path.name}.*({why}|corrupt)"):

@@ -17,10 +17,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from finegrain.model import Network, parse_network
+from finegrain.model import Network, dump_network, parse_network
 from finegrain.resources import saves_dir
 
-from .versions import Version, canonical_text, version_id
+from .versions import Version, version_id
 
 APPLICATION_ID = 0x46475244  # "FGRD": marks the file as ours
 SCHEMA = 1
@@ -165,7 +165,7 @@ class Store:
             parent = self.resolve(parent)
         with self._write() as conn:
             conn.execute("INSERT OR IGNORE INTO fg_versions VALUES (?, ?, ?, ?, ?)",
-                         (vid, parent if parent != vid else None, message, time.time(), canonical_text(network)))
+                         (vid, parent if parent != vid else None, message, time.time(), dump_network(network)))
             if name is not None:
                 self._name(conn, vid, name)
         return self.version(vid)

@@ -2,6 +2,7 @@
 
 A version's id is the SHA-256 of its canonical text (the network's data with sorted keys and no spaces), so
 the same network always has the same id, whoever stored it and whenever; twelve hex digits are its short form.
+The store keeps the network's file text as written (``dump_network``), so an exported version is the file.
 """
 
 from __future__ import annotations
