@@ -315,6 +315,51 @@ def cmd_suite_list(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- tuning ---------------------------------------------------------------------------------------
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from tqdm import tqdm
+
+    from finegrain.studies.runner import default_workers
+    from finegrain.studies.tune import load_tune_spec, run_tune
+
+    spec = load_tune_spec(args.spec)
+    store = _store(args)
+    bar = tqdm(total=spec.search.trials, desc="trials", unit="trial", disable=args.quiet or args.json)
+
+    def progress(p: dict[str, Any]) -> None:
+        bar.n = p["trial"] + 1
+        bar.set_postfix(objective=f"{p['objective']:.3f}", best=f"{p['best']:.3f}")
+    try:
+        result = run_tune(spec, store, Path.cwd(), workers=args.workers or default_workers(), backend=args.backend,
+                          progress=progress)
+    finally:
+        bar.close()
+    if args.json:
+        _print_json(result)
+    elif result["status"] != "done":
+        print(f"tuning {result['id']}: {result['status']} after {result['trials']} trials; run it again to go on")
+    else:
+        base, best = result["baseline"]["objective"], result["best"]
+        top = max(h["objective"] for h in result["history"])
+        print(f"tuning {result['id']}: {result['trials']} trials; training objective {base:.3f} as the network was, "
+              f"{top:.3f} at best; the winner on the validation seeds: trial {best['trial']} "
+              f"({best['objective']:.3f} in training)")
+        for name, value in best["params"].items():
+            print(f"  {name.split(':', 1)[1]} = {value:+.4f}")
+        v = result["validation"]
+        if result["unchanged"]:
+            print(f"validation objective {v['objective']:.3f}: the network as it was won on the validation "
+                  f"seeds; no new version")
+            return 0
+        print(f"validation objective {v['objective']:.3f} on seeds the search never saw; new version "
+              f"{result['version'][:12]} (parent {result['parent'][:12]}); study {v['study']}:")
+        for p in v["paired"]:
+            print(f"  {p['a']['difficulty']}: the parent won {p['a_won']}, the tuned network {p['b_won']} of "
+                  f"{p['seeds']} seeds (sign test p = {p['p_value']:.3g})")
+    return 0 if result["status"] == "done" else 130
+
+
 # --- the parsers -----------------------------------------------------------------------------------
 
 def db_flag(p: argparse.ArgumentParser) -> None:
@@ -407,3 +452,16 @@ def add_suite(command: Callable[..., Any], subcommands: Callable[..., Any], sub:
     for p, fn in ((run, cmd_suite_run), (pin, cmd_suite_pin), (lst, cmd_suite_list)):
         db_flag(p)
         p.set_defaults(run=_guard(fn))
+
+
+def add_tune(command: Callable[..., Any], subcommands: Callable[..., Any], sub: Any) -> None:
+    t = command(sub, "tune", "search link weights and unit parameters with optuna; validate; store the winner")
+    t.add_argument("spec", help="the tuning spec (.toml or .json): network, parameters, objective, search")
+    t.add_argument("--workers", type=int, default=None, help="episodes at once (default: every core)")
+    t.add_argument("--backend", choices=["process", "ray"], default="process",
+                   help="processes of this machine, or Ray (pip install 'finegrain[cluster]')")
+    t.add_argument("--quiet", action="store_true", help="no progress bar")
+    t.add_argument("--json", action="store_true", help="print the result as JSON (id, trials, best, validation, "
+                                                       "version)")
+    db_flag(t)
+    t.set_defaults(run=_guard(cmd_tune))

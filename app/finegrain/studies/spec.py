@@ -135,22 +135,23 @@ def validate_spec(data: Any, source: str | None = None) -> StudySpec:
     return spec
 
 
-def load_spec(path: str | Path) -> StudySpec:
-    """The spec in a ``.toml`` or ``.json`` file; errors name the file and the field."""
+def read_spec_file(path: str | Path) -> Any:
+    """The data of a ``.toml`` or ``.json`` spec file; ``SpecError`` names the file when it cannot be read."""
     path = Path(path)
+    toml = path.suffix.lower() == ".toml"
     try:
         raw = path.read_bytes()
     except OSError as exc:
         raise SpecError([("", f"cannot read: {exc.strerror or exc}")], str(path)) from None
     try:
-        if path.suffix.lower() == ".toml":
-            data = tomllib.loads(raw.decode())
-        else:
-            data = json.loads(raw, parse_constant=_no_constant)
+        return tomllib.loads(raw.decode()) if toml else json.loads(raw, parse_constant=_no_constant)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError, ValueError) as exc:
-        raise SpecError([("", f"not valid {'TOML' if path.suffix.lower() == '.toml' else 'JSON'}: {exc}")],
-                        str(path)) from None
-    return validate_spec(data, str(path))
+        raise SpecError([("", f"not valid {'TOML' if toml else 'JSON'}: {exc}")], str(path)) from None
+
+
+def load_spec(path: str | Path) -> StudySpec:
+    """The study spec in a ``.toml`` or ``.json`` file; errors name the file and the field."""
+    return validate_spec(read_spec_file(path), str(path))
 
 
 def _no_constant(name: str) -> None:
