@@ -79,17 +79,16 @@ def test_going_back_across_contacts_repeats_them_bit_for_bit(paper):
 
 
 def test_keyframes_every_10_ticks_as_a_few_numbers_and_near_a_contact_every_50th_as_a_pymunk_copy(paper):
-    from finegrain.sim.world import World, WorldState
-
     rt = Runtime(paper, seed=0, difficulty="hard", playing=False)
     rt.apply(_fast_and_blind(paper))  # the edit's keyframe at tick 0; then the schedule
     rt.single_step(320)
     rec = rt.recorder.recording
     assert rec is not None
-    kinds = {kf.tick: type(kf.world) for kf in rec.keyframes}
-    assert all(t % 10 == 0 for t in kinds) and {WorldState, World} <= set(kinds.values())
-    assert all(t % 50 == 0 for t, k in kinds.items() if k is World and t)  # near a contact: the coarse schedule
-    far = [t for t, k in kinds.items() if k is WorldState]
+    # The world's state: a few numbers, or near a contact also pymunk's copy of the space.
+    kinds = {kf.tick: "copy" if kf.env.world.contacts is not None else "numbers" for kf in rec.keyframes}
+    assert all(t % 10 == 0 for t in kinds) and {"numbers", "copy"} <= set(kinds.values())
+    assert all(t % 50 == 0 for t, k in kinds.items() if k == "copy" and t)  # near a contact: the coarse schedule
+    far = [t for t, k in kinds.items() if k == "numbers"]
     assert len(far) > 10 and all(t % 10 == 0 for t in far)
     missing = [t for t in range(10, 321, 10) if t not in kinds]  # skipped near a contact
     assert missing and all(t % 50 for t in missing)

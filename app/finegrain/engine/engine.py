@@ -45,6 +45,36 @@ class UnitState:
     tags: frozenset[str]
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    out = a.copy()
+    out.flags.writeable = False
+    return out
+
+
+@dataclass(frozen=True)
+class EngineState:
+    """An engine's state as a value (read-only copies): per unit ``A``, ``O`` (its own output) and ``T`` (the tags
+    it emits, a bitset per word), how many units emit (the compiled kernel's count), the steps run, the inputs
+    clipped, what each unit's last update read (``prev_O``; for gated units the step of it, ``gated_at``, and
+    per link the output it read, ``used``), the tags arrived since ``clear_arrivals``, the clamps and the
+    clamped inputs' last streamed values. The compiled network is not in it: an engine of the same
+    compilation restores it."""
+
+    A: np.ndarray
+    O: np.ndarray  # noqa: E741  (the format's own name for a unit's output, as A and T)
+    T: np.ndarray
+    live: int
+    steps: int
+    clipped_inputs: int
+    prev_O: np.ndarray
+    gated_at: np.ndarray
+    used: np.ndarray
+    arrived: np.ndarray
+    clamp_idx: np.ndarray
+    clamp_val: np.ndarray
+    stream: tuple[tuple[int, float], ...]
+
+
 # The backend of an Engine made without one (the CLI's --engine sets it, so that it reaches every
 # engine of an episode, a sweep's worker processes and the server's runtime alike).
 BACKEND_VARIABLE = "FINEGRAIN_ENGINE"
@@ -549,6 +579,41 @@ class Engine:
         self._T[:, i] = _ZERO
         self._T[self._tag_word[i], i] = self._tag_bit[i]
         self._emitting = np.concatenate((self._emitters(), np.array([i], dtype=np.intp)))
+
+    # --- state: a value to go back to (the recorder's keyframes) ----------------------------------
+
+    # Not in the state: the compiled network and what is made of it (the backend, the kernel's layout and its
+    # calls, the tag pass's choice, the tag bits, the settle limit, the links into gated units), and scratch
+    # (the spares each step is computed into, the kernel's work lists: ``restore`` has the next step compute
+    # every unit, which never reads them; the units emitting, read from ``T`` again).
+    STATIC = frozenset({"compiled", "backend", "_kernel", "_set_inputs", "_dense_share"})
+    DERIVED = frozenset({"_spare_A", "_spare_O", "_spare_T", "_todo", "_work", "_scratch", "_emitting", "_tag_word",
+                         "_tag_bit", "settle_limit", "_gated_links", "_gated_link_source", "_gated_link_target"})
+
+    def state(self) -> EngineState:
+        return EngineState(
+            _frozen(self._A), _frozen(self._O), _frozen(self._T), self._live if self._kernel is not None else 0,
+            self.steps, self.clipped_inputs, _frozen(self._prev_O), _frozen(self._gated_at), _frozen(self._used),
+            _frozen(self._arrived), _frozen(self._clamp_idx), _frozen(self._clamp_val), tuple(self._stream.items()))
+
+    def restore(self, state: EngineState) -> None:
+        """Into ``state`` (of an engine of the same compiled network): it steps on exactly as the engine the state
+        was taken of. ``EngineError`` (nothing changed) for a state of another network's shape."""
+        c = self.compiled
+        if state.T.shape != self._T.shape or state.used.shape != self._used.shape:
+            raise EngineError(f"Engine.restore: the state is of {state.A.size} units, {state.T.shape[0]} tag words "
+                              f"and {state.used.size} links into gated units; this engine's network has "
+                              f"{c.n_units}, {c.n_words} and {self._used.size}")
+        self._A, self._O, self._T = state.A.copy(), state.O.copy(), state.T.copy()
+        self._prev_O, self._gated_at, self._used = state.prev_O.copy(), state.gated_at.copy(), state.used.copy()
+        self._arrived = state.arrived.copy()
+        self._clamp_idx, self._clamp_val = state.clamp_idx.copy(), state.clamp_val.copy()
+        self._stream = dict(state.stream)
+        self.steps, self.clipped_inputs = state.steps, state.clipped_inputs
+        self._emitting = None
+        if self._kernel is not None:
+            self._live = state.live
+        self._written()
 
     # --- state carried across a recompile ------------------------------------------------
 

@@ -14,27 +14,26 @@ Per tick (``TickRecord``) it keeps, compactly:
   the env: it is immutable), and the run configuration: the revision of the
   network, the arbitration, and the network itself (one object per revision).
 
-Exact state lives in **keyframes**: the env (without its world) and the network
-controller copied field by field (arrays copied: the engine's float64 state,
-tags in flight, what each unit's last update used and its tick, the clamps;
-what is never changed in place shared; generators kept as their states; the
-planner's grid packed into bits, shared while nothing new was learned), the
-world's state and the observation the next tick acts on. Away from obstacles
-the world is kept as a ``WorldState`` (a few numbers) and rebuilt on a replay,
-which steps exactly as the original. Near a contact pymunk's own copy is kept
-and the run goes on in a copy of it (there pymunk's copy does not keep all of
-its solver's state, but copies of one copy step alike); those copies are dear,
-so near a contact only every ``near_contact_every``-th tick's keyframe is
-taken. One is taken before the first tick of a recording, every
-``interval(units)`` ticks (``keyframe_every``, more for large networks), and
-before any tick whose run configuration differs from the last keyframe's (an
-edit, an undo, a new arbitration) or after a mark that changed state (a clamp,
-a release, faults), so the ticks between two keyframes ran with one network.
-The schedule is fixed by tick number, so a run gone back to copies its world
-at the same ticks as the run it repeats. The state after tick N is the latest
-keyframe at or before N, replayed to N (``replay``); each replayed tick's pose
-is checked against the recording. A past tick is explained from that state
-(``decision``), so exactly as it was live.
+Exact state lives in **keyframes**: the env's and the network controller's
+states (``VehicleEnv.state()``, ``NetworkController.state()``: immutable
+values; finegrain/sim/state.py says what they are made of) and the observation
+the next tick acts on. Away from obstacles the world's state is a few numbers
+and a replay rebuilds the world, which steps exactly as the original. Near a
+contact it holds pymunk's own copy of the space and the run goes on in a copy
+of it (there pymunk's copy does not keep all of its solver's state, but copies
+of one copy step alike: ``World.state``); those copies are dear, so near a
+contact only every ``near_contact_every``-th tick's keyframe is taken. One is
+taken before the first tick of a recording, every ``interval(units)`` ticks
+(``keyframe_every``, more for large networks), and before any tick whose run
+configuration differs from the last keyframe's (an edit, an undo, a new
+arbitration) or after a mark that changed state (a clamp, a release, faults),
+so the ticks between two keyframes ran with one network. The schedule is fixed
+by tick number, so a run gone back to copies its world at the same ticks as the
+run it repeats. The state after tick N is the latest keyframe at or before N,
+replayed to N (``replay``: a new env and controller built from its states, the
+network from its run configuration); each replayed tick's pose is checked
+against the recording. A past tick is explained from that state (``decision``),
+so exactly as it was live.
 
 The network steps inside a tick are re-derived the same way: replay to the
 tick before, then run the tick's ``act`` one step at a time (the controller's
@@ -43,26 +42,26 @@ tick before, then run the tick's ``act`` one step at a time (the controller's
 
 from __future__ import annotations
 
-import copy
 import sys
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any
 
-import gymnasium
 import numpy as np
 
 from finegrain.engine import CompiledNetwork
 from finegrain.model import Network
-from finegrain.sim.controller import NetworkController
-from finegrain.sim.env import VehicleEnv
+from finegrain.sim.controller import ControllerState, NetworkController
+from finegrain.sim.env import EnvState, VehicleEnv
 from finegrain.sim.episode import EpisodeSettings
 from finegrain.sim.faults import Faults
 from finegrain.sim.planner import GradientField
+from finegrain.sim.state import frozen
 from finegrain.sim.terrain import Terrain
 from finegrain.sim.trace import trace_bytes
-from finegrain.sim.world import VehicleSpec, VmtReading, World, WorldState
+from finegrain.sim.world import SpaceCopy, VehicleSpec, VmtReading
 
 DEFAULT_RECORD_MINUTES = 10.0
 KEYFRAME_EVERY = 10  # ticks (0.5 s): a replay of at most 9 to go back
@@ -188,16 +187,16 @@ _RECORD_OVERHEAD = 2 * 112 + 13 * 8 + 72  # the record's slots and its two array
 
 @dataclass(frozen=True, eq=False)
 class Keyframe:
-    """The exact state after ``tick``: copies of the env (without its world) and the controller, the world's
-    state (a ``WorldState`` away from contact, else a pymunk copy of the world), and the next tick's
-    observation. Never run: a replay runs copies of it (``restore``)."""
+    """The exact state after ``tick``: the env's and the controller's states (``VehicleEnv.state``,
+    ``NetworkController.state``; the world's is a few numbers away from contact, pymunk's copy of its space near
+    one) and the observation the next tick acts on (read-only copies). Never run: a replay builds an env and a
+    controller from it (``Recorder.replay``)."""
 
     tick: int
     config: RunConfig
-    env: VehicleEnv
-    world: WorldState | World
-    controller: NetworkController
-    obs: dict[str, Any]
+    env: EnvState
+    controller: ControllerState
+    obs: Mapping[str, Any]
     nbytes: int
 
 
@@ -230,110 +229,36 @@ class Recording:
     def last_tick(self) -> int:
         return self.first_tick + self.count - 1
 
-
-# Never changed in place (replaced when they change), so a keyframe shares them with the run.
-_SHARED = (int, float, bool, str, bytes, type(None), tuple, frozenset, Network, CompiledNetwork, Terrain,
-           EpisodeSettings, VehicleSpec, VmtReading, GradientField, Faults, gymnasium.spaces.Space)
-
-
-class _FrozenGenerator:
-    """A generator's state in a keyframe (a copy of its bit generator's state: cheaper than a generator)."""
-
-    __slots__ = ("kind", "state")
-
-    def __init__(self, g: np.random.Generator):
-        self.kind, self.state = type(g.bit_generator), g.bit_generator.state
-
-    def thaw(self) -> np.random.Generator:
-        g = np.random.Generator(self.kind(0))
-        g.bit_generator.state = self.state
-        return g
+    def slot(self, tick: int) -> int:
+        """Where ``tick`` is (or goes) in the ring."""
+        return (self.start + tick - self.first_tick) % self.capacity
 
 
-def _copy_fields(obj: Any, special: dict[str, Callable[[Any], Any]] | None = None) -> Any:
-    """A copy of ``obj`` by its fields: arrays copied, what is never changed in place shared, generators frozen
-    (into a keyframe) or thawed (out of one), ``special`` fields by their own copier, anything else deep-copied."""
-    new = copy.copy(obj)
-    fields = vars(new)
-    for k, v in fields.items():
-        if special is not None and k in special:
-            fields[k] = special[k](v)
-        elif isinstance(v, _SHARED):
-            continue
-        elif isinstance(v, np.ndarray):
-            fields[k] = v.copy()
-        elif isinstance(v, np.random.Generator):
-            fields[k] = _FrozenGenerator(v)
-        elif isinstance(v, _FrozenGenerator):
-            fields[k] = v.thaw()
-        else:
-            fields[k] = copy.deepcopy(v)
-    return new
+# What a keyframe's states share with the run: immutable (replaced, never changed in place), so not its bytes. (The
+# pymunk copy of a world near a contact is measured once per recording: ``Recording.world_bytes``.)
+_SHARED = (Network, CompiledNetwork, Terrain, EpisodeSettings, VehicleSpec, VmtReading, GradientField, Faults, type,
+           SpaceCopy)
 
 
-class _PackedGrid:
-    """The planner map's grid in a keyframe: its blocked cells as bits (an eighth of the bytes)."""
-
-    __slots__ = ("grid", "bits", "shape")
-
-    def __init__(self, grid: Any):
-        self.grid, self.bits, self.shape = copy.copy(grid), np.packbits(grid.blocked), grid.blocked.shape
-        self.grid.blocked = None  # the bits hold it
-
-    @property
-    def nbytes(self) -> int:
-        return self.bits.nbytes
-
-    def thaw(self) -> Any:
-        g = copy.copy(self.grid)
-        g.blocked = np.unpackbits(self.bits, count=int(np.prod(self.shape))).reshape(self.shape).astype(bool)
-        return g
+def _frozen_obs(obs: Mapping[str, Any]) -> Mapping[str, Any]:
+    return MappingProxyType({k: frozen(v) if isinstance(v, np.ndarray) else v for k, v in obs.items()})
 
 
-def _copy_env(env: VehicleEnv, grids: dict | None = None) -> VehicleEnv:
-    """A copy of ``env`` without its world (``env.world`` None: the keyframe keeps the world's state apart).
-    Into a keyframe (``grids`` given) the planner map's grid is packed into bits, and shared with the last
-    keyframe's while the map learned nothing new; out of one it is unpacked."""
-    def map_copy(m):
-        if m is None:
-            return None
-
-        def grid_copy(g):
-            if isinstance(g, _PackedGrid):
-                return g.thaw()
-            if grids is None:
-                g2 = copy.copy(g)
-                g2.blocked = g.blocked.copy()
-                return g2
-            if grids.get("map") is m and grids.get("cells") == m.learned_cells:
-                return grids["grid"]  # every cell learned changes the count: the grid is as it was
-            packed = _PackedGrid(g)
-            grids.update(map=m, cells=m.learned_cells, grid=packed, new=True)
-            return packed
-        return _copy_fields(m, {"grid": grid_copy})
-    return _copy_fields(env, {"world": lambda w: None, "_map": map_copy, "_fx": _copy_fields})
-
-
-def _copy_controller(ctl: NetworkController) -> NetworkController:
-    """A copy of ``ctl`` (its engine's arrays, held heading, counters) sharing the network and its compilation."""
-    engine = {"_kernel": lambda k: k}  # the compiled kernel's layout: shared, read-only
-    return _copy_fields(ctl, {"step_hook": lambda h: None, "engine": lambda e: _copy_fields(e, engine)})
-
-
-def _copy_obs(obs: dict[str, Any]) -> dict[str, Any]:
+def _copy_obs(obs: Mapping[str, Any]) -> dict[str, Any]:
     return {k: v.copy() if isinstance(v, np.ndarray) else v for k, v in obs.items()}
 
 
 def _deep_size(obj: Any, seen: set[int] | None = None) -> int:
-    """Bytes held by ``obj`` and what it refers to (numpy arrays by their data), each object once."""
+    """Bytes held by ``obj`` and what it refers to (numpy arrays by their data), each object once, without what
+    is shared with the run (``_SHARED``)."""
     seen = set() if seen is None else seen
-    if id(obj) in seen:
+    if id(obj) in seen or isinstance(obj, _SHARED):
         return 0
     seen.add(id(obj))
     if isinstance(obj, np.ndarray):
         return obj.nbytes + 112
     size = sys.getsizeof(obj)
-    if isinstance(obj, dict):
+    if isinstance(obj, Mapping):
         size += sum(_deep_size(k, seen) + _deep_size(v, seen) for k, v in obj.items())
     elif isinstance(obj, (list, tuple, set, frozenset)):
         size += sum(_deep_size(v, seen) for v in obj)
@@ -343,11 +268,10 @@ def _deep_size(obj: Any, seen: set[int] | None = None) -> int:
 
 
 def _world_size(env: VehicleEnv) -> int:
-    """A keyframe's env in bytes: the pymunk space as its copy holds it (its state), and the env's own fields."""
+    """The bytes of pymunk's copy of the world's space (a keyframe near a contact keeps one), as its copy holds
+    it (its state)."""
     assert env.world is not None, "VehicleEnv: reset() first"
-    space = env.world.space
-    own = {k: v for k, v in vars(env).items() if k not in ("world", "_terrain", "_field", "settings")}
-    return _deep_size(space.__getstate__()) + _deep_size(own)
+    return _deep_size(env.world.space.__getstate__())
 
 
 class Recorder:
@@ -367,7 +291,6 @@ class Recorder:
         self._derive_lock = threading.RLock()
         self._rec: Recording | None = None
         self._force_keyframe = False
-        self._grids: dict[str, Any] = {}  # the planner map's grid as the last keyframe copied it (see _copy_env)
         self._steps_cache: tuple[int, int, list, list] | None = None  # (recording id, tick, steps, decisions)
         self._decisions: dict[int, tuple[TickRecord, RecordedDecision]] = {}  # by tick, with the record it is of
 
@@ -388,7 +311,7 @@ class Recorder:
                         first_tick=env.tick, world_bytes=_world_size(env))
         with self._lock:
             self._rec, self._steps_cache, self._force_keyframe = rec, None, False
-            self._decisions, self._grids = {}, {}
+            self._decisions = {}
         self._keyframe(rec, config, env, controller, obs)
         r = self._record(config, env, controller, None, 0, bool(obs["vmt_new"]))
         self._append(rec, r)
@@ -412,7 +335,7 @@ class Recorder:
         if near and due and env.tick % self.near_contact_every and not self._force_keyframe \
                 and last is not None and last.config.key == config.key:
             return  # near a contact only the coarser schedule's ticks: their copies are dear
-        self._keyframe(rec, config, env, controller, obs, near)
+        self._keyframe(rec, config, env, controller, obs)
 
     def after_tick(self, config: RunConfig, env: VehicleEnv, controller: NetworkController, action: np.ndarray,
                    obs: dict[str, Any], steps: int, collisions_before: int) -> None:
@@ -455,7 +378,7 @@ class Recorder:
                 return
             self._check(rec, tick)
             for t in range(tick + 1, rec.last_tick + 1):
-                rec.ring[(rec.start + t - rec.first_tick) % rec.capacity] = None
+                rec.ring[rec.slot(t)] = None
             rec.count = tick - rec.first_tick + 1
             rec.keyframes = [k for k in rec.keyframes if k.tick <= tick]
             rec.marks = [m for m in rec.marks if m.tick <= tick]
@@ -491,38 +414,31 @@ class Recorder:
                 # The horizon: the oldest ticks go, up to the next keyframe, so that the first tick kept is
                 # always a keyframe's and every tick kept can be gone back to.
                 until = rec.keyframes[1].tick if len(rec.keyframes) > 1 else rec.first_tick + 1
-                for _ in range(until - rec.first_tick):
-                    rec.ring[rec.start] = None
-                    rec.start = (rec.start + 1) % rec.capacity
+                for t in range(rec.first_tick, until):
+                    rec.ring[rec.slot(t)] = None
+                rec.start = rec.slot(until)
                 rec.count -= until - rec.first_tick
                 rec.first_tick = until
                 rec.keyframes = [k for k in rec.keyframes if k.tick >= until]
                 rec.marks = [mk for mk in rec.marks if mk.tick >= until]
-            rec.ring[(rec.start + rec.count) % rec.capacity] = r
+            rec.ring[rec.slot(rec.first_tick + rec.count)] = r
             rec.count += 1
 
     def _keyframe(self, rec: Recording, config: RunConfig, env: VehicleEnv, ctl: NetworkController,
-                  obs: dict[str, Any], near: bool | None = None) -> None:
-        """Keep a copy of the state now. Away from contact the world is kept as its state (a few numbers) and
-        rebuilt on a replay, which steps exactly as the world does. Near a contact the run goes on in a copy of
-        the keyframe's world: there pymunk's copy does not keep every bit of its solver's state (a copy and the
-        world it came from part ways by about 1e-5 m), while copies of one copy step alike, so a replay runs
-        what the run ran."""
-        assert env.world is not None, "VehicleEnv: reset() first"
-        grids: dict[str, Any] = dict(self._grids)
-        ctl_copy, env_copy = _copy_controller(ctl), _copy_env(env, grids)
-        near = env.world.near_contact() if near is None else near
-        world: WorldState | World = env.world.copy() if near else env.world.state()
-        e = ctl_copy.engine
-        size = sum(a.nbytes for a in vars(e).values() if isinstance(a, np.ndarray)) + 2048 \
-            + (rec.world_bytes if near else 256) + (grids["grid"].nbytes if grids.pop("new", False) else 0)
-        kf = Keyframe(env.tick, config, env_copy, world, ctl_copy, _copy_obs(obs), size)
-        if isinstance(world, World):
-            env.world = world.copy()
+                  obs: dict[str, Any]) -> None:
+        """Keep the state now: the env's (near a contact its world then runs on in a copy of what the keyframe
+        keeps, so that a replay runs what the run ran: ``World.state``) and the controller's."""
+        env_state, ctl_state = env.state(), ctl.state()
+        last = rec.keyframes[-1] if rec.keyframes else None
+        # The planner map's packed grid is shared by the states taken while it learned nothing: counted once.
+        seen = {id(last.env.map.grid)} if last is not None and last.env.map is not None else set()
+        obs_kept = _frozen_obs(obs)
+        size = _deep_size((env_state, ctl_state, obs_kept), seen) \
+            + (rec.world_bytes if env_state.world.contacts is not None else 0)
+        kf = Keyframe(env.tick, config, env_state, ctl_state, obs_kept, size)
         with self._lock:
             if rec is not self._rec:
                 return
-            self._grids = grids
             if rec.keyframes and rec.keyframes[-1].tick == kf.tick:
                 rec.keyframes.pop()  # never ran a tick: the newer state at the same tick replaces it
             rec.keyframes.append(kf)
@@ -550,7 +466,7 @@ class Recorder:
         if rec is None:
             raise RecordingError("nothing is recorded")
         self._check(rec, tick)
-        return rec.ring[(rec.start + tick - rec.first_tick) % rec.capacity]
+        return rec.ring[rec.slot(tick)]
 
     def _get_or_none(self, tick: int) -> TickRecord | None:
         try:
@@ -566,7 +482,7 @@ class Recorder:
                 raise RecordingError("nothing is recorded")
             self._check(rec, first)
             self._check(rec, last)
-            return [rec.ring[(rec.start + t - rec.first_tick) % rec.capacity] for t in range(first, last + 1)]
+            return [rec.ring[rec.slot(t)] for t in range(first, last + 1)]
 
     def series(self, first: int, last: int) -> dict[str, np.ndarray]:
         """The float64 numbers of ticks ``first`` to ``last`` by name (time_s, x, y, heading, chosen_deg,
@@ -595,7 +511,7 @@ class Recorder:
             rec = self._rec
             if rec is None:
                 return 0
-            ring = [rec.ring[(rec.start + k) % rec.capacity] for k in range(rec.count)]
+            ring = [rec.ring[rec.slot(t)] for t in range(rec.first_tick, rec.last_tick + 1)]
             keyframes, marks = list(rec.keyframes), list(rec.marks)
         return (sum(r.nbytes for r in ring) + sum(k.nbytes for k in keyframes)
                 + sum(sys.getsizeof(m.text) + 64 for m in marks) + 8 * rec.capacity)
@@ -630,8 +546,9 @@ class Recorder:
         (copies: the caller owns them). Every replayed tick's pose is checked against the recording."""
         kf = self.keyframe_for(tick)
         with self._derive_lock:
-            env, ctl, obs = _copy_env(kf.env), _copy_controller(kf.controller), _copy_obs(kf.obs)
-            env.world = kf.world.copy() if isinstance(kf.world, World) else kf.world.world()
+            env = VehicleEnv.from_state(kf.env)
+            ctl = NetworkController.from_state(kf.controller, kf.config.network, kf.config.compiled)
+            obs = _copy_obs(kf.obs)
         for t in range(kf.tick + 1, tick + 1):
             obs = self._replay_tick(env, ctl, obs, self.get(t))
         return env, ctl, obs, kf.config

@@ -19,15 +19,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from finegrain.engine import CompiledNetwork, CompileError, Engine, compile_network
+from finegrain.engine.engine import EngineState
 from finegrain.model import Network
 
 from .env import VehicleEnv
 from .episode import EpisodeSettings
+from .state import frozen
 
 REQUIRED_GROUPS = ("length", "obstacle", "chosen_turn")
 OPEN_SAFE_PATH = 0.2  # a way is open while some heading's SAFE PATH is above this
@@ -59,27 +61,82 @@ def _group_index(net: Network, compiled: CompiledNetwork, gid: str) -> np.ndarra
     return np.array([compiled.index[u.id] for u in net.group_units(gid)], dtype=np.intp)
 
 
+@dataclass(frozen=True)
+class ControllerState:
+    """A ``NetworkController``'s state: what it was made with (settings, strictness, the engines' backend), its
+    engine's state, the tick of each unit's last update, the held heading, the last command and readings, and
+    the counters. Not the network it drives: ``from_state`` is given it (the recording keeps it per revision)."""
+
+    settings: EpisodeSettings
+    strict: bool
+    engine_backend: str | None
+    engine: EngineState
+    updated_tick: np.ndarray
+    ticks: int
+    target: float | None
+    chosen_deg: float
+    speed_out: float
+    clipped_inputs: int
+    last_action: np.ndarray
+    last_xy: tuple[float, float] | None
+    still_open: int
+    open_standstill_ticks: int
+
+
 class NetworkController:
     """Drives the vehicle with a behavior network. Observes the env's VMT, movement and gradient field;
     acts through CHOSEN TURN and SPEED."""
 
     def __init__(self, network: Network, settings: EpisodeSettings | None = None, strict: bool = True,
-                 engine_backend: str | None = None):
+                 engine_backend: str | None = None, compiled: CompiledNetwork | None = None):
         """``strict``: refuse a network the vehicle cannot drive (``NetworkMismatch``). Otherwise (the live
         server, where a network is built while it runs) such a network still steps with the inputs it
         has, and the vehicle stands still until it can be driven. ``engine_backend``: of the engines it
-        makes (``Engine``'s ``backend``; None: $FINEGRAIN_ENGINE, else auto)."""
+        makes (``Engine``'s ``backend``; None: $FINEGRAIN_ENGINE, else auto). ``compiled``: ``network``
+        already compiled with the settings' arbitration (None: compiled here)."""
         settings = settings if settings is not None else EpisodeSettings()
         self.settings, self.strict, self.engine_backend = settings, strict, engine_backend
         # Called in ``act`` with (engine, 0) once the inputs are set, then after every network step with (engine,
         # its number from 1); None: settle at once.
         self.step_hook: Callable[[Engine, int], None] | None = None
-        try:
-            compiled = compile_network(network, arbitration=settings.arbitration)
-        except CompileError as exc:
-            raise NetworkMismatch(str(exc)) from None
+        if compiled is None:
+            try:
+                compiled = compile_network(network, arbitration=settings.arbitration)
+            except CompileError as exc:
+                raise NetworkMismatch(str(exc)) from None
         self.use(network, compiled)
         self.reset()
+
+    # Not in the state: the network and its compilation (given to ``use``: shared, never changed), what ``use``
+    # makes of them (problems, the fan, the input and output units' indices, the input index cache), and the
+    # caller's step hook.
+    STATIC = frozenset({"network", "compiled", "step_hook"})
+    DERIVED = frozenset({"problems", "headings_deg", "_fan_shape", "_length", "_obstacle", "_chosen", "_gradient",
+                         "_movement", "_safe_path", "_progress", "_speed", "_input_idx"})
+
+    @classmethod
+    def from_state(cls, state: ControllerState, network: Network, compiled: CompiledNetwork) -> "NetworkController":
+        """A new controller driving ``network`` (``compiled``, the compilation the state's engine ran) in
+        ``state``: it runs on exactly as the controller the state was taken of."""
+        ctl = cls(network, state.settings, strict=state.strict, engine_backend=state.engine_backend,
+                  compiled=compiled)
+        ctl.restore(state)
+        return ctl
+
+    def state(self) -> ControllerState:
+        return ControllerState(
+            self.settings, self.strict, self.engine_backend, self.engine.state(), frozen(self.updated_tick),
+            self.ticks, self._target, self.chosen_deg, self.speed_out, self.clipped_inputs, frozen(self.last_action),
+            self._last_xy, self._still_open, self.open_standstill_ticks)
+
+    def restore(self, state: ControllerState) -> None:
+        """Into ``state`` (of a controller driving the network this one drives: ``EngineError`` otherwise)."""
+        self.engine.restore(state.engine)
+        self.settings, self.strict, self.engine_backend = state.settings, state.strict, state.engine_backend
+        self.updated_tick, self.ticks, self._target = state.updated_tick.copy(), state.ticks, state.target
+        self.chosen_deg, self.speed_out, self.clipped_inputs = state.chosen_deg, state.speed_out, state.clipped_inputs
+        self.last_action, self._last_xy = state.last_action.copy(), state.last_xy
+        self._still_open, self.open_standstill_ticks = state.still_open, state.open_standstill_ticks
 
     def use(self, network: Network, compiled: CompiledNetwork, engine: Engine | None = None) -> None:
         """Drive with ``compiled`` (compiled from ``network``) from now on, on ``engine`` (a fresh one when
@@ -122,12 +179,12 @@ class NetworkController:
         self.engine = Engine(self.compiled, backend=self.engine_backend)
         self.updated_tick = np.full(self.compiled.n_units, -1, dtype=np.int64)
         self.ticks = 0  # ticks acted on since the reset (the env's tick after each)
-        self._target: float | None = None  # held heading to turn to (rad, in the observation's frame)
+        self._target = None  # held heading to turn to (rad, in the observation's frame)
         self.chosen_deg = 0.0
         self.speed_out = 0.0
         self.clipped_inputs = 0
         self.last_action = np.array([0.0, 0.0])  # the last command: [turn, speed] in the env's action space
-        self._last_xy: tuple[float, float] | None = None
+        self._last_xy = None
         self._still_open = 0  # ticks standing still while a way is open, so far
         self.open_standstill_ticks = 0  # the longest such run in this episode
 

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from typing import Any
 
 import gymnasium
@@ -58,16 +58,49 @@ from gymnasium import spaces
 
 from . import ENV_ID  # noqa: F401  (registered in finegrain/sim/__init__.py)
 from .episode import EpisodeSettings, Metrics
-from .faults import FaultInjector, Faults
-from .planner import GradientField, LearningMap
+from .faults import FaultInjector, Faults, InjectorState
+from .planner import GradientField, LearningMap, MapState
 from .scenarios import make_terrain
+from .state import GeneratorState, frozen
 from .terrain import FIELD, Terrain
-from .world import VehicleSpec, VmtReading, World
+from .world import VehicleSpec, VmtReading, World, WorldState
 
 PAPER_HEADINGS_DEG = tuple(float(h) for h in range(-70, 71, 10))  # networks/paper.json's fan
 RESET_OPTIONS = ("scenario", "difficulty")  # what ``reset(options=...)`` may change, for this and later episodes
 _SEED_BOUND = 2**31
 MAPS = ("learn", "static", "full")  # the planner's maps (``EpisodeSettings.map``)
+
+
+@dataclass(frozen=True)
+class EnvState:
+    """A ``VehicleEnv``'s state after a reset: the settings, the vehicle and the fan it senses with, the episode's
+    terrain and seed (immutable, shared), the world's, the faults' and the planner map's states, the generator,
+    the planned field, the metrics (``Metrics``' fields in order), what the vehicle senses and the bookkeeping of
+    progress and of the episode's end."""
+
+    settings: EpisodeSettings
+    vehicle: VehicleSpec
+    headings: tuple[float, ...]
+    terrain: Terrain
+    seed: int
+    world: WorldState
+    injector: InjectorState
+    map: MapState | None
+    field: GradientField | None  # None with a learning map: its field (its state gives it)
+    np_random: GeneratorState
+    np_random_seed: int | None
+    tick: int
+    metrics: tuple
+    length: np.ndarray
+    blocked: np.ndarray
+    vmt_new: bool
+    last_vmt: VmtReading | None
+    since_vmt: float
+    progress: float
+    progress_from: tuple[float, float] | None
+    goal_dist: float
+    best_goal: float
+    best_at: float
 
 
 class VehicleEnv(gymnasium.Env):
@@ -85,9 +118,56 @@ class VehicleEnv(gymnasium.Env):
         self.action_space = spaces.Box(np.array([-1.0, 0.0]), np.array([1.0, 1.0]), dtype=np.float64)
         self._set_fan(headings_deg)
         self.world: World | None = None
-        self._fx = FaultInjector()
+        self._injector = FaultInjector()
         self.set_faults(self.settings.faults or Faults())
         self._map: LearningMap | None = None
+
+    # Not in the state: what never changes (the action space, the render mode, gymnasium's registration spec)
+    # and what the state's fan and terrain give (the observation space, the goal's array).
+    STATIC = frozenset({"action_space", "render_mode", "spec"})
+    DERIVED = frozenset({"observation_space", "_goal_xy"})
+
+    @classmethod
+    def from_state(cls, state: EnvState) -> "VehicleEnv":
+        """A new env in ``state``: it runs on exactly as the env the state was taken of."""
+        env = cls(state.settings, state.headings, state.vehicle)
+        env.restore(state)
+        return env
+
+    def state(self) -> EnvState:
+        """This env's state (after a reset). Near a contact the world runs on in a copy of what its state keeps
+        (``World.state``)."""
+        if self.world is None:
+            raise RuntimeError("VehicleEnv.state: reset() first")
+        return EnvState(
+            self.settings, self.vehicle, self._headings, self._terrain, self._seed, self.world.state(),
+            self._injector.state(), None if self._map is None else self._map.state(),
+            None if self._map is not None and self._field is self._map.field else self._field,
+            GeneratorState.of(self.np_random), self._np_random_seed, self._tick, tuple(vars(self._metrics).values()),
+            frozen(self._length), frozen(self._blocked), self._vmt_new, self._last_vmt, self._since_vmt,
+            self._progress, self._progress_from, self._goal_dist, self._best_goal, self._best_at)
+
+    def restore(self, state: EnvState) -> None:
+        """Into ``state``: the world, the faults, the planner's map (not planned again), the generator, what the
+        vehicle senses and the episode's bookkeeping as they were."""
+        sensor_range = self.settings.sensor_range
+        self.settings, self.vehicle = state.settings, state.vehicle
+        if state.headings != self._headings or state.settings.sensor_range != sensor_range:
+            self._set_fan(state.headings)
+        s = state.settings
+        self._terrain, self._seed, self._field = state.terrain, state.seed, state.field
+        self.world = World(state.terrain, state.vehicle, dt=s.dt, substeps=s.substeps, state=state.world)
+        self._injector.restore(state.injector)
+        self._map = None if state.map is None else LearningMap(state.terrain, state=state.map)
+        if self._map is not None and state.field is None:
+            self._field = self._map.field
+        self._np_random, self._np_random_seed = state.np_random.generator(), state.np_random_seed
+        self._goal_xy = np.array(state.terrain.goal, dtype=np.float64)
+        self._tick, self._metrics = state.tick, Metrics(*state.metrics)
+        self._length, self._blocked = state.length, state.blocked  # read-only: replaced, never written
+        self._vmt_new, self._last_vmt, self._since_vmt = state.vmt_new, state.last_vmt, state.since_vmt
+        self._progress, self._progress_from = state.progress, state.progress_from
+        self._goal_dist, self._best_goal, self._best_at = state.goal_dist, state.best_goal, state.best_at
 
     def _set_fan(self, headings_deg: Sequence[float]) -> None:
         self._headings = tuple(float(h) for h in headings_deg)
@@ -178,21 +258,20 @@ class VehicleEnv(gymnasium.Env):
         self._terrain = make_terrain(s.scenario, seed, s.difficulty)
         # The generator of every random draw of this episode (VMT dropout and noise), seeded as it always was.
         self._np_random, self._np_random_seed = np.random.default_rng([seed, 7]), seed
-        self._fx.reset(seed)
+        self._injector.reset(seed)
         self._seed = seed
         self.world = World(self._terrain, self.vehicle, dt=s.dt, substeps=s.substeps)
-        self._field: GradientField | None
         self._map, self._field = self._plan() if s.pursue_goal else (None, None)
         self._goal_xy = np.array(self._terrain.goal, dtype=np.float64)  # the observation's ``goal`` (copied)
         self._tick = 0
         self._metrics = Metrics()
         self._since_vmt = 0.0
         self._progress = 0.0
-        self._progress_from: tuple[float, float] | None = None
+        self._progress_from = None
         pos = self.world.pose[:2]
         self._goal_dist = self._best_goal = math.dist(pos, self._terrain.goal)
         self._best_at = 0.0
-        self._last_vmt: VmtReading | None = None
+        self._last_vmt = None
         k = len(self._headings)
         self._length, self._blocked = np.zeros(k), np.zeros(k, dtype=np.int8)
         self._sense()
@@ -214,7 +293,7 @@ class VehicleEnv(gymnasium.Env):
         s, w, m = self.settings, self.world, self._metrics
         x0, y0, a0 = w.pose
         collisions = w.collisions
-        turn_scale, turn_bias, speed_scale = self._fx.motor()
+        turn_scale, turn_bias, speed_scale = self._injector.motor()
         w.drive(a0 + turn * math.pi, speed * speed_scale * self.vehicle.max_speed, turn_scale, turn_bias)
         pose = w.pose  # read once: nothing moves the vehicle again until the next drive
         x1, y1, _ = pose
@@ -342,10 +421,10 @@ class VehicleEnv(gymnasium.Env):
         s = self.settings
         self._vmt_new = False
         if self._headings and self._tick % s.vmt_every == 0 \
-                and not (s.vmt_dropout and self.np_random.random() < s.vmt_dropout) and not self._fx.lost():
+                and not (s.vmt_dropout and self.np_random.random() < s.vmt_dropout) and not self._injector.lost():
             self._take_vmt()
-        if self._fx.faults.vmt_delay_ticks:
-            self._receive(self._fx.arrived(self._tick))
+        if self._injector.faults.vmt_delay_ticks:
+            self._receive(self._injector.arrived(self._tick))
 
     def _take_vmt(self, count: bool = True) -> None:
         s = self.settings
@@ -355,12 +434,12 @@ class VehicleEnv(gymnasium.Env):
         if s.vmt_noise:
             dist = np.clip(dist + self.np_random.normal(0.0, s.vmt_noise, dist.size), 0.0, s.sensor_range)
         blocked = r.blocked
-        if self._fx.faults.any:  # what the vehicle senses is what is shown
-            dist, blocked = self._fx.reading(dist, r.blocked, s.sensor_range)
+        if self._injector.faults.any:  # what the vehicle senses is what is shown
+            dist, blocked = self._injector.reading(dist, r.blocked, s.sensor_range)
             r = replace(r, distance=dist, blocked=blocked)
         sent = (r, np.asarray(dist, dtype=np.float64), blocked.astype(np.int8), count)
-        if self._fx.faults.vmt_delay_ticks:
-            self._fx.send(self._tick, sent)
+        if self._injector.faults.vmt_delay_ticks:
+            self._injector.send(self._tick, sent)
         else:
             self._receive(sent)
 
@@ -381,12 +460,12 @@ class VehicleEnv(gymnasium.Env):
 
     @property
     def faults(self) -> Faults:
-        return self._fx.faults
+        return self._injector.faults
 
     def set_faults(self, faults: Faults) -> None:
         """Inject ``faults`` from now on (the next VMT and the next drive); ValueError for rays the fan lacks."""
         faults.check_fan(len(self._headings))
-        self._fx.set(faults)
+        self._injector.set(faults)
 
     def _check_end(self, goal_dist: float) -> tuple[bool, bool]:
         """(terminated, truncated) with the vehicle ``goal_dist`` from the goal, with the end recorded in the

@@ -19,9 +19,12 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import dataclass
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from .state import GeneratorState
 
 
 class Faults(BaseModel):
@@ -70,6 +73,17 @@ class Faults(BaseModel):
 _NONE = Faults()  # nothing wrong (frozen: one for every comparison, asked at every VMT)
 
 
+@dataclass(frozen=True)
+class InjectorState:
+    """A ``FaultInjector``'s state: the faults, its generator, what each stuck ray read, and the VMTs in transit
+    (``(tick due, reading)``; a reading is never changed once sent)."""
+
+    faults: Faults
+    rng: GeneratorState
+    stuck: tuple[tuple[int, tuple[float, bool]], ...]
+    transit: tuple[tuple[int, tuple], ...]
+
+
 class FaultInjector:
     """Applies ``Faults`` to one episode's VMTs and motor commands. Owned by one ``VehicleEnv``."""
 
@@ -82,6 +96,14 @@ class FaultInjector:
         self.rng = np.random.default_rng([seed, 15])
         self._stuck: dict[int, tuple[float, bool]] = {}
         self._transit: deque = deque()  # (tick due, reading) of delayed VMTs
+
+    def state(self) -> InjectorState:
+        return InjectorState(self.faults, GeneratorState.of(self.rng), tuple(self._stuck.items()),
+                             tuple(self._transit))
+
+    def restore(self, state: InjectorState) -> None:
+        self.faults, self.rng = state.faults, state.rng.generator()
+        self._stuck, self._transit = dict(state.stuck), deque(state.transit)
 
     def set(self, faults: Faults) -> None:
         """Other faults from now on; rays that are no longer stuck forget what they read."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,7 @@ from scipy.ndimage import label
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from .state import frozen
 from .terrain import VEHICLE_RADIUS, Terrain
 
 try:  # the compiled Dijkstra; scipy's (the same numbers, slower) where numba does not import
@@ -114,6 +116,30 @@ class Grid:
         return bool(labels[self.cell(a)] == labels[self.cell(b)])
 
 
+@dataclass(frozen=True, eq=False)
+class PackedGrid:
+    """A grid's blocked cells as bits (an eighth of the bytes), read-only: the learning map's grid in its state."""
+
+    bits: np.ndarray
+    shape: tuple[int, int]
+    resolution: float
+
+    @classmethod
+    def of(cls, grid: Grid) -> "PackedGrid":
+        bits = np.packbits(grid.blocked)
+        bits.flags.writeable = False
+        return cls(bits, grid.shape, grid.resolution)
+
+    @property
+    def nbytes(self) -> int:
+        return self.bits.nbytes
+
+    def unpack(self) -> Grid:
+        """A new grid (its own array) with these cells blocked."""
+        n = self.shape[0] * self.shape[1]
+        return Grid(np.unpackbits(self.bits, count=n).reshape(self.shape).astype(bool), self.resolution)
+
+
 def _box(ny: int, nx: int, resolution: float, x0: float, x1: float, y0: float, y1: float) -> tuple[slice, slice]:
     """The cells whose centres may lie in [x0, x1] x [y0, y1], one cell more on each side."""
     j0 = max(int(math.floor(x0 / resolution - 0.5)) - 1, 0)
@@ -171,7 +197,7 @@ class GradientField:
     """
 
     def __init__(self, terrain: Terrain, resolution: float = 0.5, grid: Grid | None = None):
-        """On ``grid`` (the known obstacles of ``terrain`` when None)."""
+        """On ``grid`` (the known obstacles of ``terrain`` when None; it becomes the field's, read-only)."""
         self.grid = grid if grid is not None else Grid.of(terrain, known_only=True, resolution=resolution)
         self.goal = terrain.goal
         cost = self.grid.cost_to_go(terrain.goal)
@@ -179,6 +205,9 @@ class GradientField:
         # Inside obstacles the cost is a wall that slopes away from free space.
         slope = field_slope_numpy if _gridpath is None else _gridpath.field_slope
         self._padded, self._dx, self._dy = slope(cost, float(self.grid.resolution))
+        # An immutable value, shared by the states that hold it (the env's, the learning map's): never changed.
+        for a in (self.grid.blocked, self.cost_field, self._padded, self._dx, self._dy):
+            a.flags.writeable = False
 
     def _bilinear(self, fields: tuple[np.ndarray, ...], p) -> list[float]:
         """Each of ``fields`` at ``p``, interpolated between the four nearest cell centres."""
@@ -244,6 +273,38 @@ def _radians(headings_deg: tuple[float, ...]) -> np.ndarray:
     return h
 
 
+@dataclass(frozen=True)
+class MapState:
+    """A ``LearningMap``'s state: its grid and the grid its field was planned on (both packed), the recompute
+    counters, whether a recompute is pending and the VMTs since the last one. The field itself (1.3 MB of
+    float64 on the default grid, a new one per recompute) is not kept: ``gradient_field`` gives it while
+    anyone still holds it (``field`` is a weak reference), else plans it again on ``planned``, the same
+    numbers (about 2 ms)."""
+
+    grid: PackedGrid
+    planned: PackedGrid
+    field: weakref.ref
+    recomputes: int
+    recompute_s: float
+    learned_cells: int
+    pending: bool
+    since: int
+
+    def gradient_field(self, terrain: Terrain) -> GradientField:
+        f = self.field()
+        return f if f is not None else GradientField(terrain, grid=self.planned.unpack())
+
+
+@functools.lru_cache(maxsize=8)
+def _disc(inflate: float, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """The cell offsets within ``inflate`` of a cell (read-only: shared by the maps of that inflation)."""
+    r = inflate / resolution
+    d = np.arange(-int(math.ceil(r)), int(math.ceil(r)) + 1)
+    di, dj = np.meshgrid(d, d, indexing="ij")
+    keep = np.hypot(di, dj) * resolution <= inflate
+    return frozen(di[keep]), frozen(dj[keep])
+
+
 class LearningMap:
     """The planner's map, learning from the VMT: obstacles it sees enter the grid, and the gradient field
     is recomputed (``--map learn``, the default).
@@ -261,10 +322,16 @@ class LearningMap:
     EVERY_VMTS = 2  # at most one recompute per second at 2 Hz: the route round a rock is redrawn once as it is seen
 
     def __init__(self, terrain: Terrain, resolution: float = 0.5, inflate: float = VEHICLE_RADIUS + 0.25,
-                 known_only: bool = True):
+                 known_only: bool = True, state: MapState | None = None):
         """``known_only=False``: the map holds every obstacle, known or not, from the start (``--map full``, a
-        diagnostic)."""
+        diagnostic). ``state``: a map in that state (of a map on ``terrain`` with this ``inflate``), planned
+        as it was then, without planning again."""
         self.terrain, self.inflate = terrain, inflate
+        self._packed: tuple[int, PackedGrid] | None = None  # the grid as the last state packed it, by cells learned
+        self._planned: tuple[GradientField, PackedGrid] | None = None  # the field's grid, packed, by field
+        if state is not None:
+            self.restore(state)
+            return
         self.grid = Grid.of(terrain, known_only=known_only, resolution=resolution)
         self.field = GradientField(terrain, grid=Grid(self.grid.blocked.copy(), resolution))
         self.recomputes = 0
@@ -272,11 +339,30 @@ class LearningMap:
         self.learned_cells = 0
         self._pending = False
         self._since = self.EVERY_VMTS  # VMTs since the last recompute
-        r = self.inflate / resolution
-        d = np.arange(-int(math.ceil(r)), int(math.ceil(r)) + 1)
-        di, dj = np.meshgrid(d, d, indexing="ij")
-        keep = np.hypot(di, dj) * resolution <= inflate
-        self._disc = (di[keep], dj[keep])
+        self._disc = _disc(inflate, resolution)
+
+    # Not in the state: the terrain and the inflation (given), the disc of cells a point blocks (made from the
+    # inflation and the grid's resolution) and the last packed grids (shared by states while nothing changes).
+    STATIC = frozenset({"terrain", "inflate"})
+    DERIVED = frozenset({"_disc", "_packed", "_planned"})
+
+    def state(self) -> MapState:
+        """The map's state. Its grid is packed into bits, and the same packed grid is shared by every state
+        taken while the map learned nothing new (each cell learned changes ``learned_cells``)."""
+        if self._packed is None or self._packed[0] != self.learned_cells:
+            self._packed = (self.learned_cells, PackedGrid.of(self.grid))
+        if self._planned is None or self._planned[0] is not self.field:
+            self._planned = (self.field, PackedGrid.of(self.field.grid))
+        return MapState(self._packed[1], self._planned[1], weakref.ref(self.field), self.recomputes,
+                        self.recompute_s, self.learned_cells, self._pending, self._since)
+
+    def restore(self, state: MapState) -> None:
+        self.grid, self.field = state.grid.unpack(), state.gradient_field(self.terrain)
+        self._planned = (self.field, state.planned)
+        self.recomputes, self.recompute_s, self.learned_cells = state.recomputes, state.recompute_s, state.learned_cells
+        self._pending, self._since = state.pending, state.since
+        self._packed = (state.learned_cells, state.grid)
+        self._disc = _disc(self.inflate, state.grid.resolution)
 
     def obstacle_points(self, vmt, half_length: float, half_width: float) -> np.ndarray:
         """Where each blocked trajectory of ``vmt`` ends at an obstacle: (n, 2) points in metres."""

@@ -12,12 +12,12 @@ from __future__ import annotations
 import copy
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pymunk
-from pymunk._chipmunk_cffi import ffi as _ffi  # pymunk's own C binding (pinned to 7.3): see ``vmt``, ``drive``
-from pymunk._chipmunk_cffi import lib as _cp
 
+from . import pymunk_adapter as fast
 from .terrain import Terrain
 
 VEHICLE, OBSTACLE = 1, 2  # collision types and shape-filter categories
@@ -39,28 +39,64 @@ class VehicleSpec:
     turn_gain: float = 2.5  # turn rate per radian of heading error
 
 
+class BodyState(NamedTuple):
+    """A pymunk body's motion: what ``WorldState`` keeps of the vehicle's body and of its control body."""
+
+    position: tuple[float, float]
+    angle: float
+    velocity: tuple[float, float]
+    angular_velocity: float
+    force: tuple[float, float]
+    torque: float
+
+    @classmethod
+    def of(cls, b: pymunk.Body) -> "BodyState":
+        return cls(b.position, b.angle, b.velocity, b.angular_velocity, b.force, b.torque)
+
+    def set(self, b: pymunk.Body) -> None:
+        b.position, b.angle, b.velocity, b.angular_velocity, b.force, b.torque = self
+
+
+class _Collisions:
+    """The contacts begun so far: the data of the world's collision handler, so that pymunk's copy of the space
+    copies it with the space."""
+
+    __slots__ = ("n",)
+
+    def __init__(self, n: int = 0):
+        self.n = n
+
+
+def _count_collision(arbiter: pymunk.Arbiter, space: pymunk.Space, count: _Collisions) -> None:
+    count.n += 1
+
+
+@dataclass(frozen=True)
+class SpaceCopy:
+    """pymunk's own copy (``copy.deepcopy``) of a world's space, with the world's handles into it. It keeps the
+    contacts pymunk caches, which no public call gives as numbers. Never stepped: a restore runs a copy of it."""
+
+    space: pymunk.Space
+    body: pymunk.Body
+    shape: pymunk.Poly
+    control: pymunk.Body
+    obstacles: tuple[pymunk.Shape, ...]
+    collisions: _Collisions
+
+
 @dataclass(frozen=True)
 class WorldState:
-    """A world away from contact, as a few numbers: its terrain and settings (shared), and per body (the
-    vehicle's, the control body's) position, angle, velocity, angular velocity, force and torque, the collision
-    count and the speed command. ``world()`` rebuilds it (about 0.6 ms)."""
+    """A world's state (the terrain, the vehicle and the time step are the world's static parts): per body (the
+    vehicle's, the control body's) its motion, the collision count and the speed command; near a contact also
+    ``contacts``, pymunk's copy of the space (see ``World.state``). Away from contact ``restore`` rebuilds the
+    space from the terrain (about 0.6 ms) in the same order as every world: it steps exactly as the world this
+    state was taken of (there are no cached contacts to keep)."""
 
-    terrain: Terrain
-    spec: VehicleSpec
-    dt: float
-    substeps: int
-    bodies: tuple[tuple, ...]
+    body: BodyState
+    control: BodyState
     collisions: int
     speed_cmd: float
-
-    def world(self) -> "World":
-        """A new world on the terrain, built in the same order as every world, in this state: it steps exactly
-        as the world this state was taken of (away from contact there are no cached contacts to keep)."""
-        new = World(self.terrain, self.spec, dt=self.dt, substeps=self.substeps)
-        for (p, a, v, w, f, t), dst in zip(self.bodies, (new.body, new.control), strict=True):
-            dst.position, dst.angle, dst.velocity, dst.angular_velocity, dst.force, dst.torque = p, a, v, w, f, t
-        new.collisions, new.speed_cmd = self.collisions, self.speed_cmd
-        return new
+    contacts: SpaceCopy | None = None
 
 
 @dataclass(frozen=True)
@@ -77,26 +113,42 @@ class VmtReading:
 class World:
     """A terrain and a vehicle in a pymunk space, stepped at a fixed time step."""
 
-    def __init__(self, terrain: Terrain, vehicle: VehicleSpec = VehicleSpec(), dt: float = 0.05, substeps: int = 4):
+    def __init__(self, terrain: Terrain, vehicle: VehicleSpec = VehicleSpec(), dt: float = 0.05, substeps: int = 4,
+                 state: WorldState | None = None):
+        """A new world on ``terrain``, or one in ``state`` (a state of a world on the same terrain)."""
         self.terrain = terrain
         self.spec = vehicle
         self.dt = dt
         self.substeps = substeps
+        self._obstacle_filter = pymunk.ShapeFilter(categories=OBSTACLE, mask=OBSTACLE)
+        self._half_diagonal = math.hypot(vehicle.length / 2, vehicle.width / 2)
+        if state is None:
+            self._build()
+            self.speed_cmd = 0.0
+            self._centre_clear: tuple[float, float, float] | None = None  # (x, y, d) of the last clearance query
+        else:
+            self.restore(state)
+
+    # Not in the state: the terrain, the vehicle and the time step (the world's static parts), and what is made
+    # from them (the pymunk objects: rebuilt from the terrain, or a copy of the state's ``contacts``; the obstacles'
+    # boxes); the last clearance query (a bound ``clearance_min`` may use; without it, the same numbers).
+    STATIC = frozenset({"terrain", "spec", "dt", "substeps"})
+    DERIVED = frozenset({"space", "shape", "_obstacles", "_obstacle_bbs", "_obstacle_filter", "_half_diagonal",
+                         "_centre_clear"})
+
+    # --- building ---------------------------------------------------------------------------
+
+    def _build(self) -> None:
+        """A new space: the terrain, then the vehicle, in the same order in every world."""
         space = pymunk.Space()
         space.gravity = (0, 0)
         space.collision_slop = 0.01  # metres: pymunk's default (0.1) is large at this scale
         space.iterations = 15
         self.space = space
-        self._obstacle_filter = pymunk.ShapeFilter(categories=OBSTACLE, mask=OBSTACLE)
         self._build_terrain()
         self._build_vehicle()
-        self.collisions = 0
-        space.on_collision(VEHICLE, OBSTACLE, begin=self._on_begin)
-        self._centre_clear: tuple[float, float, float] | None = None  # (x, y, d) of the last clearance query
-        self._half_diagonal = math.hypot(vehicle.length / 2, vehicle.width / 2)
-        self.speed_cmd = 0.0
-
-    # --- building ---------------------------------------------------------------------------
+        self._collisions = _Collisions()
+        space.on_collision(VEHICLE, OBSTACLE, begin=_count_collision, data=self._collisions)
 
     def _add_static(self, shape: pymunk.Shape) -> None:
         shape.collision_type = OBSTACLE
@@ -118,9 +170,7 @@ class World:
                 self._add_static(pymunk.Circle(body, rock.radius, rock.center))
         for wall in self.terrain.walls:
             self._add_static(pymunk.Segment(body, wall.a, wall.b, wall.thickness / 2))
-        # The obstacles' bounding boxes (left, bottom, right, top), as the space's index holds them: they never move.
-        bbs = [shape.bb for shape in self._obstacles]
-        self._obstacle_bbs = np.array([(b.left, b.bottom, b.right, b.top) for b in bbs]).reshape(-1, 4).T.copy()
+        self._obstacle_bbs = _boxes(self._obstacles)
 
     def _build_vehicle(self) -> None:
         s = self.spec
@@ -143,17 +193,16 @@ class World:
         self.space.add(body, shape, control, pivot, gear)
         self.body, self.shape, self.control = body, shape, control
 
-    def _on_begin(self, arbiter, space, data) -> None:
-        self.collisions += 1
-
     # --- state ----------------------------------------------------------------------------------
 
     @property
     def pose(self) -> tuple[float, float, float]:
-        # ``body.position`` and ``body.angle`` are these C calls; without their Vec2d, read several times a tick.
-        b = self.body._body
-        p = _cp.cpBodyGetPosition(b)
-        return float(p.x), float(p.y), float(_cp.cpBodyGetAngle(b))
+        return fast.pose(self.body)  # read several times a tick: without the public getters' Vec2d
+
+    @property
+    def collisions(self) -> int:
+        """Contacts with an obstacle begun so far."""
+        return self._collisions.n
 
     @property
     def speed(self) -> float:
@@ -162,25 +211,45 @@ class World:
 
     def near_contact(self) -> bool:
         """In contact with an obstacle, or close enough that pymunk may still cache one. Away from contact a
-        copy and this world step alike; near one only copies of one copy do (see ``copy``)."""
+        rebuilt world and this one step alike; near one only copies of one pymunk copy do (see ``state``)."""
         touching: list = []
         self.body.each_arbiter(touching.append)
         return bool(touching) or self.clearance() < _FAST_COPY_CLEARANCE
 
-    def copy(self) -> "World":
-        """A copy of this world. Away from obstacles: the space rebuilt from the terrain, in the same order, with
-        the vehicle's state (fast), and it steps exactly as this world does. Near one, where pymunk may hold
-        cached contacts: pymunk's own copy of the space, which keeps them but not every bit of the solver's
-        state, so it may part ways with this world by about 1e-5 m; copies of one copy step alike."""
-        if self.near_contact():
-            return copy.deepcopy(self, {id(self.terrain): self.terrain, id(self.spec): self.spec})
-        return self.state().world()
-
     def state(self) -> WorldState:
-        """The state of this world away from contact (no cached contacts are kept: see ``copy``)."""
-        return WorldState(self.terrain, self.spec, self.dt, self.substeps,
-                          tuple((b.position, b.angle, b.velocity, b.angular_velocity, b.force, b.torque)
-                                for b in (self.body, self.control)), self.collisions, self.speed_cmd)
+        """This world's state. Near a contact it holds pymunk's copy of the space (``contacts``), and this world
+        runs on in a copy of that copy: pymunk's copy keeps the cached contacts but not every bit of its solver's
+        state (a copy and the world it came from part ways by about 1e-5 m in contact), while copies of one copy
+        step alike. So this world and every restore of the state step alike, near a contact or away from it."""
+        contacts = None
+        if self.near_contact():
+            contacts = copy.deepcopy(SpaceCopy(self.space, self.body, self.shape, self.control,
+                                               tuple(self._obstacles), self._collisions))
+            self._adopt(copy.deepcopy(contacts))
+        return WorldState(BodyState.of(self.body), BodyState.of(self.control), self.collisions, self.speed_cmd,
+                          contacts)
+
+    def restore(self, state: WorldState) -> None:
+        """Into ``state`` (of a world on this terrain): the space rebuilt from the terrain with the bodies' motion,
+        or near a contact a copy of the state's pymunk copy."""
+        if state.contacts is None:
+            self._build()
+            state.body.set(self.body)
+            state.control.set(self.control)
+            self._collisions.n = state.collisions
+        else:
+            self._adopt(copy.deepcopy(state.contacts))
+        self.speed_cmd = state.speed_cmd
+        self._centre_clear = None
+
+    def _adopt(self, c: SpaceCopy) -> None:
+        self.space, self.body, self.shape, self.control = c.space, c.body, c.shape, c.control
+        self._obstacles, self._collisions = list(c.obstacles), c.collisions
+        self._obstacle_bbs = _boxes(self._obstacles)
+
+    def copy(self) -> "World":
+        """A world that steps exactly as this one does from now on (``World(..., state=self.state())``)."""
+        return World(self.terrain, self.spec, self.dt, self.substeps, state=self.state())
 
     # --- driving --------------------------------------------------------------------------------
 
@@ -188,34 +257,16 @@ class World:
         """Turn toward ``target_heading`` (rad) at a limited rate and drive at ``speed`` (m/s,
         limited by max speed and acceleration) for one control period. A faulty motor scales the
         turn rate by ``turn_scale`` and adds ``turn_bias`` (rad/s)."""
-        s, control = self.spec, self.control._body
-        a = _cp.cpBodyGetAngle(self.body._body)
+        s = self.spec
+        a = fast.angle(self.body)
         err = math.atan2(math.sin(target_heading - a), math.cos(target_heading - a))
         omega = max(-s.max_turn_rate, min(s.max_turn_rate, s.turn_gain * err)) * turn_scale + turn_bias
         want = max(0.0, min(s.max_speed, speed))
         dv = max(-s.max_brake * self.dt, min(s.max_accel * self.dt, want - self.speed_cmd))
         self.speed_cmd += dv
-        # Re-sync the control body to the vehicle so that error from a contact does not build up. (The setters
-        # of pymunk's Body are these C calls; called directly, without its Python attribute machinery.)
-        _cp.cpBodySetAngle(control, a)
-        _cp.cpBodySetAngularVelocity(control, omega)
-        _cp.cpBodySetVelocity(control, (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a)))
-        h = self.dt / self.substeps
-        sp = self.space
-        if sp.threaded or sp._bodies_to_check or sp._add_later or sp._remove_later or sp._post_step_callbacks:
-            for _ in range(self.substeps):
-                sp.step(h)
-            return
-        # Nothing is queued for pymunk's ``Space.step`` to do around chipmunk's step (checks of new bodies, adds
-        # and removals asked for during a step, post-step callbacks; this world's one callback, ``_on_begin``,
-        # queues none): the C step itself, locked as ``Space.step`` locks it, without its Python wrapper.
-        raw = sp._space
-        sp._locked = True
-        try:
-            for _ in range(self.substeps):
-                _cp.cpSpaceStep(raw, h)
-        finally:
-            sp._locked = False
+        # Re-sync the control body to the vehicle so that error from a contact does not build up.
+        fast.set_motion(self.control, a, omega, (self.speed_cmd * math.cos(a), self.speed_cmd * math.sin(a)))
+        fast.step(self.space, self.dt / self.substeps, self.substeps)
 
     # --- sensing --------------------------------------------------------------------------------
 
@@ -225,9 +276,10 @@ class World:
         their broadphase, so each obstacle whose box meets the trajectory's swept box is tested on
         its own (the boxes are compared in one array operation for the whole fan, as
         ``space.bb_query`` would per heading, with a hair of margin: a box that is kept and cannot
-        be hit changes nothing), by chipmunk's ``cpShapeSegmentQuery`` through pymunk's binding,
-        which is what ``shape.segment_query`` calls (tests/sim/test_world.py checks the fan against
-        ``space.bb_query`` and ``shape.segment_query``, bit for bit)."""
+        be hit changes nothing), by chipmunk's ``cpShapeSegmentQuery`` through pymunk's binding
+        (``pymunk_adapter.swept_hits``), which is what ``shape.segment_query`` calls
+        (tests/sim/test_world.py checks the fan against ``space.bb_query`` and ``shape.segment_query``, bit
+        for bit)."""
         x, y, a = self.pose
         half_w, half_l = self.spec.width / 2, self.spec.length / 2
         k_n = len(headings_deg)
@@ -248,10 +300,8 @@ class World:
             heads, obstacles = near.nonzero()
             # Each candidate's own swept query, as ``shape.segment_query(start, end, half_w)`` makes it (a hit's
             # alpha), through pymunk's C binding: the Python wrapper's result objects cost more than the query.
-            shapes, start, info = self._obstacles, (x, y), _ffi.new("cpSegmentQueryInfo *")
-            for k, i in zip(heads.tolist(), obstacles.tolist(), strict=True):
-                if _cp.cpShapeSegmentQuery(shapes[i]._shape, start, ends[k], half_w, info) and info.alpha < best[k]:
-                    best[k] = info.alpha
+            fast.swept_hits(self._obstacles, (x, y), ends, half_w, zip(heads.tolist(), obstacles.tolist(), strict=True),
+                            best)
         dist = np.array([max(0.0, min(range_m, b * reach - half_l)) for b in best], dtype=np.float64)
         blocked = np.array([b < 1.0 for b in best], dtype=bool)
         return VmtReading(tuple(headings_deg), dist, blocked, range_m, (x, y, a))
@@ -281,3 +331,9 @@ class World:
             if d - math.hypot(pose[0] - qx, pose[1] - qy) - self._half_diagonal - _BOUND_MARGIN >= low:
                 return low
         return min(low, self.clearance(pose))
+
+
+def _boxes(obstacles: list[pymunk.Shape]) -> np.ndarray:
+    """The obstacles' bounding boxes (left, bottom, right, top) as the space's index holds them: they never move."""
+    bbs = [shape.bb for shape in obstacles]
+    return np.array([(b.left, b.bottom, b.right, b.top) for b in bbs]).reshape(-1, 4).T.copy()
