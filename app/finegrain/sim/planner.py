@@ -291,8 +291,23 @@ class MapState:
     since: int
 
     def gradient_field(self, terrain: Terrain) -> GradientField:
+        """The field (of the map on ``terrain``): as it is while held, else planned again (the last few kept)."""
         f = self.field()
-        return f if f is not None else GradientField(terrain, grid=self.planned.unpack())
+        if f is not None:
+            return f
+        hit = _REPLANNED.pop(id(self.planned), None)
+        if hit is None or hit[0] is not self.planned:
+            hit = (self.planned, GradientField(terrain, grid=self.planned.unpack()))
+        _REPLANNED[id(self.planned)] = hit  # newest last
+        while len(_REPLANNED) > _REPLANNED_KEPT:
+            _REPLANNED.pop(next(iter(_REPLANNED)))
+        return hit[1]
+
+
+# Fields planned again for states whose field nobody held (going back and forth near one tick restores the same
+# few): by the packed grid they were planned on, which the entry holds (so its id is not reused while kept).
+_REPLANNED: dict[int, tuple[PackedGrid, GradientField]] = {}
+_REPLANNED_KEPT = 4
 
 
 @functools.lru_cache(maxsize=8)
