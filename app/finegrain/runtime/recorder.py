@@ -430,8 +430,10 @@ class Recorder:
         keeps, so that a replay runs what the run ran: ``World.state``) and the controller's."""
         env_state, ctl_state = env.state(), ctl.state()
         last = rec.keyframes[-1] if rec.keyframes else None
-        # The planner map's packed grid is shared by the states taken while it learned nothing: counted once.
-        seen = {id(last.env.map.grid)} if last is not None and last.env.map is not None else set()
+        # The planner map's packed grids are shared by the states taken while it learned (or planned) nothing new:
+        # counted once.
+        kept = last.env.map if last is not None else None
+        seen = {id(kept.grid), id(kept.planned)} if kept is not None else set()
         obs_kept = _frozen_obs(obs)
         size = _deep_size((env_state, ctl_state, obs_kept), seen) \
             + (rec.world_bytes if env_state.world.contacts is not None else 0)
