@@ -22,8 +22,9 @@ from .compile import CompiledNetwork, compile_network
 _ZERO = np.uint64(0)
 # Hot-path calls go to ufuncs and array methods directly: numpy's Python wrappers
 # (np.clip, np.flatnonzero, np.repeat, ...) cost a few microseconds each, which is most
-# of a step at a few hundred units.
-_clip = np._core.umath.clip  # type: ignore[attr-defined]  # numpy's stubs omit np._core
+# of a step at a few hundred units. Clipping in place: the array method (at 191 units 3.5-3.7 us a
+# call against 6-6.7 us for np.clip and 4.1-4.3 us for np.minimum(np.maximum(...)); numpy's private
+# ufunc, 1.9-3.2 us, is not public API).
 # Below this share of forward links carrying tags, tags are pushed from their emitters only.
 _SPARSE_TAG_SHARE = 0.25
 # Up to this many distinct tags in flight, the sparse push ORs one tag at a time (faster than ufunc.at).
@@ -272,7 +273,7 @@ class Engine:
             self._priority(new_A)
         if c.wta is not None:
             self._winner_take_all(new_A)
-        _clip(new_A, -1.0, 1.0, out=new_A)
+        new_A.clip(-1.0, 1.0, out=new_A)
         f = c.affine
         if f.gain is not None:
             np.multiply(new_A, f.gain, out=new_O)
@@ -284,7 +285,7 @@ class Engine:
             np.maximum(new_O, f.floor, out=new_O)
         for op in c.output_ops:
             new_O[op.units] = _OUTPUT[op.fn](new_A[op.units], **op.params)
-        _clip(new_O, -1.0, 1.0, out=new_O)
+        new_O.clip(-1.0, 1.0, out=new_O)
 
         # Units that do not update (inputs, gated units without their tag) keep their state.
         new_A[keep] = self._A[keep]
@@ -626,7 +627,7 @@ def _piecewise(a: np.ndarray, xs: np.ndarray, ys: np.ndarray, last: np.ndarray, 
         y = np.where(a == x0, y0, y)
         # Constant beyond the ends, as np.interp.
         return np.where(a <= xs[0], ys[0], np.where(a >= x_flat[(last + 1) * a.size + flat], y1, y))
-    t = _clip((a - x0) / (x1 - x0), 0.0, 1.0)
+    t = ((a - x0) / (x1 - x0)).clip(0.0, 1.0)
     return (1.0 - t) * y0 + t * y1
 
 

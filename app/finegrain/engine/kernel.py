@@ -25,6 +25,7 @@ README for the time); later processes load the cached machine code.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -311,69 +312,146 @@ _TODO_F, _MOVED_F, _TODO_L, _MOVED_L, _DOING, _GROUP_F, _CHANGED_F, _CHANGED_L, 
 _SET_LISTS = ((_TODO_F, _TODO_L), (_MOVED_F, _MOVED_L), (_CHANGED_F, _CHANGED_L))  # their lengths: after _VALID
 
 
+class KernelState(NamedTuple):
+    """One engine's arrays for ``_run``: the state ``A, O, T``, the spares ``nA, nO, nT`` that a step is computed
+    into (after an odd number of steps the state is in the spares), what is left to do per unit (``todo``) and
+    the sparse steps' lists (``work``); ``KernelNetwork.scratch`` makes the last two."""
+
+    A: np.ndarray
+    O: np.ndarray
+    T: np.ndarray
+    nA: np.ndarray
+    nO: np.ndarray
+    nT: np.ndarray
+    todo: np.ndarray
+    work: np.ndarray
+
+
+class KernelLayout(NamedTuple):
+    """A network laid out for ``_run`` (``KernelNetwork``): the arrays of ``_Net`` in four packs by type, in
+    ``_Net``'s order, ``at[2k], at[2k + 1]`` where array k begins and ends in its pack (numba unboxes each array
+    of a call, about 70 ns each: 29 arrays would cost more than a step of the vehicle's network), then the
+    output parameters and gate masks (2-D), the priority arbitration's center choice, and whether steps are
+    sparse."""
+
+    ints: np.ndarray  # int64
+    floats: np.ndarray  # float64
+    codes: np.ndarray  # uint8
+    srcs: np.ndarray  # uint32: numba checks no negative index
+    at: np.ndarray
+    par: np.ndarray
+    gate: np.ndarray
+    center: int
+    sparse: bool
+
+
+class _Net(NamedTuple):
+    """``KernelLayout`` cut into its arrays inside the kernel (``_network``); the packs hold them in this order."""
+
+    chunks: np.ndarray  # ints
+    units: np.ndarray
+    in_ptr: np.ndarray
+    fwd_ptr: np.ndarray
+    pw_units: np.ndarray
+    pw_ptr: np.ndarray
+    wta_ptr: np.ndarray
+    wta_units: np.ndarray
+    rest: np.ndarray
+    group_of: np.ndarray
+    out_ptr: np.ndarray
+    out_tgt: np.ndarray
+    fusion: np.ndarray
+    p_src: np.ndarray
+    p_row: np.ndarray
+    p_col: np.ndarray
+    in_w: np.ndarray  # floats
+    pw_x: np.ndarray
+    pw_y: np.ndarray
+    p_w: np.ndarray
+    best_above: np.ndarray
+    center_below: np.ndarray
+    kind: np.ndarray  # codes
+    act: np.ndarray
+    fn: np.ndarray
+    gated: np.ndarray
+    enabled: np.ndarray
+    in_src: np.ndarray  # srcs
+    fwd_src: np.ndarray
+    par: np.ndarray
+    gate: np.ndarray
+    center: int
+
+
+# Which pack each of _Net's arrays is in (the rest come from KernelLayout's own fields).
+_PACKS = (("ints", np.int64, _Net._fields[:16]), ("floats", np.float64, _Net._fields[16:22]),
+          ("codes", np.uint8, _Net._fields[22:27]), ("srcs", np.uint32, _Net._fields[27:29]))
+
+
+@njit(cache=True, inline="always")
+def _cut(pack, at, k):
+    return pack[at[2 * k]:at[2 * k + 1]]
+
+
+@njit(cache=True, inline="always")
+def _network(lay):
+    i, f, c, s, at = lay.ints, lay.floats, lay.codes, lay.srcs, lay.at
+    return _Net(_cut(i, at, 0), _cut(i, at, 1), _cut(i, at, 2), _cut(i, at, 3), _cut(i, at, 4), _cut(i, at, 5),
+                _cut(i, at, 6), _cut(i, at, 7), _cut(i, at, 8), _cut(i, at, 9), _cut(i, at, 10), _cut(i, at, 11),
+                _cut(i, at, 12), _cut(i, at, 13), _cut(i, at, 14), _cut(i, at, 15), _cut(f, at, 16),
+                _cut(f, at, 17), _cut(f, at, 18), _cut(f, at, 19), _cut(f, at, 20), _cut(f, at, 21),
+                _cut(c, at, 22), _cut(c, at, 23), _cut(c, at, 24), _cut(c, at, 25), _cut(c, at, 26),
+                _cut(s, at, 27), _cut(s, at, 28), lay.par, lay.gate, lay.center)
+
+
 @njit(cache=True)
-def _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, sparse, ints, floats, codes, srcs, at, par, gate,
-         center):
-    """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag). The state is in
-    ``A, O, T`` or, after an odd number of steps, in the spares ``nA, nO, nT``. ``live``: how many units emit a
-    tag, exactly. Returns (steps, emitting).
+def _full_step(net, live, sA, sO, sT, dA, dO, dT, todo):
+    """One step computing every unit, from ``sA, sO, sT`` into ``dA, dO, dT``; returns how many units emit."""
+    if net.chunks.size > 2:
+        live = _units_parallel(net.chunks, net.units, live > 0, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act,
+                               net.fn, net.gated, net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr,
+                               net.fwd_src, net.par, net.pw_units, net.pw_ptr, net.pw_x, net.pw_y)
+    else:
+        live = _units(net.units, 0, net.kind.size, live > 0, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act,
+                      net.fn, net.gated, net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr, net.fwd_src,
+                      net.par)
+        _outputs(0, net.pw_units.size, net.pw_units, todo, dA, dO, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y)
+    return live + _finish(sA, sO, dA, dO, dT, todo, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y, net.wta_ptr,
+                          net.wta_units, net.rest, net.fusion, net.p_src, net.p_w, net.p_row, net.p_col,
+                          net.best_above, net.center_below, net.enabled, net.center)
 
-    With ``sparse`` (serial networks without priority arbitration), a step computes only the units that read a
-    unit whose output or tags changed in the step before (or that ``set_inputs`` set since), when ``work``
-    holds those lists (after a step of this kernel, with nothing written since but by ``set_inputs``);
-    otherwise every unit. Every other unit's new state is its present one, which is what computing it would
-    give: a unit's new state depends only on its sources' outputs and tags and on its own state, and none of
-    them changed. A wta group is computed as one.
 
-    The layout's arrays come in four packs by type (``KernelNetwork._layout``; ``at``: where each begins and
-    ends): a call costs numba about 70 ns an argument."""
-    chunks = ints[at[0]:at[1]]
-    units = ints[at[1]:at[2]]
-    in_ptr = ints[at[2]:at[3]]
-    fwd_ptr = ints[at[3]:at[4]]
-    pw_units = ints[at[4]:at[5]]
-    pw_ptr = ints[at[5]:at[6]]
-    wta_ptr = ints[at[6]:at[7]]
-    wta_units = ints[at[7]:at[8]]
-    rest = ints[at[8]:at[9]]
-    group_of = ints[at[9]:at[10]]
-    out_ptr = ints[at[10]:at[11]]
-    out_tgt = ints[at[11]:at[12]]
-    fusion = ints[at[12]:at[13]]
-    p_src = ints[at[13]:at[14]]
-    p_row = ints[at[14]:at[15]]
-    p_col = ints[at[15]:at[16]]
-    in_w = floats[at[17]:at[18]]
-    pw_x = floats[at[18]:at[19]]
-    pw_y = floats[at[19]:at[20]]
-    p_w = floats[at[20]:at[21]]
-    best_above = floats[at[21]:at[22]]
-    center_below = floats[at[22]:at[23]]
-    kind = codes[at[24]:at[25]]
-    act = codes[at[25]:at[26]]
-    fn = codes[at[26]:at[27]]
-    gated = codes[at[27]:at[28]]
-    enabled = codes[at[28]:at[29]]
-    in_src = srcs[at[30]:at[31]]
-    fwd_src = srcs[at[31]:at[32]]
-    k = 0
-    n = kind.size
-    words = T.shape[0]
+@njit(cache=True)
+def _run(steps, until_quiet, live, state, layout):  # long: one body; helpers per step cost 0.3 us a step (README)
+    """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag) of the network ``layout`` from
+    ``state``: the fields of a ``KernelLayout`` and a ``KernelState`` as plain tuples (numba types a NamedTuple
+    argument in Python, about 1.5 us a call; named again here). ``live``: how many units emit a tag, exactly.
+    Returns (steps, emitting).
+
+    With ``layout.sparse`` (serial networks without priority arbitration), a step computes only the units that
+    read a unit whose output or tags changed in the step before (or that ``set_inputs`` set since), when
+    ``state.work`` holds those lists (after a step of this kernel, with nothing written since but by
+    ``set_inputs``); otherwise every unit. Every other unit's new state is its present one, which is what
+    computing it would give: a unit's new state depends only on its sources' outputs and tags and on its own
+    state, and none of them changed. A wta group is computed as one."""
+    state, layout = KernelState(*state), KernelLayout(*layout)
+    net = _network(layout)
+    work = state.work
+    n, words = net.kind.size, state.T.shape[0]
     tail = _VALID * n
-    listed = sparse and work[tail] == 1
+    listed = layout.sparse and work[tail] == 1
     nd, nm, nc = work[tail + 1], work[tail + 2], work[tail + 3]
+    k = 0
     while k < steps and (live > 0 or not until_quiet):
-        src = (A, O, T) if k % 2 == 0 else (nA, nO, nT)
-        dst = (nA, nO, nT) if k % 2 == 0 else (A, O, T)
-        sA, sO, sT = src
-        dA, dO, dT = dst
+        sA, sO, sT = (state.A, state.O, state.T) if k % 2 == 0 else (state.nA, state.nO, state.nT)
+        dA, dO, dT = (state.nA, state.nO, state.nT) if k % 2 == 0 else (state.A, state.O, state.T)
+        todo = state.todo
         if listed:
             # The readers of what changed are computed, and with a wta member its whole group.
             for q in range(nc):
                 j = work[_CHANGED_L * n + q]
                 work[_CHANGED_F * n + j] = 0
-                for r in range(out_ptr[j], out_ptr[j + 1]):
-                    t = out_tgt[r]
+                for r in range(net.out_ptr[j], net.out_ptr[j + 1]):
+                    t = net.out_tgt[r]
                     if work[_TODO_F * n + t] == 0:  # (written out: a call that takes an array costs more)
                         work[_TODO_F * n + t] = 1
                         work[_TODO_L * n + nd] = t
@@ -383,11 +461,11 @@ def _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, sparse, ints
                 j = work[_TODO_L * n + q]
                 work[_DOING * n + count] = j
                 count += 1
-                g = group_of[j]
+                g = net.group_of[j]
                 if g >= 0 and work[_GROUP_F * n + g] == 0:
                     work[_GROUP_F * n + g] = 1
-                    for m in range(wta_ptr[g], wta_ptr[g + 1]):
-                        u = wta_units[m]
+                    for m in range(net.wta_ptr[g], net.wta_ptr[g + 1]):
+                        u = net.wta_units[m]
                         if work[_TODO_F * n + u] == 0:
                             work[_TODO_F * n + u] = 1
                             work[_DOING * n + count] = u
@@ -404,28 +482,21 @@ def _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, sparse, ints
             for q in range(count):
                 work[_TODO_F * n + work[_DOING * n + q]] = 0
             lo = _DOING * n
-            _units(work, lo, lo + count, True, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
-                   in_w, fwd_ptr, fwd_src, par)
-            _outputs(lo, lo + count, work, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
-            for g in range(wta_ptr.size - 1):
+            _units(work, lo, lo + count, True, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act, net.fn, net.gated,
+                   net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr, net.fwd_src, net.par)
+            _outputs(lo, lo + count, work, todo, dA, dO, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y)
+            for g in range(net.wta_ptr.size - 1):
                 if work[_GROUP_F * n + g]:
                     work[_GROUP_F * n + g] = 0
-                    _finish_group(g, sA, sO, dA, dO, dT, todo, wta_ptr, wta_units)
-                    _outputs(wta_ptr[g], wta_ptr[g + 1], wta_units, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
+                    _finish_group(g, sA, sO, dA, dO, dT, todo, net.wta_ptr, net.wta_units)
+                    _outputs(net.wta_ptr[g], net.wta_ptr[g + 1], net.wta_units, todo, dA, dO, net.fn, net.par,
+                             net.pw_ptr, net.pw_x, net.pw_y)
         else:
-            if chunks.size > 2:
-                live = _units_parallel(chunks, units, live > 0, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated,
-                                       gate, in_ptr, in_src, in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y)
-            else:
-                live = _units(units, 0, n, live > 0, sA, sO, sT, dA, dO, dT, todo, kind, act, fn, gated, gate, in_ptr,
-                              in_src, in_w, fwd_ptr, fwd_src, par)
-                _outputs(0, pw_units.size, pw_units, todo, dA, dO, fn, par, pw_ptr, pw_x, pw_y)
-            live += _finish(sA, sO, dA, dO, dT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest, fusion,
-                            p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
+            live = _full_step(net, live, sA, sO, sT, dA, dO, dT, todo)
             count = n
-            if sparse:
+            if layout.sparse:
                 work[:tail] = 0
-        if sparse:  # what moved and what changed in this step, and (sparse) who emits now
+        if layout.sparse:  # what moved and what changed in this step, and (sparse) who emits now
             nd, nm, nc = 0, 0, 0
             change = 0
             for q in range(count):
@@ -496,7 +567,9 @@ def set_inputs(idx, values, A, O, T, tag_word, tag_bit, work):
 
 @njit(cache=True)
 def back_link_search(inputs, node, ptr, out_links, target_node):
-    """compile.find_back_links's depth-first search, compiled: the same visits in the same order."""
+    """The spec's depth-first search for back links, from each unvisited input root in turn (``compile.find_back_links``
+    lays out its arrays: ``out_links`` each node's outgoing links in search order, ``target_node`` their target's node).
+    Returns which of ``out_links`` are back links."""
     n = node.size
     back = np.zeros(out_links.size, dtype=np.bool_)
     visited = np.zeros(n, dtype=np.bool_)
@@ -537,7 +610,29 @@ class KernelNetwork:
         runs on them when the network has at least ``parallel_links`` links. ``sparse``: a step computes
         only the units whose sources changed (``_run``; serial networks under fusion with at most
         ``sparse_links`` links)."""
-        net = c.network
+        n = c.n_units
+        self._links(c)
+        self._output_functions(c)
+        self._deferred(c)
+        self.gated = np.zeros(n, dtype=np.bool_)
+        self.gated[c.gated_units] = True
+        self.gate = np.zeros((c.n_words, n), dtype=np.uint64)
+        self.gate[:, c.gated_units] = c.gate_of_gated
+        self.chunks = self._chunks(numba.get_num_threads() if threads is None else threads, parallel_links)
+        self.units = np.arange(n, dtype=np.int64)  # the full pass's units, in order
+        # For the sparse steps: each unit's wta group (-1: none), and who reads each unit (its links by source).
+        self.group_of = np.full(n, -1, dtype=np.int64)
+        self.group_of[self.wta_units] = np.repeat(np.arange(self.wta_ptr.size - 1), np.diff(self.wta_ptr))
+        by_source = np.argsort(self.in_src, kind="stable")
+        self.out_ptr = np.searchsorted(self.in_src[by_source], np.arange(n + 1)).astype(np.int64)
+        self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
+        self._sparse = bool(sparse and int(self.in_ptr[-1]) <= sparse_links and not self.parallel
+                            and not self.fusion.size and not self.rest.size)
+        self.layout = self._pack()
+        self._layout = tuple(self.layout)
+
+    def _links(self, c) -> None:
+        """Every link by target (file order within), and the forward links by target, for the tag pass."""
         n = c.n_units
         order = np.argsort(c.link_target, kind="stable")
         tgt = c.link_target[order]
@@ -548,11 +643,14 @@ class KernelNetwork:
         self.fwd_ptr = np.searchsorted(c.link_target[fwd], np.arange(n + 1)).astype(np.int64)
         self.fwd_src = c.link_source[fwd].astype(np.uint32)
 
+    def _output_functions(self, c) -> None:
+        """Each compute unit's activation class, output function and parameters; piecewise curves end to end."""
+        n = c.n_units
         act = np.zeros(n, dtype=np.uint8)
         fn = np.zeros(n, dtype=np.uint8)
         par = np.zeros((n, 3))
         curves: list[tuple[int, list]] = []
-        for i, u in enumerate(net.units):
+        for i, u in enumerate(c.network.units):
             if u.is_input:
                 continue
             act[i] = _ACT[u.activation_fn]
@@ -578,6 +676,10 @@ class KernelNetwork:
         self.act, self.fn, self.par = act, fn, par
         self.pw_units = np.flatnonzero(fn >= _FN["piecewise"]).astype(np.int64)
 
+    def _deferred(self, c) -> None:
+        """The units finished after the pass (wta groups, the fusion group under priority arbitration) and the
+        priority arbitration's arrays (empty under fusion)."""
+        n = c.n_units
         kind = np.where(c.is_input, _INPUT, _PLAIN).astype(np.uint8)
         g = c.wta
         self.wta_units = g.units.astype(np.int64) if g is not None else np.zeros(0, np.int64)
@@ -590,45 +692,28 @@ class KernelNetwork:
         is_wta[self.wta_units] = True
         self.rest = np.flatnonzero((kind == _DEFERRED) & ~is_wta).astype(np.int64)
         self.kind = kind
-        self.gated = np.zeros(n, dtype=np.bool_)
-        self.gated[c.gated_units] = True
-        self.gate = np.zeros((c.n_words, n), dtype=np.uint64)
-        self.gate[:, c.gated_units] = c.gate_of_gated
-        if p is not None:
-            self.priority = (p.link_source.astype(np.int64), p.link_weight, p.link_row.astype(np.int64),
-                             p.link_col.astype(np.int64), p.best_above, p.center_below, p.enabled.astype(np.bool_),
-                             int(p.center))
-        else:
-            z = np.zeros(0)
-            zi = np.zeros(0, np.int64)
-            self.priority = (zi, z, zi, zi, z, z, np.zeros(0, np.bool_), 0)
-        self.chunks = self._chunks(numba.get_num_threads() if threads is None else threads, parallel_links)
-        self.units = np.arange(n, dtype=np.int64)  # the full pass's units, in order
-        # For the sparse steps: each unit's wta group (-1: none), and who reads each unit (its links by source).
-        self.group_of = np.full(n, -1, dtype=np.int64)
-        if g is not None:
-            self.group_of[self.wta_units] = np.repeat(np.arange(self.wta_ptr.size - 1), np.diff(self.wta_ptr))
-        by_source = np.argsort(self.in_src, kind="stable")
-        self.out_ptr = np.searchsorted(self.in_src[by_source], np.arange(n + 1)).astype(np.int64)
-        self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
-        self._sparse = bool(sparse and int(self.in_ptr[-1]) <= sparse_links and not self.parallel
-                            and not self.fusion.size and not self.rest.size)
-        self._layout()
+        none, nothing = np.zeros(0, np.int64), np.zeros(0)
+        self.p_src: np.ndarray = none if p is None else p.link_source  # each link into the fusion group
+        self.p_row: np.ndarray = none if p is None else p.link_row
+        self.p_col: np.ndarray = none if p is None else p.link_col
+        self.p_w: np.ndarray = nothing if p is None else p.link_weight
+        self.best_above: np.ndarray = nothing if p is None else p.best_above  # each behavior's rule
+        self.center_below: np.ndarray = nothing if p is None else p.center_below
+        self.enabled: np.ndarray = np.zeros(0, np.bool_) if p is None else p.enabled.astype(np.bool_)
+        self.center = 0 if p is None else int(p.center)
 
-    def _layout(self) -> None:
-        """``_run``'s arguments after the state, gathered once (``run`` is called every control tick): the layout's
-        arrays in four packs by type, in ``_run``'s order."""
-        p_src, p_w, p_row, p_col, best_above, center_below, enabled, center = self.priority
-        packs = [(self.chunks, self.units, self.in_ptr, self.fwd_ptr, self.pw_units, self.pw_ptr, self.wta_ptr,
-                  self.wta_units, self.rest, self.group_of, self.out_ptr, self.out_tgt, self.fusion, p_src, p_row,
-                  p_col),
-                 (self.in_w, self.pw_x, self.pw_y, p_w, best_above, center_below),
-                 (self.kind, self.act, self.fn, self.gated.view(np.uint8), enabled.view(np.uint8)),
-                 (self.in_src, self.fwd_src)]
-        dtypes = (np.int64, np.float64, np.uint8, np.uint32)
-        at = np.concatenate([np.r_[0, np.cumsum([a.size for a in pack])] for pack in packs]).astype(np.int64)
-        self._args = (self._sparse, *(np.concatenate(pack).astype(t) for pack, t in zip(packs, dtypes, strict=True)),
-                      at, self.par, self.gate, center)
+    def _pack(self) -> KernelLayout:
+        """``_run``'s network, gathered once (``run`` is called every control tick): ``_Net``'s arrays in four packs
+        by type."""
+        arrays = {name: getattr(self, name) for name in _Net._fields}
+        arrays["gated"], arrays["enabled"] = self.gated.view(np.uint8), self.enabled.view(np.uint8)
+        packs, at = {}, []
+        for pack, dtype, names in _PACKS:
+            ends = np.cumsum([0] + [arrays[name].size for name in names])
+            at += [x for lo, hi in zip(ends[:-1], ends[1:], strict=True) for x in (lo, hi)]
+            packs[pack] = np.concatenate([arrays[name] for name in names]).astype(dtype)
+        return KernelLayout(**packs, at=np.array(at, dtype=np.int64), par=self.par, gate=self.gate,
+                            center=self.center, sparse=self._sparse)
 
     def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
         """Unit boundaries of about equal work (links + units) for the threads, or one chunk."""
@@ -641,7 +726,7 @@ class KernelNetwork:
 
     @property
     def sparse(self) -> bool:
-        """Whether steps compute only what their sources changed (fixed at construction: packed into the args)."""
+        """Whether steps compute only what their sources changed (fixed at construction: packed into the layout)."""
         return self._sparse
 
     @property
@@ -661,7 +746,7 @@ class KernelNetwork:
     def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo, work) -> tuple[int, int]:
         """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``, ``work``: an engine's
         ``scratch()``); returns (steps run, emitting)."""
-        return _run(steps, until_quiet, live, A, O, T, nA, nO, nT, todo, work, *self._args)
+        return _run(steps, until_quiet, live, (A, O, T, nA, nO, nT, todo, work), self._layout)
 
 
 @njit(cache=True)
