@@ -9,7 +9,7 @@ import pytest
 from finegrain.build.random_network import random_network_data
 from finegrain.engine import compile_network
 from finegrain.engine.kernel import column_layout
-from finegrain.engine.segments import column_layout_numpy, plan_by_target, stable_order
+from finegrain.engine.segments import plan_by_target, stable_order
 from finegrain.model import validate_network
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -155,7 +155,7 @@ def test_stable_order_is_the_stable_argsort(m, bound):
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_columns_layout_is_the_same_with_and_without_numba(seed):
+def test_the_compiled_columns_layout_puts_link_k_of_the_target_of_rank_r_at_offset_k_plus_r(seed):
     rng = np.random.default_rng(seed)
     target = rng.integers(0, 300, 5000)
     by_target = stable_order(target, 300)
@@ -166,5 +166,9 @@ def test_the_columns_layout_is_the_same_with_and_without_numba(seed):
     rank = np.empty_like(first)
     rank[stable_order(degree.max() - degree, degree.max() + 1)] = np.arange(first.size)
     offsets = np.array([start for start, _ in plan.columns])
-    assert np.array_equal(column_layout_numpy(by_target, first, degree, rank, offsets), layout)
-    assert np.array_equal(column_layout(by_target, first, degree, rank, offsets), layout)
+    plain = np.empty_like(by_target)  # from its definition, one link at a time
+    for f, d, r in zip(first.tolist(), degree.tolist(), rank.tolist(), strict=True):
+        for k in range(d):
+            plain[offsets[k] + r] = by_target[f + k]
+    assert np.array_equal(column_layout(by_target, first, degree, rank, offsets), plain)
+    assert np.array_equal(layout, plain)

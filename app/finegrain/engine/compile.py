@@ -17,6 +17,7 @@ import numpy as np
 from finegrain.model import Identity, Linear, Network, Piecewise, Relu, Tanh, Threshold, link_ends, without_cyclic_gc
 from finegrain.model.constants import ARBITRATIONS
 
+from .kernel import back_link_search
 from .segments import SegmentReduce, plan_by_target, stable_order
 
 # Links are laid out in one contiguous block per activation class (wta scores are sums).
@@ -196,7 +197,7 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
     whose outgoing links are taken member by member in units order, each
     member's in file order. A link to a node on the current search path is a
     back link; every other link (and every link the search never takes) is a
-    forward link. Iterative, so that deep networks do not exhaust Python's stack.
+    forward link. Iterative (``kernel.back_link_search``, compiled), so that deep networks do not exhaust a stack.
     ``by_source``: the links ordered by source, each source's in file order, if
     the caller has it (``stable_order(source, n_units)``).
     """
@@ -216,46 +217,13 @@ def find_back_links(n_units: int, inputs: list[int], source: np.ndarray, target:
         shift = run_start[unit_order] - np.r_[0, np.cumsum(run)[:-1]]
         order = by_source[np.arange(by_source.size) + np.repeat(shift, run)]
     ptr = np.r_[0, np.cumsum(np.bincount(node[source], minlength=n_units))]
-    try:
-        from .kernel import back_link_search
-    except ImportError:  # no numba: the same search in Python
-        pass
-    else:
-        # The links' target nodes gathered in search order first (one vectorized gather): the search then
-        # reads them in sequence instead of at random.
-        in_order = back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64, copy=False),
-                                    ptr.astype(np.int64, copy=False), np.arange(order.size, dtype=np.int64),
-                                    node[target[order]].astype(np.int64, copy=False))
-        back = np.empty(order.size, dtype=bool)
-        back[order] = in_order
-        return back
-    ptr = ptr.tolist()
-    out_links = order.tolist()
-    tgt = node[target].tolist()
-    back = np.zeros(len(source), dtype=bool)
-    visited = bytearray(n_units)
-    on_path = bytearray(n_units)
-    pos = ptr[:-1]  # next outgoing link to take, per node
-    for root in inputs:
-        root = int(node[root])
-        if visited[root]:
-            continue
-        visited[root] = on_path[root] = 1
-        stack = [root]
-        while stack:
-            u = stack[-1]
-            if pos[u] == ptr[u + 1]:
-                on_path[u] = 0
-                stack.pop()
-                continue
-            link = out_links[pos[u]]
-            pos[u] += 1
-            v = tgt[link]
-            if on_path[v]:
-                back[link] = True
-            elif not visited[v]:
-                visited[v] = on_path[v] = 1
-                stack.append(v)
+    # The links' target nodes gathered in search order first (one vectorized gather): the search then reads
+    # them in sequence instead of at random.
+    in_order = back_link_search(np.asarray(inputs, dtype=np.int64), node.astype(np.int64, copy=False),
+                                ptr.astype(np.int64, copy=False), np.arange(order.size, dtype=np.int64),
+                                node[target[order]].astype(np.int64, copy=False))
+    back = np.empty(order.size, dtype=bool)
+    back[order] = in_order
     return back
 
 

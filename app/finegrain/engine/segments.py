@@ -21,6 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .kernel import column_layout, counting_order
+
 # Choose columns when the per-segment cost of reduceat (~15 ns) exceeds the per-call cost
 # of the columns (~1.5 us each).
 _SEGMENTS_PER_COLUMN = 100
@@ -80,18 +82,14 @@ class SegmentReduce:
 
 def stable_order(key: np.ndarray, bound: int) -> np.ndarray:
     """``np.argsort(key, kind="stable")`` for integer keys in ``[0, bound)``, faster: by counting in the compiled
-    kernel when numba is there (a few ms for a million keys), else by sorting the keys packed with their
-    positions (numpy's vectorized sort of plain integers, several times faster than an argsort)."""
+    kernel (a few ms for a million keys), or, when the bound is far above the keys' count, by sorting the keys
+    packed with their positions (numpy's vectorized sort of plain integers, several times faster than an
+    argsort)."""
     m = key.size
     if m == 0:
         return np.zeros(0, dtype=np.intp)
     if bound <= 4 * m + 65536 and 0 <= int(key.min()) and int(key.max()) < bound:
-        try:
-            from .kernel import counting_order
-        except ImportError:  # no numba
-            pass
-        else:
-            return counting_order(key.astype(np.int64, copy=False), int(bound))
+        return counting_order(key.astype(np.int64, copy=False), int(bound))
     if bound * m >= 2**62:  # would overflow: the plain way
         return np.argsort(key, kind="stable")
     packed = np.sort(key.astype(np.int64) * m + np.arange(m, dtype=np.int64))
@@ -135,23 +133,8 @@ def plan_by_target(ufunc: np.ufunc, by_target: np.ndarray, link_target: np.ndarr
     # rank r goes to offsets[k] + r (a scatter instead of sorting by (position, rank)).
     lengths = np.cumsum(np.bincount(degree)[::-1])[::-1][1:]  # targets of degree > k, k = 0 .. top-1
     offsets = np.r_[0, np.cumsum(lengths)[:-1]]
-    try:
-        from .kernel import column_layout
-    except ImportError:  # no numba
-        layout = column_layout_numpy(by_target, first, degree, seg_rank, offsets)
-    else:
-        layout = column_layout(by_target, first, degree, seg_rank, offsets)
+    layout = column_layout(by_target, first, degree, seg_rank, offsets)
     columns = tuple((int(o), int(m)) for o, m in zip(lo + offsets, lengths, strict=True))
     plan = SegmentReduce(ufunc, lo, lo + layout.size, targets[rank_of_segment].astype(np.intp), None, columns)
     return plan, layout
 
-
-def column_layout_numpy(by_target: np.ndarray, first: np.ndarray, degree: np.ndarray, rank: np.ndarray,
-                        offsets: np.ndarray) -> np.ndarray:
-    """``kernel.column_layout`` in numpy (without numba): link k of the segment of rank r to ``offsets[k] + r``,
-    all links in one scatter."""
-    # (np.repeat over the segments: a sequential pass, where indexing by each link's segment gathers.)
-    position = np.arange(by_target.size) - np.repeat(first, degree)
-    layout = np.empty_like(by_target)
-    layout[offsets[position] + np.repeat(rank, degree)] = by_target
-    return layout
