@@ -536,7 +536,7 @@ def _engine_flag(p: argparse.ArgumentParser, extra: str = "") -> None:
                         + (f"; {extra}" if extra else ""))
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser() -> argparse.ArgumentParser:  # long: one parser of every command (the cli issue splits it)
     p = _Parser(prog="python -m app", description="Fine-grained behavior networks for mobile robots.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 

@@ -115,7 +115,6 @@ def _arbitration_meta(hs: list[float]) -> dict[str, Any]:
 def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperWeights()) -> NetworkBuilder:
     """The first level of competence: avoid obstacles while wandering."""
     hs = headings(k, span_deg)
-    lab = _labels(hs)
     b = NetworkBuilder(
         name="paper-level1",
         description="Rosenblatt & Payton 1989, first level of competence: TRAJECTORY SELECTION, "
@@ -128,7 +127,14 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                meta={"priority": {"rank": 2, "active": {"when": "center_below", "threshold": 0.03}}})
     b.behavior("trajectory_speed", 1, label="TRAJECTORY SPEED")
     b.behavior("adjust_speed", 1, label="ADJUST SPEED")
+    units = _level1_units(b, hs, w)
+    _level1_links(b, hs, w, **units)
+    return b
 
+
+def _level1_units(b: NetworkBuilder, hs: list[float], w: PaperWeights) -> dict[str, Any]:
+    """Level 1's units, in the order of the shipped files, by name (and the first link: LAST SIDE's clock)."""
+    k, lab = len(hs), _labels(hs)
     length = b.place_coded("length", k, kind="input", tag=LENGTH, group_label="LENGTH", labels=lab,
                            positions=_row(hs, 0.0))
     obstacle = b.place_coded("obstacle", k, kind="input", tag=OBSTACLE, group_label="OBSTACLE", labels=lab,
@@ -189,7 +195,18 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
                            position=[6.0, 14.0])
     speed = b.single("speed", group_label="SPEED", behavior="trajectory_speed", activation="min",
                      position=[0.0, 16.0])
+    return {"length": length, "obstacle": obstacle, "movement": movement, "safe_traj": safe_traj, "left": left,
+            "right": right, "safe_path": safe_path, "unsafe": unsafe, "no_way": no_way, "turn_side": turn_side,
+            "last_side": last_side, "pass_left": pass_left, "pass_right": pass_right, "turn": turn,
+            "chosen": chosen, "csp": csp, "value": value, "safe_speed": safe_speed, "turn_speed": turn_speed,
+            "ahead_speed": ahead_speed, "speed": speed}
 
+
+def _level1_links(b: NetworkBuilder, hs: list[float], w: PaperWeights, *, length, obstacle, movement, safe_traj,
+                  left, right, safe_path, unsafe, no_way, turn_side, last_side, pass_left, pass_right, turn, chosen,
+                  csp, value, safe_speed, turn_speed, ahead_speed, speed) -> None:
+    """Level 1's links after the first (``_level1_units``), in the order of the shipped files."""
+    k = len(hs)
     nearest = min(abs(h) for h in hs)  # straight ahead (both middle headings of an even fan)
     # Figure 9: SAFE TRAJECTORY rises with LENGTH and falls with OBSTACLE.
     span = max(abs(h) for h in hs) or 1.0
@@ -252,7 +269,6 @@ def level1_builder(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperW
             b.link(st_k, ahead_speed, 1.0)
     for limit in (safe_speed, turn_speed, ahead_speed):
         b.link(limit, speed, 1.0)
-    return b
 
 
 def pursue_goal_fragment(k: int = 15, span_deg: float = 70.0, w: PaperWeights = PaperWeights()) -> dict[str, Any]:

@@ -38,27 +38,22 @@ def _output(rng: np.random.Generator) -> dict[str, Any]:
     return {"fn": str(fn)}
 
 
-def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: int = 15, input_every: int = 20,
-                        window: int = 20, depth: int = 8, n_tags: int = 16, gated_share: float = 0.2,
-                        back_share: float = 0.02) -> dict[str, Any]:
-    """Format-v1 data of a random network with about ``n_units`` units and ``n_links`` links."""
-    rng = np.random.default_rng(seed)
-    n_groups = max(2, -(-n_units // group_size))
-    input_groups = set(range(0, n_groups, input_every))
-    behaviors = [{"id": f"b{k}", "level": k + 1} for k in range(3)] + [{"id": "off", "level": 1, "enabled": False}]
-    groups, units = [], []
-    # Input groups share a few sensor tags, as a vehicle has a few kinds of sensor.
-    tag_of = {g: f"sense{k % n_tags}" for k, g in enumerate(sorted(input_groups))}
+def _groups_and_units(rng: np.random.Generator, n_groups: int, group_size: int, tag_of: dict[int, str],
+                      behaviors: list[dict[str, Any]], gated_share: float) -> tuple[list[dict], list[dict]]:
+    """The groups and their units: input groups (``tag_of``: each one's tag) and compute groups of every
+    activation, each in a random behavior."""
     input_tags = sorted(set(tag_of.values()))
+    groups: list[dict] = []
+    units: list[dict] = []
     for g in range(n_groups):
-        is_input = g in input_groups
+        is_input = g in tag_of
         gid = f"in{g}" if is_input else f"g{g}"
         group: dict[str, Any] = {"id": gid}
         if not is_input:
             group["behavior"] = behaviors[int(rng.integers(len(behaviors)))]["id"]
         groups.append(group)
         # The first compute groups take each activation once, so every kind is present.
-        n_compute_groups = g - sum(1 for k in input_groups if k < g)
+        n_compute_groups = g - sum(1 for k in tag_of if k < g)
         activation = (_ACTIVATIONS[n_compute_groups] if n_compute_groups < len(_ACTIVATIONS)
                       else str(rng.choice(_ACTIVATIONS, p=_ACTIVATION_SHARE)))
         group_gate = None
@@ -76,7 +71,20 @@ def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: i
             elif rng.random() < gated_share:
                 unit["update_on"] = [str(rng.choice(input_tags))]
             units.append(unit)
+    return groups, units
 
+
+def random_network_data(n_units: int, n_links: int, seed: int = 0, group_size: int = 15, input_every: int = 20,
+                        window: int = 20, depth: int = 8, n_tags: int = 16, gated_share: float = 0.2,
+                        back_share: float = 0.02) -> dict[str, Any]:
+    """Format-v1 data of a random network with about ``n_units`` units and ``n_links`` links."""
+    rng = np.random.default_rng(seed)
+    n_groups = max(2, -(-n_units // group_size))
+    input_groups = set(range(0, n_groups, input_every))
+    behaviors = [{"id": f"b{k}", "level": k + 1} for k in range(3)] + [{"id": "off", "level": 1, "enabled": False}]
+    # Input groups share a few sensor tags, as a vehicle has a few kinds of sensor.
+    tag_of = {g: f"sense{k % n_tags}" for k, g in enumerate(sorted(input_groups))}
+    groups, units = _groups_and_units(rng, n_groups, group_size, tag_of, behaviors, gated_share)
     n = len(units)
     # Layers as in the paper's figures: inputs, then compute groups in `depth` layers; a unit
     # reads mostly from the layer below, near its own place in it, so tags die out in about

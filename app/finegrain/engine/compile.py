@@ -411,24 +411,20 @@ def compile_network(net: Network, layout: str | None = None, arbitration: str = 
         return _compile(net, layout, arbitration)
 
 
-def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetwork:
-    units = net.units
-    cols = _UnitColumns.of(units)
-    n = cols.n
-    index = dict(zip(cols.ids, range(n), strict=True))  # net.unit_index(), without a Python loop
-    # Input units have no activation (a rule): only the units without one need their kind read.
-    no_activation = np.fromiter(map(operator.is_, cols.activation, itertools.repeat(None)), dtype=bool, count=n)
-    is_input = np.zeros(n, dtype=bool)
-    maybe = np.flatnonzero(no_activation)
-    is_input[maybe] = [units[i].kind == "input" for i in maybe.tolist()]
-
+def _disabled(net: Network, cols: _UnitColumns) -> np.ndarray:
+    """Per unit: whether it is in a group of a disabled behavior."""
     disabled_behaviors = {b.id for b in net.behaviors if not b.enabled}
-    disabled = np.zeros(n, dtype=bool)
-    if disabled_behaviors:
-        off_groups = {g.id for g in net.groups if g.behavior in disabled_behaviors}
-        disabled = np.fromiter(map(off_groups.__contains__, cols.group), dtype=bool, count=n)
+    if not disabled_behaviors:
+        return np.zeros(cols.n, dtype=bool)
+    off_groups = {g.id for g in net.groups if g.behavior in disabled_behaviors}
+    return np.fromiter(map(off_groups.__contains__, cols.group), dtype=bool, count=cols.n)
 
-    inputs = np.flatnonzero(is_input)
+
+def _tags_and_gates(units: list, cols: _UnitColumns, inputs: np.ndarray) -> tuple[tuple[str, ...], np.ndarray,
+                                                                                  np.ndarray, np.ndarray]:
+    """The tags (sorted), each input's tag (-1 for compute units), which units are gated, and the gate masks
+    (n_words, units)."""
+    n = cols.n
     emitted = [units[i].emitted_tag for i in inputs.tolist()]
     tag_names = tuple(sorted(set(emitted)))
     tag_of = {t: k for k, t in enumerate(tag_names)}
@@ -445,6 +441,41 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
                     count=int(counts.sum()))
     gate = np.zeros((n_words, n), dtype=np.uint64)
     np.bitwise_or.at(gate, (k // 64, np.repeat(gated_units, counts)), np.uint64(1) << (k % 64).astype(np.uint64))
+    return tag_names, input_tag, gated, gate
+
+
+def _value_plans(class_by_tgt: np.ndarray, by_tgt: np.ndarray, tgt: np.ndarray, tgt_by: np.ndarray,
+                 layout: str | None) -> tuple[list[SegmentReduce], np.ndarray]:
+    """The value pass: one block of links per activation class, each laid out for its reduction, and the links
+    in that order (``by_tgt``: the links by target; ``class_by_tgt``, ``tgt_by``: their target's class and
+    target)."""
+    ops, orders, lo = [], [], 0
+    for cls, ufunc in enumerate(_CLASS_UFUNC):
+        mask = class_by_tgt == cls
+        ids = by_tgt[mask]
+        if ids.size:
+            op, order = plan_by_target(ufunc, ids, tgt, lo, layout, tgt_by[mask])
+            ops.append(op)
+            orders.append(order)
+            lo += order.size
+    return ops, np.concatenate(orders) if orders else np.zeros(0, dtype=np.intp)
+
+
+def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetwork:
+    units = net.units
+    cols = _UnitColumns.of(units)
+    n = cols.n
+    index = dict(zip(cols.ids, range(n), strict=True))  # net.unit_index(), without a Python loop
+    # Input units have no activation (a rule): only the units without one need their kind read.
+    no_activation = np.fromiter(map(operator.is_, cols.activation, itertools.repeat(None)), dtype=bool, count=n)
+    is_input = np.zeros(n, dtype=bool)
+    maybe = np.flatnonzero(no_activation)
+    is_input[maybe] = [units[i].kind == "input" for i in maybe.tolist()]
+
+    disabled = _disabled(net, cols)
+    inputs = np.flatnonzero(is_input)
+    tag_names, input_tag, gated, gate = _tags_and_gates(units, cols, inputs)
+    n_words, gated_units = gate.shape[0], np.flatnonzero(gated)
 
     ends = link_ends(net)
     src, tgt, w = ends.source, ends.target, ends.weight
@@ -455,20 +486,8 @@ def _compile(net: Network, layout: str | None, arbitration: str) -> CompiledNetw
     members = _wta_members(cols, codes)
     back = find_back_links(n, inputs.tolist(), src, tgt, _search_nodes(n, members), by_src)
 
-    # Value pass: one block per activation class, each laid out for its reduction.
-    unit_class = _CLASS_OF_CODE[codes]
     tgt_by = tgt[by_tgt]
-    class_by_tgt = unit_class[tgt_by]
-    ops, orders, lo = [], [], 0
-    for cls, ufunc in enumerate(_CLASS_UFUNC):
-        mask = class_by_tgt == cls
-        ids = by_tgt[mask]
-        if ids.size:
-            op, order = plan_by_target(ufunc, ids, tgt, lo, layout, tgt_by[mask])
-            ops.append(op)
-            orders.append(order)
-            lo += order.size
-    value_order = np.concatenate(orders) if orders else np.zeros(0, dtype=np.intp)
+    ops, value_order = _value_plans(_CLASS_OF_CODE[codes][tgt_by], by_tgt, tgt, tgt_by, layout)
 
     # Tag pass: only forward links carry tags.
     by_src = by_src[~back[by_src]]

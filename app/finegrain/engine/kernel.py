@@ -421,7 +421,7 @@ def _full_step(net, live, sA, sO, sT, dA, dO, dT, todo):
 
 
 @njit(cache=True)
-def _run(steps, until_quiet, live, state, layout):  # long: one body; helpers per step cost 0.3 us a step (README)
+def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse step took 0.3 us more (README)
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag) of the network ``layout`` from
     ``state``: the fields of a ``KernelLayout`` and a ``KernelState`` as plain tuples (numba types a NamedTuple
     argument in Python, about 1.5 us a call; named again here). ``live``: how many units emit a tag, exactly.

@@ -197,7 +197,7 @@ def _number(buf, lo, hi):
     return True, -v if neg and not (integer and m == 0) else v  # the integer -0 is 0
 
 @njit(cache=True)
-def _scan(buf, end_at, end_len, weight_text, weight, is_float, exact, keys):
+def _scan(buf, end_at, end_len, weight_text, weight, is_float, exact, keys):  # long: split, 1.5x as slow (README)
     """Read the links in ``buf`` (a JSON array's text): where the text of link k's source is
     (``end_at[2k]``, ``end_len[2k]``) and of its target (``2k + 1``), its weight (``exact[0]`` False
     when ``_number`` did not read one) and the weight's text, appended to ``weight_text``
