@@ -4,7 +4,6 @@ range; and no field of a network file is ever run as code."""
 from __future__ import annotations
 
 import ast
-import time
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +12,8 @@ from finegrain.model import load_network, merge_fragment, validate_network
 from finegrain.runtime import Runtime
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+from tests.waiting import until
 
 from .strategies import examples, networks
 
@@ -49,9 +50,9 @@ def test_a_network_that_feeds_itself_saturates_and_the_runtime_keeps_running():
     rt = Runtime(grown, playing=True, speed_factor=10.0).start()
     try:
         ticks = rt.ticks_run
-        time.sleep(1.5)
+        assert until(lambda: rt.ticks_run > ticks + 50)
         snap = rt.snapshot()
-        assert rt.alive and rt.ticks_run > ticks + 50 and snap.faults == 0
+        assert rt.alive and snap.faults == 0
         out = dict(zip(snap.unit_ids, snap.outputs, strict=True))
         assert np.isfinite(snap.outputs).all() and out["loop.a"] == 1.0 and out["loop.b"] == 1.0  # saturated
     finally:

@@ -6,13 +6,14 @@ import json
 import os
 import subprocess
 import sys
-import time
 import tomllib
 import urllib.request
 from pathlib import Path
 
 import pytest
 from finegrain.bench.clients import free_port
+
+from tests.waiting import answers, until
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -49,14 +50,9 @@ def test_a_wheel_installed_elsewhere_serves_the_page_the_docs_and_the_default_ne
                              str(ui_port)], cwd="/", env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         base = f"http://127.0.0.1:{port}"
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                status, page = _get(base + "/")
-                break
-            except OSError:
-                assert proc.poll() is None and time.monotonic() < deadline, proc.stdout.read().decode()
-                time.sleep(0.3)
+        until(lambda: answers(lambda: _get(base + "/")) or proc.poll() is not None, 60, poll=0.3)
+        assert proc.poll() is None and answers(lambda: _get(base + "/")), proc.stdout.read().decode()
+        status, page = _get(base + "/")
         assert status == 200 and b"finegrain" in page.lower()
         assert _get(base + "/docs")[0] == 200
         network = json.loads(_get(base + "/api/network")[1])

@@ -20,6 +20,8 @@ from finegrain.bench import soak
 from finegrain.bench.clients import free_port
 from finegrain.ui.network_view import SHADES
 
+from tests.waiting import answers, until
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -58,20 +60,14 @@ def test_serve_answers_on_both_ports_and_exits_on_sigterm():
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT, env={**os.environ, "PYTHONUNBUFFERED": "1"})
     try:
-        deadline = time.monotonic() + 30
-        state = None
-        while time.monotonic() < deadline:
-            try:
-                state = json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=2))
-                page = urllib.request.urlopen(f"http://127.0.0.1:{ui}/", timeout=2).read()
-                break
-            except OSError:
-                time.sleep(0.3)
-        assert state is not None and page, "both servers answer"
-        assert state["revision"] == 0
-        time.sleep(1.0)
-        later = json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=2))
-        assert later["time_s"] > state["time_s"]  # it runs in real time
+        def get_state() -> dict:
+            return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=2))
+
+        ui_page = lambda: urllib.request.urlopen(f"http://127.0.0.1:{ui}/", timeout=2).read()  # noqa: E731
+        assert until(lambda: answers(get_state) and answers(ui_page), 30, poll=0.3), "both servers answer"
+        state = get_state()
+        assert ui_page() and state["revision"] == 0
+        assert until(lambda: get_state()["time_s"] > state["time_s"])  # it runs in real time
         proc.send_signal(signal.SIGTERM)
         t0 = time.monotonic()
         out, err = proc.communicate(timeout=10)

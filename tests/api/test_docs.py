@@ -4,7 +4,6 @@ the landing page opens the format's documentation."""
 from __future__ import annotations
 
 import threading
-import time
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -15,6 +14,8 @@ from finegrain.api.docs import assets_dir
 from finegrain.bench.clients import free_port
 from finegrain.model import NetworkStore, load_network
 from finegrain.runtime import Runtime
+
+from tests.waiting import until
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 CHROMIUM = "/usr/bin/chromium"
@@ -29,8 +30,7 @@ def api(tmp_path_factory):
     server = uvicorn.Server(uvicorn.Config(create_app(rt), host="127.0.0.1", port=port, log_level="warning",
                                            lifespan="off"))
     threading.Thread(target=server.run, daemon=True).start()
-    while not server.started:
-        time.sleep(0.02)
+    assert until(lambda: server.started)
     yield port
     server.should_exit = True
     rt.stop()

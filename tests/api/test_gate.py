@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import asyncio
 import threading
-import time
 
 import httpx
 import pytest
@@ -15,6 +14,8 @@ import websockets
 from finegrain.api.gate import viser_gate
 from finegrain.api.security import Access
 from finegrain.bench.clients import free_port, viser_browser
+
+from tests.waiting import until
 
 
 @pytest.fixture()
@@ -27,8 +28,7 @@ def gate():
         server = uvicorn.Server(uvicorn.Config(viser_gate(ui.get_port(), access), host="127.0.0.1", port=port,
                                                log_level="warning", lifespan="off", ws="websockets-sansio"))
         threading.Thread(target=server.run, daemon=True).start()
-        while not server.started:
-            time.sleep(0.05)
+        assert until(lambda: server.started)
         started.append((ui, server))
         return port, ui
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 import json
 import socket
 import threading
-import time
 import urllib.error
 import urllib.request
 
@@ -24,6 +23,8 @@ from finegrain.model import NetworkStore, load_network
 from finegrain.resources import default_network
 from finegrain.runtime import Runtime
 
+from tests.waiting import until
+
 PAPER = default_network()
 LOCAL = "http://127.0.0.1"
 LIMIT = 1024 * 1024
@@ -36,8 +37,7 @@ def _serve(app, http: str) -> tuple[int, uvicorn.Server]:
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", lifespan="off",
                                            http=http))
     threading.Thread(target=server.run, daemon=True).start()
-    while not server.started:
-        time.sleep(0.02)
+    assert until(lambda: server.started)
     return port, server
 
 

@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import time
-
 import pytest
 from finegrain.model import NetworkStore, Unit, load_network
 from finegrain.resources import default_network
 from finegrain.runtime import Runtime
 from finegrain.runtime.autosave import Autosaver
 from finegrain.runtime.edits import AddUnit
+
+from tests.waiting import until
 
 
 @pytest.fixture()
@@ -24,9 +24,7 @@ def test_autosave_every_few_changes_and_at_stop(runtime, tmp_path):
     path = tmp_path / "autosave" / "paper.json"
     for k in range(3):
         runtime.apply(AddUnit(unit=Unit(id=f"extra{k}")))
-    deadline = time.monotonic() + 5
-    while not path.exists() and time.monotonic() < deadline:
-        time.sleep(0.05)
+    assert until(path.exists, 5)
     assert "extra2" in {u.id for u in load_network(path).units}
     runtime.undo()
     saver.stop()  # one change not saved yet: saved at stop

@@ -6,7 +6,6 @@ from __future__ import annotations
 import json
 import re
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -15,6 +14,8 @@ from finegrain.api.app import create_app
 from finegrain.model import Unit, load_network
 from finegrain.resources import default_network
 from finegrain.runtime import Runtime, edits
+
+from tests.waiting import until
 
 
 @pytest.fixture()
@@ -26,7 +27,7 @@ def runtime():
 
 def test_an_edit_while_running_keeps_other_units_state_and_the_world(runtime):
     runtime.play()
-    time.sleep(0.6)
+    assert until(lambda: runtime.snapshot().tick > 0)
     runtime.pause()
     s1 = runtime.snapshot()
     assert s1.tick > 0
@@ -39,8 +40,7 @@ def test_an_edit_while_running_keeps_other_units_state_and_the_world(runtime):
         assert s2.outputs[i2[uid]] == s1.outputs[i1[uid]]
         assert s2.activations[i2[uid]] == s1.activations[i1[uid]]
     runtime.play()
-    time.sleep(0.3)
-    assert runtime.snapshot().tick > s2.tick  # the world goes on from where it was
+    assert until(lambda: runtime.snapshot().tick > s2.tick)  # the world goes on from where it was
 
 
 def test_100_concurrent_edits_apply_or_fail_cleanly(runtime):
@@ -70,8 +70,7 @@ def test_100_concurrent_edits_apply_or_fail_cleanly(runtime):
         r = client.get("/api/network")
         assert r.headers["etag"] == f'"{accepted}"'
         assert sum(1 for u in r.json()["units"] if u["id"].startswith("w")) == accepted
-        time.sleep(0.3)
-        assert runtime.snapshot().tick > start_tick and runtime.alive
+        assert until(lambda: runtime.snapshot().tick > start_tick) and runtime.alive
 
 
 def test_snapshot_arrays_are_read_only(runtime):

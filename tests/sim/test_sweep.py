@@ -17,6 +17,8 @@ from finegrain.sim import sweep as sw
 from finegrain.sim.episode import EpisodeSettings
 from finegrain.sim.sweep import run_one, sweep
 
+from tests.waiting import until
+
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"
 PAPER = NETWORKS / "paper.json"
 FAST = ("--max-time", "30", "--quiet")
@@ -75,9 +77,8 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resume_runs_only_the_rest(tmp_p
     proc = subprocess.Popen([sys.executable, "-m", "finegrain", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                             text=True, start_new_session=True)
     try:
-        while not (out.exists() and len(sw.read_csv(out)) >= 2):
-            assert proc.poll() is None, proc.communicate()
-            time.sleep(0.05)
+        until(lambda: (out.exists() and len(sw.read_csv(out)) >= 2) or proc.poll() is not None, 300)
+        assert proc.poll() is None and len(sw.read_csv(out)) >= 2, proc.communicate()
         os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C does: the sweep and its worker processes
         _, err = proc.communicate(timeout=60)
     finally:
@@ -109,10 +110,10 @@ def test_ctrl_c_at_any_moment_of_an_in_process_sweep_ends_it(tmp_path):
                                  "--out", str(out), "--max-time", "300", "--quiet"], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True, start_new_session=True)
         try:
-            while not (out.exists() and len(sw.read_csv(out)) >= 1):
-                assert proc.poll() is None, proc.communicate()
-                time.sleep(0.05)
-            time.sleep(rng.uniform(0.0, 1.5))
+            until(lambda out=out, proc=proc: (out.exists() and len(sw.read_csv(out)) >= 1) or proc.poll() is not None,
+                  300)
+            assert proc.poll() is None and len(sw.read_csv(out)) >= 1, proc.communicate()
+            time.sleep(rng.uniform(0.0, 1.5))  # a seeded random moment of the sweep: time passes on purpose
             os.killpg(proc.pid, signal.SIGINT)
             _, err = proc.communicate(timeout=60)
         finally:

@@ -2,73 +2,23 @@
 
 from __future__ import annotations
 
-import atexit
 import json
 import os
 import re
-import shutil
 import signal
-import socket
-import subprocess
-import sys
-import tempfile
 import time
 import urllib.request
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[2]
-ARTIFACTS = ROOT / "test-artifacts"
-CHROMIUM = "/usr/bin/chromium"
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+from tests.waiting import until
+
+from .browser_server import _START, ARGS, ARTIFACTS, CHROMIUM, ROOT, SAVES, _network, _serve, _state
 
 pytestmark = [pytest.mark.slow,  # a real browser and a real `serve` per test: the full run only
               pytest.mark.skipif(not Path(CHROMIUM).exists() and os.environ.get("CI") != "true",
                                  reason="Debian chromium is not installed (.ci/run installs it)")]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _state(api: int) -> dict:
-    return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/state", timeout=5))
-
-
-SAVES = Path(tempfile.mkdtemp(prefix="finegrain-ui-saves-"))  # saves and autosaves of these tests go here
-atexit.register(shutil.rmtree, SAVES, ignore_errors=True)
-_START: dict = {}  # api port -> the network the server started with (its camera is fitted to it)
-
-
-def _serve(*extra: str, fresh: bool = True):
-    """A real ``serve``; ``fresh``: not resumed from an autosave an earlier test left in SAVES."""
-    api, ui = _free_port(), _free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "finegrain", "serve", "--port", str(api), "--viser-port", str(ui),
-                             "--networks-dir", str(SAVES), "--max-body-mb", "1",
-                             *(["--fresh"] if fresh else []), *extra],
-                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        try:
-            _state(api)
-            urllib.request.urlopen(f"http://127.0.0.1:{ui}/", timeout=2)
-            break
-        except OSError:
-            time.sleep(0.3)
-    _START[api] = _network(api)  # the camera is fitted to the network the server started with
-    return proc, api, ui
-
-
-@pytest.fixture(scope="module")
-def server():
-    proc, api, ui = _serve()
-    yield api, ui
-    proc.send_signal(signal.SIGTERM)
-    proc.wait(10)
 
 
 def _open(p, ui: int):
@@ -81,30 +31,10 @@ def _open(p, ui: int):
 
 
 @pytest.fixture(scope="module")
-def pw():
-    from playwright.sync_api import sync_playwright
-
-    ARTIFACTS.mkdir(exist_ok=True)
-    with sync_playwright() as p:
-        yield p
-
-
-@pytest.fixture(scope="module")
 def page(pw, server):
     browser, pg = _open(pw, server[1])
     yield pg
     browser.close()
-
-
-def _network(api: int) -> dict:
-    return json.load(urllib.request.urlopen(f"http://127.0.0.1:{api}/api/network", timeout=5))
-
-
-def _until(condition, timeout: float = 10.0) -> None:
-    """Poll ``condition`` until it holds or ``timeout`` seconds pass (the assert after it decides)."""
-    deadline = time.monotonic() + timeout
-    while not condition() and time.monotonic() < deadline:
-        time.sleep(0.2)
 
 
 def _field(page, label: str):
@@ -134,7 +64,7 @@ def _submit_and_find(page, api: int, folder: str, label: str, value: str, kind: 
     _expand(page, folder, label)
     _type(page, label, value)
     page.get_by_role("button", name=folder).click()
-    _until(lambda: value in [o["id"] for o in _network(api)[kind]])
+    until(lambda: value in [o["id"] for o in _network(api)[kind]])
     assert value in [o["id"] for o in _network(api)[kind]]
 
 
@@ -145,7 +75,7 @@ def test_adding_a_unit_and_a_link_through_the_forms_changes_the_network(page, se
     _type(page, "Source", "speed")
     _type(page, "Target", "probe")
     page.get_by_role("button", name="Add link").click()
-    _until(lambda: _network(api)["links"][-1]["target"] == "probe")
+    until(lambda: _network(api)["links"][-1]["target"] == "probe")
     assert _network(api)["links"][-1] == {"source": "speed", "target": "probe", "weight": 0.5}
     # A refused link (into an input unit) is shown and changes nothing.
     before = _network(api)
@@ -165,7 +95,7 @@ def test_add_group_and_behavior_fragment_from_the_page(page, server, tmp_path):
         "groups": [{"id": "watch", "behavior": "watch_speed"}], "units": [{"id": "watch", "group": "watch"}],
         "links": [{"source": "speed", "target": "watch", "weight": 1}]}))
     page.locator("input[type=file]").nth(1).set_input_files(str(frag))
-    _until(lambda: "watch_speed" in [b["id"] for b in _network(api)["behaviors"]])
+    until(lambda: "watch_speed" in [b["id"] for b in _network(api)["behaviors"]])
     assert "watch_speed" in [b["id"] for b in _network(api)["behaviors"]]
     page.get_by_text("WATCH_SPEED", exact=False).first.wait_for(timeout=10000)  # its switch appears
 
@@ -189,7 +119,7 @@ def test_an_import_says_what_it_loaded_and_how_long_it_took(page, server, tmp_pa
     assert re.search(r"in \d+\.\d s \(read \d+\.\d s, installed \d+\.\d s\)", said.first.inner_text())
     assert _network(server[0]) == level1
     urllib.request.urlopen(urllib.request.Request(f"http://127.0.0.1:{server[0]}/api/undo", method="POST"), timeout=5)
-    _until(lambda: _network(server[0]) == before)
+    until(lambda: _network(server[0]) == before)
 
 
 def test_an_invalid_upload_shows_an_error_and_changes_nothing(page, server, tmp_path):
@@ -209,13 +139,13 @@ def test_adding_pursue_goal_to_level_1_makes_the_vehicle_reach_the_goal(pw):
     try:
         assert _state(api)["metrics"]["end"] == "running"
         pg.get_by_role("button", name="Add PURSUE GOAL").click()
-        _until(lambda: _state(api)["revision"] >= 1, 15)
+        until(lambda: _state(api)["revision"] >= 1, 15)
         assert any(b["id"] == "pursue_goal" for b in _network(api)["behaviors"])
         req = urllib.request.Request(f"http://127.0.0.1:{api}/api/sim/settings", method="PUT",
                                      data=json.dumps({"speed_factor": 10}).encode(),
                                      headers={"Content-Type": "application/json"})
         urllib.request.urlopen(req, timeout=5)
-        _until(lambda: _state(api)["metrics"]["end"] != "running", 60)
+        until(lambda: _state(api)["metrics"]["end"] != "running", 60)
         m = _state(api)["metrics"]
         pg.screenshot(path=str(ARTIFACTS / "ui-pursue-goal-reached.png"))
         assert m["reached_goal"] and m["collisions"] == 0, m
@@ -245,19 +175,19 @@ def test_page_loads_and_the_canvas_is_not_blank(page):
 def test_reset_play_and_pause_buttons_drive_the_runtime(page, server):
     api = server[0]
     page.get_by_role("button", name="Reset").click()
-    _until(lambda: _state(api)["tick"] <= 40)  # back to the start
+    until(lambda: _state(api)["tick"] <= 40)  # back to the start
     page.get_by_role("button", name="Play").click()
-    time.sleep(1.5)
+    assert until(lambda: _state(api)["time_s"] > 0)
     running = _state(api)
     assert running["playing"] and running["time_s"] > 0
     page.get_by_role("button", name="Pause").click()
-    _until(lambda: not _state(api)["playing"])
+    until(lambda: not _state(api)["playing"])
     paused = _state(api)
     assert not paused["playing"]
-    time.sleep(0.5)
+    time.sleep(0.5)  # time passes on purpose: a paused run does not move
     assert _state(api)["time_s"] == paused["time_s"]
     page.get_by_role("button", name="Play").click()
-    time.sleep(1.0)
+    assert until(lambda: _state(api)["time_s"] > paused["time_s"])
     later = _state(api)
     assert later["playing"] and later["time_s"] > paused["time_s"]
     page.screenshot(path=str(ARTIFACTS / "ui-playing.png"))
@@ -290,7 +220,7 @@ def test_each_browser_has_its_own_selection_and_unit_history(pw, page, server):
         assert other.get_by_text("speed (compute)").count() == 0
         # Each browser's history plot of its unit: a second uPlot, in its own "Selected unit" folder.
         plots = other.locator(".uplot")
-        _until(lambda: plots.count() >= 2)
+        until(lambda: plots.count() >= 2)
         plots.nth(1).scroll_into_view_if_needed()
         other.wait_for_timeout(1500)
         assert plots.nth(1).is_visible()
@@ -308,7 +238,7 @@ def test_run_fields_follow_a_change_made_through_the_api(page, server):
     urllib.request.urlopen(req, timeout=5)
     speed = page.locator("label", has_text="Speed factor").locator(
         "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]//input[not(@type='hidden')]").last
-    _until(lambda: speed.input_value() == "2.5")
+    until(lambda: speed.input_value() == "2.5")
     assert speed.input_value() == "2.5"
     assert page.get_by_text("priority").count() >= 1
     assert _state(api)["speed_factor"] == 2.5  # the page's own field update did not echo back a change
@@ -327,7 +257,7 @@ def test_dragging_a_unit_moves_it(page, server):
         page.mouse.move(x - 4 * k, y + 3 * k)
         page.wait_for_timeout(40)
     page.mouse.up()
-    _until(lambda: {u["id"]: u for u in _network(api)["units"]}["speed"]["position"] != before)
+    until(lambda: {u["id"]: u for u in _network(api)["units"]}["speed"]["position"] != before)
     after = {u["id"]: u for u in _network(api)["units"]}["speed"]["position"]
     assert after[0] < before[0] and after[1] < before[1], (before, after)  # left and down on the page
     # A selected link's weight (slider, typed text) and delete: tests/ui/test_editing_browser.py.

@@ -4,20 +4,14 @@ set with the inspector's slider, and a breakpoint set from the inspector that pa
 from __future__ import annotations
 
 import json
-import signal
 import urllib.request
 
 import pytest
 
-from .test_browser import ARTIFACTS, _field, _open, _screen, _serve, _state, _until, pytestmark  # noqa: F401
+from tests.waiting import until
 
-
-@pytest.fixture(scope="module")
-def server():
-    proc, api, ui = _serve()
-    yield api, ui
-    proc.send_signal(signal.SIGTERM)
-    proc.wait(10)
+from .browser_server import ARTIFACTS, _state
+from .test_browser import _field, _open, _screen, pytestmark  # noqa: F401
 
 
 def _breakpoints(api: int) -> list:
@@ -47,7 +41,7 @@ def test_decision_view_clamp_with_the_slider_and_a_breakpoint_from_the_inspector
                 "xpath=ancestor::div[contains(@class,'mantine-Flex-root')][1]//input[not(@type='hidden')]").last
             box.fill("1")
             box.press("Enter")
-            _until(lambda: _state(api)["clamps"] == {"obstacle.7": 1.0})
+            until(lambda: _state(api)["clamps"] == {"obstacle.7": 1.0})
             assert _state(api)["clamps"] == {"obstacle.7": 1.0}
             assert _state(api)["units"]["obstacle.7"]["output"] == 1.0
             page.get_by_text("clamped at +1.000").first.wait_for(timeout=10000)
@@ -60,9 +54,9 @@ def test_decision_view_clamp_with_the_slider_and_a_breakpoint_from_the_inspector
                 urllib.request.urlopen(urllib.request.Request(f"http://127.0.0.1:{api}/api/sim/{op}", method="POST"),
                                        timeout=5)
             page.get_by_role("button", name="Break when the tag arrives").click()
-            _until(lambda: _breakpoints(api) != [])
+            until(lambda: _breakpoints(api) != [])
             assert [b["kind"] for b in _breakpoints(api)] == ["tag_arrives"]
-            _until(lambda: _state(api)["paused_by"] is not None, timeout=15)
+            until(lambda: _state(api)["paused_by"] is not None, timeout=15)
             state = _state(api)
             assert state["paused_by"]["kind"] == "tag_arrives" and not state["playing"]
             assert state["paused_by"]["tick"] == state["tick"]
@@ -75,7 +69,7 @@ def test_decision_view_clamp_with_the_slider_and_a_breakpoint_from_the_inspector
             page.mouse.click(*_screen(page, api, "obstacle.7"))
             page.get_by_text("obstacle.7 (input)").wait_for(timeout=10000)
             page.get_by_role("button", name="Release clamp").click()
-            _until(lambda: _state(api)["clamps"] == {})
+            until(lambda: _state(api)["clamps"] == {})
             assert _state(api)["clamps"] == {}
         finally:
             browser.close()

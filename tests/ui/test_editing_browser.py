@@ -14,8 +14,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from . import test_browser as test_ui_browser
-from .test_browser import ARGS, ARTIFACTS, CHROMIUM, SAVES, _field, _network, _serve, _state, _until
+from tests.waiting import until
+
+from .browser_server import ARGS, ARTIFACTS, CHROMIUM, SAVES, _network, _serve, _state
+from .test_browser import _field
 
 pytestmark = [pytest.mark.slow, pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="no Debian chromium")]
 
@@ -95,7 +97,6 @@ def _world(net: dict) -> np.ndarray:
     return layout(parse_network(json.dumps(net)))
 
 
-pw = test_ui_browser.pw  # the browser tests' Playwright fixture, shared
 _START: dict = {}  # the network each server started with: the camera is fitted to it
 
 
@@ -107,14 +108,15 @@ def _view(box: dict):
     return fitted_view((FIELD_M, FIELD_M), parse_network(json.dumps(_START["net"])), box["width"] / box["height"])
 
 
+SERVE_ARGS = ("--scenario", "open", "--autosave-every", "0")  # the shared server's flags (tests/ui/conftest.py)
+
+
 @pytest.fixture(scope="module")
-def server():
-    proc, api, ui = _serve("--scenario", "open", "--autosave-every", "0")
-    _post(api, "/api/sim/pause")
-    _START["net"] = _network(api)
-    yield api, ui
-    proc.send_signal(signal.SIGTERM)
-    proc.wait(10)
+def server(server):
+    """The shared ``serve``, paused, with the network it started with kept (the camera is fitted to it)."""
+    _post(server[0], "/api/sim/pause")
+    _START["net"] = _network(server[0])
+    return server
 
 
 def _diff(a: np.ndarray, b: np.ndarray, block: int = 8) -> float:
@@ -233,7 +235,7 @@ def test_wiring_by_shift_drag_and_in_link_mode_after_an_inspect_click(pw, server
         p.page.keyboard.down("Shift")
         _drag(p.page, p.screen(net, "movement"), p.screen(net, "speed"))
         p.page.keyboard.up("Shift")
-        _until(lambda: ("movement", "speed") in _links(api))
+        until(lambda: ("movement", "speed") in _links(api))
         assert ("movement", "speed") in _links(api)
         p.page.get_by_text("movement → speed").wait_for(timeout=10000)  # the new link is selected
         # An inspect click first, then link mode: source, then target (the inspect click used up nothing).
@@ -244,7 +246,7 @@ def test_wiring_by_shift_drag_and_in_link_mode_after_an_inspect_click(pw, server
         p.page.mouse.click(*p.screen(net, "speed"))
         p.page.get_by_text("from speed, click the target unit").wait_for(timeout=10000)
         p.page.mouse.click(*p.screen(net, "chosen_turn.2"))
-        _until(lambda: ("speed", "chosen_turn.2") in _links(api))
+        until(lambda: ("speed", "chosen_turn.2") in _links(api))
         assert ("speed", "chosen_turn.2") in _links(api) and ("obstacle.3", "speed") not in _links(api)
         # Esc cancels a pending end.
         p.page.mouse.click(*p.screen(net, "speed"))
@@ -270,21 +272,21 @@ def test_a_selected_links_typed_weight_minus_0_6_is_stored_and_delete_removes_it
         typed = _field(p.page, "Weight (typed)")
         typed.fill("")
         typed.press_sequentially("-0.6", delay=60)  # as a user types it: "-", "-0", "-0.", "-0.6"
-        _until(lambda: weight() == -0.6)
+        until(lambda: weight() == -0.6)
         assert weight() == -0.6
         p.page.get_by_role("button", name="Delete link").click()
-        _until(lambda: end not in _links(api))
+        until(lambda: end not in _links(api))
         assert end not in _links(api)
         p.key("Control+z")  # undo brings it back, weight and all
-        _until(lambda: end in _links(api))
+        until(lambda: end in _links(api))
         assert weight() == -0.6
         p.page.mouse.click(*p.project(at))  # selected again, the Delete key removes it too
         p.page.get_by_text(f"{end[0]} → {end[1]}").wait_for(timeout=10000)
         p.key("Delete")
-        _until(lambda: end not in _links(api))
+        until(lambda: end not in _links(api))
         assert end not in _links(api)
         p.key("Control+z")
-        _until(lambda: end in _links(api))
+        until(lambda: end in _links(api))
         assert not p.errors, p.errors
     finally:
         p.close()
@@ -298,20 +300,20 @@ def test_ctrl_z_undoes_and_space_plays_and_pauses(pw, server):
         _post(api, "/api/units", {"id": "probe"})
         rev = _state(api)["revision"]
         p.key("Control+z")
-        _until(lambda: _state(api)["revision"] > rev)
+        until(lambda: _state(api)["revision"] > rev)
         assert _network(api) == before
         p.key("Control+Shift+z")
-        _until(lambda: "probe" in [u["id"] for u in _network(api)["units"]])
+        until(lambda: "probe" in [u["id"] for u in _network(api)["units"]])
         assert "probe" in [u["id"] for u in _network(api)["units"]]
         p.key("Control+z")
-        _until(lambda: _network(api) == before)
+        until(lambda: _network(api) == before)
         assert not _state(api)["playing"]
         p.key(" ")
-        _until(lambda: _state(api)["playing"])
+        until(lambda: _state(api)["playing"])
         assert _state(api)["playing"]
         p.page.get_by_text("(playing").first.wait_for(timeout=10000)  # the status line follows at once
         p.key(" ")
-        _until(lambda: not _state(api)["playing"])
+        until(lambda: not _state(api)["playing"])
         assert not _state(api)["playing"]
         p.page.get_by_text("(paused").first.wait_for(timeout=10000)
         assert not p.errors, p.errors
@@ -351,7 +353,7 @@ def test_a_finished_episode_says_how_it_ended_and_runs_again(pw):
     proc, api, ui = _serve("--scenario", "open", "--autosave-every", "0")
     try:
         _post(api, "/api/sim/settings", {"speed_factor": 10}, "PUT")
-        _until(lambda: _state(api)["metrics"]["end"] != "running", 90)
+        until(lambda: _state(api)["metrics"]["end"] != "running", 90)
         state = _state(api)
         assert state["metrics"]["end"] == "goal" and not state["playing"]
         p = Page(pw, ui)  # a browser that opens the page after the end
@@ -359,13 +361,13 @@ def test_a_finished_episode_says_how_it_ended_and_runs_again(pw):
             p.page.get_by_text("Episode over: reached the goal at").wait_for(timeout=10000)
             p.page.screenshot(path=str(ARTIFACTS / "ui-episode-over.png"))
             p.key(" ")  # Play (Space) after the end: a new episode of the same seed
-            _until(lambda: _state(api)["metrics"]["end"] == "running" and _state(api)["playing"])
+            until(lambda: _state(api)["metrics"]["end"] == "running" and _state(api)["playing"])
             again = _state(api)
             assert again["playing"] and again["seed"] == state["seed"] and again["time_s"] < state["time_s"]
             p.page.get_by_text("Episode over").wait_for(state="hidden", timeout=10000)
-            _until(lambda: _state(api)["metrics"]["end"] != "running", 90)
+            until(lambda: _state(api)["metrics"]["end"] != "running", 90)
             p.page.get_by_role("button", name="Run again").click()
-            _until(lambda: _state(api)["metrics"]["end"] == "running" and _state(api)["playing"])
+            until(lambda: _state(api)["metrics"]["end"] == "running" and _state(api)["playing"])
             assert _state(api)["playing"] and _state(api)["time_s"] < state["time_s"]
         finally:
             p.close()
@@ -419,7 +421,7 @@ def test_a_restarted_server_resumes_from_its_autosave_and_the_page_offers_to_dis
     args = ("--networks-dir", str(folder), "--autosave-every", "1", "--scenario", "open")
     proc, api, ui = _serve(*args, fresh=False)
     _post(api, "/api/units", {"id": "kept_edit"})
-    _until(lambda: (folder / "autosave" / "paper.json").exists())
+    until(lambda: (folder / "autosave" / "paper.json").exists())
     _stop(proc)
     proc, api, ui = _serve(*args, fresh=False)
     try:
@@ -428,7 +430,7 @@ def test_a_restarted_server_resumes_from_its_autosave_and_the_page_offers_to_dis
         try:
             p.page.get_by_text("Resumed from the autosave", exact=True).wait_for(timeout=10000)
             p.page.get_by_role("button", name="Discard them").click()
-            _until(lambda: "kept_edit" not in [u["id"] for u in _network(api)["units"]])
+            until(lambda: "kept_edit" not in [u["id"] for u in _network(api)["units"]])
             assert "kept_edit" not in [u["id"] for u in _network(api)["units"]]
         finally:
             p.close()

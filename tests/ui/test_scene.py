@@ -19,6 +19,8 @@ from finegrain.resources import default_network
 from finegrain.runtime import Runtime, edits
 from finegrain.ui.scene import LiveView
 
+from tests.waiting import until
+
 UI = Path(__file__).resolve().parents[2] / "app" / "finegrain" / "ui"
 
 # The shared panel as users know it: (kind of element, label), top to bottom (None: no label).
@@ -81,13 +83,6 @@ async def _browse(port: int, seconds: float) -> list[dict]:
     return got
 
 
-def _until(condition, timeout: float = 10.0) -> bool:
-    end = time.monotonic() + timeout
-    while not condition() and time.monotonic() < end:
-        time.sleep(0.05)
-    return condition()
-
-
 def test_the_panel_shows_what_users_know_with_the_runtimes_choices(live):
     view, port = live
     msgs = asyncio.run(_browse(port, 2.0))
@@ -117,16 +112,16 @@ def test_every_browsers_state_goes_when_it_leaves_even_at_once(live):
 
     async def stay_then_leave(seconds: float) -> None:
         async with viser_browser(port):
-            await asyncio.sleep(seconds)
+            await asyncio.sleep(seconds)  # a browser that stays a while: time passes on purpose
 
     async def crowd() -> None:
         # Three that stay a while, six that leave as soon as they count as connected.
         await asyncio.gather(*(stay_then_leave(1.5) for _ in range(3)), *(stay_then_leave(0.0) for _ in range(6)))
 
     asyncio.run(crowd())
-    assert _until(lambda: view.client_state_count() == 0 and not view.server.get_clients())
+    assert until(lambda: view.client_state_count() == 0 and not view.server.get_clients())
     asyncio.run(_browse(port, 1.0))  # one more, after all that: its state is made and dropped too
-    assert _until(lambda: view.client_state_count() == 0)
+    assert until(lambda: view.client_state_count() == 0)
 
 
 def test_the_ui_imports_only_the_runtime_and_the_model():

@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import json
 import re
-import signal
 import urllib.request
 from pathlib import Path
 
 import pytest
 
-from .test_browser import ARGS, ARTIFACTS, CHROMIUM, _screen, _serve, _until
+from tests.waiting import until
+
+from .browser_server import ARGS, ARTIFACTS, CHROMIUM
+from .test_browser import _screen
 
 pytestmark = [pytest.mark.slow,
               pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")]
@@ -35,7 +37,7 @@ def _replaying(page) -> int | None:
 
 
 def _until_replaying(page, tick: int | None = None) -> int | None:
-    _until(lambda: _replaying(page) is not None and (tick is None or _replaying(page) == tick), 15)
+    until(lambda: _replaying(page) is not None and (tick is None or _replaying(page) == tick), 15)
     return _replaying(page)
 
 
@@ -53,18 +55,10 @@ def _key(page, key: str) -> None:
     page.keyboard.press(key)
 
 
-@pytest.fixture(scope="module")
-def served():
-    proc, api, ui = _serve()
-    yield api, ui
-    proc.send_signal(signal.SIGTERM)
-    proc.wait(10)
-
-
-def test_scrub_back_step_into_a_tick_resume_and_play(served):
+def test_scrub_back_step_into_a_tick_resume_and_play(server):
     from playwright.sync_api import sync_playwright
 
-    api, ui = served
+    api, ui = server
     ARTIFACTS.mkdir(exist_ok=True)
     _post(api, "/api/sim/pause")
     _post(api, "/api/sim/reset")
@@ -94,7 +88,7 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
             page.mouse.click(*_screen(page, api, "speed"))
             page.get_by_text("speed (compute)").wait_for(timeout=10000)
             recorded = _get(api, f"/api/recording/ticks/{tick}")["units"]["speed"]
-            _until(lambda: _inspector_values(page, "speed") == (round(recorded["activation"], 3),
+            until(lambda: _inspector_values(page, "speed") == (round(recorded["activation"], 3),
                                                                   round(recorded["output"], 3)), 10)
             assert _inspector_values(page, "speed") == (round(recorded["activation"], 3),
                                                          round(recorded["output"], 3))
@@ -108,14 +102,14 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
             tick = _until_replaying(page, tick - 20)
             assert tick == _replaying(page)
             recorded = _get(api, f"/api/recording/ticks/{tick}")["units"]["speed"]
-            _until(lambda: _inspector_values(page, "speed") == (round(recorded["activation"], 3),
+            until(lambda: _inspector_values(page, "speed") == (round(recorded["activation"], 3),
                                                                   round(recorded["output"], 3)), 10)
             assert _inspector_values(page, "speed") == (round(recorded["activation"], 3),
                                                          round(recorded["output"], 3))
             # The decision view draws the recorded tick's votes: its winner and margin as GET /api/explain?tick=N.
             why = _get(api, f"/api/explain?tick={tick}")
             margin = f"margin {why['margin']:.3f}"
-            _until(lambda: any(margin in t for t in page.get_by_text("runner-up").all_inner_texts()), 10)
+            until(lambda: any(margin in t for t in page.get_by_text("runner-up").all_inner_texts()), 10)
             text = page.get_by_text("runner-up").first.inner_text()
             assert margin in text and f"{why['runner_up']['heading_deg']:+g} deg" in text, text
             page.screenshot(path=str(ARTIFACTS / "timeline-scrubbed.png"))
@@ -136,7 +130,7 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
             selected = page.get_by_text("safe_trajectory.7 (compute)")
             for _ in range(3):
                 page.mouse.click(*_screen(page, api, "safe_trajectory.7"))
-                _until(selected.is_visible, 5)
+                until(selected.is_visible, 5)
                 if selected.is_visible():
                     break
                 # The click missed: in 3 CI runs of about 10 the view after the keys was not the one before
@@ -146,7 +140,7 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
                 page.wait_for_timeout(2500)
             selected.wait_for(timeout=5000)
             unit = steps[1]["units"]["safe_trajectory.7"]
-            _until(lambda: _inspector_values(page, "safe_trajectory.7") == (round(unit["activation"], 3),
+            until(lambda: _inspector_values(page, "safe_trajectory.7") == (round(unit["activation"], 3),
                                                                               round(unit["output"], 3)), 10)
             page.wait_for_timeout(2000)  # the scene settles (software WebGL)
             page.screenshot(path=str(ARTIFACTS / "timeline-step-tags.png"))
@@ -154,12 +148,12 @@ def test_scrub_back_step_into_a_tick_resume_and_play(served):
 
             # Resume from here: the run goes back to that tick, paused; play goes on from it.
             page.get_by_role("button", name="Resume from here").click()
-            _until(lambda: _get(api, "/api/recording")["last_tick"] == vmt + 1, 10)
+            until(lambda: _get(api, "/api/recording")["last_tick"] == vmt + 1, 10)
             state = _get(api, "/api/state")
             assert state["tick"] == vmt + 1 and not state["playing"]
             page.get_by_text(re.compile(r"^live$")).first.wait_for(timeout=10000)
             page.get_by_role("button", name="Play").click()
-            _until(lambda: _get(api, "/api/state")["tick"] > vmt + 20, 15)
+            until(lambda: _get(api, "/api/state")["tick"] > vmt + 20, 15)
             assert _get(api, "/api/state")["playing"] and _get(api, "/api/recording")["last_tick"] > vmt + 20
             page.screenshot(path=str(ARTIFACTS / "timeline-resumed.png"))
         finally:
