@@ -22,11 +22,13 @@ from finegrain.sim.sweep import run_one
 
 PAPER = default_network()
 
-# `python -m app run --seed 3 --json`: the pin of the shipped network's drive (re-pinned when the network
-# changes; the env and controller give what the pre-env Episode gave until issue 17 changed the network).
+# `finegrain run --seed 3 --json`: the pin of the shipped network's drive (re-pinned when the network
+# changes; the env and controller give what the pre-env Episode gave until issue 17 changed the network). The
+# standstills are sim/watch.py's since issue 25 (within 0.3 m: the first 0.75 s, starting from rest).
 SEED_3 = {"reached_goal": True, "collisions": 0, "time_s": 35.85, "path_length_m": 87.5398,
           "min_clearance_m": 1.4218, "mean_speed_mps": 2.4418, "vmt_count": 72, "clipped_inputs": 0,
-          "end": "goal", "open_standstill_s": 0.05}
+          "end": "goal", "stuck_reason": None, "longest_standstill_s": 0.75, "longest_alternation_s": 0.05,
+          "revisit_share": 0.0, "failure_tick": None, "open_standstill_s": 0.75}
 
 
 def test_the_network_drives_as_it_did_before_the_env():

@@ -75,9 +75,11 @@ KEYFRAME_UNITS = 1000
 _EVENT_MARKS = frozenset({"collision", "vmt", "end", "rewind"})
 # Where each float64 of a tick is kept (TickRecord.nums).
 _NUMS = ("time_s", "x", "y", "heading", "vx", "vy", "chosen_deg", "speed_out", "turn_cmd_deg", "speed_cmd_mps",
-         "path_length_m", "min_clearance_m", "mean_speed_mps")
+         "path_length_m", "min_clearance_m", "mean_speed_mps", "longest_standstill_s", "longest_alternation_s",
+         "revisit_share", "failure_tick", "stuck_reason")  # failure_tick NaN for none; stuck_reason by _STUCK
 _N = {name: k for k, name in enumerate(_NUMS)}
 _ENDS = ("running", "goal", "time", "stuck")
+_STUCK = (None, "standstill", "no_progress")
 
 
 class RecordingError(LookupError):
@@ -175,14 +177,20 @@ class TickRecord:
     def metrics(self) -> dict[str, Any]:
         """The episode's metrics after this tick (``Metrics.as_dict`` and the controller's ``clipped_inputs``)."""
         clear = self.num("min_clearance_m")
+        failure = self.num("failure_tick")
         return {"reached_goal": _ENDS[self.end] == "goal", "collisions": self.collisions,
                 "time_s": round(self.num("time_s"), 4), "path_length_m": round(self.num("path_length_m"), 4),
                 "min_clearance_m": None if np.isinf(clear) else round(clear, 4),
                 "mean_speed_mps": round(self.num("mean_speed_mps"), 4), "vmt_count": self.vmt_count,
-                "clipped_inputs": self.clipped, "open_standstill_s": self.standstill, "end": _ENDS[self.end]}
+                "clipped_inputs": self.clipped, "open_standstill_s": self.standstill, "end": _ENDS[self.end],
+                "stuck_reason": _STUCK[int(self.num("stuck_reason"))],
+                "longest_standstill_s": round(self.num("longest_standstill_s"), 4),
+                "longest_alternation_s": round(self.num("longest_alternation_s"), 4),
+                "revisit_share": round(self.num("revisit_share"), 4),
+                "failure_tick": None if np.isnan(failure) else int(failure)}
 
 
-_RECORD_OVERHEAD = 2 * 112 + 13 * 8 + 72  # the record's slots and its two arrays' headers, in bytes
+_RECORD_OVERHEAD = 2 * 112 + len(_NUMS) * 8 + 72  # the record's slots and its two arrays' headers, in bytes
 
 
 @dataclass(frozen=True, eq=False)
@@ -391,7 +399,9 @@ class Recorder:
         (x, y, a), (vx, vy) = env.pose, env.velocity
         turn, speed = (0.0, 0.0) if action is None else (float(action[0]), float(action[1]))
         nums = np.array([m.time_s, x, y, a, vx, vy, ctl.chosen_deg, ctl.speed_out, turn * 180.0,
-                         speed * env.vehicle.max_speed, m.path_length_m, m.min_clearance_m, m.mean_speed_mps])
+                         speed * env.vehicle.max_speed, m.path_length_m, m.min_clearance_m, m.mean_speed_mps,
+                         m.longest_standstill_s, m.longest_alternation_s, m.revisit_share,
+                         np.nan if m.failure_tick is None else m.failure_tick, _STUCK.index(m.stuck_reason)])
         units = np.empty((2, config.compiled.n_units), dtype=np.float32)
         units[0], units[1] = e.activations, e.outputs
         units.setflags(write=False)

@@ -11,8 +11,8 @@ times the maximum speed is the speed. Nothing else: slowing for a sharp turn
 is the network's (TURN SPEED), and the world's only limits are the vehicle's
 turn rate, acceleration and braking.
 
-It also watches for a freeze: the longest time the vehicle stood still while
-some heading's SAFE PATH was above ``OPEN_SAFE_PATH`` (``open_standstill_s``).
+It also watches for a freeze: the longest time the vehicle stood still (within 0.3 m of one place, the
+detector of ``watch.py``) while some heading's SAFE PATH was above ``OPEN_SAFE_PATH`` (``open_standstill_s``).
 """
 
 from __future__ import annotations
@@ -30,10 +30,10 @@ from finegrain.model import Network
 from .env import VehicleEnv
 from .episode import EpisodeSettings
 from .state import frozen
+from .watch import STILL_RADIUS_M
 
 REQUIRED_GROUPS = ("length", "obstacle", "chosen_turn")
 OPEN_SAFE_PATH = 0.2  # a way is open while some heading's SAFE PATH is above this
-STILL_M = 0.005  # moved less than this in a tick: standing still (turning in place included)
 
 
 class NetworkMismatch(ValueError):
@@ -78,7 +78,7 @@ class ControllerState:
     speed_out: float
     clipped_inputs: int
     last_action: np.ndarray
-    last_xy: tuple[float, float] | None
+    still_anchor: tuple[float, float] | None  # where the standstill began (sim/watch.py's rule)
     still_open: int
     open_standstill_ticks: int
 
@@ -127,7 +127,7 @@ class NetworkController:
         return ControllerState(
             self.settings, self.strict, self.engine_backend, self.engine.state(), frozen(self.updated_tick),
             self.ticks, self._target, self.chosen_deg, self.speed_out, self.clipped_inputs, frozen(self.last_action),
-            self._last_xy, self._still_open, self.open_standstill_ticks)
+            self._still_anchor, self._still_open, self.open_standstill_ticks)
 
     def restore(self, state: ControllerState) -> None:
         """Into ``state`` (of a controller driving the network this one drives: ``EngineError`` otherwise)."""
@@ -135,7 +135,7 @@ class NetworkController:
         self.settings, self.strict, self.engine_backend = state.settings, state.strict, state.engine_backend
         self.updated_tick, self.ticks, self._target = state.updated_tick.copy(), state.ticks, state.target
         self.chosen_deg, self.speed_out, self.clipped_inputs = state.chosen_deg, state.speed_out, state.clipped_inputs
-        self.last_action, self._last_xy = state.last_action.copy(), state.last_xy
+        self.last_action, self._still_anchor = state.last_action.copy(), state.still_anchor
         self._still_open, self.open_standstill_ticks = state.still_open, state.open_standstill_ticks
 
     def use(self, network: Network, compiled: CompiledNetwork, engine: Engine | None = None) -> None:
@@ -184,7 +184,7 @@ class NetworkController:
         self.speed_out = 0.0
         self.clipped_inputs = 0
         self.last_action = np.array([0.0, 0.0])  # the last command: [turn, speed] in the env's action space
-        self._last_xy = None
+        self._still_anchor = None
         self._still_open = 0  # ticks standing still while a way is open, so far
         self.open_standstill_ticks = 0  # the longest such run in this episode
 
@@ -232,8 +232,10 @@ class NetworkController:
         return self.last_action.copy()
 
     def _watch_standstill(self, xy: tuple[float, float], outputs: np.ndarray) -> None:
-        still = self._last_xy is not None and math.dist(xy, self._last_xy) < STILL_M
-        self._last_xy = xy
+        # The standstill detector of sim/watch.py: still while within STILL_RADIUS_M of where it began.
+        still = self._still_anchor is not None and math.dist(xy, self._still_anchor) <= STILL_RADIUS_M
+        if not still:
+            self._still_anchor = xy
         # Whether a way is open matters only while standing still (most ticks the vehicle moves).
         open_ = still and bool(self._safe_path.size) and float(outputs[self._safe_path].max()) > OPEN_SAFE_PATH
         self._still_open = self._still_open + 1 if open_ else 0

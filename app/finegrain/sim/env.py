@@ -29,7 +29,8 @@ at a limited rate and accelerates and brakes at limited rates (``World.drive``).
 Reward: metres of progress toward the goal this tick (metres travelled when
 the goal is not pursued), minus ``collision_penalty`` per new contact, plus
 ``goal_reward`` on reaching it. Terminated at the goal; truncated at
-``max_time`` and when the goal is pursued but 1 m of progress took longer than
+``max_time`` and when the goal is pursued but 1 m of progress (along the shortest path around every obstacle
+of the true terrain, ``stuck_rule="geodesic"``, or the straight line) took longer than
 ``stuck_time``. ``info``: ``metrics`` (``Metrics.as_dict``), ``seed``, ``tick``.
 
 The planner learns (``map="learn"``, the default): the obstacles each VMT sees
@@ -59,10 +60,11 @@ from gymnasium import spaces
 from . import ENV_ID  # noqa: F401  (registered in finegrain/sim/__init__.py)
 from .episode import EpisodeSettings, Metrics
 from .faults import FaultInjector, Faults, InjectorState
-from .planner import GradientField, LearningMap, MapState
+from .planner import GradientField, Grid, LearningMap, MapState
 from .scenarios import make_terrain
 from .state import GeneratorState, frozen
 from .terrain import FIELD, Terrain
+from .watch import STANDSTILL_S, EpisodeWatch, WatchState
 from .world import VehicleSpec, VmtReading, World, WorldState
 
 PAPER_HEADINGS_DEG = tuple(float(h) for h in range(-70, 71, 10))  # networks/paper.json's fan
@@ -101,6 +103,8 @@ class EnvState:
     goal_dist: float
     best_goal: float
     best_at: float
+    geodesic: np.ndarray | None  # the true terrain's cost-to-go (read-only, shared); None: the straight rule
+    watch: WatchState
 
 
 class VehicleEnv(gymnasium.Env):
@@ -125,7 +129,7 @@ class VehicleEnv(gymnasium.Env):
     # Not in the state: what never changes (the action space, the render mode, gymnasium's registration spec)
     # and what the state's fan and terrain give (the observation space, the goal's array).
     STATIC = frozenset({"action_space", "render_mode", "spec"})
-    DERIVED = frozenset({"observation_space", "_goal_xy"})
+    DERIVED = frozenset({"observation_space", "_goal_xy", "_geodesic_grid"})
 
     @classmethod
     def from_state(cls, state: EnvState) -> "VehicleEnv":
@@ -145,7 +149,8 @@ class VehicleEnv(gymnasium.Env):
             None if self._map is not None and self._field is self._map.field else self._field,
             GeneratorState.of(self.np_random), self._np_random_seed, self._tick, tuple(vars(self._metrics).values()),
             frozen(self._length), frozen(self._blocked), self._vmt_new, self._last_vmt, self._since_vmt,
-            self._progress, self._progress_from, self._goal_dist, self._best_goal, self._best_at)
+            self._progress, self._progress_from, self._goal_dist, self._best_goal, self._best_at, self._geodesic,
+            self._watch.state())
 
     def restore(self, state: EnvState) -> None:
         """Into ``state``: the world, the faults, the planner's map (not planned again), the generator, what the
@@ -168,6 +173,8 @@ class VehicleEnv(gymnasium.Env):
         self._vmt_new, self._last_vmt, self._since_vmt = state.vmt_new, state.last_vmt, state.since_vmt
         self._progress, self._progress_from = state.progress, state.progress_from
         self._goal_dist, self._best_goal, self._best_at = state.goal_dist, state.best_goal, state.best_at
+        self._geodesic, self._geodesic_grid = state.geodesic, self._true_grid(state.terrain, state.geodesic)
+        self._watch = EpisodeWatch(s.dt, state.watch)
 
     def _set_fan(self, headings_deg: Sequence[float]) -> None:
         self._headings = tuple(float(h) for h in headings_deg)
@@ -269,8 +276,12 @@ class VehicleEnv(gymnasium.Env):
         self._progress = 0.0
         self._progress_from = None
         pos = self.world.pose[:2]
-        self._goal_dist = self._best_goal = math.dist(pos, self._terrain.goal)
+        self._goal_dist = math.dist(pos, self._terrain.goal)
+        self._geodesic, self._geodesic_grid = self._plan_geodesic()
+        self._best_goal = self._progress_dist(pos)
         self._best_at = 0.0
+        self._watch = EpisodeWatch(s.dt)
+        self._watch.start(pos)
         self._last_vmt = None
         k = len(self._headings)
         self._length, self._blocked = np.zeros(k), np.zeros(k, dtype=np.int8)
@@ -305,8 +316,9 @@ class VehicleEnv(gymnasium.Env):
         m.collisions = w.collisions
         m.min_clearance_m = w.clearance_min(m.min_clearance_m, pose)
         m.mean_speed_mps = m.path_length_m / m.time_s
+        self._watch.tick(self._tick, (x1, y1), moved, turn, collisions, w.collisions)
         goal_dist = math.dist((x1, y1), self._terrain.goal)
-        terminated, truncated = self._check_end(goal_dist)
+        terminated, truncated = self._check_end(goal_dist, (x1, y1))
         reward = (self._goal_dist - goal_dist) if self._pursuing else moved
         self._goal_dist = goal_dist
         reward -= s.collision_penalty * (w.collisions - collisions)
@@ -467,22 +479,80 @@ class VehicleEnv(gymnasium.Env):
         faults.check_fan(len(self._headings))
         self._injector.set(faults)
 
-    def _check_end(self, goal_dist: float) -> tuple[bool, bool]:
+    def _check_end(self, goal_dist: float, xy: tuple[float, float]) -> tuple[bool, bool]:
         """(terminated, truncated) with the vehicle ``goal_dist`` from the goal, with the end recorded in the
-        metrics."""
-        s, m = self.settings, self._metrics
+        metrics. Stuck: the goal is pursued and progress (``_progress_dist``) has not been 1 m for
+        ``stuck_time``; a standstill at that moment (``STANDSTILL_S`` or more) is its reason, else no progress."""
+        s, m, watch = self.settings, self._metrics, self._watch
+        m.longest_standstill_s = watch.longest_standstill_s()
+        m.longest_alternation_s = watch.longest_alternation_s()
         if self._pursuing and goal_dist <= s.goal_radius:
             m.reached_goal, m.end = True, "goal"
+            self._finish(watch.first_collision)
             return True, False
         if m.time_s >= s.max_time:
             m.end = "time"
+            self._finish(self._last_progress_tick() if self._pursuing else watch.first_collision)
             return False, True
         if not self._pursuing:  # wandering runs to the time limit
             return False, False
-        if self._best_goal - goal_dist >= 1.0:
-            self._best_goal = goal_dist
+        progress_dist = self._progress_dist(xy)
+        if self._best_goal - progress_dist >= 1.0:
+            self._best_goal = progress_dist
             self._best_at = m.time_s
         elif m.time_s - self._best_at >= s.stuck_time:
             m.end = "stuck"
+            if watch.still_s(self._tick) >= STANDSTILL_S:
+                m.stuck_reason = "standstill"
+                self._finish(watch.still_since())
+            else:
+                m.stuck_reason = "no_progress"
+                self._finish(self._last_progress_tick())
             return False, True
         return False, False
+
+    def _finish(self, failure_tick: int | None) -> None:
+        m = self._metrics
+        m.failure_tick = failure_tick
+        m.revisit_share = self._watch.revisit_share(m.path_length_m)
+
+    def _last_progress_tick(self) -> int:
+        return int(round(self._best_at / self.settings.dt))
+
+    # --- the stuck rule's distance: geodesic on the true terrain (or the straight line) ------------------------
+
+    def _plan_geodesic(self) -> tuple[np.ndarray | None, Grid | None]:
+        if not self.settings.pursue_goal or self.settings.stuck_rule == "straight":
+            return None, None
+        if self.settings.stuck_rule != "geodesic":
+            raise ValueError(f"EpisodeSettings.stuck_rule: expected 'geodesic' or 'straight', got "
+                             f"{self.settings.stuck_rule!r}")
+        grid = Grid.of(self._terrain, known_only=False)
+        cost = grid.cost_to_go(self._terrain.goal)
+        cost.flags.writeable = False
+        return cost, grid
+
+    @staticmethod
+    def _true_grid(terrain: Terrain, geodesic: np.ndarray | None) -> Grid | None:
+        return None if geodesic is None else Grid.of(terrain, known_only=False)
+
+    def _progress_dist(self, xy) -> float:
+        """How far the goal is for the stuck rule: the path around every obstacle (``stuck_rule`` geodesic), or
+        the straight line. In a cell the inflated obstacles cover (the vehicle against one), the nearest free
+        cell's cost plus the way to it."""
+        if self._geodesic is None or self._geodesic_grid is None:
+            return math.dist(xy, self._terrain.goal)
+        grid, cost = self._geodesic_grid, self._geodesic
+        i, j = grid.cell(xy)
+        here = float(cost[i, j])
+        if math.isfinite(here):
+            return here
+        r = grid.resolution
+        ny, nx = cost.shape
+        best = math.inf
+        for di in range(-4, 5):
+            for dj in range(-4, 5):
+                a, b = i + di, j + dj
+                if 0 <= a < ny and 0 <= b < nx and math.isfinite(cost[a, b]):
+                    best = min(best, float(cost[a, b]) + r * math.hypot(di, dj))
+        return best if math.isfinite(best) else self._best_goal

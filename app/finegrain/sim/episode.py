@@ -38,6 +38,10 @@ class EpisodeSettings:
     vmt_dropout: float = 0.0  # chance that a VMT is lost
     goal_radius: float = 2.5  # m: terminated within this of the goal
     stuck_time: float = 40.0  # s without 1 m of progress toward the goal: truncated (when the goal is pursued)
+    # what progress is: "geodesic" (the shortest path to the goal around every obstacle of the true terrain, known
+    # to the simulator, not to the vehicle: leaving a dead end is progress) or "straight" (the straight line, the
+    # rule before issue 27, kept to reproduce the figures measured under it)
+    stuck_rule: str = "geodesic"
     pursue_goal: bool = True  # the gradient field is observed and the goal ends the episode; else wander
     collision_penalty: float = 10.0  # reward lost per new contact with an obstacle
     goal_reward: float = 10.0  # reward on reaching the goal
@@ -55,6 +59,12 @@ class Metrics:
     vmt_count: int = 0
     clipped_inputs: int = 0  # sensor values the network controller's engine clipped to [-1, 1] (the policy's count)
     end: str = "running"
+    stuck_reason: str | None = None  # an episode that ended "stuck": "standstill" or "no_progress"
+    longest_standstill_s: float = 0.0  # the longest time within 0.3 m of one place (sim/watch.py)
+    longest_alternation_s: float = 0.0  # the longest run of turn commands that change side every tick
+    revisit_share: float = 0.0  # of the path, the share driven again over cells left more than 5 s before
+    failure_tick: int | None = None  # where the failure began: the last progress, the standstill's start, or the
+    # first collision of an episode that reached the goal; None for a clean success
 
     def as_dict(self) -> dict:
         """Rounded for reports; written out rather than ``dataclasses.asdict``, as the env gives it every tick."""
@@ -62,7 +72,10 @@ class Metrics:
                 "path_length_m": round(self.path_length_m, 4),
                 "min_clearance_m": None if math.isinf(self.min_clearance_m) else round(self.min_clearance_m, 4),
                 "mean_speed_mps": round(self.mean_speed_mps, 4), "vmt_count": self.vmt_count,
-                "clipped_inputs": self.clipped_inputs, "end": self.end}
+                "clipped_inputs": self.clipped_inputs, "end": self.end, "stuck_reason": self.stuck_reason,
+                "longest_standstill_s": round(self.longest_standstill_s, 4),
+                "longest_alternation_s": round(self.longest_alternation_s, 4),
+                "revisit_share": round(self.revisit_share, 4), "failure_tick": self.failure_tick}
 
 
 class Policy(Protocol):

@@ -1,12 +1,15 @@
 """Named scenarios: a test or a user asks for one by name, with a seed and a difficulty.
 
 ``random`` is the seeded generator at the chosen difficulty; the others are
-hand-made layouts (the seed only varies the unknown clutter where noted).
+hand-made layouts (the seed varies them where noted: ``cul_de_sac``'s dead end and start).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+
+import numpy as np
 
 from .terrain import FIELD, Rock, Terrain, Wall, difficulty_problem, generate
 
@@ -39,10 +42,33 @@ def _gap(seed: int, difficulty: str) -> Terrain:
 
 
 def _cul_de_sac(seed: int, difficulty: str) -> Terrain:
-    """A U-shaped dead end opening toward the start, its sides unknown to the planner."""
-    walls = (Wall((55.0, 40.0), (55.0, 60.0), 1.0), Wall((40.0, 40.0), (55.0, 40.0), 1.0, known=False),
-             Wall((40.0, 60.0), (55.0, 60.0), 1.0, known=False))
-    return Terrain(size=FIELD, rocks=(), walls=walls, start=(10.0, 50.0, 0.0), goal=(90.0, 50.0), name="cul_de_sac")
+    """A U-shaped dead end opening toward the start, its sides unknown to the planner. Seed 0 is the first
+    layout (15 m deep, 20 m wide, square to the way to the goal); any other seed draws the depth (10-20 m), the
+    width (12-24 m), the dead end's angle to that way (-25 to 25 degrees) and the start (its height, 40-60 m,
+    and heading, within 0.3 rad of the goal's direction), always with the dead end across the way."""
+    if seed == 0:
+        depth, width, angle, start_y, heading = 15.0, 20.0, 0.0, 50.0, 0.0
+    else:
+        rng = np.random.default_rng([seed, 0xDEAD])
+        depth, width = float(rng.uniform(10.0, 20.0)), float(rng.uniform(12.0, 24.0))
+        angle = math.radians(float(rng.uniform(-25.0, 25.0)))
+        start_y, heading = float(rng.uniform(40.0, 60.0)), float(rng.uniform(-0.3, 0.3))
+    start, goal = (10.0, start_y), (90.0, 50.0)
+    # The closed end 55 % of the way to the goal, on the line; the U's axis turned by ``angle`` from it.
+    way = math.atan2(goal[1] - start[1], goal[0] - start[0])
+    end = (start[0] + 0.5625 * (goal[0] - start[0]), start[1] + 0.5625 * (goal[1] - start[1]))
+    axis = way + angle
+    ax, ay = math.cos(axis), math.sin(axis)  # into the dead end
+    nx, ny = -ay, ax  # across it
+    half = width / 2
+    corner_a = (end[0] + half * nx, end[1] + half * ny)
+    corner_b = (end[0] - half * nx, end[1] - half * ny)
+    mouth_a = (corner_a[0] - depth * ax, corner_a[1] - depth * ay)
+    mouth_b = (corner_b[0] - depth * ax, corner_b[1] - depth * ay)
+    walls = (Wall(corner_b, corner_a, 1.0), Wall(mouth_b, corner_b, 1.0, known=False),
+             Wall(mouth_a, corner_a, 1.0, known=False))
+    return Terrain(size=FIELD, rocks=(), walls=walls, start=(start[0], start[1], way + heading), goal=goal,
+                   name="cul_de_sac")
 
 
 def _rock_field(seed: int, difficulty: str) -> Terrain:
