@@ -134,16 +134,6 @@ def cmd_versions_name(args: argparse.Namespace) -> int:
 
 # --- studies ---------------------------------------------------------------------------------------
 
-def study_json(store, study_id: str) -> dict[str, Any]:
-    """The study as ``study show --json`` and ``GET /api/studies/{id}`` give it."""
-    from finegrain.studies import summarize
-
-    rec = store.study(study_id)
-    summary = summarize(store.rows(rec["id"]))
-    return {"id": rec["id"], "name": rec["name"], "status": rec["status"], "done": rec["done"],
-            "total": rec["total"], "error": rec["error"], "cells": summary["cells"], "paired": summary["paired"]}
-
-
 def print_study(data: dict[str, Any]) -> None:
     print(f"study {data['id']} {data['name']!r}: {data['status']}, {data['done']}/{data['total']} episodes")
     print(f"{'network':<18} {'arb.':<8} {'scenario':<10} {'diff.':<8} {'eps':>4} {'success':>8} {'95 % interval':>14} "
@@ -189,6 +179,8 @@ def cmd_study_run(args: argparse.Namespace) -> int:
                            ray_address=args.ray_address)
     finally:
         bar.close()
+    from finegrain.studies.report import study_json
+
     data = study_json(store, study.id)
     if args.plot:
         from finegrain.studies.plot import plot
@@ -213,6 +205,8 @@ def cmd_study_list(args: argparse.Namespace) -> int:
 
 
 def cmd_study_show(args: argparse.Namespace) -> int:
+    from finegrain.studies.report import study_json
+
     data = study_json(_store(args), args.id)
     _print_json(data) if args.json else print_study(data)
     return 0

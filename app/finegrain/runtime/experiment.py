@@ -14,9 +14,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+from finegrain.studies.explain import explain
+
 from .breakpoints import BehaviorFlips, Breakpoints, TagArrives, TickFacts, UnitAbove, UnitBelow
 from .edits import EditError
-from .explain import explain
 
 if TYPE_CHECKING:
     from .runtime import Runtime

@@ -36,11 +36,11 @@ from finegrain.sim.episode import EpisodeSettings
 from finegrain.sim.faults import Faults
 from finegrain.sim.scenarios import world_problems
 from finegrain.sim.terrain import Terrain
+from finegrain.studies.explain import explain as explain_decision
 
 from . import experiment
 from .choices import RUN_CHOICES, RunChoices
 from .edits import BaseEdit, EditError, ReplaceNetwork, apply_edits, describe
-from .explain import explain as explain_decision
 from .recorder import DEFAULT_RECORD_MINUTES, Recorder, RecordingError, RunConfig, trace_of
 from .undo import Change, Entry, Swap, UndoLog, big_swap, difference
 

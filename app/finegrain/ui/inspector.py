@@ -16,8 +16,7 @@ import viser
 from pydantic import TypeAdapter
 
 from finegrain.model import Network
-from finegrain.runtime import Breakpoint, Runtime, Snapshot, function_text, update_state
-from finegrain.runtime.explain import contributions_of
+from finegrain.runtime import Breakpoint, Runtime, Snapshot, contributions_of, function_text, update_state
 
 from .commands import send
 from .text import plain
