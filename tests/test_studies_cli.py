@@ -106,3 +106,15 @@ def test_ctrl_c_interrupts_a_study_and_running_it_again_runs_only_the_rest(tmp_p
     r = cli("study", "run", str(spec), "--db", str(db), "--workers", "2", "--json")
     data = json.loads(r.stdout)
     assert r.returncode == 0 and data["status"] == "done" and data["done"] == 160 and rows() == 160
+
+
+@pytest.mark.slow
+def test_compare_names_escape_where_level_3_parts_and_nothing_where_it_never_engages():
+    r = cli("compare", str(PAPER), str(LEVEL3), "--seed", "3", "--difficulty", "hard", "--json")
+    data = json.loads(r.stdout)
+    assert data["first_command_difference"]["tick"] == 550 and data["flipped_by"] == "escape"
+    assert {"first_pose_difference", "a", "b", "diff"} <= set(data) and "escape" in data["diff"]["behaviors"]["added"]
+    quiet = cli("compare", str(PAPER), str(LEVEL3), "--seed", "0", "--difficulty", "hard")
+    assert quiet.returncode == 0 and "never part" in quiet.stdout
+    bad = cli("compare", str(PAPER), str(PAPER), "--seed", "0", "--level-off", "9")
+    assert bad.returncode == 2 and "--level-off: level_off: 'paper' has no behavior of level 9" in bad.stderr

@@ -669,7 +669,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = _subcommands(p, "command", "the command")
     for add in (_add_serve, _add_run, _add_sweep, _add_validate, _add_eval, _add_networks, _add_schema):
         add(sub)
-    for add_studies in (studies_cli.add_versions, studies_cli.add_study, studies_cli.add_suite, studies_cli.add_tune):
+    for add_studies in (studies_cli.add_versions, studies_cli.add_study, studies_cli.add_suite, studies_cli.add_tune,
+                        studies_cli.add_compare):
         add_studies(_command, _subcommands, sub)
     _command(sub, "bench", f"benchmarks: {', '.join(BENCHES)}", fill=_fill_benches)
     return p

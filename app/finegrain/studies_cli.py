@@ -309,6 +309,59 @@ def cmd_suite_list(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- compare --------------------------------------------------------------------------------------
+
+def network_of(ref: str, args: argparse.Namespace):
+    """A network file, or a version of the database (id, first digits or name)."""
+    from finegrain.model import load_network
+
+    if ref.endswith(".json") or Path(ref).is_file():
+        return load_network(ref)
+    return _store(args).network(ref)
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from finegrain.sim.episode import EpisodeSettings
+    from finegrain.studies.compare import compare, level_off
+
+    a, b = network_of(args.a, args), network_of(args.b, args)
+    if args.level_off is not None:
+        try:
+            b = level_off(b, args.level_off)
+        except ValueError as exc:
+            raise CommandError(f"--level-off: {exc}") from None
+    settings = replace(EpisodeSettings(), scenario=args.scenario, difficulty=args.difficulty,
+                       arbitration=args.arbitration, max_time=args.max_time)
+    r = compare(a, b, args.seed, settings, arbitration_b=args.b_arbitration)
+    if args.json:
+        _print_json(r)
+        return 0
+    first, pose = r["first_command_difference"], r["first_pose_difference"]
+    if first is None:
+        print(f"seed {args.seed}: A and B never part (their commands are the same on every tick)")
+    else:
+        poses = "never differ" if pose is None else f"from tick {pose['tick']}"
+        print(f"seed {args.seed}: the commands first differ at tick {first['tick']} ({first['time_s']:.2f} s); "
+              f"the poses {poses}")
+        da, db = r["decision_a"], r["decision_b"]
+        wa, wb = da["winner"], db["winner"]
+        if r["flipped_by"]:
+            share = "" if r["flipped_share"] is None else f" ({100 * r['flipped_share']:.0f} % of the change)"
+            print(f"  A chose {wa['heading_deg']:+.0f} deg (margin {da['margin']:.3f}), B {wb['heading_deg']:+.0f} deg "
+                  f"(margin {db['margin']:.3f}): flipped by {r['flipped_by']}{share}")
+        else:
+            print("  the same heading won in both: the commands differ in speed")
+    print(f"  silent differences (no signal before they parted): {len(r['silent'])}; "
+          f"carrying one: {len(r['carried_signal'])}")
+    for side in ("a", "b"):
+        m = r[side]
+        print(f"  {side.upper()}: {m['end']}, {m['time_s']:.1f} s, {m['collisions']} collisions, path "
+              f"{m['path_length_m']:.1f} m")
+    return 0
+
+
 # --- tuning ---------------------------------------------------------------------------------------
 
 def cmd_tune(args: argparse.Namespace) -> int:
@@ -459,3 +512,23 @@ def add_tune(command: Callable[..., Any], subcommands: Callable[..., Any], sub: 
                                                        "version)")
     db_flag(t)
     t.set_defaults(run=_guard(cmd_tune))
+
+
+def add_compare(command: Callable[..., Any], subcommands: Callable[..., Any], sub: Any) -> None:
+    c = command(sub, "compare", "two networks on one seed in lock-step: where they first part, and which behavior "
+                                "flipped the decision")
+    c.add_argument("a", help="network A: a file, or a version (id, first digits or name)")
+    c.add_argument("b", help="network B, the same way")
+    c.add_argument("--seed", type=int, required=True, help="the episode's seed")
+    c.add_argument("--scenario", default="random", help="a named scenario (default random)")
+    c.add_argument("--difficulty", default="default", help="easy, default or hard")
+    c.add_argument("--arbitration", choices=["fusion", "priority"], default="fusion",
+                   help="A's arbitration (and B's, unless --b-arbitration)")
+    c.add_argument("--b-arbitration", choices=["fusion", "priority"], default=None,
+                   help="B's arbitration: compare one network under both with `compare N N --b-arbitration priority`")
+    c.add_argument("--level-off", type=int, default=None, metavar="LEVEL",
+                   help="B with every behavior of this level of competence disabled")
+    c.add_argument("--max-time", type=float, default=300.0, help="seconds of simulated time (default 300)")
+    c.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    db_flag(c)
+    c.set_defaults(run=_guard(cmd_compare))
