@@ -12,7 +12,7 @@ from finegrain.resources import networks_dir
 
 NETWORKS = networks_dir()
 FILES = sorted(p for p in NETWORKS.rglob("*.json")
-               if not p.name.endswith(".frames.json") and p.parent.name not in ("behaviors", "autosave"))
+               if not p.name.endswith(".frames.json") and p.parent.name not in ("behaviors", "autosave", "suites"))
 FRAGMENTS = sorted((NETWORKS / "behaviors").glob("*.json"))
 
 
