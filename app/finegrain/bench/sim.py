@@ -89,6 +89,10 @@ def _per(total_s: float, count: int) -> float:
     return 1000 * total_s / count if count else 0.0
 
 
+# The env's planner steps, timed by name as profile points (wrapped on one env, then removed).
+_PLANNER_POINTS = ("_learn", "_gradient_inputs", "_measure_progress")
+
+
 def _pass_by_piece(env, controller, episode: Callable[[int], dict], seeds: list[int]) -> dict[str, float]:
     """One more pass with the pieces of the loop timed: each one's share of the loop's wall time."""
     spent = dict.fromkeys(SHARES, 0.0)
@@ -105,7 +109,7 @@ def _pass_by_piece(env, controller, episode: Callable[[int], dict], seeds: list[
         setattr(obj, name, inner)  # on this object only, not its class
 
     # The env lives across episodes; its world and the controller's engine are new at every reset.
-    for name in ("_learn", "_gradient_inputs", "_measure_progress"):
+    for name in _PLANNER_POINTS:
         timed(env, name, "planner")
     reset = env.reset
 
@@ -125,7 +129,9 @@ def _pass_by_piece(env, controller, episode: Callable[[int], dict], seeds: list[
     try:
         episodes = [episode(s) for s in seeds]
     finally:
-        del env.reset, controller.reset, env._learn, env._gradient_inputs, env._measure_progress
+        del env.reset, controller.reset
+        for name in _PLANNER_POINTS:  # the wrappers set on this env come off (its class's methods show again)
+            delattr(env, name)
     wall = sum(e["wall_s"] for e in episodes)  # the loop's (the field planned at reset is in neither)
     shares = {f"share_{k}": v / wall for k, v in spent.items()}
     shares["share_rest"] = max(0.0, 1.0 - sum(shares.values()))

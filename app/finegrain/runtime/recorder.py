@@ -12,7 +12,9 @@ Per tick (``TickRecord``) it keeps, compactly:
 - the tags in flight after the tick (usually none: the network settles), the
   network steps run, counters (collisions, VMTs), the VMT reading (shared with
   the env: it is immutable), and the run configuration: the revision of the
-  network, the arbitration, and the network itself (one object per revision).
+  network and the arbitration (``RunConfig``: the network itself is not kept
+  but looked up by revision in the edit log, which rebuilds a past one from its
+  changes; so a revision costs what its edit changed).
 
 Exact state lives in **keyframes**: the env (without its world) and the network
 controller copied field by field (arrays copied: the engine's float64 state,
@@ -27,9 +29,10 @@ its solver's state, but copies of one copy step alike); those copies are dear,
 so near a contact only every ``near_contact_every``-th tick's keyframe is
 taken. One is taken before the first tick of a recording, every
 ``interval(units)`` ticks (``keyframe_every``, more for large networks), and
-before any tick whose run configuration differs from the last keyframe's (an
-edit, an undo, a new arbitration) or after a mark that changed state (a clamp,
-a release, faults), so the ticks between two keyframes ran with one network.
+after a mark that changed state (a clamp, a release, faults). A change of
+network between two ticks (an edit, an undo, a new arbitration) takes no
+keyframe: it is recorded as a **switch** (``switch``), and a replay carries the
+state over into the new network there as the run did (``episode.carry_over``).
 The schedule is fixed by tick number, so a run gone back to copies its world
 at the same ticks as the run it repeats. The state after tick N is the latest
 keyframe at or before N, replayed to N (``replay``); each replayed tick's pose
@@ -48,7 +51,7 @@ import sys
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium
 import numpy as np
@@ -64,6 +67,8 @@ from finegrain.sim.terrain import Terrain
 from finegrain.sim.trace import trace_bytes
 from finegrain.sim.world import VehicleSpec, VmtReading, World, WorldState
 
+from .episode import carry_over
+
 DEFAULT_RECORD_MINUTES = 10.0
 KEYFRAME_EVERY = 10  # ticks (0.5 s): a replay of at most 9 to go back
 # Near a contact a keyframe copies the pymunk world twice (about 10 ms), so there only every 50th tick's is taken.
@@ -72,8 +77,9 @@ NEAR_CONTACT_EVERY = 50
 # KEYFRAME_EVERY ticks apart per this many units, up to NEAR_CONTACT_EVERY), so they stay a small part of the
 # recording.
 KEYFRAME_UNITS = 1000
-# Marks that tell what happened and change no state (every other kind forces a keyframe before the next tick).
-_EVENT_MARKS = frozenset({"collision", "vmt", "end", "rewind"})
+# Marks that tell what happened and change no state (every other kind forces a keyframe before the next tick). An
+# edit, an undo or a redo changes the network: that is a switch (``Recorder.switch``), replayed without a keyframe.
+_EVENT_MARKS = frozenset({"collision", "vmt", "end", "rewind", "edit", "undo", "redo"})
 # Where each float64 of a tick is kept (TickRecord.nums).
 _NUMS = ("time_s", "x", "y", "heading", "vx", "vy", "chosen_deg", "speed_out", "turn_cmd_deg", "speed_cmd_mps",
          "path_length_m", "min_clearance_m", "mean_speed_mps")
@@ -85,24 +91,55 @@ class RecordingError(LookupError):
     """A tick that is not in the recording, or a recording that does not replay."""
 
 
+class Revisions(Protocol):
+    """Where a run configuration finds its network by revision (the runtime's edit log, ``EditLog``)."""
+
+    def network_at(self, revision: int) -> Network: ...
+    def compiled_at(self, revision: int, arbitration: str) -> CompiledNetwork: ...
+
+
 @dataclass(frozen=True, eq=False)
 class RunConfig:
-    """What a run of ticks depends on besides the state: the network (by revision) and how it is run."""
+    """What a run of ticks depends on besides the state: the network (by revision) and how it is run. The network
+    and its compiled form are not held here but looked up in ``revisions`` (rebuilt there when past); what the UI
+    draws of a revision (ids, back links, gated units) is shared with the previous configuration while equal, so
+    a configuration costs a few hundred bytes."""
 
     revision: int
     arbitration: str
-    network: Network
-    compiled: Any  # the controller's CompiledNetwork (shared, read-only)
+    revisions: Revisions
     unit_ids: tuple[str, ...]
     back_links: np.ndarray
     gated: np.ndarray
     problems: tuple[str, ...]
     field_arrows: np.ndarray | None
     steps_before: int = 0  # network steps of the episode run by engines before this one (the snapshot's step)
+    serial: int = 0  # the switch that installed it (``Recorder.switch``): increasing, so replays know their order
+
+    @property
+    def network(self) -> Network:
+        return self.revisions.network_at(self.revision)
+
+    @property
+    def compiled(self) -> CompiledNetwork:
+        return self.revisions.compiled_at(self.revision, self.arbitration)
+
+    @property
+    def n_units(self) -> int:
+        return len(self.unit_ids)
 
     @property
     def key(self) -> tuple:
-        return (self.revision, self.arbitration, id(self.compiled))
+        return (self.serial, self.revision, self.arbitration)
+
+
+@dataclass(frozen=True)
+class Switch:
+    """After tick ``tick`` the run went on with ``config`` (a new network or arbitration, the state carried
+    over)."""
+
+    tick: int
+    config: RunConfig
 
 
 @dataclass(frozen=True, eq=False)
@@ -184,6 +221,7 @@ class TickRecord:
 
 
 _RECORD_OVERHEAD = 2 * 112 + 13 * 8 + 72  # the record's slots and its two arrays' headers, in bytes
+_SWITCH_BYTES = 56 + 136  # a switch and its run configuration (what they share with the others not counted)
 
 
 @dataclass(frozen=True, eq=False)
@@ -224,6 +262,7 @@ class Recording:
     count: int = 0
     keyframes: list[Keyframe] = field(default_factory=list)
     marks: list[Mark] = field(default_factory=list)
+    switches: list[Switch] = field(default_factory=list)  # in order of serial (and so of ticks)
     world_bytes: int = 0  # a keyframe's env, estimated once per recording (its shapes do not change)
 
     @property
@@ -404,13 +443,12 @@ class Recorder:
         last = rec.keyframes[-1] if rec.keyframes else None
         # On a fixed schedule (every tick divisible by the interval, which depends only on the network), so that a
         # run gone back to takes its keyframes, and so its copies, at the same ticks as the run it repeats.
-        due = env.tick % self.interval(config.compiled.n_units) == 0 and (last is None or last.tick != env.tick)
-        if not (last is None or due or self._force_keyframe or last.config.key != config.key):
+        due = env.tick % self.interval(config.n_units) == 0 and (last is None or last.tick != env.tick)
+        if not (last is None or due or self._force_keyframe):
             return
         assert env.world is not None, "VehicleEnv: reset() first"
         near = env.world.near_contact()
-        if near and due and env.tick % self.near_contact_every and not self._force_keyframe \
-                and last is not None and last.config.key == config.key:
+        if near and due and env.tick % self.near_contact_every and not self._force_keyframe and last is not None:
             return  # near a contact only the coarser schedule's ticks: their copies are dear
         self._keyframe(rec, config, env, controller, obs, near)
 
@@ -434,6 +472,22 @@ class Recorder:
                       r.tick)
         if r.end:
             self.mark("end", f"episode ended: {_ENDS[r.end]}", r.tick)
+
+    def switch(self, config: RunConfig) -> None:
+        """After the last recorded tick the run goes on with ``config`` (an edit, an undo, a redo, a new
+        arbitration, a rewind onto the network now): a replay carries the state over into it there, as the run
+        did, so a change of network costs no keyframe."""
+        with self._lock:
+            rec = self._rec
+            if rec is None or rec.count == 0:
+                return
+            rec.switches.append(Switch(rec.last_tick, config))
+
+    def first_revision(self) -> int | None:
+        """The oldest revision the recording shows (None: nothing recorded)."""
+        with self._lock:
+            rec = self._rec
+            return None if rec is None or rec.count == 0 else self._get(rec.first_tick).config.revision
 
     def mark(self, kind: str, text: str, tick: int | None = None) -> None:
         """Mark the recording at ``tick`` (default: the last recorded tick, the state the mark applies to).
@@ -459,6 +513,7 @@ class Recorder:
             rec.count = tick - rec.first_tick + 1
             rec.keyframes = [k for k in rec.keyframes if k.tick <= tick]
             rec.marks = [m for m in rec.marks if m.tick <= tick]
+            rec.switches = [s for s in rec.switches if s.tick <= tick]
             self._steps_cache = None
             self._decisions = {}
 
@@ -469,7 +524,7 @@ class Recorder:
         turn, speed = (0.0, 0.0) if action is None else (float(action[0]), float(action[1]))
         nums = np.array([m.time_s, x, y, a, vx, vy, ctl.chosen_deg, ctl.speed_out, turn * 180.0,
                          speed * env.vehicle.max_speed, m.path_length_m, m.min_clearance_m, m.mean_speed_mps])
-        units = np.empty((2, config.compiled.n_units), dtype=np.float32)
+        units = np.empty((2, config.n_units), dtype=np.float32)
         units[0], units[1] = e.activations, e.outputs
         units.setflags(write=False)
         nums.setflags(write=False)
@@ -487,6 +542,7 @@ class Recorder:
                 rec.start, rec.first_tick, rec.count = 0, r.tick, 0
                 rec.keyframes = [k for k in rec.keyframes if k.tick == r.tick - 1]
                 rec.marks = []
+                rec.switches = [s for s in rec.switches if s.tick >= r.tick - 1]
             if rec.count == rec.capacity:
                 # The horizon: the oldest ticks go, up to the next keyframe, so that the first tick kept is
                 # always a keyframe's and every tick kept can be gone back to.
@@ -498,6 +554,7 @@ class Recorder:
                 rec.first_tick = until
                 rec.keyframes = [k for k in rec.keyframes if k.tick >= until]
                 rec.marks = [mk for mk in rec.marks if mk.tick >= until]
+                rec.switches = [s for s in rec.switches if s.tick >= until]
             rec.ring[(rec.start + rec.count) % rec.capacity] = r
             rec.count += 1
 
@@ -581,7 +638,7 @@ class Recorder:
         for r in self.records(first, last)[::-1][::every][::-1]:
             key = id(r.config.unit_ids)
             if key not in col_of:
-                col_of[key] = r.config.compiled.index.get(uid)
+                col_of[key] = r.config.unit_ids.index(uid) if uid in r.config.unit_ids else None
             k = col_of[key]
             if k is not None:
                 rows.append((r.nums[0], r.units[0, k], r.units[1, k]))
@@ -596,9 +653,9 @@ class Recorder:
             if rec is None:
                 return 0
             ring = [rec.ring[(rec.start + k) % rec.capacity] for k in range(rec.count)]
-            keyframes, marks = list(rec.keyframes), list(rec.marks)
+            keyframes, marks, switches = list(rec.keyframes), list(rec.marks), len(rec.switches)
         return (sum(r.nbytes for r in ring) + sum(k.nbytes for k in keyframes)
-                + sum(sys.getsizeof(m.text) + 64 for m in marks) + 8 * rec.capacity)
+                + sum(sys.getsizeof(m.text) + 64 for m in marks) + _SWITCH_BYTES * switches + 8 * rec.capacity)
 
     def info(self) -> dict[str, Any]:
         """``{"first_tick", "last_tick", "dt", "bytes", "marks": [{"tick", "kind", "text"}]}``."""
@@ -632,9 +689,26 @@ class Recorder:
         with self._derive_lock:
             env, ctl, obs = _copy_env(kf.env), _copy_controller(kf.controller), _copy_obs(kf.obs)
             env.world = kf.world.copy() if isinstance(kf.world, World) else kf.world.world()
-        for t in range(kf.tick + 1, tick + 1):
-            obs = self._replay_tick(env, ctl, obs, self.get(t))
-        return env, ctl, obs, kf.config
+        obs, config = self._run_on(kf.tick, kf.config, env, ctl, obs, tick)
+        return env, ctl, obs, config
+
+    def _run_on(self, start: int, config: RunConfig, env: VehicleEnv, ctl: NetworkController,
+                obs: dict[str, Any], tick: int) -> tuple[dict[str, Any], RunConfig]:
+        """Replay the recorded ticks after ``start`` (whose state ``env`` and ``ctl`` hold, run with ``config``)
+        to ``tick``, switching networks where the run did (each switch after its tick, ``tick``'s own too).
+        Returns the observation the next tick acts on and the configuration that runs then."""
+        with self._lock:
+            rec = self._rec
+            pending = [s for s in rec.switches if s.config.serial > config.serial] if rec is not None else []
+        k = 0
+        for t in range(start, tick + 1):
+            while k < len(pending) and pending[k].tick <= t:  # after tick t, before tick t + 1
+                config = pending[k].config
+                obs = carry_over(env, ctl, config.network, config.compiled)
+                k += 1
+            if t < tick:
+                obs = self._replay_tick(env, ctl, obs, self.get(t + 1))
+        return obs, config
 
     @staticmethod
     def _replay_tick(env: VehicleEnv, ctl: NetworkController, obs: dict[str, Any], want: TickRecord,

@@ -294,11 +294,11 @@ class LiveView:
 
     def _plot_recorded(self, tick: int) -> None:
         """The plots from the recording, up to the tick shown: turn and speed, each browser's unit (75 s)."""
-        rec, first = self.runtime.recorder, self.runtime.recording()["first_tick"]
-        series = rec.series(first, tick)
+        rt, first = self.runtime, self.runtime.recording()["first_tick"]
+        series = rt.recorded_series(first, tick)
         self.plot.show(series["time_s"], series["chosen_deg"], series["speed_out"])
         start = max(first, tick - HISTORY * SAMPLE_EVERY)
-        self.inspector.show_histories(lambda uid: rec.unit_series(uid, start, tick, SAMPLE_EVERY))
+        self.inspector.show_histories(lambda uid: rt.recorded_unit_series(uid, start, tick, SAMPLE_EVERY))
 
     def _run(self) -> None:
         while not self._stop.is_set():

@@ -233,7 +233,7 @@ class Timeline:
             self.show(self._range()[1])
         tick = self.shown_tick
         assert tick is not None  # show() set it
-        n = self.runtime.recorder.get(tick).steps
+        n = self.runtime.recorded_step_count(tick)
         with self._lock:
             self._step = min(max(int(step), 0), n)
 
@@ -243,12 +243,12 @@ class Timeline:
         if tick is None:
             self.show_step(0)
             return
-        n = self.runtime.recorder.get(tick).steps
+        n = self.runtime.recorded_step_count(tick)
         k = (n if step is None else step) + steps
         first, last = self._range()
         if k < 0 and tick > first:
             self.show(tick - 1)
-            self.show_step(self.runtime.recorder.get(tick - 1).steps)
+            self.show_step(self.runtime.recorded_step_count(tick - 1))
         elif k > n and tick < last:
             self.show(tick + 1)
             self.show_step(0)
@@ -312,7 +312,7 @@ class Timeline:
         if trail_due:
             first, last = self._range()
             upto = last if tick is None else min(max(tick, first), last)
-            s = self.runtime.recorder.series(first, upto)
+            s = self.runtime.recorded_series(first, upto)
             trail = trail_of(s["x"], s["y"])
         return View(snap, trail)
 
@@ -322,7 +322,7 @@ class Timeline:
         now = time.monotonic()
         if self._slow_tick is None or self._slow_tick[0] != last:
             self._slow_tick = (last, now)
-        n = self.runtime.recorder.get(last).steps
+        n = self.runtime.recorded_step_count(last)
         period = self.runtime.recording()["dt"] / SLOW_SPEED
         k = min(n, int((now - self._slow_tick[1]) / period * (n + 1)))
         return self.runtime.recorded_snapshot(last, k)
@@ -334,7 +334,7 @@ class Timeline:
         self._frame += 1
         replaying = tick is not None
         if tick is not None:
-            n = self.runtime.recorder.get(tick).steps
+            n = self.runtime.recorded_step_count(tick)
             at = "end" if step is None else f"{step} of {n}"
             self.indicator.content = (f"**replaying tick {tick}** (t = {snap.time_s:.2f} s, network step {at})  \n"
                                       "the run is paused: scrubbing paused it. *Resume from here* goes on from "
@@ -348,7 +348,7 @@ class Timeline:
         info = self.runtime.recording()
         first, last = info["first_tick"], info["last_tick"]
         current = snap.tick if replaying else last
-        n = self.runtime.recorder.get(current).steps if first <= current <= last else 0
+        n = self.runtime.recorded_step_count(current) if first <= current <= last else 0
         key = (first, last, len(info["marks"]), current, step, n)
         if key == self._shown:
             return
