@@ -168,3 +168,24 @@ def test_put_network_says_what_it_loaded_and_how_long_it_took(client):
     assert body["seconds"] == pytest.approx(body["read_seconds"] + body["install_seconds"])
     assert body["message"].startswith(f"loaded {len(data['units'])} units, {len(data['links'])} links in ")
     assert export(client)[0] == data
+
+
+def test_every_route_declares_what_it_answers_and_the_state_model_is_what_is_served(client, runtime):
+    spec = client.get("/openapi.json").json()
+    for path, operations in spec["paths"].items():
+        for method, op in operations.items():
+            ok = next(v for k, v in op["responses"].items() if k.startswith("2"))
+            content = ok.get("content") or {}
+            if "application/json" not in content:  # a download (CSV, .npz)
+                assert content, f"{method} {path}: answers nothing described"
+                continue
+            schema = content["application/json"].get("schema") or {}
+            named = "$ref" in schema or "$ref" in schema.get("items", {})
+            assert named or path == "/api/schema", f"{method} {path}: no response model ({schema})"
+    state = spec["paths"]["/api/state"]["get"]["responses"]["200"]["content"]["application/json"]["schema"]
+    model = spec["components"]["schemas"][state["$ref"].rsplit("/", 1)[1]]
+    runtime.single_step(21)  # a VMT taken: every field has a value
+    served = client.get("/api/state").json()
+    assert set(served) == set(model["properties"]) == set(runtime.snapshot().as_dict())
+    assert served["vmt"] is not None and set(served["vmt"]) == set(
+        spec["components"]["schemas"]["Vmt"]["properties"])

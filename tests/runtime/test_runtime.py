@@ -128,3 +128,10 @@ def test_an_import_message_groups_thousands():
 
     assert Imported(3, 100_000, 862_000, 0.94, 0.31).message() == (
         "loaded 100,000 units, 862,000 links in 1.2 s (read 0.9 s, installed 0.3 s)")
+
+
+def test_a_runtime_is_a_context_manager_that_starts_and_stops_its_thread():
+    with Runtime(load_network(default_network()), seed=2, playing=False) as rt:
+        assert rt.alive
+        assert rt.single_step(3).tick == 3  # a command through the thread's queue
+    assert not rt.alive

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Body
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict
 
 from finegrain.runtime import Breakpoint
 
@@ -18,14 +18,23 @@ class BreakpointId(BaseModel):
     id: int
 
 
+class ListedBreakpoint(BaseModel):
+    """A breakpoint as set: its id, its kind and that kind's fields."""
+
+    model_config = ConfigDict(extra="allow")
+    id: int
+    kind: str
+
+
 @router.post("/breakpoints", response_model=BreakpointId,
              summary="Set a breakpoint: one of the kinds, with the fields that kind needs")
 def post_breakpoint(runtime: RuntimeDep, body: Annotated[Breakpoint, Body()]):
     return {"id": runtime.add_breakpoint(body)}
 
 
-@router.get("/breakpoints", summary="Every breakpoint, each with its id and fields")
-def get_breakpoints(runtime: RuntimeDep) -> list[dict[str, Any]]:
+@router.get("/breakpoints", response_model=list[ListedBreakpoint],
+            summary="Every breakpoint, each with its id and fields")
+def get_breakpoints(runtime: RuntimeDep):
     return runtime.breakpoints()
 
 

@@ -2,21 +2,21 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi import APIRouter, Query
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from ..deps import RuntimeDep
+from .models import Explanation
 
 router = APIRouter(prefix="/api", tags=["explain"])
 
 
-@router.get("/explain", summary="The decision at a tick (default now): per heading the votes by behavior, the winner, "
-                                "the runner-up, the margin, the heading without each behavior, the speed")
+@router.get("/explain", response_model=Explanation, response_model_exclude_unset=True,
+            summary="The decision at a tick (default now): per heading the votes by behavior, the winner, the "
+                    "runner-up, the margin, the heading without each behavior, the speed")
 def get_explain(runtime: RuntimeDep, tick: int | None = Query(default=None, ge=0,
                                                                description="a recorded tick (default: now)")
-                ) -> dict[str, Any]:
+                ):
     try:
         return runtime.explain(tick)
     except LookupError as exc:

@@ -90,3 +90,142 @@ class SimSettingsResult(SimResult):
 def sim_result(snapshot: Any) -> dict[str, Any]:
     return {"revision": snapshot.revision, "playing": snapshot.playing, "time_s": snapshot.time_s,
             "tick": snapshot.tick}
+
+
+# --- GET /api/state: the latest snapshot (``Snapshot.as_dict``) ------------------------------------------------
+
+
+class UnitState(BaseModel):
+    activation: float
+    output: float
+    tags: list[str] = Field(description="the tags in flight from the unit")
+
+
+class Vehicle(BaseModel):
+    x: float
+    y: float
+    heading_rad: float
+    vx: float
+    vy: float
+
+
+class Vmt(BaseModel):
+    """The latest VMT reading: per heading the distance to the nearest obstacle (blocked: nearer than the range)."""
+
+    headings_deg: list[float]
+    distance_m: list[float]
+    blocked: list[bool]
+    range_m: float
+    pose: list[float] = Field(description="where it was taken: x, y, heading (rad)")
+
+
+class Metrics(BaseModel):
+    model_config = ConfigDict(extra="allow")  # the controller's own metrics beside the episode's
+    reached_goal: bool
+    collisions: int
+    time_s: float
+    path_length_m: float
+    min_clearance_m: float | None
+    mean_speed_mps: float
+    vmt_count: int
+    clipped_inputs: int
+    end: str = Field(description="running, goal, time or stuck")
+    open_standstill_s: float
+
+
+class PausedBy(BaseModel):
+    id: int
+    kind: str
+    tick: int
+    text: str
+
+
+class State(BaseModel):
+    """The latest snapshot: time, every unit's state, the vehicle, the VMT, metrics, clamps, faults."""
+
+    revision: int
+    time_s: float
+    tick: int
+    step: int = Field(description="network steps since the reset")
+    playing: bool
+    speed_factor: float
+    arbitration: str
+    seed: int
+    scenario: str
+    difficulty: str
+    engine_backend: str = Field(description="numpy or compiled")
+    units: dict[str, UnitState]
+    vehicle: Vehicle
+    vmt: Vmt | None
+    metrics: Metrics
+    chosen_turn_deg: float
+    speed_command: float
+    drivable: bool
+    problems: list[str] = Field(description="what the vehicle needs of the network and it lacks")
+    overruns: int
+    faults: int = Field(description="control ticks that raised (the run paused)")
+    last_fault: str | None
+    clamps: dict[str, float]
+    sim_faults: dict[str, Any] = Field(description="the injected faults (the Faults model's fields)")
+    paused_by: PausedBy | None
+
+
+# --- GET /api/explain: the decision by its votes (``runtime.explain``) ----------------------------------------
+
+
+class HeadingVotes(BaseModel):
+    unit: str
+    heading_deg: float | None
+    votes: dict[str, float] = Field(description="per behavior, the sum of its units' contributions")
+    total: float
+    activation: float
+    winner: bool
+    updated_step: int
+    updated_tick: int
+    clamped: bool
+
+
+class Choice(BaseModel):
+    unit: str
+    heading_deg: float | None
+    total: float
+
+
+class ChainLink(BaseModel):
+    unit: str
+    behavior: str
+    activation: float
+    output: float
+    votes: dict[str, float]
+    updated_step: int
+    updated_tick: int
+    driven_by: str | None = None
+
+
+class SpeedDecision(BaseModel):
+    unit: str
+    activation: float
+    output: float
+    votes: dict[str, float]
+    total: float
+    chain: list[ChainLink] = Field(description="upstream along the contribution that decided each unit")
+
+
+class Explanation(BaseModel):
+    tick: int
+    step: int
+    arbitration: str
+    group: str
+    choice_group: str
+    behaviors: list[str]
+    headings: list[HeadingVotes]
+    winner: Choice | None
+    runner_up: Choice | None
+    margin: float | None
+    without: dict[str, float | None] = Field(description="per behavior, the heading that would win without it")
+    speed: SpeedDecision | None
+    note: str | None = None
+
+
+class UiUrl(BaseModel):
+    url: str | None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import APIRouter, Request
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
@@ -19,7 +21,14 @@ _NETWORK_BODY = {"requestBody": {"required": True, "content": {
     "application/json": {"schema": {"$ref": "#/components/schemas/Network"}}}}}
 
 
-@router.get("/network", summary="The running network (the export), with ETag: its revision")
+# GET answers the export as it is (the fields the network was given), not re-serialised through the model; the
+# format's model (the one PUT takes) describes it.
+_NETWORK_ANSWER: dict[int | str, dict[str, Any]] = {200: {"description": "the network file (format v1)", "content": {
+    "application/json": {"schema": {"$ref": "#/components/schemas/Network"}}}}}
+
+
+@router.get("/network", response_class=JSONResponse, responses=_NETWORK_ANSWER,
+            summary="The running network (the export), with ETag: its revision")
 def get_network(runtime: RuntimeDep) -> JSONResponse:
     data, rev = runtime.export()
     return JSONResponse(data, headers={"ETag": f'"{rev}"'})
@@ -47,6 +56,6 @@ def save_network(body: SaveBody, runtime: RuntimeDep):
         return JSONResponse(status_code=507, content={"detail": [{"path": "", "message": f"not saved: {exc}"}]})
 
 
-@router.get("/schema", summary="The JSON Schema of network format v1")
-def schema() -> dict:
+@router.get("/schema", response_model=dict[str, Any], summary="The JSON Schema of network format v1")
+def schema():
     return network_json_schema()

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from fastapi import APIRouter, Request
 
 from ..deps import RuntimeDep
-from .models import ResetBody, SimResult, SimSettings, SimSettingsResult, StepBody, sim_result
+from .models import ResetBody, SimResult, SimSettings, SimSettingsResult, State, StepBody, UiUrl, sim_result
 
 router = APIRouter(prefix="/api", tags=["simulation"])
 
 
-@router.get("/state", summary="The latest snapshot: time, units, tags, vehicle, VMT, metrics, revision")
-def state(runtime: RuntimeDep) -> dict[str, Any]:
+@router.get("/state", response_model=State,
+            summary="The latest snapshot: time, units, tags, vehicle, VMT, metrics, revision")
+def state(runtime: RuntimeDep):
     return runtime.snapshot().as_dict()
 
 
@@ -50,6 +49,6 @@ def settings(body: SimSettings, runtime: RuntimeDep):
     return {**sim_result(runtime.snapshot()), **out}
 
 
-@router.get("/ui", summary="Where the live UI (viser) is served")
-def ui(request: Request) -> dict[str, str | None]:
+@router.get("/ui", response_model=UiUrl, summary="Where the live UI (viser) is served")
+def ui(request: Request):
     return {"url": request.app.state.ui_url}
