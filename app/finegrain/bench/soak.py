@@ -41,15 +41,10 @@ from finegrain.bench import json_flag, report, seconds_flag
 from finegrain.bench.clients import free_port, viser_browser
 from finegrain.model import load_network, validate_network
 from finegrain.resources import default_network
+from finegrain.ui.viser_adapter import scene_nodes
 
 PAPER = default_network()
 CHANGES = {"add_unit", "patch_unit", "add_link", "delete_unit", "undo", "redo", "import", "toggle"}
-
-
-def _scene_nodes(server) -> dict:
-    """viser's scene nodes by name: what the soak counts to find nodes left behind. viser 1.1 has no public list
-    of them (checked on 1.1.x, pinned <1.2)."""
-    return server.scene._handle_from_node_name  # noqa: SLF001  (viser has no public list of scene nodes)
 
 
 def rss_mb() -> float:
@@ -196,8 +191,8 @@ def run(seconds: float = 120.0, http_clients: int = 3, seed: int = 0, max_body: 
     behaviors = [b.id for b in runtime.snapshot().network.behaviors]
     time.sleep(2.0)  # the UI drew its first frames
     start = {"rss_mb": rss_mb(), "threads": threading.active_count(),
-             "scene_nodes": len(_scene_nodes(live.viser)), "ticks": runtime.ticks_run}
-    nodes_before = set(_scene_nodes(live.viser))
+             "scene_nodes": len(scene_nodes(live.viser)), "ticks": runtime.ticks_run}
+    nodes_before = set(scene_nodes(live.viser))
     tally, ui = _Tally(), Counter[str]()
     stop = threading.Event()
     stalls = {"max_snapshot_age_s": 0.0}
@@ -231,8 +226,8 @@ def run(seconds: float = 120.0, http_clients: int = 3, seed: int = 0, max_body: 
     final = httpx.get(f"http://127.0.0.1:{api_port}/api/network", timeout=30).json()
     validate_network(final)
     end = {"rss_mb": rss_mb(), "threads": threading.active_count(),
-           "scene_nodes": len(_scene_nodes(live.viser)), "ticks": runtime.ticks_run}
-    nodes_after = set(_scene_nodes(live.viser))
+           "scene_nodes": len(scene_nodes(live.viser)), "ticks": runtime.ticks_run}
+    nodes_after = set(scene_nodes(live.viser))
     result = {
         "seconds": round(elapsed, 1), "requests": tally.requests, "statuses": dict(sorted(tally.statuses.items())),
         "by_kind": dict(sorted(tally.by_kind.items())), "server_errors": tally.server_errors[:10],
