@@ -30,6 +30,7 @@ def write_spec(tmp_path: Path, seeds: str = "0-3", **extra) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_versions_add_list_diff_and_export(tmp_path):
     db = str(tmp_path / "f.db")
     a = json.loads(cli("versions", "add", str(PAPER), "--db", db, "--json", "--name", "shipped").stdout)["id"]
@@ -44,6 +45,7 @@ def test_versions_add_list_diff_and_export(tmp_path):
     assert r.returncode == 2 and r.stderr.strip().endswith(f"no version 'nope' in {db}")
 
 
+@pytest.mark.slow
 def test_a_study_runs_shows_and_exports(tmp_path):
     db = str(tmp_path / "f.db")
     r = cli("study", "run", str(write_spec(tmp_path)), "--db", db, "--workers", "2", "--json")

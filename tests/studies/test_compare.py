@@ -56,7 +56,8 @@ def probe_unit(data):
     data["links"].append({"source": "safe_path.3", "target": "probe", "weight": 0.5})
 
 
-@pytest.mark.parametrize("seed", [0, pytest.param(3, marks=pytest.mark.slow)])
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [0, 3])
 def test_identical_networks_and_a_unit_nobody_reads_never_part(seed):
     for b in (PAPER, edited(probe_unit)):
         r = compare(PAPER, b, seed, SETTINGS)
@@ -82,3 +83,8 @@ def test_planted_differences_part_where_they_must_and_name_the_behavior_changed(
             assert r["flipped_by"] == behavior, (seed, r["flipped_by"])
             return
     pytest.fail("no seed of 0-5 where the winner flips")
+
+
+def test_a_unit_nobody_reads_never_parts_in_the_first_seconds():
+    r = compare(PAPER, edited(probe_unit), 0, EpisodeSettings(max_time=5.0))
+    assert r["first_command_difference"] is None and r["a"] == r["b"] and r["diff"]["units"]["added"] == ["probe"]
