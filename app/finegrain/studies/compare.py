@@ -84,19 +84,25 @@ def _flipped_by(a: dict[str, Any], b: dict[str, Any]) -> tuple[str | None, float
     return best, (change[best] / total if total > 0 else None)
 
 
-def _signals(network: Network, outputs: np.ndarray, links: set[str], units: set[str]) -> dict[str, float]:
-    """Per link (``source -> target``) and unit of the diff, the size of its signal now: ``|O_source * W|`` or
-    ``|O|``."""
-    index = network.unit_index()
-    out = {}
-    for lk in network.links:
-        key = f"{lk.source} -> {lk.target}"
-        if key in links:
-            out[key] = abs(float(outputs[index[lk.source]]) * lk.weight)
-    for uid in units:
-        if uid in index:
-            out[uid] = abs(float(outputs[index[uid]]))
-    return out
+class _Signals:
+    """The diff's links (``source -> target``) and units of one network, and the largest signal each carried:
+    ``|O_source * W|`` for a link, ``|O|`` for a unit (indices found once; each tick one gather)."""
+
+    def __init__(self, network: Network, links: set[str], units: set[str]):
+        index = network.unit_index()
+        picked = [(f"{lk.source} -> {lk.target}", index[lk.source], lk.weight) for lk in network.links
+                  if f"{lk.source} -> {lk.target}" in links]
+        picked += [(uid, index[uid], 1.0) for uid in sorted(units) if uid in index]
+        self.keys = [k for k, _, _ in picked]
+        self.source = np.array([i for _, i, _ in picked], dtype=np.intp)
+        self.weight = np.array([w for _, _, w in picked], dtype=float)
+        self.most = np.zeros(len(picked))
+
+    def see(self, outputs: np.ndarray) -> None:
+        np.maximum(self.most, np.abs(outputs[self.source] * self.weight), out=self.most)
+
+    def carried(self) -> dict[str, float]:
+        return dict(zip(self.keys, self.most.tolist(), strict=True))
 
 
 def compare(a: Network, b: Network, seed: int, settings: EpisodeSettings | None = None,
@@ -108,10 +114,9 @@ def compare(a: Network, b: Network, seed: int, settings: EpisodeSettings | None 
     env_a, ctl_a = network_episode(a, settings, engine_backend=engine_backend)
     env_b, ctl_b = network_episode(b, settings_b, engine_backend=engine_backend)
     d = diff(a, b)
-    links_b = set(d.links.added) | {c.id for c in d.links.changed}
-    links_a = set(d.links.removed) | {c.id for c in d.links.changed}
-    units_b, units_a = set(d.units.added) | {c.id for c in d.units.changed}, set(d.units.removed)
-    carried: dict[str, float] = {}
+    changed_links = {c.id for c in d.links.changed}
+    signals_a = _Signals(a, set(d.links.removed) | changed_links, set(d.units.removed))
+    signals_b = _Signals(b, set(d.links.added) | changed_links, set(d.units.added) | {c.id for c in d.units.changed})
     obs_a, _ = env_a.reset(seed=seed)
     obs_b, _ = env_b.reset(seed=seed)
     ctl_a.reset()
@@ -125,9 +130,8 @@ def compare(a: Network, b: Network, seed: int, settings: EpisodeSettings | None 
         act_a = ctl_a.act(obs_a) if not done_a else None
         act_b = ctl_b.act(obs_b) if not done_b else None
         if first_cmd is None and act_a is not None and act_b is not None:
-            for key, v in (_signals(b, ctl_b.engine.outputs, links_b, units_b)
-                           | _signals(a, ctl_a.engine.outputs, links_a, units_a)).items():
-                carried[key] = max(carried.get(key, 0.0), v)
+            signals_a.see(ctl_a.engine.outputs)
+            signals_b.see(ctl_b.engine.outputs)
             if not np.array_equal(act_a, act_b):
                 first_cmd = env_a.tick
                 decisions = (explain(_Decision.of(env_a, ctl_a)), explain(_Decision.of(env_b, ctl_b)))
@@ -144,6 +148,9 @@ def compare(a: Network, b: Network, seed: int, settings: EpisodeSettings | None 
         if done_a != done_b and first_cmd is None:  # one ended, the other did not: they parted then
             first_cmd = env_a.tick if done_a else env_b.tick
     dt = settings.dt
+    carried = signals_a.carried()
+    for key, v in signals_b.carried().items():
+        carried[key] = max(carried.get(key, 0.0), v)
     flipped, share = _flipped_by(*decisions) if decisions else (None, None)
     metrics_a = {**info_a.get("metrics", {}), **ctl_a.episode_metrics()}
     metrics_b = {**info_b.get("metrics", {}), **ctl_b.episode_metrics()}
