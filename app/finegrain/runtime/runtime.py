@@ -42,6 +42,7 @@ from finegrain.model.constants import ARBITRATIONS, DEFAULT_ARBITRATION, SPEED_F
 from finegrain.sim.episode import EpisodeSettings
 from finegrain.sim.faults import Faults
 from finegrain.sim.scenarios import world_problems
+from finegrain.studies.compare import level_off as without_level
 from finegrain.studies.explain import explain as explain_decision
 
 from .choices import RUN_CHOICES, RunChoices
@@ -49,6 +50,7 @@ from .editlog import EditLog, PreconditionFailed
 from .edits import BaseEdit, ReplaceNetwork
 from .episode import LiveEpisode, carry_over, live_backend
 from .instruments import Instruments
+from .pair import Pair, Side, live_pair, settings_b
 from .recorder import DEFAULT_RECORD_MINUTES, Recorder, RunConfig, trace_of
 from .snapshot import Snapshot, SnapshotBuilder, units_view, vmt_view
 
@@ -111,6 +113,8 @@ class Runtime:
         self._config: RunConfig | None = None  # what runs now, as the recorder keeps it (see _run_config)
         self._config_key: tuple = ()
         self._arrows: tuple[Any, np.ndarray | None] = (None, None)  # the gradient field last drawn, its arrows
+        self.pair: Pair | None = None  # the A/B open (pair.py): B in lock-step, or a branch
+        self._pairs = 0
         self.edits.running(0, settings.arbitration, self.episode.compiled)
         self._start_recording()
         self._queue: queue.Queue = queue.Queue()
@@ -271,6 +275,7 @@ class Runtime:
         self._call(run)
 
     def _new_recording(self) -> None:
+        self.pair = None  # a new episode: the A/B was of the one before
         self.instruments.new_engine(self._live_state, episode=True)
         self._start_recording()
 
@@ -346,6 +351,8 @@ class Runtime:
         assert out.action is not None  # a tick without a fault acted
         self.recorder.after_tick(config, ep.env, ep.controller, out.action, ep.obs,
                                  ep.controller.engine.steps - out.steps_before, out.collisions_before)
+        if self.pair is not None:
+            self.pair.tick(ep.env.tick)
         first = self.recorder.first_revision()
         if first is not None:
             self.edits.keep_from(first)  # what the horizon dropped is not shown again
@@ -477,6 +484,8 @@ class Runtime:
             ep = self.episode
             ep.restore(env, ctl, obs, config.steps_before)
             self.recorder.truncate(tick)
+            if self.pair is not None:
+                self.pair.rewind(tick)
             if (config.revision, config.arbitration) != (self.edits.revision, ep.settings.arbitration):
                 ep.steps_before += ctl.engine.steps  # the units' state carried into the network now
                 ep.obs = carry_over(env, ctl, self.edits.network,
@@ -560,6 +569,48 @@ class Runtime:
             self.instruments.remove_breakpoint(bp_id)
             self._publish()
         self._call(run)
+
+    # --- A/B (pair.py) -----------------------------------------------------------------------------
+
+    def open_ab(self, b: Network | None = None, arbitration_b: str | None = None, level_off: int | None = None,
+                seed: int | None = None, label: str | None = None) -> dict[str, Any]:
+        """Start an A/B: a new episode of ``seed`` (default: this one's) with B beside it in lock-step, B being
+        ``b`` (default: the running network) under ``arbitration_b`` (default: A's), with the behaviors of level
+        ``level_off`` disabled when given. Returns ``ab()``. ``SettingsError`` / ``ValueError``: nothing
+        changed."""
+        _check_settings(arbitration=arbitration_b)
+
+        def run() -> dict[str, Any]:
+            net_b = self.edits.network if b is None else b
+            if level_off is not None:
+                net_b = without_level(net_b, level_off)  # ValueError names the levels there are
+            kind = "network" if b is not None else "level_off" if level_off is not None else "arbitration"
+            self.episode.new_episode(self.episode.seed if seed is None else seed, {})
+            self._new_recording()
+            settings = settings_b(self.episode.settings, arbitration_b)
+            self._pairs += 1
+            text = label or (f"level {level_off} off" if level_off is not None else
+                             f"{settings.arbitration} arbitration" if b is None else net_b.name or "B")
+            self.pair = live_pair(self.recorder, net_b, settings, self.episode.seed, text, kind, level_off,
+                                  self._pairs)
+            self._publish()
+            return self.pair.info(self.episode.settings.dt)
+        return self._call(run, IMPORT_TIMEOUT_S)
+
+    def close_ab(self) -> None:
+        def run() -> None:
+            self.pair = None
+        self._call(run)
+
+    def ab(self) -> dict[str, Any] | None:
+        """The A/B open (None: none): what B is and where A and B part (``pair.Parting.report``)."""
+        pair = self.pair
+        return None if pair is None else self._call(lambda: pair.info(self.episode.settings.dt))
+
+    def ab_side(self, tick: int) -> Side | None:
+        """B at ``tick`` (pose, chosen heading and speed, trail from the A/B's start); None without an A/B."""
+        pair = self.pair
+        return None if pair is None else pair.side_b(tick)
 
     def _needs_numpy(self, what: str) -> None:
         backend = self.episode.controller.engine.backend

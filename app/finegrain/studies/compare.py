@@ -65,7 +65,7 @@ class _Decision:
                    e.last_contributions().copy(), {})
 
 
-def _flipped_by(a: dict[str, Any], b: dict[str, Any]) -> tuple[str | None, float | None]:
+def flipped_by(a: dict[str, Any], b: dict[str, Any]) -> tuple[str | None, float | None]:
     """The behavior whose change of votes between A and B moved the winner most, and its share of the change of
     the margin between the two winners (None when the winner is the same: the commands differ in speed)."""
     wa, wb = a["winner"], b["winner"]
@@ -144,7 +144,7 @@ def compare(a: Network, b: Network, seed: int, settings: EpisodeSettings | None 
         if done_a != done_b and first_cmd is None:  # one ended, the other did not: they parted then
             first_cmd = env_a.tick if done_a else env_b.tick
     dt = settings.dt
-    flipped, share = _flipped_by(*decisions) if decisions else (None, None)
+    flipped, share = flipped_by(*decisions) if decisions else (None, None)
     metrics_a = {**info_a.get("metrics", {}), **ctl_a.episode_metrics()}
     metrics_b = {**info_b.get("metrics", {}), **ctl_b.episode_metrics()}
     return {
