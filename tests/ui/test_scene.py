@@ -38,7 +38,10 @@ SHARED_PANEL = [
     ("Folder", "Timeline"), ("Markdown", None), ("Slider", "Tick"), ("Html", None), ("Slider", "Network step"),
     ("ButtonGroup", "Go"), ("Button", "Live"), ("Button", "Resume from here"),
     ("Checkbox", "Slow motion (network steps)"), ("Button", "Export recording CSV"),
-    ("Button", "Export recording .npz"), ("Folder", "Plot: chosen turn and speed"), ("Uplot", None),
+    ("Button", "Export recording .npz"),
+    ("Folder", "A/B"), ("Dropdown", "B is"), ("Number", "A/B seed"), ("Button", "Open A/B"),
+    ("Button", "Go to the first difference"), ("Button", "Close A/B"), ("Markdown", None), ("Html", None),
+    ("Folder", "Plot: chosen turn and speed"), ("Uplot", None),
     # explaining and experimenting
     ("Folder", "Decision"), ("Checkbox", "Show the decision fan"), ("Markdown", None), ("Folder", "Breakpoints"),
     ("Button", "Break when the turn changes"), ("Button", "Break on a collision"), ("Slider", "Stood still for (s)"),

@@ -145,6 +145,7 @@ class Parting:
         self.command_tick: int | None = None  # the recorded tick whose commands differ first
         self.pose_tick: int | None = None
         self._report: dict[str, Any] | None = None
+        self._carried: tuple[str, int, dict[str, float]] = ("", start - 1, {})  # (diff, upto, max signal) so far
 
     def scan(self) -> None:
         upto = min(_last(self.a), _last(self.b))
@@ -165,6 +166,8 @@ class Parting:
             self.command_tick, self._report = None, None
         if self.pose_tick is not None and self.pose_tick > tick:
             self.pose_tick = None
+        if self._carried[1] > tick:
+            self._carried = ("", self.start - 1, {})
 
     def report(self, dt: float) -> dict[str, Any]:
         """The comparison so far (``studies.compare.compare``'s fields): the first differences, both decisions
@@ -184,32 +187,38 @@ class Parting:
             net_b = self.b.get(min(_last(self.b), self._scanned)).config.network
             d = diff(net_a, net_b)
             return {**out, "flipped_by": None, "flipped_share": None, "decision_a": None, "decision_b": None,
-                    "diff": d.as_dict(), **self._carried(d, net_a, net_b, self._scanned)}
+                    "diff": d.as_dict(), **self._signals(d, net_a, net_b, self._scanned)}
         if self._report is None:
             da, db = self.a.decision(t), self.b.decision(t)
             ea, eb = explain(da), explain(db)
             who, share = flipped_by(ea, eb)
             d = diff(da.network, db.network)
             self._report = {"flipped_by": who, "flipped_share": share, "decision_a": ea, "decision_b": eb,
-                            "diff": d.as_dict(), **self._carried(d, da.network, db.network, t)}
+                            "diff": d.as_dict(), **self._signals(d, da.network, db.network, t)}
         return {**out, **self._report}
 
-    def _carried(self, d: NetworkDiff, net_a: Network, net_b: Network, upto: int) -> dict[str, list[str]]:
+    def _signals(self, d: NetworkDiff, net_a: Network, net_b: Network, upto: int) -> dict[str, list[str]]:
         """Per difference (links ``source -> target``, units), whether it carried a nonzero signal at any tick
-        from the start to ``upto``: ``|O_source * W|`` of a link, ``|O|`` of a unit, in the side that has it."""
+        from the start to ``upto``: ``|O_source * W|`` of a link, ``|O|`` of a unit, in the side that has it.
+        Kept between calls while the diff is the same: each tick is read once."""
+        key = repr(d)
+        done, carried = (self._carried[1], dict(self._carried[2])) if self._carried[0] == key \
+            else (self.start - 1, {})
         wanted = [(self.b, net_b, set(d.links.added) | {c.id for c in d.links.changed},
                    set(d.units.added) | {c.id for c in d.units.changed}),
                   (self.a, net_a, set(d.links.removed) | {c.id for c in d.links.changed}, set(d.units.removed))]
-        carried: dict[str, float] = {}
         for recorder, net, links, units in wanted:
             terms = [(f"{lk.source} -> {lk.target}", lk.source, lk.weight) for lk in net.links
                      if f"{lk.source} -> {lk.target}" in links] + [(u, u, 1.0) for u in units]
-            for t in range(self.start, min(upto, _last(recorder)) + 1):
+            for name, _, _ in terms:
+                carried.setdefault(name, 0.0)
+            for t in range(done + 1, min(upto, _last(recorder)) + 1):
                 r = recorder.get(t)
                 index = {uid: i for i, uid in enumerate(r.config.unit_ids)} if terms else {}
-                for key, src, w in terms:
+                for name, src, w in terms:
                     v = abs(float(r.outputs[index[src]]) * w) if src in index else 0.0
-                    carried[key] = max(carried.get(key, 0.0), v)
+                    carried[name] = max(carried[name], v)
+        self._carried = (key, max(done, upto), carried)
         return {"carried_signal": sorted(k for k, v in carried.items() if v > 0.0),
                 "silent": sorted(k for k, v in carried.items() if v == 0.0)}
 

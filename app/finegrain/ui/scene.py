@@ -32,6 +32,7 @@ from finegrain.model import Network
 from finegrain.runtime import Runtime, Snapshot
 
 from . import camera, keys
+from .ab import AbView
 from .controls import BehaviorSwitches, EditControls, RunControls
 from .decision import DecisionView
 from .editor import Editors
@@ -92,6 +93,7 @@ class LiveView:
             self.edit_controls = EditControls(gui, runtime)
             self.files = Files(gui, runtime, max_upload_bytes)
         self.timeline = Timeline(server, runtime)  # the recording: scrubbing, network steps, going back
+        self.ab = AbView(server, runtime, self.timeline)  # B beside A on one seed: the ghost, the comparison
         self.plot = TurnSpeedPlot(gui)
         self.field = FieldView(server)
         self.network = NetworkView(server, on_unit_click=self._unit_clicked, on_unit_drag=self._unit_dragged,
@@ -268,6 +270,7 @@ class LiveView:
                 self.field.set_trail(trail)
             self.field.draw(snap)
             self.network.draw(snap)
+            self.ab.draw(snap, self.network.positions, self.network.index)
             for wiring in self.wirings.all():
                 wiring.draw(snap, self.network.positions, self.network.index)
             self.episode_end.draw(snap)
