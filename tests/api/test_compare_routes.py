@@ -64,3 +64,15 @@ def test_the_live_a_b_opens_parts_and_closes(client):
     assert bad.status_code == 422 and bad.json()["detail"][0]["path"] == "body.level_off"
     assert client.delete("/api/ab").json() == {"open": False}
     assert client.get("/api/ab").status_code == 404
+
+
+def test_a_branch_is_listed_and_opens_as_an_a_b(client):
+    client.post("/api/sim/step", json={"ticks": 60})
+    assert client.get("/api/branches").json() == []
+    assert client.post("/api/sim/rewind", json={"tick": 20}).status_code == 200
+    assert client.get("/api/branches").json() == [{"name": "branch 1", "fork_tick": 20, "last_tick": 60}]
+    client.post("/api/sim/step", json={"ticks": 10})
+    r = client.post("/api/ab/branch", json={"name": "branch 1"})
+    assert r.status_code == 200, r.text
+    assert r.json()["kind"] == "branch" and r.json()["first_command_difference"] is None  # the same network
+    assert client.post("/api/ab/branch", json={"name": "branch 7"}).status_code == 404

@@ -106,3 +106,27 @@ def test_bad_a_b_settings_change_nothing(paper):
     with pytest.raises(SettingsError, match="arbitration"):
         rt.open_ab(arbitration_b="vote")
     assert rt.ab() is None and rt.snapshot().tick == 5
+
+
+def test_a_rewind_keeps_the_future_as_a_branch_and_their_a_b_parts_after_the_fork(paper):
+    from finegrain.runtime import edits
+
+    rt = Runtime(paper, seed=2, playing=False)
+    rt.single_step(120)
+    original = [rt.recorded_tick(t)["pose"] for t in range(121)]
+    rt.rewind(40)
+    assert rt.branch_list() == [{"name": "branch 1", "fork_tick": 40, "last_tick": 120}]
+    gradient = [lk for lk in paper.links if lk.source.startswith("follow_gradient")]
+    rt.apply([edits.PatchLink(source=lk.source, target=lk.target, weight=-lk.weight) for lk in gradient])
+    rt.single_step(80)
+    info = rt.open_branch_ab("branch 1")
+    assert info["kind"] == "branch" and info["from_tick"] == 40
+    assert info["first_command_difference"]["tick"] >= 40 and info["first_pose_difference"]["tick"] > 40
+    assert len(info["diff"]["links"]["changed"]) == len(gradient)
+    side = rt.ab_side(120)  # the branch's future is intact: its ticks are the original run's
+    assert side.tick == 120 and list(side.pose) == original[120]
+    assert [list(p) for p in zip(side.trail_x, side.trail_y, strict=True)] == [p[:2] for p in original[40:121]]
+    with pytest.raises(SettingsError, match="no branch 'branch 9'"):
+        rt.open_branch_ab("branch 9")
+    rt.reset()
+    assert rt.branch_list() == [] and rt.ab() is None

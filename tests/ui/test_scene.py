@@ -40,7 +40,8 @@ SHARED_PANEL = [
     ("Checkbox", "Slow motion (network steps)"), ("Button", "Export recording CSV"),
     ("Button", "Export recording .npz"),
     ("Folder", "A/B"), ("Dropdown", "B is"), ("Number", "A/B seed"), ("Button", "Open A/B"),
-    ("Button", "Go to the first difference"), ("Button", "Close A/B"), ("Markdown", None), ("Html", None),
+    ("Button", "Go to the first difference"), ("Button", "Close A/B"), ("Markdown", None),
+    ("Dropdown", "Branch"), ("Button", "A/B: now against this branch"), ("Markdown", None), ("Html", None),
     ("Folder", "Plot: chosen turn and speed"), ("Uplot", None),
     # explaining and experimenting
     ("Folder", "Decision"), ("Checkbox", "Show the decision fan"), ("Markdown", None), ("Folder", "Breakpoints"),

@@ -266,6 +266,22 @@ def live_pair(a: Recorder, network_b: Network, settings: EpisodeSettings, seed: 
                 serial=serial)
 
 
+@dataclass(frozen=True)
+class Branch:
+    """A future a rewind left: the recording as it was, forked after ``fork_tick`` (ticks to ``last_tick``)."""
+
+    name: str
+    fork_tick: int
+    last_tick: int
+    recorder: Recorder
+
+
+def branch_pair(a: Recorder, branch: Branch, serial: int) -> Pair:
+    """The run now (A) against ``branch`` (B), from the tick they forked at (their common past before it)."""
+    return Pair(branch.name, "branch", branch.recorder, Parting(a, branch.recorder, branch.fork_tick),
+                serial=serial)
+
+
 def settings_b(settings: EpisodeSettings, arbitration: str | None) -> EpisodeSettings:
     return replace(settings, arbitration=arbitration or settings.arbitration)
 

@@ -48,7 +48,7 @@ from __future__ import annotations
 import sys
 import threading
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any, Protocol
 
@@ -431,6 +431,18 @@ class Recorder:
             rec.marks.append(Mark(rec.last_tick if tick is None else int(tick), str(kind), str(text)))
             if kind not in _EVENT_MARKS:
                 self._force_keyframe = True
+
+    def fork(self) -> Recorder:
+        """A recorder holding a copy of the recording as it is (a branch's future, kept when a rewind drops it
+        here): its records and keyframes are shared (immutable), its replays go one at a time with ours."""
+        other = Recorder(self.horizon_ticks, self.keyframe_every, self.near_contact_every)
+        other._derive_lock = self._derive_lock  # noqa: SLF001  one replay at a time across both (pymunk)
+        with self._lock:
+            rec = self._rec
+            if rec is not None:
+                other._rec = replace(rec, ring=list(rec.ring), keyframes=list(rec.keyframes),  # noqa: SLF001
+                                     marks=list(rec.marks), switches=list(rec.switches))
+        return other
 
     def truncate(self, tick: int) -> None:
         """Drop every tick, keyframe and mark after ``tick`` (a rewind)."""

@@ -50,7 +50,7 @@ from .editlog import EditLog, PreconditionFailed
 from .edits import BaseEdit, ReplaceNetwork
 from .episode import LiveEpisode, carry_over, live_backend
 from .instruments import Instruments
-from .pair import Pair, Side, live_pair, settings_b
+from .pair import Branch, Pair, Side, branch_pair, live_pair, settings_b
 from .recorder import DEFAULT_RECORD_MINUTES, Recorder, RunConfig, trace_of
 from .snapshot import Snapshot, SnapshotBuilder, units_view, vmt_view
 
@@ -114,6 +114,7 @@ class Runtime:
         self._config_key: tuple = ()
         self._arrows: tuple[Any, np.ndarray | None] = (None, None)  # the gradient field last drawn, its arrows
         self.pair: Pair | None = None  # the A/B open (pair.py): B in lock-step, or a branch
+        self.branches: list[Branch] = []  # the futures rewinds left, this episode's (pair.py)
         self._pairs = 0
         self.edits.running(0, settings.arbitration, self.episode.compiled)
         self._start_recording()
@@ -275,7 +276,7 @@ class Runtime:
         self._call(run)
 
     def _new_recording(self) -> None:
-        self.pair = None  # a new episode: the A/B was of the one before
+        self.pair, self.branches = None, []  # a new episode: the A/B and the branches were of the one before
         self.instruments.new_engine(self._live_state, episode=True)
         self._start_recording()
 
@@ -482,6 +483,8 @@ class Runtime:
             assert rec is not None  # replay() raised otherwise
             last = rec.last_tick
             ep = self.episode
+            if last > tick:  # the future dropped here is kept as a branch
+                self.branches.append(Branch(f"branch {len(self.branches) + 1}", tick, last, self.recorder.fork()))
             ep.restore(env, ctl, obs, config.steps_before)
             self.recorder.truncate(tick)
             if self.pair is not None:
@@ -596,6 +599,23 @@ class Runtime:
             self._publish()
             return self.pair.info(self.episode.settings.dt)
         return self._call(run, IMPORT_TIMEOUT_S)
+
+    def branch_list(self) -> list[dict[str, Any]]:
+        """The branches of this episode, oldest first: name, the tick they forked at, their last tick (the
+        recording going on now is the trunk: ``live``)."""
+        return [{"name": b.name, "fork_tick": b.fork_tick, "last_tick": b.last_tick} for b in self.branches]
+
+    def open_branch_ab(self, name: str) -> dict[str, Any]:
+        """An A/B of the run now (A) against branch ``name`` (B) from the tick they forked at."""
+        def run() -> dict[str, Any]:
+            branch = next((b for b in self.branches if b.name == name), None)
+            if branch is None:
+                known = ", ".join(b.name for b in self.branches) or "none"
+                raise SettingsError(f"branch: no branch {name!r} (branches: {known})")
+            self._pairs += 1
+            self.pair = branch_pair(self.recorder, branch, self._pairs)
+            return self.pair.info(self.episode.settings.dt)
+        return self._call(run)
 
     def close_ab(self) -> None:
         def run() -> None:

@@ -102,6 +102,15 @@ def diff_lines(d: dict[str, Any], carried: set[str]) -> list[str]:
             for line in out]
 
 
+def branches_markdown(branches: list[dict[str, Any]]) -> str:
+    """The episode's branches as a small tree: the run going on (the trunk) and each future a rewind left."""
+    if not branches:
+        return "*branches: none yet (going back and resuming keeps the future it drops as one)*"
+    rows = [f"{'└' if k == len(branches) - 1 else '├'} {plain(b['name'])}: forked at tick {b['fork_tick']}, "
+            f"to tick {b['last_tick']}" for k, b in enumerate(branches)]
+    return "**branches** of this episode  \n● the run now  \n" + "  \n".join(rows)
+
+
 def report_markdown(info: dict[str, Any] | None) -> str:
     if info is None:
         return "*no A/B open: pick B and open one (a new episode of the seed, B beside A)*"
@@ -174,11 +183,15 @@ class AbView:
             self.open_button = gui.add_button("Open A/B")
             self.first_button = gui.add_button("Go to the first difference", disabled=True)
             self.close_button = gui.add_button("Close A/B", disabled=True)
+            self.tree = gui.add_markdown(branches_markdown([]))
+            self.branch = gui.add_dropdown("Branch", ("(none yet)",), hint="a future a rewind left")
+            self.branch_button = gui.add_button("A/B: now against this branch", disabled=True)
             self.report = gui.add_markdown(report_markdown(None))
             self.legend = gui.add_html(legend_html())
         self.open_button.on_click(lambda e: send(e.client, self.open, "open A/B"))
         self.first_button.on_click(lambda e: send(e.client, self.go_to_first, "go to the first difference"))
         self.close_button.on_click(lambda e: send(e.client, self.close, "close A/B"))
+        self.branch_button.on_click(lambda e: send(e.client, self.open_branch, "A/B against the branch"))
         scene = server.scene
         self._ghost = scene.add_box("/ab/ghost", color=GHOST, dimensions=(2.5, 1.5, 0.6), opacity=0.45,
                                     position=(0.0, 0.0, -1000.0), **_FLAT)
@@ -194,6 +207,7 @@ class AbView:
         self._shown: tuple | None = None  # (serial, first difference, b's last tick) of the report shown
         self._drawn_diff: tuple | None = None
         self._drawn_tick: tuple | None = None
+        self._branches: tuple[str, ...] = ()
 
     # --- commands (viser's threads) -------------------------------------------------------------
 
@@ -206,6 +220,11 @@ class AbView:
             info = self.runtime.open_ab(arbitration_b=other, seed=seed)
         else:
             info = self.runtime.open_ab(level_off=int(choice.split()[1]), seed=seed)
+        self._read_now = True
+        return info
+
+    def open_branch(self) -> dict[str, Any]:
+        info = self.runtime.open_branch_ab(str(self.branch.value))
         self._read_now = True
         return info
 
@@ -235,8 +254,19 @@ class AbView:
             self.report.content = report_markdown(info)
             self.first_button.disabled = info is None or info["first_command_difference"] is None
             self.close_button.disabled = info is None
+        if self._frame % REPORT_EVERY == 1:
+            self._draw_branches()
         self._draw_diff(info, snap, positions, index)
         self._draw_ghost(snap, info)
+
+    def _draw_branches(self) -> None:
+        branches = self.runtime.branch_list()
+        names = tuple(b["name"] for b in branches)
+        if names != self._branches:
+            self._branches = names
+            self.tree.content = branches_markdown(branches)
+            self.branch.options = names or ("(none yet)",)
+            self.branch_button.disabled = not names
 
     def _draw_diff(self, info, snap: Snapshot, positions: np.ndarray, index: dict[str, int]) -> None:
         key = None if info is None else (info["serial"], str(info["diff"]), id(snap.network), len(positions))

@@ -160,6 +160,31 @@ async def post_ab(body: AbBody, request: Request, runtime: RuntimeDep):
     return await run_in_threadpool(runtime.open_ab, b, body.b_arbitration, body.level_off, body.seed)
 
 
+class BranchOut(BaseModel):
+    name: str
+    fork_tick: int
+    last_tick: int
+
+
+class BranchAbBody(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(min_length=1, max_length=100, description="a branch of GET /api/branches")
+
+
+@router.get("/branches", response_model=list[BranchOut],
+            summary="The futures rewinds left in this episode (branches), oldest first")
+def get_branches(runtime: RuntimeDep):
+    return runtime.branch_list()
+
+
+@router.post("/ab/branch", response_model=AbState, response_model_exclude_unset=True,
+             summary="An A/B of the run now against a branch, from the tick they forked at")
+def post_branch_ab(body: BranchAbBody, runtime: RuntimeDep):
+    if body.name not in {b["name"] for b in runtime.branch_list()}:
+        raise StarletteHTTPException(status_code=404, detail=f"name: no branch {body.name!r}")
+    return runtime.open_branch_ab(body.name)
+
+
 @router.get("/ab", response_model=AbState, response_model_exclude_unset=True,
             summary="The live A/B: what B is and where A and B part so far",
             responses={404: {"description": "no A/B is open"}})
