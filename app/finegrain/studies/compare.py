@@ -65,7 +65,7 @@ class _Decision:
                    e.last_contributions().copy(), {})
 
 
-def _flipped_by(a: dict[str, Any], b: dict[str, Any]) -> tuple[str | None, float | None]:
+def flipped_by(a: dict[str, Any], b: dict[str, Any]) -> tuple[str | None, float | None]:
     """The behavior whose change of votes between A and B moved the winner most, and its share of the change of
     the margin between the two winners (None when the winner is the same: the commands differ in speed)."""
     wa, wb = a["winner"], b["winner"]
@@ -151,7 +151,7 @@ def compare(a: Network, b: Network, seed: int, settings: EpisodeSettings | None 
     carried = signals_a.carried()
     for key, v in signals_b.carried().items():
         carried[key] = max(carried.get(key, 0.0), v)
-    flipped, share = _flipped_by(*decisions) if decisions else (None, None)
+    flipped, share = flipped_by(*decisions) if decisions else (None, None)
     metrics_a = {**info_a.get("metrics", {}), **ctl_a.episode_metrics()}
     metrics_b = {**info_b.get("metrics", {}), **ctl_b.episode_metrics()}
     return {
