@@ -1,4 +1,5 @@
-"""The one-way doors between the rooms of app/: every import must be an arrow the README's tree allows."""
+"""The one-way doors between the rooms of app/: every import must be an arrow that the tree of
+static/docs/architecture.md allows."""
 
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ APP = ROOT / "app" / "finegrain"
 
 
 def allowed_arrows() -> dict[str, set[str] | None]:
-    """From the README's Architecture tree: room -> the rooms it may import (None: anything)."""
-    text = (ROOT / "README.md").read_text()
-    block = text.split("## Architecture", 1)[1].split("```", 2)[1]
+    """From the architecture page's tree: room -> the rooms it may import (None: anything)."""
+    text = (ROOT / "static" / "docs" / "architecture.md").read_text()
+    block = text.split("# Architecture", 1)[1].split("```", 2)[1]
     doors: dict[str, set[str] | None] = {}
     room = None
     for line in block.splitlines():
@@ -65,18 +66,18 @@ def imports_between_rooms() -> set[tuple[str, str, str]]:
     return found
 
 
-def test_the_readme_names_a_door_for_every_room():
+def test_the_architecture_page_names_a_door_for_every_room():
     doors = allowed_arrows()
     rooms = {p.stem if p.is_file() else p.name for p in APP.iterdir()
              if (p.suffix == ".py" or (p.is_dir() and (p / "__init__.py").exists())) and p.stem != "__init__"}
-    assert rooms - {"__main__"} <= set(doors), f"rooms missing from the README's tree: {rooms - set(doors)}"
+    assert rooms - {"__main__"} <= set(doors), f"rooms missing from the tree of static/docs/architecture.md: {rooms - set(doors)}"
 
 
 def test_every_import_between_rooms_is_an_allowed_arrow():
     doors = allowed_arrows()
     bad = sorted(f"{file}: {room} -> {target}" for file, room, target in imports_between_rooms()
                  if room in doors and doors[room] is not None and target not in doors[room])
-    assert not bad, "imports the README's architecture does not allow:\n" + "\n".join(bad)
+    assert not bad, "imports static/docs/architecture.md does not allow:\n" + "\n".join(bad)
 
 
 def test_the_doors_that_must_stay_shut():
