@@ -131,9 +131,75 @@ def cli_page(current: str) -> str:
     return f"{written}\n\n{CLI_MARKER}\n\n{cli_reference()}"
 
 
+STRAIGHT_AHEAD = 7  # the middle of the paper's 15 headings: 0 degrees
+
+
+def _pursue_goal_by_hand(indices: list[int], follow_output: dict | None) -> dict[str, list]:
+    """What the tutorial adds through the UI's forms: GRADIENT FIELD and FOLLOW GRADIENT units of ``indices``
+    and their links (positions as the paper's builder places them; ``follow_output`` None: the paper's)."""
+    from finegrain.build.paper import pursue_goal_fragment
+
+    frag = pursue_goal_fragment()
+    wanted = {f"{g}.{i}" for g in ("gradient_field", "follow_gradient") for i in indices}
+    units = []
+    for u in frag["units"]:
+        if u["id"] in wanted:
+            u = {k: v for k, v in u.items() if k != "tag"}  # the form's input emits its group's id
+            if follow_output is not None and u["id"].startswith("follow_gradient."):
+                u["output"] = follow_output
+            units.append(u)
+    links = [link for link in frag["links"] if link["source"] in wanted]
+    return {"units": units, "links": links}
+
+
+def tutorial_checkpoints() -> dict[str, dict]:
+    """static/docs/tutorial/: each step's network (level 1 plus what the step added), and the fragment of
+    step 4 (the other 14 headings, for "Add behavior from JSON") and the batch of edits of step 5 (FOLLOW
+    GRADIENT's shape, for POST /api/edits)."""
+    import json
+
+    from finegrain.build.paper import pursue_goal_fragment
+    from finegrain.resources import shipped_network
+
+    level1 = json.loads(shipped_network("paper_level1").read_text())
+    groups = [{k: v for k, v in g.items() if k != "behavior"} for g in pursue_goal_fragment()["groups"]]
+    identity = {"fn": "identity"}
+    others = [i for i in range(15) if i != STRAIGHT_AHEAD]
+
+    def step(name: str, parts: list[dict[str, list]], with_groups: bool = True) -> dict:
+        net = {**level1, "name": name, "groups": level1["groups"] + (groups if with_groups else []),
+               "units": list(level1["units"]), "links": list(level1["links"])}
+        for part in parts:
+            net["units"] += part["units"]
+            net["links"] += part["links"]
+        return net
+
+    one = _pursue_goal_by_hand([STRAIGHT_AHEAD], identity)
+    rest = _pursue_goal_by_hand(others, identity)
+    shaped = _pursue_goal_by_hand([STRAIGHT_AHEAD, *others], None)
+    reshape = [{"op": "patch_unit", "unit": u["id"], "output": u["output"]} for u in shaped["units"]
+               if u["id"].startswith("follow_gradient.")]
+    return {
+        "step-1.json": step("tutorial-step-1", [], with_groups=False),
+        "step-2.json": step("tutorial-step-2", []),
+        "step-3.json": step("tutorial-step-3", [one]),
+        "other-headings.json": {"format": "finegrain.fragment", "version": 1, "name": "other-headings",
+                                "description": "Step 4 of the tutorial: GRADIENT FIELD and FOLLOW GRADIENT of the "
+                                               "14 headings besides straight ahead, and their links.", **rest},
+        "step-4.json": step("tutorial-step-4", [one, rest]),
+        "step-5-edits.json": {"edits": reshape},
+        "step-5.json": step("tutorial-step-5", [shaped]),
+    }
+
+
 def expected_pages() -> dict[Path, str]:
     cli = DOCS / "cli.md"
-    return {cli: cli_page(cli.read_text()), DOCS / "python.md": python_page()}
+    import json
+
+    pages = {cli: cli_page(cli.read_text()), DOCS / "python.md": python_page()}
+    for name, data in tutorial_checkpoints().items():
+        pages[DOCS / "tutorial" / name] = json.dumps(data, indent=2, ensure_ascii=False) + "\n"
+    return pages
 
 
 def stale_pages() -> list[Path]:

@@ -22,7 +22,7 @@ from finegrain.runtime import Runtime, SettingsError
 
 from . import errors
 from .docs import install_offline_docs
-from .routes import breakpoints, clamps, edits, explain, faults, network, recording, sim
+from .routes import breakpoints, clamps, edits, explain, faults, guide, network, recording, sim
 from .security import Access, BodyLimit, Guard
 
 STATIC = static_dir()
@@ -52,6 +52,7 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     for router in routers:
         app.include_router(router)
     app.state.routes = [route for router in routers for route in router.routes]
+    app.include_router(guide.router)  # static/docs rendered at /guide/ (pages, not in the OpenAPI schema)
 
     @app.api_route("/api/{rest:path}", methods=["GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS"],
                    include_in_schema=False)
