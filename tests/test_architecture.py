@@ -70,7 +70,8 @@ def test_the_architecture_page_names_a_door_for_every_room():
     doors = allowed_arrows()
     rooms = {p.stem if p.is_file() else p.name for p in APP.iterdir()
              if (p.suffix == ".py" or (p.is_dir() and (p / "__init__.py").exists())) and p.stem != "__init__"}
-    assert rooms - {"__main__"} <= set(doors), f"rooms missing from the tree of static/docs/architecture.md: {rooms - set(doors)}"
+    missing = rooms - {"__main__"} - set(doors)
+    assert not missing, f"rooms missing from the tree of static/docs/architecture.md: {missing}"
 
 
 def test_every_import_between_rooms_is_an_allowed_arrow():
