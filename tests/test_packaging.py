@@ -43,6 +43,9 @@ def test_a_wheel_installed_elsewhere_serves_the_page_the_docs_and_the_default_ne
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
                    check=True)
     assert (target / "finegrain" / "_data" / "networks" / "paper.json").is_file()
+    docs = target / "finegrain" / "_data" / "static" / "docs"
+    assert {p.name for p in (ROOT / "static" / "docs").rglob("*") if p.is_file()} <= {
+        p.name for p in docs.rglob("*") if p.is_file()}  # the guide's pages, images and checkpoints
     env = {**os.environ, "PYTHONPATH": str(target), "XDG_DATA_HOME": str(tmp_path / "data")}
     assert not (target / "app").exists()
     # The README's one-liner, from /, on the installed package (not the checkout).
@@ -66,6 +69,7 @@ def test_a_wheel_installed_elsewhere_serves_the_page_the_docs_and_the_default_ne
         status, page = _get(base + "/")
         assert status == 200 and b"finegrain" in page.lower()
         assert _get(base + "/docs")[0] == 200
+        assert b"<h1>Concepts</h1>" in _get(base + "/guide/concepts")[1]
         network = json.loads(_get(base + "/api/network")[1])
         shipped = json.loads((ROOT / "networks" / "paper.json").read_text())
         assert network == shipped
