@@ -153,3 +153,28 @@ def test_play_clears_paused_by_and_a_removed_breakpoint_no_longer_fires():
     rt.pause()
     with pytest.raises(LookupError, match="no breakpoint has the id"):
         rt.remove_breakpoint(bp_id)
+
+
+def _spinning_in_place(rt: Runtime) -> Runtime:
+    """CHOSEN TURN held at the hardest left and SPEED at 0.03: the vehicle circles at 0.12 m/s, within 0.3 m."""
+    for i in range(15):
+        rt.clamp(f"chosen_turn.{i}", 1.0 if i == 14 else -1.0)
+    rt.clamp("speed", 0.03)
+    return rt
+
+
+def test_stopped_fires_on_a_freeze_in_place_that_the_speed_never_shows():
+    ref = _spinning_in_place(_runtime("open", None))
+    snaps = [ref.snapshot()] + [ref.single_step() for _ in range(120)]
+    assert min(_forward_speed(s) for s in snaps[3:]) > 0.1  # the old rule (below 0.05 m/s) never fires
+    assert not any(_stood(5.0)(snaps, t) for t in range(1, len(snaps)))
+    assert max(math.dist(s.pose[:2], snaps[0].pose[:2]) for s in snaps) < 0.3
+    rt = _spinning_in_place(_runtime("open", None))
+    bp_id = rt.add_breakpoint(_bp({"kind": "stopped", "seconds": 5.0}))
+    snap = rt.single_step(400)
+    assert snap.paused_by is not None and snap.paused_by["id"] == bp_id and snap.tick == 100  # 5 s at 20 Hz
+    assert "stood still (within 0.3 m) for 5.00 s" in snap.paused_by["text"]
+    assert rt.single_step(400).tick == 500  # once per standstill: the 400 ticks ran
+    end = rt.single_step(400)  # the stuck rule's 40 s: reported as a standstill, with its length
+    assert (end.metrics["end"], end.metrics["stuck_reason"]) == ("stuck", "standstill")
+    assert end.metrics["longest_standstill_s"] == end.metrics["time_s"] == 40.0 and end.metrics["failure_tick"] == 0

@@ -18,9 +18,6 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
-STOPPED_SPEED = 0.05  # m/s: below this the vehicle stands still
-
-
 class _Kind(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
@@ -64,7 +61,8 @@ class Collision(_Kind):
 
 
 class Stopped(_Kind):
-    """The vehicle has stood still (below 0.05 m/s) for ``seconds``."""
+    """The vehicle has stood still for ``seconds``: within 0.3 m of where it began (``VehicleEnv.standstill_s``,
+    the detector of the episode's stuck reason), however it turns or creeps there."""
 
     kind: Literal["stopped"]
     seconds: float = Field(gt=0.0, le=3600.0)
@@ -90,7 +88,7 @@ class TickFacts:
     time_s: float
     chosen_deg: float
     collisions: int
-    speed: float
+    standstill_s: float  # how long the vehicle has stood still now (0 while it moves)
     value: Callable[[str, str], float]  # (unit id, "output" | "activation") -> value now
     arrived: Callable[[str], frozenset[str]]  # unit id -> tags that reached it in this tick
     decided: bool  # the fusion group updated in this tick
@@ -147,11 +145,12 @@ class Breakpoints:
             return f.value(bp.unit, bp.of)
         if isinstance(bp, Collision):
             return f.collisions
-        if isinstance(bp, Stopped):  # (time the stop began or None, fired for this stop)
-            if abs(f.speed) >= STOPPED_SPEED:
+        if isinstance(bp, Stopped):  # (time the standstill began or None, fired for this standstill)
+            if f.standstill_s <= 0.0:
                 return (None, False)
-            since, fired = before if isinstance(before, tuple) and before[0] is not None else (f.time_s, False)
-            return (since, fired or f.time_s - since >= bp.seconds - 1e-9)
+            since = round(f.time_s - f.standstill_s, 6)
+            fired = isinstance(before, tuple) and before[0] == since and before[1]
+            return (since, fired or f.standstill_s >= bp.seconds - 1e-9)
         return None
 
 
@@ -166,7 +165,8 @@ def _fires(bp: BaseModel, before: object, now: object, f: TickFacts) -> str | No
     if isinstance(bp, Collision) and isinstance(before, int) and isinstance(now, int) and now > before:
         return f"collision {now} began at tick {f.tick}"
     if isinstance(bp, Stopped) and isinstance(now, tuple) and now[1] and not (isinstance(before, tuple) and before[1]):
-        return f"the vehicle has stood still for {f.time_s - now[0]:.2f} s (since t = {now[0]:.2f} s) at tick {f.tick}"
+        return (f"the vehicle has stood still (within 0.3 m) for {f.standstill_s:.2f} s (since t = {now[0]:.2f} s) "
+                f"at tick {f.tick}")
     if isinstance(bp, TagArrives) and bp.tag in f.arrived(bp.unit):
         return f"tag {bp.tag!r} arrived at {bp.unit} at tick {f.tick}"
     if isinstance(bp, BehaviorFlips) and f.decided:

@@ -119,8 +119,8 @@ class Instruments:
             return (None if out["winner"] is None else out["winner"]["heading_deg"]), out["without"]
 
         return TickFacts(tick=env.tick, time_s=env.metrics.time_s, chosen_deg=ctl.chosen_deg,
-                         collisions=env.metrics.collisions, speed=env.speed, value=value, arrived=arrived,
-                         decided=decided, without=without)
+                         collisions=env.metrics.collisions, standstill_s=env.standstill_s, value=value,
+                         arrived=arrived, decided=decided, without=without)
 
 
 def _fusion_group(net) -> str:

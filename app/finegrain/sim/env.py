@@ -226,6 +226,12 @@ class VehicleEnv(gymnasium.Env):
         return self.world.speed
 
     @property
+    def standstill_s(self) -> float:
+        """How long the vehicle has stood still now: within 0.3 m of where it began (sim/watch.py's detector, an
+        oscillation in place included); 0 while it moves."""
+        return self._watch.still_s(self._tick)
+
+    @property
     def last_vmt(self) -> VmtReading | None:
         return self._last_vmt
 
