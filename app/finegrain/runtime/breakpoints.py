@@ -18,6 +18,7 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field
 
+
 class _Kind(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
