@@ -9,8 +9,9 @@ from .choices import RunChoices
 from .edits import Edit, EditBatch, EditError
 from .recorder import RecordingError
 from .runtime import Faults, PreconditionFailed, Runtime, SettingsError, Snapshot
+from .studies import LiveStudies, NotInStore, StoreError, StoreReadOnly
 
 __all__ = ["BREAKPOINT_KINDS", "Breakpoint", "DecisionState", "Faults", "contributions_of", "explain", "function_text",
            "update_state",
            "Edit", "EditBatch", "EditError", "PreconditionFailed", "RecordingError", "RunChoices", "Runtime",
-           "SettingsError", "Snapshot", "edits"]
+           "SettingsError", "Snapshot", "edits", "LiveStudies", "NotInStore", "StoreError", "StoreReadOnly"]

@@ -64,14 +64,16 @@ class LiveEpisode:
     """The running episode: network, controller, env, the observation the next tick acts on, run settings,
     the play state and its clock, and the counters (overruns, faults)."""
 
+    settings: EpisodeSettings
+    seed: int
+    controller: NetworkController
+    env: VehicleEnv
+    obs: dict[str, Any]
+    steps_before: int  # network steps of this episode run by engines replaced since (edits)
+
     def __init__(self, network: Network, settings: EpisodeSettings, seed: int, speed_factor: float, playing: bool):
-        self.settings, self.seed, self.speed_factor, self.playing = settings, seed, speed_factor, playing
-        self.controller = NetworkController(network, settings, strict=False, engine_backend=live_backend())
-        self.env = VehicleEnv(replace(settings, pursue_goal=self.controller.pursues_goal),
-                              headings_deg=self.controller.headings_deg)
-        self.obs, _ = self.env.reset(seed=seed)
-        self.controller.reset()
-        self.steps_before = 0  # network steps of this episode run by engines replaced since (edits)
+        self.speed_factor, self.playing = speed_factor, playing
+        self.load(network, settings, seed)
         self.overruns = 0  # times the loop fell more than MAX_CATCH_UP ticks behind
         self.faults = 0  # control ticks that raised
         self.last_fault: str | None = None
@@ -109,6 +111,17 @@ class LiveEpisode:
         self.steps_before += steps  # a new engine counts from 0: the episode's count goes on
         if arbitration != self.settings.arbitration:
             self.settings = replace(self.settings, arbitration=arbitration)
+
+    def load(self, network: Network, settings: EpisodeSettings, seed: int) -> None:
+        """Episode ``seed`` of ``network`` under ``settings`` (all of them: the time limit, the stuck rule, the map,
+        noise, faults), from its start, exactly as a headless run makes it: no clamps, a new world."""
+        self.settings, self.seed = settings, seed
+        self.controller = NetworkController(network, settings, strict=False, engine_backend=live_backend())
+        self.env = VehicleEnv(replace(settings, pursue_goal=self.controller.pursues_goal),
+                              headings_deg=self.controller.headings_deg)
+        self.obs, _ = self.env.reset(seed=seed)
+        self.controller.reset()
+        self.steps_before = 0
 
     def new_episode(self, seed: int, options: dict[str, Any]) -> None:
         """Episode ``seed`` from its start (``options``: a new scenario or difficulty); the clamps are held on."""

@@ -43,6 +43,7 @@ from finegrain.sim.episode import EpisodeSettings
 from finegrain.sim.faults import Faults
 from finegrain.sim.scenarios import world_problems
 from finegrain.studies.explain import explain as explain_decision
+from finegrain.studies.service import StudyService
 
 from .choices import RUN_CHOICES, RunChoices
 from .editlog import EditLog, PreconditionFailed
@@ -51,6 +52,7 @@ from .episode import LiveEpisode, carry_over, live_backend
 from .instruments import Instruments
 from .recorder import DEFAULT_RECORD_MINUTES, Recorder, RunConfig, trace_of
 from .snapshot import Snapshot, SnapshotBuilder, units_view, vmt_view
+from .studies import LiveStudies
 
 __all__ = ["Faults", "Imported", "PreconditionFailed", "Runtime", "SettingsError", "Snapshot", "live_backend",
            "units_view", "vmt_view"]
@@ -91,9 +93,10 @@ class Runtime:
     def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
                  arbitration: str = DEFAULT_ARBITRATION, speed_factor: float = 1.0, playing: bool = True,
                  store: NetworkStore | None = None, record_minutes: float = DEFAULT_RECORD_MINUTES,
-                 vmt_noise: float = 0.0, vmt_dropout: float = 0.0):
+                 vmt_noise: float = 0.0, vmt_dropout: float = 0.0, studies: StudyService | None = None):
         """``record_minutes``: the recorder's horizon in simulated minutes; ``vmt_noise`` (m) and ``vmt_dropout``
-        (a chance): the episode's VMT noise and dropout (``EpisodeSettings``)."""
+        (a chance): the episode's VMT noise and dropout (``EpisodeSettings``); ``studies``: the server's study
+        service (``self.studies``, its versions and studies; None: none)."""
         _check_settings(scenario=scenario, difficulty=difficulty, speed_factor=speed_factor)
         if isinstance(record_minutes, bool) or not isinstance(record_minutes, (int, float)) \
                 or not math.isfinite(record_minutes) or record_minutes <= 0:
@@ -117,6 +120,7 @@ class Runtime:
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="finegrain-runtime", daemon=True)
         self._snapshot = self.snapshots.live(self._run_config())
+        self.studies = LiveStudies(self, studies) if studies is not None else None
 
     # --- lifecycle --------------------------------------------------------------------------
 
@@ -269,6 +273,29 @@ class Runtime:
             self._new_recording()
             self._publish()
         self._call(run)
+
+    def load_episode(self, network: Network, settings: EpisodeSettings, seed: int, tick: int = 0,
+                     timeout: float = IMPORT_TIMEOUT_S) -> int:
+        """Episode ``seed`` of ``network`` under ``settings`` (its arbitration, time limit, stuck rule, map, noise
+        and faults), as a headless run or a study's row ran it: ``network`` runs from now on (an undoable change
+        when it is not the running one), the clamps are released, and the episode is run to ``tick`` at once,
+        every tick recorded, then paused there. Returns the tick reached (the end, if the episode ends before)."""
+        def run() -> int:
+            if network_to_data(network) != network_to_data(self.edits.network):
+                self.edits.apply([ReplaceNetwork(network=network)], self._install, None)  # raises: nothing changed
+                self.recorder.mark("edit", "load an episode's network")
+            ep = self.episode
+            ep.load(self.edits.network, settings, seed)
+            self.edits.running(self.edits.revision, settings.arbitration, ep.compiled)
+            self._serial += 1
+            self._new_recording()
+            while ep.env.tick < tick and not ep.env.ended:
+                self._tick()  # a breakpoint that fires on the way does not stop it
+            ep.playing = False
+            self.instruments.played()
+            self._publish()
+            return ep.env.tick
+        return self._call(run, timeout)
 
     def _new_recording(self) -> None:
         self.instruments.new_engine(self._live_state, episode=True)

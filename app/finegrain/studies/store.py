@@ -53,6 +53,14 @@ class StoreError(Exception):
     """The database cannot be used as asked; the message names the file (and the version or study)."""
 
 
+class NotInStore(StoreError, LookupError):
+    """No such version, study or row in the database (the REST API's 404)."""
+
+
+class StoreReadOnly(StoreError):
+    """A write to a database that can only be read (the REST API's 409); nothing was written."""
+
+
 def default_path() -> Path:
     """The database beside the networks folder (``./finegrain.db`` in a checkout)."""
     return saves_dir().parent / DB_NAME
@@ -138,7 +146,7 @@ class Store:
     @contextmanager
     def _write(self) -> Iterator[sqlite3.Connection]:
         if self.read_only:
-            raise StoreError(f"{self.path}: the database is read-only; nothing was written")
+            raise StoreReadOnly(f"{self.path}: the database is read-only; nothing was written")
         conn = self._connect()
         try:
             with conn:
@@ -196,7 +204,7 @@ class Store:
                 return found[0]["id"]
             if len(found) > 1:
                 raise StoreError(f"version {ref!r}: more than one version starts so; give more digits")
-        raise StoreError(f"no version {ref!r} in {self.path}")
+        raise NotInStore(f"no version {ref!r} in {self.path}")
 
     def version(self, ref: str) -> Version:
         vid = self.resolve(ref)
@@ -241,7 +249,7 @@ class Store:
             if len(found) > 1:
                 raise StoreError(f"study {study_id!r}: more than one study starts so; give more digits")
         if not found:
-            raise StoreError(f"no study {study_id!r} in {self.path}")
+            raise NotInStore(f"no study {study_id!r} in {self.path}")
         r = found[0]
         done = self._read("SELECT count(*) AS n FROM fg_rows WHERE study = ?", (r["id"],))[0]["n"]
         return {"id": r["id"], "name": r["name"], "spec": json.loads(r["spec"]), "status": r["status"],
@@ -291,7 +299,7 @@ class Store:
     def row(self, study_id: str, n: int) -> dict[str, Any]:
         found = self._read("SELECT data FROM fg_rows WHERE study = ? AND row = ?", (study_id, n))
         if not found:
-            raise StoreError(f"study {study_id}: no row {n}")
+            raise NotInStore(f"study {study_id}: no row {n}")
         return json.loads(found[0]["data"])
 
     # --- suites -----------------------------------------------------------------------------------
