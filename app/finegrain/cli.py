@@ -460,6 +460,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     if resumed is not None:
         print(f"finegrain: {resumed[0]}", file=sys.stderr, flush=True)
         network = resumed[2]
+    database = _open_database(args)
     use_engine(args)
     from finegrain.runtime.runtime import live_backend
 
@@ -470,10 +471,25 @@ def cmd_serve(args: argparse.Namespace) -> int:
         serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,
               port=args.port, viser_port=args.viser_port, networks_dir=args.networks_dir, autosave_name=autosave,
               autosave_every=args.autosave_every, access=access, record_minutes=args.record_minutes,
-              resumed=None if resumed is None else resumed[:2])
+              resumed=None if resumed is None else resumed[:2], database=database)
     except OSError as exc:  # a port in use, an address not of this machine
         return _fail([str(exc)])
     return 0
+
+
+def _open_database(args: argparse.Namespace):
+    """The versions and studies database of ``serve`` (``--db``, else beside the networks folder)."""
+    from finegrain.studies.store import DB_NAME, Store
+    from finegrain.studies.store import StoreError as DatabaseError
+
+    try:
+        database = Store(args.db or Path(args.networks_dir).parent / DB_NAME)
+    except DatabaseError as exc:
+        raise UsageError(f"--db: {exc}") from None
+    if database.read_only:
+        print(f"finegrain: {database.path} is read-only: versions and studies can be read, not added",
+              file=sys.stderr, flush=True)
+    return database
 
 
 # --- parser ------------------------------------------------------------------------------
@@ -632,6 +648,8 @@ def _add_serve(sub: Any) -> None:
                     help="how much simulated time the recording keeps (the timeline, GET /api/recording; default 10)")
     sv.add_argument("--allowed-host", action="append", default=[],
                     help="another Host name the servers answer to (repeatable; loopback names always are)")
+    sv.add_argument("--db", default=None, metavar="FILE.db",
+                    help="the versions and studies database (default: finegrain.db beside --networks-dir)")
     engine_flag(sv)
     sv.set_defaults(run=cmd_serve)
 

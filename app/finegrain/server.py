@@ -16,6 +16,7 @@ import io
 import sys
 import threading
 import time
+from pathlib import Path
 
 import uvicorn
 
@@ -25,6 +26,8 @@ from finegrain.api.security import Access
 from finegrain.model import Network, NetworkStore
 from finegrain.runtime import Runtime
 from finegrain.runtime.autosave import Autosaver
+from finegrain.studies.service import StudyService
+from finegrain.studies.store import Store
 
 
 class LiveServer:
@@ -34,14 +37,19 @@ class LiveServer:
     def __init__(self, network: Network, seed: int = 0, scenario: str = "random", difficulty: str = "default",
                  host: str = "127.0.0.1", port: int = 8000, viser_port: int = 8080, networks_dir: str = "networks",
                  autosave_name: str | None = None, autosave_every: int = 5, access: Access | None = None,
-                 record_minutes: float = 10.0, resumed: tuple[str, Network] | None = None):
+                 record_minutes: float = 10.0, resumed: tuple[str, Network] | None = None,
+                 database: Store | None = None):
+        """``database``: where versions and studies are kept (None: none; the routes say so)."""
         import viser
 
         from finegrain.ui.scene import LiveView, Resumed
 
         self.access = access or Access.for_host(host)
+        # A study's network files are read from the networks folder only; its episodes leave the live loop a core.
+        self.study_service = StudyService(database, base=Path(networks_dir)) if database is not None else None
         self.runtime = Runtime(network, seed=seed, scenario=scenario, difficulty=difficulty,
-                               store=NetworkStore(networks_dir), record_minutes=record_minutes).start()
+                               store=NetworkStore(networks_dir), record_minutes=record_minutes,
+                               studies=self.study_service).start()
         self.autosaver = (Autosaver(self.runtime, autosave_name, autosave_every).start()
                           if autosave_name and autosave_every else None)
         with contextlib.redirect_stdout(io.StringIO()):  # viser's banner names its private port: not for users
@@ -72,6 +80,8 @@ class LiveServer:
         return self
 
     def _shutdown(self) -> None:
+        if self.study_service is not None:
+            self.study_service.close()  # the studies running stop after their episodes under way; rows stay
         if self.autosaver is not None:
             self.autosaver.stop()
         self.view.stop()

@@ -22,7 +22,7 @@ from finegrain.runtime import Runtime, SettingsError
 
 from . import errors
 from .docs import install_offline_docs
-from .routes import breakpoints, clamps, edits, explain, faults, network, recording, sim
+from .routes import breakpoints, clamps, edits, explain, faults, network, recording, sim, studies, versions
 from .security import Access, BodyLimit, Guard
 
 STATIC = static_dir()
@@ -48,7 +48,7 @@ def create_app(runtime: Runtime, ui_url: str | None = None, on_shutdown: Callabl
     install_offline_docs(app)  # /docs and /redoc from package data, not a CDN
     errors.install(app)
     routers = (network.router, edits.router, sim.router, recording.router, explain.router, clamps.router,
-               faults.router, breakpoints.router)
+               faults.router, breakpoints.router, versions.router, studies.router)
     for router in routers:
         app.include_router(router)
     app.state.routes = [route for router in routers for route in router.routes]

@@ -13,7 +13,9 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from finegrain.model import NetworkError, StoreError, error_path
 from finegrain.model.io import problems_from_errors
-from finegrain.runtime import EditError, PreconditionFailed, RecordingError
+from finegrain.runtime import EditError, NotInStore, PreconditionFailed, RecordingError, StoreReadOnly
+from finegrain.runtime import StoreError as DatabaseError
+from finegrain.studies.spec import SpecError
 
 
 class ProblemOut(BaseModel):
@@ -29,7 +31,9 @@ class Problems(BaseModel):
 
 RESPONSES: dict[int | str, dict[str, Any]] = {code: {"model": Problems, "description": text} for code, text in (
     (400, "a Host header this server does not answer to"), (401, "the token is missing or wrong (off loopback)"),
-    (403, "a request from another origin"), (404, "no such unit, link, group, behavior or recorded tick"),
+    (403, "a request from another origin"),
+    (404, "no such unit, link, group, behavior, recorded tick, version, study or row"),
+    (409, "the database is read-only, or refused the write; nothing was written"),
     (412, "If-Match names a revision that is not the current one"), (413, "the body is over the size limit"),
     (422, "invalid: each problem with its path"), (507, "the save failed; the old file is as it was"))}
 
@@ -92,6 +96,19 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(StoreError)
     async def _bad_path(request: Request, exc: StoreError):
         return _answer(422, [(f"body.{exc.path}", str(exc))])
+
+    @app.exception_handler(NotInStore)
+    async def _not_in_database(request: Request, exc: NotInStore):
+        return _answer(404, [(request.url.path, str(exc))])
+
+    @app.exception_handler(DatabaseError)
+    async def _database(request: Request, exc: DatabaseError):  # read-only, a write refused, an ambiguous prefix
+        return _answer(409 if isinstance(exc, StoreReadOnly) or "cannot write" in str(exc) else 422,
+                       [(request.url.path, str(exc))])
+
+    @app.exception_handler(SpecError)
+    async def _bad_spec(request: Request, exc: SpecError):
+        return _answer(422, [(f"body.{p}" if p else "body", m) for p, m in exc.problems])
 
     @app.exception_handler(ValueError)
     async def _bad_value(request: Request, exc: ValueError):  # SettingsError, NetworkMismatch

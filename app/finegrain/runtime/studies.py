@@ -15,7 +15,7 @@ from finegrain.studies.compare import level_off
 from finegrain.studies.report import ROW_FIELDS, row_json, study_json
 from finegrain.studies.runner import settings_of
 from finegrain.studies.service import StudyService
-from finegrain.studies.spec import StudySpec, parse_seeds, validate_spec
+from finegrain.studies.spec import SpecError, StudySpec, parse_seeds, validate_spec
 from finegrain.studies.store import ROW_COLUMNS, NotInStore, Store, StoreError, StoreReadOnly
 from finegrain.studies.versions import SHORT, diff
 
@@ -75,7 +75,19 @@ class LiveStudies:
     # --- studies --------------------------------------------------------------------------------
 
     def start(self, spec: StudySpec) -> str:
-        """Start (or resume) the study of ``spec``; its id (``SpecError`` or ``StoreError`` before anything ran)."""
+        """Start (or resume) the study of ``spec``; its id (``SpecError`` or ``StoreError`` before anything ran).
+        Its networks are versions of the database, or files under the service's folder (the networks folder)."""
+        base = self.service.base
+        for i, ref in enumerate(spec.networks):
+            if ref.endswith(".json") or "/" in ref or "\\" in ref:
+                if base is None or not (base / ref).resolve().is_relative_to(base.resolve()):
+                    raise SpecError([(f"networks[{i}]", f"{ref!r}: a network file must be under the networks "
+                                                        f"folder ({base})")])
+                continue
+            try:
+                self.store.resolve(ref)
+            except StoreError as exc:
+                raise SpecError([(f"networks[{i}]", str(exc))]) from None
         return self.service.start(spec)
 
     def against_choices(self) -> list[tuple[str, str]]:

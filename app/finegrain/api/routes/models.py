@@ -229,3 +229,148 @@ class Explanation(BaseModel):
 
 class UiUrl(BaseModel):
     url: str | None
+
+
+# --- versions and studies (routes/versions.py, routes/studies.py) -----------------------------------------------
+
+
+class Created(BaseModel):
+    """What a POST made: its id (a version's full SHA-256, a study's 12 hex digits)."""
+
+    id: str
+
+
+class VersionOut(BaseModel):
+    id: str = Field(description="the SHA-256 of the network's canonical text")
+    short: str = Field(description="its first 12 hex digits (accepted wherever an id is)")
+    parent: str | None = Field(description="the version it was made from")
+    message: str
+    created: float = Field(description="Unix time")
+    names: list[str]
+
+
+class NewVersion(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+    message: str = Field(max_length=500, description="what this version is")
+    name: str | None = Field(default=None, max_length=100, description="a name to call it by")
+
+
+class VersionName(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+    name: str = Field(min_length=1, max_length=100, description="1-100 characters, no slashes")
+
+
+class ChangedOut(BaseModel):
+    id: str
+    fields: dict[str, list[Any]] = Field(description="per field: [in a, in b]")
+
+
+class KindDiffOut(BaseModel):
+    added: list[str]
+    removed: list[str]
+    changed: list[ChangedOut]
+
+
+class VersionDiff(BaseModel):
+    """What turns version a into version b, per kind of object (links named ``source -> target``)."""
+
+    a: str
+    b: str
+    empty: bool
+    network: dict[str, list[Any]] = Field(description="the network's own fields that changed: [in a, in b]")
+    behaviors: KindDiffOut
+    groups: KindDiffOut
+    units: KindDiffOut
+    links: KindDiffOut
+    lines: list[str] = Field(description="one line a difference")
+
+
+class StudyListed(BaseModel):
+    id: str
+    name: str
+    status: str
+    total: int
+    done: int
+    created: float
+
+
+class Cell(BaseModel):
+    """One combination of the study's dimensions, summarized over its seeds (``stats.summarize_cell``)."""
+
+    model_config = ConfigDict(extra="allow")
+    network: str
+    version: str
+    arbitration: str
+    scenario: str
+    difficulty: str
+    episodes: int
+    reached: int
+    success_rate: float | None
+    success_low: float | None = Field(description="95 % Wilson interval")
+    success_high: float | None
+    ends: dict[str, int]
+
+
+class Paired(BaseModel):
+    """Two cells that differ in the network alone or in the arbitration alone, on their common seeds."""
+
+    model_config = ConfigDict(extra="allow")
+    differs_in: str
+    seeds: int
+    a_won: int
+    b_won: int
+    p_value: float = Field(description="exact two-sided sign test")
+
+
+class StudyOut(BaseModel):
+    id: str
+    name: str
+    status: str = Field(description="queued, running, done, cancelled or failed")
+    done: int
+    total: int
+    error: str | None
+    cells: list[Cell]
+    paired: list[Paired]
+    running_here: bool = Field(description="its thread runs in this server now")
+
+
+class StudyRow(BaseModel):
+    """One episode of a study: the contract's fields, and all that replays it (settings, every metric)."""
+
+    row: int
+    network: str
+    version: str
+    arbitration: str
+    scenario: str
+    difficulty: str
+    seed: int
+    reached_goal: bool | None
+    collisions: int | None
+    time_s: float | None
+    path_length_m: float | None
+    end: str | None = Field(description="goal, time or stuck")
+    stuck_reason: str | None = Field(description="standstill or no_progress")
+    longest_standstill_s: float | None
+    failure_tick: int | None = Field(description="where its failure began (None: a clean success)")
+    faults: str
+    error: str
+    settings: dict[str, Any] | None
+    package_version: str | None
+    metrics: dict[str, Any]
+
+
+class Cancelled(BaseModel):
+    id: str
+    cancelled: bool = Field(description="False when the study was not running in this server")
+
+
+class Replayed(BaseModel):
+    """The row's episode, loaded into the live runtime and paused at ``tick``."""
+
+    study: str
+    row: int
+    version: str
+    seed: int
+    tick: int = Field(description="the tick reached: the failure's (a reached episode: 0)")
+    failure_tick: int | None
+    revision: int
