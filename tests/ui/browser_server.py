@@ -38,7 +38,7 @@ def _serve(*extra: str, fresh: bool = True):
     in SAVES. Returns (process, api port, ui port)."""
     api, ui = free_port(), free_port()
     proc = subprocess.Popen([sys.executable, "-m", "finegrain", "serve", "--port", str(api), "--viser-port", str(ui),
-                             "--networks-dir", str(SAVES), "--max-body-mb", "1",
+                             "--networks-dir", str(SAVES), "--db", str(SAVES / "finegrain.db"), "--max-body-mb", "1",
                              *(["--fresh"] if fresh else []), *extra],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     until(lambda: answers(lambda: _state(api)) and answers(lambda: urllib.request.urlopen(f"http://127.0.0.1:{ui}/",

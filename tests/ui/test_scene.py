@@ -48,6 +48,7 @@ SHARED_PANEL = [
     ("Slider", "Range noise (m)"), ("Slider", "VMT dropout"), ("Slider", "VMT delay (ticks)"),
     ("Slider", "Turn rate scale"), ("Slider", "Turn bias (deg/s)"), ("Slider", "Speed scale"),
     ("Button", "Apply faults"), ("Button", "Clear faults"),
+    ("Folder", "Versions"), ("Markdown", None), ("Folder", "Studies"), ("Markdown", None),  # no database here
 ]
 LEGEND_AT = 15  # the legend's markdown, near the top
 PER_BROWSER_FOLDERS = ["Link", "Selected unit", "Add unit", "Edit selected unit", "Add group", "Add link"]

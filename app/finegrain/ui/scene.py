@@ -44,7 +44,9 @@ from .inspector import HISTORY, Inspector
 from .layout import nearest_unit
 from .network_view import NetworkView
 from .plots import StatusLine, TurnSpeedPlot
+from .studies import StudiesPanel
 from .timeline import Timeline
+from .versions import VersionsPanel
 from .wiring import Wirings, nearest_link
 
 SAMPLE_EVERY = 5  # frames between plot samples: 4 Hz at 20 frames a second, enough to read, light on the wire
@@ -102,6 +104,9 @@ class LiveView:
         self.breakpoints = BreakpointControls(gui, runtime)
         self.fault_controls = FaultControls(gui, runtime)
         self.pause_notice = PauseNotice(server)
+        # Versions and studies: a row's replay opens the timeline at its failure.
+        self.versions = VersionsPanel(gui, runtime)
+        self.studies = StudiesPanel(gui, runtime, on_replayed=self.timeline.show)
         self.inspector = Inspector(runtime)
         self.editors = Editors(runtime)
         self.wirings = Wirings(runtime)
@@ -120,11 +125,13 @@ class LiveView:
 
     def start(self) -> "LiveView":
         self._thread.start()
+        self.studies.start_thread()
         return self
 
     def stop(self) -> None:
         self._stop.set()
         self._thread.join(2.0)
+        self.studies.stop()
 
     def client_state_count(self) -> int:
         """Per-browser state held (selections, inspectors, plots, forms): 0 once every browser left."""
@@ -279,6 +286,7 @@ class LiveView:
             self.breakpoints.draw(snap)
             self.fault_controls.draw(snap)
             self.pause_notice.draw(snap)
+            self.versions.refresh()
             self._frame += 1
             sample = self._frame % SAMPLE_EVERY == 0
             self.decision.draw(snap, text=sample)
