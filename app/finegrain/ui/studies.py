@@ -89,7 +89,7 @@ class StudiesPanel:
             choices = runtime.choices()
             self._against = self.studies.against_choices()
             self.against = gui.add_dropdown("Against", options=tuple(label for _, label in self._against))
-            self.difficulty = gui.add_dropdown("Difficulty", options=tuple(choices.difficulties),
+            self.difficulty = gui.add_dropdown("Study difficulty", options=tuple(choices.difficulties),
                                                initial_value="default")
             self.seeds = gui.add_text("Seeds", initial_value="0-19", hint='"0-99", "1,5,9" or "0-9,20-29"')
             self.run_button = gui.add_button("Run study")
