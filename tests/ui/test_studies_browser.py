@@ -59,7 +59,7 @@ def test_run_a_study_watch_it_click_a_failed_row_and_land_at_its_failure(server,
         page.get_by_text(re.compile(r"^study [0-9a-f]{12} done: 8 of 8 episodes$")).first.wait_for(timeout=240000)
         page.get_by_text("page 1 of 1 (8 rows)").wait_for(timeout=20000)
         page.screenshot(path=str(ARTIFACTS / "studies-done-1280x720.png"))
-        failed = page.get_by_role("button", name=re.compile(r"^row \d+ · .* · (stuck|time).* at tick \d+ · "))
+        failed = page.get_by_role("button", name=re.compile(r"^row \d+ · seed \d+ · (stuck|time).* at tick \d+ · "))
         until(lambda: failed.count() > 0, 20)
         label = failed.first.inner_text()
         row, tick = int(label.split()[1]), int(re.search(r"at tick (\d+)", label).group(1))

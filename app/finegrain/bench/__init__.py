@@ -17,7 +17,7 @@ import math
 from collections.abc import Callable
 from typing import Any
 
-BENCHES: tuple[str, ...] = ("engine", "sim", "serve", "ui", "soak", "record", "memory")
+BENCHES: tuple[str, ...] = ("engine", "sim", "serve", "ui", "soak", "record", "memory", "studies")
 
 
 def _seconds(text: str) -> float:

@@ -41,11 +41,12 @@ def guarded(client: viser.ClientHandle | None, fn: Callable[[], Any], what: str)
 
 
 def row_label(r: dict[str, Any]) -> str:
-    """``row 5 · seed 2 · priority · stuck: standstill at tick 320 · 23.10 s``: a row as its button says it."""
+    """``row 5 · seed 2 · stuck: standstill at tick 320 · 23.10 s · priority · paper``: a row as its button says
+    it (what tells rows apart first: the panel is narrow)."""
     end = r["end"] if r["end"] != "stuck" or not r["stuck_reason"] else f"stuck: {r['stuck_reason']}"
     at = f" at tick {r['failure_tick']}" if r["failure_tick"] is not None and not r["reached_goal"] else ""
     time_s = f"{r['time_s']:.2f} s" if r["time_s"] is not None else "-"
-    return f"row {r['row']} · {r['network']} · {r['arbitration']} · seed {r['seed']} · {end}{at} · {time_s}"
+    return f"row {r['row']} · seed {r['seed']} · {end}{at} · {time_s} · {r['arbitration']} · {r['network']}"
 
 
 def summary_html(status: dict[str, Any]) -> str:
