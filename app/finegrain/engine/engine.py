@@ -55,7 +55,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True)
 class EngineState:
     """An engine's state as a value (read-only copies): per unit ``A``, ``O`` (its own output) and ``T`` (the tags
-    it emits, a bitset per word), how many units emit (the compiled kernel's count), the steps run, the inputs
+    it emits, a bitset per word), how many units emit, the steps run, the inputs
     clipped, what each unit's last update read (``prev_O``; for gated units the step of it, ``gated_at``, and
     per link the output it read, ``used``), the tags arrived since ``clear_arrivals``, the clamps and the
     clamped inputs' last streamed values. The compiled network is not in it: an engine of the same
@@ -141,11 +141,12 @@ class Engine:
             self._set_inputs = kernel.set_inputs
         self._dense_share = {"auto": _SPARSE_TAG_SHARE, "sparse": np.inf, "dense": -1.0}[tag_pass]
         n = c.n_units
-        # Current state, and a spare of each array that the next step is computed into (then swapped).
+        # Current state, and a spare of each array that the next step is computed into (then swapped): so the
+        # spare of the outputs is the outputs before the last step, what its updates read (``_prev_O``).
         self._A, self._spare_A = np.zeros(n), np.zeros(n)
         # ``_O`` is each unit's own output. What a disabled behavior's unit sends is held at 0
         # by compiling the weights of its outgoing links to 0, and ``outputs`` reports 0 for it.
-        self._O, self._spare_O = np.zeros(n), np.zeros(n)
+        self._O, self._prev_O = np.zeros(n), np.zeros(n)
         self._T = np.zeros((c.n_words, n), dtype=np.uint64)
         # Units whose T is not empty (may repeat until read); None: not yet read from T (compiled backend).
         self._emitting: np.ndarray | None = np.zeros(0, dtype=np.intp)
@@ -161,12 +162,13 @@ class Engine:
         self.settle_limit = c.n_compute + 1  # the most steps ``settle`` runs (computed once: it is read every tick)
         self.clipped_inputs = 0  # input values outside [-1, 1] that were clipped
         # What each unit's last update read (for explaining a held value). Ungated compute units update every
-        # step, so the outputs before the last step are theirs; gated units keep the step of their last update
-        # and, per link into them, the source output it read.
-        self._prev_O = np.zeros(n)
+        # step, so the outputs before the last step (``_prev_O``) are theirs; gated units keep the step of their
+        # last update and, per link into them, the source output it read.
         gated = np.zeros(n, dtype=bool)
         gated[c.gated_units] = True
-        self._gated_links = gated.take(c.link_target).nonzero()[0]  # file-order links into gated units
+        into_gated = gated.take(c.link_target).nonzero()[0]
+        # Links into gated units by target, each target's in file order (the kernel's order).
+        self._gated_links = into_gated[np.argsort(c.link_target.take(into_gated), kind="stable")]
         self._gated_link_source = c.link_source.take(self._gated_links)
         self._gated_link_target = c.link_target.take(self._gated_links)
         self._gated_at = np.full(c.gated_units.size, -1, dtype=np.int64)
@@ -266,12 +268,12 @@ class Engine:
         if steps <= 0 or (until_quiet and not self._live):
             return 0
         assert self._kernel is not None
-        k, self._live = self._kernel.run(steps, until_quiet, self._live, self._A, self._O, self._T,
-                                         self._spare_A, self._spare_O, self._spare_T, self._todo,
-                                         self._work)
+        k, self._live = self._kernel.run(steps, until_quiet, self._live, self.steps, (
+            self._A, self._O, self._T, self._spare_A, self._prev_O, self._spare_T, self._todo, self._work,
+            self._gated_at, self._used, self._arrived, self._clamp_idx, self._clamp_val))
         if k % 2:  # the state ended in the spares
             self._A, self._spare_A = self._spare_A, self._A
-            self._O, self._spare_O = self._spare_O, self._O
+            self._O, self._prev_O = self._prev_O, self._O
             self._T, self._spare_T = self._spare_T, self._T
         self._emitting = None
         self.steps += k
@@ -286,7 +288,7 @@ class Engine:
     def _step(self) -> None:
         c = self.compiled
         keep = self._tag_pass()
-        new_A, new_O = self._spare_A, self._spare_O
+        new_A, new_O = self._spare_A, self._prev_O
         self._note_updates(keep)
 
         # Values: O_i * W_ij on every link, reduced per target by its activation class.
@@ -323,13 +325,12 @@ class Engine:
         if self._clamp_idx.size:
             new_A[self._clamp_idx] = new_O[self._clamp_idx] = self._clamp_val
         self._A, self._spare_A = new_A, self._A
-        self._O, self._spare_O = new_O, self._O
+        self._O, self._prev_O = new_O, self._O
         self.steps += 1
 
     def _note_updates(self, keep: np.ndarray) -> None:
         """Before the value pass: the units that update in this step, and the outputs their links read."""
         c = self.compiled
-        np.copyto(self._prev_O, self._O)
         if keep is c.quiet_keep or not c.gated_units.size:  # no gated unit updates
             return
         upd = np.ones(c.n_units, dtype=bool)
@@ -588,12 +589,13 @@ class Engine:
     # (the spares each step is computed into, the kernel's work lists: ``restore`` has the next step compute
     # every unit, which never reads them; the units emitting, read from ``T`` again).
     STATIC = frozenset({"compiled", "backend", "_kernel", "_set_inputs", "_dense_share"})
-    DERIVED = frozenset({"_spare_A", "_spare_O", "_spare_T", "_todo", "_work", "_scratch", "_emitting", "_tag_word",
+    DERIVED = frozenset({"_spare_A", "_spare_T", "_todo", "_work", "_scratch", "_emitting", "_tag_word",
                          "_tag_bit", "settle_limit", "_gated_links", "_gated_link_source", "_gated_link_target"})
 
     def state(self) -> EngineState:
         return EngineState(
-            _frozen(self._A), _frozen(self._O), _frozen(self._T), self._live if self._kernel is not None else 0,
+            _frozen(self._A), _frozen(self._O), _frozen(self._T),
+            self._live if self._kernel is not None else int(np.unique(self._emitters()).size),
             self.steps, self.clipped_inputs, _frozen(self._prev_O), _frozen(self._gated_at), _frozen(self._used),
             _frozen(self._arrived), _frozen(self._clamp_idx), _frozen(self._clamp_val), tuple(self._stream.items()))
 

@@ -111,10 +111,20 @@ def _outputs(lo, hi, units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y):
 
 
 @njit(cache=True)
+def _note_update(j, step, O, in_ptr, in_src, gslot, uptr, gated_at, used):
+    """Gated unit ``j`` updates in step ``step``: the step, and per link into it the output it reads."""
+    gated_at[gslot[j]] = step
+    k0 = in_ptr[j]
+    u0 = uptr[j]
+    for k in range(k0, in_ptr[j + 1]):
+        used[u0 + k - k0] = O[in_src[k]]
+
+
+@njit(cache=True)
 def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
-           fwd_ptr, fwd_src, par):
+           fwd_ptr, fwd_src, par, rec):
     """Units ``units[lo:hi]`` of one step (piecewise outputs left in ``todo``); returns how many of the plain ones
-    emit a tag."""
+    emit a tag. ``rec``: what the step notes for explaining it (``_Record``)."""
     words = T.shape[0]
     emitting = 0
     for q in range(lo, hi):
@@ -135,6 +145,7 @@ def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, g
                 for k in range(f0, f1):
                     r |= T[w, fwd_src[k]]
                 nT[w, j] = r
+                rec.arrived[w, j] |= r
                 live = live or r != 0
         else:
             for w in range(words):
@@ -152,6 +163,8 @@ def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, g
             for w in range(words):
                 nT[w, j] = 0
             continue
+        if kd == _PLAIN and gated[j]:
+            _note_update(j, rec.step, O, in_ptr, in_src, rec.gslot, rec.uptr, rec.gated_at, rec.used)
         # The activation over O_i * W_ij in file order, one loop per class.
         k0, k1 = in_ptr[j], in_ptr[j + 1]
         a = 0.0
@@ -190,12 +203,12 @@ def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, g
 
 @njit(cache=True, parallel=True)
 def _units_parallel(chunks, units, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
-                    in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
+                    in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, rec):
     emitting = 0
     for c in prange(chunks.size - 1):
         lo, hi = chunks[c], chunks[c + 1]
         emitting += _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr,
-                           in_src, in_w, fwd_ptr, fwd_src, par)
+                           in_src, in_w, fwd_ptr, fwd_src, par, rec)
         q0, q1 = np.searchsorted(pw_units, lo), np.searchsorted(pw_units, hi)
         _outputs(q0, q1, pw_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
     return emitting
@@ -232,30 +245,34 @@ def _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below,
 
 
 @njit(cache=True)
-def _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units):
-    """wta group ``g`` after the pass (its members' outputs left in ``todo``); returns how many of them emit."""
+def _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units, in_ptr, in_src, gated, rec):
+    """wta group ``g`` after the pass (its members' outputs left in ``todo``); returns how many of them emit.
+    Its members pass on, and are noted to have received, the union of what they received."""
     words = nT.shape[0]
     g0, g1 = wta_ptr[g], wta_ptr[g + 1]
     update = False
     for m in range(g0, g1):
         update = update or todo[wta_units[m]] == _DEFER_UPDATE
+    live = False
+    for w in range(words):
+        union = np.uint64(0)
+        for m in range(g0, g1):
+            union |= nT[w, wta_units[m]]
+        for m in range(g0, g1):
+            nT[w, wta_units[m]] = union
+            rec.arrived[w, wta_units[m]] |= union
+        live = live or union != 0
     if update:  # ties go to the lowest group index
         win = wta_units[g0]
         for m in range(g0 + 1, g1):
             if nA[wta_units[m]] > nA[win]:
                 win = wta_units[m]
-        live = False
-        for w in range(words):
-            union = np.uint64(0)
-            for m in range(g0, g1):
-                union |= nT[w, wta_units[m]]
-            for m in range(g0, g1):
-                nT[w, wta_units[m]] = union
-            live = live or union != 0
         for m in range(g0, g1):
             j = wta_units[m]
             nA[j] = 1.0 if j == win else 0.0
             todo[j] = _OUTPUT
+            if gated[j]:
+                _note_update(j, rec.step, O, in_ptr, in_src, rec.gslot, rec.uptr, rec.gated_at, rec.used)
         if live:
             return g1 - g0
     else:
@@ -271,18 +288,20 @@ def _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units):
 
 @njit(cache=True)
 def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest,
-            fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
+            fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center, in_ptr, in_src, gated, rec):
     """Priority arbitration, then wta groups, then the other deferred units; returns how many emit."""
     words = nT.shape[0]
     if fusion.size:
         _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
     emitting = 0
     for g in range(wta_ptr.size - 1):
-        emitting += _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units)
+        emitting += _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units, in_ptr, in_src, gated, rec)
     for j in rest:
         if todo[j] == _DEFER_UPDATE:
             nA[j] = _clip(nA[j])
             todo[j] = _OUTPUT
+            if gated[j]:
+                _note_update(j, rec.step, O, in_ptr, in_src, rec.gslot, rec.uptr, rec.gated_at, rec.used)
             live = False
             for w in range(words):
                 live = live or nT[w, j] != 0
@@ -315,7 +334,8 @@ _SET_LISTS = ((_TODO_F, _TODO_L), (_MOVED_F, _MOVED_L), (_CHANGED_F, _CHANGED_L)
 class KernelState(NamedTuple):
     """One engine's arrays for ``_run``: the state ``A, O, T``, the spares ``nA, nO, nT`` that a step is computed
     into (after an odd number of steps the state is in the spares), what is left to do per unit (``todo``) and
-    the sparse steps' lists (``work``); ``KernelNetwork.scratch`` makes the last two."""
+    the sparse steps' lists (``work``; ``KernelNetwork.scratch`` makes these two), then what the steps note and
+    hold (``_Record``)."""
 
     A: np.ndarray
     O: np.ndarray
@@ -325,6 +345,27 @@ class KernelState(NamedTuple):
     nT: np.ndarray
     todo: np.ndarray
     work: np.ndarray
+    gated_at: np.ndarray
+    used: np.ndarray
+    arrived: np.ndarray
+    clamp_idx: np.ndarray
+    clamp_val: np.ndarray
+
+
+class _Record(NamedTuple):
+    """What a step notes for explaining it, and the clamps it holds: the step's number (the engine's ``steps``
+    after it); per gated unit the step of its last update (``gated_at``, by ``gslot``) and, per link into it
+    (from ``uptr``, links by target in file order), the output that update read (``used``); per unit the tags
+    that arrived (ORed in); the clamped units and their values."""
+
+    step: int
+    gslot: np.ndarray
+    uptr: np.ndarray
+    gated_at: np.ndarray
+    used: np.ndarray
+    arrived: np.ndarray
+    clamp_idx: np.ndarray
+    clamp_val: np.ndarray
 
 
 class KernelLayout(NamedTuple):
@@ -364,6 +405,8 @@ class _Net(NamedTuple):
     p_src: np.ndarray
     p_row: np.ndarray
     p_col: np.ndarray
+    gslot: np.ndarray
+    uptr: np.ndarray
     in_w: np.ndarray  # floats
     pw_x: np.ndarray
     pw_y: np.ndarray
@@ -383,8 +426,8 @@ class _Net(NamedTuple):
 
 
 # Which pack each of _Net's arrays is in (the rest come from KernelLayout's own fields).
-_PACKS = (("ints", np.int64, _Net._fields[:16]), ("floats", np.float64, _Net._fields[16:22]),
-          ("codes", np.uint8, _Net._fields[22:27]), ("srcs", np.uint32, _Net._fields[27:29]))
+_PACKS = (("ints", np.int64, _Net._fields[:18]), ("floats", np.float64, _Net._fields[18:24]),
+          ("codes", np.uint8, _Net._fields[24:29]), ("srcs", np.uint32, _Net._fields[29:31]))
 
 
 @njit(cache=True, inline="always")
@@ -397,42 +440,52 @@ def _network(lay):
     i, f, c, s, at = lay.ints, lay.floats, lay.codes, lay.srcs, lay.at
     return _Net(_cut(i, at, 0), _cut(i, at, 1), _cut(i, at, 2), _cut(i, at, 3), _cut(i, at, 4), _cut(i, at, 5),
                 _cut(i, at, 6), _cut(i, at, 7), _cut(i, at, 8), _cut(i, at, 9), _cut(i, at, 10), _cut(i, at, 11),
-                _cut(i, at, 12), _cut(i, at, 13), _cut(i, at, 14), _cut(i, at, 15), _cut(f, at, 16),
-                _cut(f, at, 17), _cut(f, at, 18), _cut(f, at, 19), _cut(f, at, 20), _cut(f, at, 21),
-                _cut(c, at, 22), _cut(c, at, 23), _cut(c, at, 24), _cut(c, at, 25), _cut(c, at, 26),
-                _cut(s, at, 27), _cut(s, at, 28), lay.par, lay.gate, lay.center)
+                _cut(i, at, 12), _cut(i, at, 13), _cut(i, at, 14), _cut(i, at, 15), _cut(i, at, 16),
+                _cut(i, at, 17), _cut(f, at, 18), _cut(f, at, 19), _cut(f, at, 20), _cut(f, at, 21),
+                _cut(f, at, 22), _cut(f, at, 23), _cut(c, at, 24), _cut(c, at, 25), _cut(c, at, 26),
+                _cut(c, at, 27), _cut(c, at, 28), _cut(s, at, 29), _cut(s, at, 30), lay.par, lay.gate, lay.center)
 
 
 @njit(cache=True)
-def _full_step(net, live, sA, sO, sT, dA, dO, dT, todo):
+def _full_step(net, live, sA, sO, sT, dA, dO, dT, todo, rec):
     """One step computing every unit, from ``sA, sO, sT`` into ``dA, dO, dT``; returns how many units emit."""
     if net.chunks.size > 2:
         live = _units_parallel(net.chunks, net.units, live > 0, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act,
                                net.fn, net.gated, net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr,
-                               net.fwd_src, net.par, net.pw_units, net.pw_ptr, net.pw_x, net.pw_y)
+                               net.fwd_src, net.par, net.pw_units, net.pw_ptr, net.pw_x, net.pw_y, rec)
     else:
         live = _units(net.units, 0, net.kind.size, live > 0, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act,
                       net.fn, net.gated, net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr, net.fwd_src,
-                      net.par)
+                      net.par, rec)
         _outputs(0, net.pw_units.size, net.pw_units, todo, dA, dO, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y)
     return live + _finish(sA, sO, dA, dO, dT, todo, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y, net.wta_ptr,
                           net.wta_units, net.rest, net.fusion, net.p_src, net.p_w, net.p_row, net.p_col,
-                          net.best_above, net.center_below, net.enabled, net.center)
+                          net.best_above, net.center_below, net.enabled, net.center, net.in_ptr, net.in_src,
+                          net.gated, rec)
 
 
 @njit(cache=True)
-def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse step took 0.3 us more (README)
+def _hold(dA, dO, clamp_idx, clamp_val):
+    """Clamped units at their values, whatever the step computed."""
+    for q in range(clamp_idx.size):
+        dA[clamp_idx[q]] = clamp_val[q]
+        dO[clamp_idx[q]] = clamp_val[q]
+
+
+@njit(cache=True)
+def _run(steps, until_quiet, live, done, state, layout):  # long: in helpers, a sparse step took 0.3 us more (README)
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag) of the network ``layout`` from
     ``state``: the fields of a ``KernelLayout`` and a ``KernelState`` as plain tuples (numba types a NamedTuple
-    argument in Python, about 1.5 us a call; named again here). ``live``: how many units emit a tag, exactly.
-    Returns (steps, emitting).
+    argument in Python, about 1.5 us a call; named again here). ``live``: how many units emit a tag, exactly;
+    ``done``: the steps run before (the first step is number ``done + 1``). Returns (steps, emitting).
 
     With ``layout.sparse`` (serial networks without priority arbitration), a step computes only the units that
     read a unit whose output or tags changed in the step before (or that ``set_inputs`` set since), when
     ``state.work`` holds those lists (after a step of this kernel, with nothing written since but by
     ``set_inputs``); otherwise every unit. Every other unit's new state is its present one, which is what
     computing it would give: a unit's new state depends only on its sources' outputs and tags and on its own
-    state, and none of them changed. A wta group is computed as one."""
+    state, and none of them changed. A wta group is computed as one. The readers of a unit that emits are
+    computed too (they receive its tags again: a gated one updates again, as the numpy engine notes)."""
     state, layout = KernelState(*state), KernelLayout(*layout)
     net = _network(layout)
     work = state.work
@@ -445,6 +498,8 @@ def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse
         sA, sO, sT = (state.A, state.O, state.T) if k % 2 == 0 else (state.nA, state.nO, state.nT)
         dA, dO, dT = (state.nA, state.nO, state.nT) if k % 2 == 0 else (state.A, state.O, state.T)
         todo = state.todo
+        rec = _Record(done + k + 1, net.gslot, net.uptr, state.gated_at, state.used, state.arrived, state.clamp_idx,
+                      state.clamp_val)
         if listed:
             # The readers of what changed are computed, and with a wta member its whole group.
             for q in range(nc):
@@ -483,19 +538,21 @@ def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse
                 work[_TODO_F * n + work[_DOING * n + q]] = 0
             lo = _DOING * n
             _units(work, lo, lo + count, True, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act, net.fn, net.gated,
-                   net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr, net.fwd_src, net.par)
+                   net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr, net.fwd_src, net.par, rec)
             _outputs(lo, lo + count, work, todo, dA, dO, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y)
             for g in range(net.wta_ptr.size - 1):
                 if work[_GROUP_F * n + g]:
                     work[_GROUP_F * n + g] = 0
-                    _finish_group(g, sA, sO, dA, dO, dT, todo, net.wta_ptr, net.wta_units)
+                    _finish_group(g, sA, sO, dA, dO, dT, todo, net.wta_ptr, net.wta_units, net.in_ptr, net.in_src,
+                                  net.gated, rec)
                     _outputs(net.wta_ptr[g], net.wta_ptr[g + 1], net.wta_units, todo, dA, dO, net.fn, net.par,
                              net.pw_ptr, net.pw_x, net.pw_y)
         else:
-            live = _full_step(net, live, sA, sO, sT, dA, dO, dT, todo)
+            live = _full_step(net, live, sA, sO, sT, dA, dO, dT, todo, rec)
             count = n
             if layout.sparse:
                 work[:tail] = 0
+        _hold(dA, dO, state.clamp_idx, state.clamp_val)
         if layout.sparse:  # what moved and what changed in this step, and (sparse) who emits now
             nd, nm, nc = 0, 0, 0
             change = 0
@@ -513,7 +570,7 @@ def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse
                     work[_MOVED_F * n + j] = 1
                     work[_MOVED_L * n + nm] = j
                     nm += 1
-                if read_changed:
+                if read_changed or now:
                     work[_CHANGED_F * n + j] = 1
                     work[_CHANGED_L * n + nc] = j
                     nc += 1
@@ -618,6 +675,11 @@ class KernelNetwork:
         self.gated[c.gated_units] = True
         self.gate = np.zeros((c.n_words, n), dtype=np.uint64)
         self.gate[:, c.gated_units] = c.gate_of_gated
+        # Where a gated unit's last update is noted: its slot among the gated units, its links' first place.
+        self.gslot = np.full(n, -1, dtype=np.int64)
+        self.gslot[c.gated_units] = np.arange(c.gated_units.size)
+        degree = np.where(self.gated, np.diff(self.in_ptr), 0)
+        self.uptr = np.r_[0, np.cumsum(degree)[:-1]].astype(np.int64) if n else np.zeros(0, np.int64)
         self.chunks = self._chunks(numba.get_num_threads() if threads is None else threads, parallel_links)
         self.units = np.arange(n, dtype=np.int64)  # the full pass's units, in order
         # For the sparse steps: each unit's wta group (-1: none), and who reads each unit (its links by source).
@@ -743,10 +805,10 @@ class KernelNetwork:
         """The state was written outside the kernel: the next step computes every unit."""
         work[-4] = 0
 
-    def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo, work) -> tuple[int, int]:
-        """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``, ``work``: an engine's
-        ``scratch()``); returns (steps run, emitting)."""
-        return _run(steps, until_quiet, live, (A, O, T, nA, nO, nT, todo, work), self._layout)
+    def run(self, steps: int, until_quiet: bool, live: int, done: int, state: tuple) -> tuple[int, int]:
+        """Run up to ``steps`` steps (``done`` run before) from ``state``, a ``KernelState``'s fields as a plain
+        tuple (``todo``, ``work``: an engine's ``scratch()``); returns (steps run, emitting)."""
+        return _run(steps, until_quiet, live, done, state, self._layout)
 
 
 @njit(cache=True)
