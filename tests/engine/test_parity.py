@@ -93,7 +93,7 @@ def _follow_reference(ref: Reference, e: Engine, where: str) -> None:
 def _ticks(engines: list[Engine], rng: np.random.Generator, ticks: int, ref: Reference | None = None,
            clamps: bool = True) -> None:
     """Drive the engines alike: new values on a random share of the inputs (a few outside [-1, 1]), then a step,
-    some steps or a settle; from a third of the way on, clamps on a compute unit and an input come and go;
+    some steps or a settle; from a third of the way on, clamps on a compute unit and an input, released later;
     arrivals are cleared now and then. After each tick: every read-out equal."""
     c = engines[0].compiled
     inputs, compute = np.flatnonzero(c.is_input), np.flatnonzero(~c.is_input)
@@ -104,9 +104,9 @@ def _ticks(engines: list[Engine], rng: np.random.Generator, ticks: int, ref: Ref
             for e in engines:
                 e.clamp(held[0], 0.25)
                 e.clamp(held[1], -0.5)
-        if clamps and k == 2 * ticks // 3:
+        if clamps and k in (2 * ticks // 3, 5 * ticks // 6):
             for e in engines:
-                e.release(held[1])
+                e.release(held[1] if k == 2 * ticks // 3 else held[0])
         idx = inputs[rng.random(inputs.size) < 0.4]
         vals = rng.uniform(-1.2, 1.2, idx.size)
         how, steps = k % 4, int(rng.integers(1, 4))

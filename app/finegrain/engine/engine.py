@@ -135,25 +135,17 @@ class Engine:
         self.compiled = c
         self.backend = "numpy" if kernel is None else "compiled"
         self._kernel = None
+        self._run: Callable[..., tuple[int, int]] | None = None  # the compiled kernel's steps
         if kernel is not None:
             # Laid out once per compiled network, shared by the engines made from it.
             self._kernel = c.kernel_cache.get("kernel") or c.kernel_cache.setdefault("kernel", kernel.KernelNetwork(c))
-            self._set_inputs = kernel.set_inputs
+            self._set_inputs, self._run, self._layout = kernel.set_inputs, kernel._run, self._kernel._layout
+            self._input_tags = self._kernel.input_tags
         self._dense_share = {"auto": _SPARSE_TAG_SHARE, "sparse": np.inf, "dense": -1.0}[tag_pass]
         n = c.n_units
-        # Current state, and a spare of each array that the next step is computed into (then swapped): so the
-        # spare of the outputs is the outputs before the last step, what its updates read (``_prev_O``).
-        self._A, self._spare_A = np.zeros(n), np.zeros(n)
-        # ``_O`` is each unit's own output. What a disabled behavior's unit sends is held at 0
-        # by compiling the weights of its outgoing links to 0, and ``outputs`` reports 0 for it.
-        self._O, self._prev_O = np.zeros(n), np.zeros(n)
-        self._T = np.zeros((c.n_words, n), dtype=np.uint64)
         # Units whose T is not empty (may repeat until read); None: not yet read from T (compiled backend).
         self._emitting: np.ndarray | None = np.zeros(0, dtype=np.intp)
-        if self._kernel is not None:
-            self._spare_T = np.zeros_like(self._T)
-            self._todo, self._work = self._kernel.scratch()  # the kernel's scratch
-            self._live = 0  # how many units emit a tag (0: none, the kernel skips the tag gather)
+        self._arrays(n)
         self._scratch = np.empty(max([op.scratch_size for op in c.activation_ops], default=0))
         tag = np.maximum(c.input_tag, 0)
         self._tag_word = tag // 64
@@ -171,14 +163,46 @@ class Engine:
         self._gated_links = into_gated[np.argsort(c.link_target.take(into_gated), kind="stable")]
         self._gated_link_source = c.link_source.take(self._gated_links)
         self._gated_link_target = c.link_target.take(self._gated_links)
-        self._gated_at = np.full(c.gated_units.size, -1, dtype=np.int64)
-        self._used = np.zeros(self._gated_links.size)
-        self._arrived = np.zeros((c.n_words, n), dtype=np.uint64)  # tags received since clear_arrivals()
+        self._gated_at.fill(-1)
         # Clamped units: held at a value every step. ``_stream``: a clamped input's last value from its stream.
-        self._clamp_idx, self._clamp_val = np.zeros(0, dtype=np.intp), np.zeros(0)
+        self._hold({})
         self._stream: dict[int, float] = {}
         if state:
             self._import_state(state)
+
+    def _arrays(self, n: int) -> None:
+        """The state's arrays: on the compiled backend views of the kernel's four buffers (``KernelState``)."""
+        c = self.compiled
+        u = int(np.isin(c.link_target, c.gated_units).sum())
+        if self._kernel is None:
+            # Current state, and a spare of each array that the next step is computed into (then swapped): so
+            # the spare of the outputs is the outputs before the last step, what its updates read (``_prev_O``).
+            # ``_O`` is each unit's own output. What a disabled behavior's unit sends is held at 0 by compiling
+            # the weights of its outgoing links to 0, and ``outputs`` reports 0 for it.
+            self._A, self._spare_A, self._O, self._prev_O = np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n)
+            self._T = np.zeros((c.n_words, n), dtype=np.uint64)
+            self._gated_at = np.zeros(c.gated_units.size, dtype=np.int64)
+            self._used = np.zeros(u)
+            self._arrived = np.zeros((c.n_words, n), dtype=np.uint64)  # tags received since clear_arrivals()
+            return
+        self._F, self._W, self._I, self._todo = self._kernel.buffers(c.n_words)
+        self._half = 0  # which half of the buffers holds the state
+        v = self._kernel.views(0, self._F, self._W, self._I)
+        self._A, self._O, self._T, self._spare_A, self._prev_O, self._spare_T = v.A, v.O, v.T, v.nA, v.nO, v.nT
+        self._work, self._gated_at, self._used, self._arrived = v.work, v.gated_at, v.used, v.arrived
+        self._live = 0  # how many units emit a tag (0: none, the kernel skips the tag gather)
+
+    def _hold(self, held: Mapping[int, float]) -> None:
+        """The clamps from now on (units by index, values); on the compiled backend in the kernel's buffers."""
+        idx = np.array(list(held), dtype=np.intp)
+        val = np.array(list(held.values()), dtype=np.float64)
+        if self._kernel is None:
+            self._clamp_idx, self._clamp_val = idx, val
+            return
+        units, values, count = self._kernel.clamp_slots(self._F, self._I)
+        m = idx.size
+        units[:m], values[:m], self._I[count] = idx, val, m
+        self._clamp_idx, self._clamp_val = units[:m], values[:m]
 
     # --- inputs --------------------------------------------------------------------
 
@@ -209,12 +233,11 @@ class Engine:
             return
         if values.shape != idx.shape:
             raise EngineError(f"set_input_array: {values.shape} values for {idx.shape} inputs")
-        if self._kernel is not None and not self._clamp_idx.size:
+        if self._run is not None and not self._clamp_idx.size:
             # One compiled call: what the numpy lines below do, without their dozen numpy calls per tick.
             if values.dtype != np.float64:
                 values = values.astype(np.float64)
-            r, live = self._set_inputs(idx, values, self._A, self._O, self._T, self._tag_word, self._tag_bit,
-                                       self._work)
+            r, live = self._set_inputs(idx, values, self._half, self._F, self._W, self._I, self._input_tags)
             if r < 0:
                 k = -1 - r
                 raise EngineError(f"input {self.compiled.unit_ids[idx[k]]!r}: expected a finite number, "
@@ -246,8 +269,8 @@ class Engine:
 
     def step(self, n: int = 1) -> None:
         """Run ``n`` synchronous steps."""
-        if self._kernel is not None:
-            self._run_kernel(n, until_quiet=False)
+        if self._run is not None:
+            self._kernel_steps(n, False)
             return
         for _ in range(n):
             self._step()
@@ -255,29 +278,33 @@ class Engine:
     def settle(self, max_steps: int | None = None) -> int:
         """Step until no unit emits a tag (at most compute units + 1 steps); return the steps run."""
         limit = self.settle_limit if max_steps is None else max_steps
-        if self._kernel is not None:
-            return self._run_kernel(limit, until_quiet=True)
+        if self._run is not None:
+            return self._kernel_steps(limit, True) if self._live else 0
         k = 0
         while k < limit and self._emitters().size:
             self._step()
             k += 1
         return k
 
-    def _run_kernel(self, steps: int, until_quiet: bool) -> int:
+    def _kernel_steps(self, steps: int, until_quiet: bool) -> int:
         """Up to ``steps`` steps in one kernel call (``until_quiet``: stop when no unit emits)."""
-        if steps <= 0 or (until_quiet and not self._live):
+        if steps <= 0:
             return 0
-        assert self._kernel is not None
-        k, self._live = self._kernel.run(steps, until_quiet, self._live, self.steps, (
-            self._A, self._O, self._T, self._spare_A, self._prev_O, self._spare_T, self._todo, self._work,
-            self._gated_at, self._used, self._arrived, self._clamp_idx, self._clamp_val))
-        if k % 2:  # the state ended in the spares
-            self._A, self._spare_A = self._spare_A, self._A
-            self._O, self._prev_O = self._prev_O, self._O
-            self._T, self._spare_T = self._spare_T, self._T
+        assert self._run is not None
+        k, self._live = self._run(steps, until_quiet, self._live, self.steps, self._half, self._F, self._W, self._I,
+                                  self._todo, self._layout)
+        if k % 2:
+            self._swap()
         self._emitting = None
         self.steps += k
         return k
+
+    def _swap(self) -> None:
+        """The kernel's state ended in the spares (an odd number of steps)."""
+        self._half ^= 1
+        self._A, self._spare_A = self._spare_A, self._A
+        self._O, self._prev_O = self._prev_O, self._O
+        self._T, self._spare_T = self._spare_T, self._T
 
     def _emitters(self) -> np.ndarray:
         if self._emitting is None:
@@ -544,8 +571,7 @@ class Engine:
             self._stream[i] = float(self._A[i])
         held = self.clamps
         held[i] = v
-        self._clamp_idx = np.array(list(held), dtype=np.intp)
-        self._clamp_val = np.array(list(held.values()), dtype=np.float64)
+        self._hold(held)
         self._A[i] = self._O[i] = v
         if self.compiled.is_input[i]:
             self._emit(i)  # which also marks the state written
@@ -559,11 +585,12 @@ class Engine:
         held = self.clamps
         if held.pop(i, None) is None:
             return
-        self._clamp_idx = np.array(list(held), dtype=np.intp)
-        self._clamp_val = np.array(list(held.values()), dtype=np.float64)
+        self._hold(held)
         if self.compiled.is_input[i]:
             self._A[i] = self._O[i] = self._stream.pop(i, 0.0)
             self._emit(i)  # which also marks the state written
+        else:
+            self._written()  # computed at its next update, though none of its sources changed
 
     def _unit_index(self, index: int) -> int:
         n = self.compiled.n_units
@@ -588,9 +615,13 @@ class Engine:
     # calls, the tag pass's choice, the tag bits, the settle limit, the links into gated units), and scratch
     # (the spares each step is computed into, the kernel's work lists: ``restore`` has the next step compute
     # every unit, which never reads them; the units emitting, read from ``T`` again).
-    STATIC = frozenset({"compiled", "backend", "_kernel", "_set_inputs", "_dense_share"})
+    # On the compiled backend the state's arrays are views of the kernel's buffers (``_F``, ``_W``, ``_I``; which half
+    # holds the state: ``_half``), and so are the clamps.
+    STATIC = frozenset({"compiled", "backend", "_kernel", "_set_inputs", "_run", "_layout", "_input_tags",
+                        "_dense_share"})
     DERIVED = frozenset({"_spare_A", "_spare_T", "_todo", "_work", "_scratch", "_emitting", "_tag_word",
-                         "_tag_bit", "settle_limit", "_gated_links", "_gated_link_source", "_gated_link_target"})
+                         "_tag_bit", "settle_limit", "_gated_links", "_gated_link_source", "_gated_link_target",
+                         "_F", "_W", "_I", "_half"})
 
     def state(self) -> EngineState:
         return EngineState(
@@ -607,10 +638,11 @@ class Engine:
             raise EngineError(f"Engine.restore: the state is of {state.A.size} units, {state.T.shape[0]} tag words "
                               f"and {state.used.size} links into gated units; this engine's network has "
                               f"{c.n_units}, {c.n_words} and {self._used.size}")
-        self._A, self._O, self._T = state.A.copy(), state.O.copy(), state.T.copy()
-        self._prev_O, self._gated_at, self._used = state.prev_O.copy(), state.gated_at.copy(), state.used.copy()
-        self._arrived = state.arrived.copy()
-        self._clamp_idx, self._clamp_val = state.clamp_idx.copy(), state.clamp_val.copy()
+        for mine, theirs in ((self._A, state.A), (self._O, state.O), (self._T, state.T),
+                             (self._prev_O, state.prev_O), (self._gated_at, state.gated_at), (self._used, state.used),
+                             (self._arrived, state.arrived)):
+            np.copyto(mine, theirs)  # in place: on the compiled backend they are views of the kernel's buffers
+        self._hold(dict(zip(state.clamp_idx.tolist(), state.clamp_val.tolist(), strict=True)))
         self._stream = dict(state.stream)
         self.steps, self.clipped_inputs = state.steps, state.clipped_inputs
         self._emitting = None

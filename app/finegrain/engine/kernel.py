@@ -332,10 +332,14 @@ _SET_LISTS = ((_TODO_F, _TODO_L), (_MOVED_F, _MOVED_L), (_CHANGED_F, _CHANGED_L)
 
 
 class KernelState(NamedTuple):
-    """One engine's arrays for ``_run``: the state ``A, O, T``, the spares ``nA, nO, nT`` that a step is computed
-    into (after an odd number of steps the state is in the spares), what is left to do per unit (``todo``) and
-    the sparse steps' lists (``work``; ``KernelNetwork.scratch`` makes these two), then what the steps note and
-    hold (``_Record``)."""
+    """One engine's arrays, as ``_state`` cuts them from its four buffers (``KernelNetwork.buffers``: numba unboxes
+    each array of a call, about 70-100 ns each, so a call takes four, not thirteen): the state ``A, O, T``, the
+    spares ``nA, nO, nT`` that a step is computed into (after an odd number of steps the state is in the spares:
+    ``half`` says which), what is left to do per unit (``todo``), the sparse steps' lists (``work``), then what the
+    steps note and hold (``_Record``).
+
+    The buffers: floats ``[A0 O0 A1 O1 | used | clamp values]``, words ``[T0, T1, arrived]`` (3, words, n), ints
+    ``[work | gated_at | clamp count, clamped units]``."""
 
     A: np.ndarray
     O: np.ndarray
@@ -370,20 +374,16 @@ class _Record(NamedTuple):
 
 class KernelLayout(NamedTuple):
     """A network laid out for ``_run`` (``KernelNetwork``): the arrays of ``_Net`` in four packs by type, in
-    ``_Net``'s order, ``at[2k], at[2k + 1]`` where array k begins and ends in its pack (numba unboxes each array
-    of a call, about 70 ns each: 29 arrays would cost more than a step of the vehicle's network), then the
-    output parameters and gate masks (2-D), the priority arbitration's center choice, and whether steps are
-    sparse."""
+    ``_Net``'s order (numba unboxes each array of a call: 31 arrays would cost more than a step of the vehicle's
+    network), and the gate masks (2-D). ``ints`` begins with a header (``_HEAD``): the priority arbitration's
+    center choice, whether steps are sparse, how many units are gated and how many links go into them, then
+    ``at[2k], at[2k + 1]``, where array k begins and ends in its pack."""
 
     ints: np.ndarray  # int64
     floats: np.ndarray  # float64
     codes: np.ndarray  # uint8
     srcs: np.ndarray  # uint32: numba checks no negative index
-    at: np.ndarray
-    par: np.ndarray
     gate: np.ndarray
-    center: int
-    sparse: bool
 
 
 class _Net(NamedTuple):
@@ -420,30 +420,45 @@ class _Net(NamedTuple):
     enabled: np.ndarray
     in_src: np.ndarray  # srcs
     fwd_src: np.ndarray
-    par: np.ndarray
+    par: np.ndarray  # floats, (units, 3) as cut
     gate: np.ndarray
     center: int
 
 
-# Which pack each of _Net's arrays is in (the rest come from KernelLayout's own fields).
-_PACKS = (("ints", np.int64, _Net._fields[:18]), ("floats", np.float64, _Net._fields[18:24]),
+# Which pack each of _Net's arrays is in (gate comes from KernelLayout's own field), and the ints' header.
+_PACKS = (("ints", np.int64, _Net._fields[:18]), ("floats", np.float64, (*_Net._fields[18:24], "par")),
           ("codes", np.uint8, _Net._fields[24:29]), ("srcs", np.uint32, _Net._fields[29:31]))
+_CENTER, _SPARSE, _GATED, _USED, _HEAD = range(5)
 
 
 @njit(cache=True, inline="always")
-def _cut(pack, at, k):
-    return pack[at[2 * k]:at[2 * k + 1]]
+def _cut(pack, ints, k):
+    return pack[ints[_HEAD + 2 * k]:ints[_HEAD + 2 * k + 1]]
 
 
 @njit(cache=True, inline="always")
 def _network(lay):
-    i, f, c, s, at = lay.ints, lay.floats, lay.codes, lay.srcs, lay.at
-    return _Net(_cut(i, at, 0), _cut(i, at, 1), _cut(i, at, 2), _cut(i, at, 3), _cut(i, at, 4), _cut(i, at, 5),
-                _cut(i, at, 6), _cut(i, at, 7), _cut(i, at, 8), _cut(i, at, 9), _cut(i, at, 10), _cut(i, at, 11),
-                _cut(i, at, 12), _cut(i, at, 13), _cut(i, at, 14), _cut(i, at, 15), _cut(i, at, 16),
-                _cut(i, at, 17), _cut(f, at, 18), _cut(f, at, 19), _cut(f, at, 20), _cut(f, at, 21),
-                _cut(f, at, 22), _cut(f, at, 23), _cut(c, at, 24), _cut(c, at, 25), _cut(c, at, 26),
-                _cut(c, at, 27), _cut(c, at, 28), _cut(s, at, 29), _cut(s, at, 30), lay.par, lay.gate, lay.center)
+    i, f, c, s = lay.ints, lay.floats, lay.codes, lay.srcs
+    kind = _cut(c, i, 25)
+    return _Net(_cut(i, i, 0), _cut(i, i, 1), _cut(i, i, 2), _cut(i, i, 3), _cut(i, i, 4), _cut(i, i, 5),
+                _cut(i, i, 6), _cut(i, i, 7), _cut(i, i, 8), _cut(i, i, 9), _cut(i, i, 10), _cut(i, i, 11),
+                _cut(i, i, 12), _cut(i, i, 13), _cut(i, i, 14), _cut(i, i, 15), _cut(i, i, 16),
+                _cut(i, i, 17), _cut(f, i, 18), _cut(f, i, 19), _cut(f, i, 20), _cut(f, i, 21),
+                _cut(f, i, 22), _cut(f, i, 23), kind, _cut(c, i, 26), _cut(c, i, 27),
+                _cut(c, i, 28), _cut(c, i, 29), _cut(s, i, 30), _cut(s, i, 31),
+                _cut(f, i, 24).reshape((kind.size, 3)), lay.gate, i[_CENTER])
+
+
+@njit(cache=True, inline="always")
+def _state(half, F, W, I, todo, ints):
+    """An engine's four buffers cut into its arrays (``KernelState``)."""
+    n, g, u = todo.size, ints[_GATED], ints[_USED]
+    now, spare = 2 * n * half, 2 * n * (1 - half)
+    w0 = _VALID * n + 4
+    m = I[w0 + g]
+    return KernelState(F[now:now + n], F[now + n:now + 2 * n], W[half], F[spare:spare + n],
+                       F[spare + n:spare + 2 * n], W[1 - half], todo, I[:w0], I[w0:w0 + g], F[4 * n:4 * n + u],
+                       W[2], I[w0 + g + 1:w0 + g + 1 + m], F[4 * n + u:4 * n + u + m])
 
 
 @njit(cache=True)
@@ -473,11 +488,12 @@ def _hold(dA, dO, clamp_idx, clamp_val):
 
 
 @njit(cache=True)
-def _run(steps, until_quiet, live, done, state, layout):  # long: in helpers, a sparse step took 0.3 us more (README)
-    """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag) of the network ``layout`` from
-    ``state``: the fields of a ``KernelLayout`` and a ``KernelState`` as plain tuples (numba types a NamedTuple
-    argument in Python, about 1.5 us a call; named again here). ``live``: how many units emit a tag, exactly;
-    ``done``: the steps run before (the first step is number ``done + 1``). Returns (steps, emitting).
+def _run(steps, until_quiet, live, done, half, F, W, I, todo, layout):  # long: split, a sparse step took 0.3 us more
+    """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag) of the network ``layout`` (a
+    ``KernelLayout``'s fields as a plain tuple: numba types a NamedTuple argument in Python, about 1.5 us a call;
+    named again here) from an engine's buffers (``KernelState``, the state in ``half``). ``live``: how many units
+    emit a tag, exactly; ``done``: the steps run before (the first step is number ``done + 1``). Returns (steps,
+    emitting).
 
     With ``layout.sparse`` (serial networks without priority arbitration), a step computes only the units that
     read a unit whose output or tags changed in the step before (or that ``set_inputs`` set since), when
@@ -486,12 +502,14 @@ def _run(steps, until_quiet, live, done, state, layout):  # long: in helpers, a 
     computing it would give: a unit's new state depends only on its sources' outputs and tags and on its own
     state, and none of them changed. A wta group is computed as one. The readers of a unit that emits are
     computed too (they receive its tags again: a gated one updates again, as the numpy engine notes)."""
-    state, layout = KernelState(*state), KernelLayout(*layout)
+    layout = KernelLayout(*layout)
+    state = _state(half, F, W, I, todo, layout.ints)
     net = _network(layout)
     work = state.work
+    sparse = layout.ints[_SPARSE] == 1
     n, words = net.kind.size, state.T.shape[0]
     tail = _VALID * n
-    listed = layout.sparse and work[tail] == 1
+    listed = sparse and work[tail] == 1
     nd, nm, nc = work[tail + 1], work[tail + 2], work[tail + 3]
     k = 0
     while k < steps and (live > 0 or not until_quiet):
@@ -550,10 +568,10 @@ def _run(steps, until_quiet, live, done, state, layout):  # long: in helpers, a 
         else:
             live = _full_step(net, live, sA, sO, sT, dA, dO, dT, todo, rec)
             count = n
-            if layout.sparse:
+            if sparse:
                 work[:tail] = 0
         _hold(dA, dO, state.clamp_idx, state.clamp_val)
-        if layout.sparse:  # what moved and what changed in this step, and (sparse) who emits now
+        if sparse:  # what moved and what changed in this step, and (sparse) who emits now
             nd, nm, nc = 0, 0, 0
             change = 0
             for q in range(count):
@@ -584,16 +602,20 @@ def _run(steps, until_quiet, live, done, state, layout):  # long: in helpers, a 
 
 
 @njit(cache=True)
-def set_inputs(idx, values, A, O, T, tag_word, tag_bit, work):
-    """``Engine.set_input_array`` in one call: input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its
-    activation and output, and emits its tag alone. Returns (how many values were clipped, the change in the
-    number of units emitting), or (``-1 - k``, 0) for the first value ``k`` that is not finite (then nothing is
-    set). While ``work`` holds the sparse steps' lists (``_run``), each input set is listed as moved, changed
-    and to compute."""
+def set_inputs(idx, values, half, F, W, I, tags):
+    """``Engine.set_input_array`` in one call, on an engine's buffers (``KernelState``, the state in ``half``):
+    input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its activation and output, and emits its tag
+    alone (``tags``: each unit's tag's word and bit, ``KernelNetwork.input_tags``). Returns (how many values were
+    clipped, the change in the number of units emitting), or (``-1 - k``, 0) for the first value ``k`` that is
+    not finite (then nothing is set). While ``work`` holds the sparse steps' lists (``_run``), each input set is
+    listed as moved, changed and to compute."""
     for k in range(idx.size):
         if not np.isfinite(values[k]):
             return -1 - k, 0
-    n = A.size
+    n = tags.shape[1]
+    at = 2 * n * half
+    A, O, T, work = F[at:at + n], F[at + n:at + 2 * n], W[half], I[:_VALID * n + 4]
+    tag_word, tag_bit = tags[0], tags[1]
     tail = _VALID * n
     listing = work[tail] == 1
     clipped, live = 0, 0
@@ -690,6 +712,10 @@ class KernelNetwork:
         self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
         self._sparse = bool(sparse and int(self.in_ptr[-1]) <= sparse_links and not self.parallel
                             and not self.fusion.size and not self.rest.size)
+        # Each unit's tag (an input's): its word and bit, for ``set_inputs``.
+        tag = np.maximum(c.input_tag, 0)
+        self.input_tags = np.array([tag // 64, np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))],
+                                   dtype=np.uint64)
         self.layout = self._pack()
         self._layout = tuple(self.layout)
 
@@ -766,16 +792,20 @@ class KernelNetwork:
 
     def _pack(self) -> KernelLayout:
         """``_run``'s network, gathered once (``run`` is called every control tick): ``_Net``'s arrays in four packs
-        by type."""
-        arrays = {name: getattr(self, name) for name in _Net._fields}
+        by type, the ints after their header."""
+        arrays = {name: getattr(self, name).ravel() for _, _, names in _PACKS for name in names}
         arrays["gated"], arrays["enabled"] = self.gated.view(np.uint8), self.enabled.view(np.uint8)
-        packs, at = {}, []
-        for pack, dtype, names in _PACKS:
+        head = [self.center, int(self._sparse), int((self.gslot >= 0).sum()),
+                int(np.diff(self.in_ptr)[self.gated].sum())]
+        at: list[int] = []
+        for _, _, names in _PACKS:
             ends = np.cumsum([0] + [arrays[name].size for name in names])
             at += [x for lo, hi in zip(ends[:-1], ends[1:], strict=True) for x in (lo, hi)]
-            packs[pack] = np.concatenate([arrays[name] for name in names]).astype(dtype)
-        return KernelLayout(**packs, at=np.array(at, dtype=np.int64), par=self.par, gate=self.gate,
-                            center=self.center, sparse=self._sparse)
+        at = [x + _HEAD + len(at) if k < 2 * len(_PACKS[0][2]) else x for k, x in enumerate(at)]
+        packs = {pack: np.concatenate([arrays[name] for name in names]).astype(dtype)
+                 for pack, dtype, names in _PACKS}
+        packs["ints"] = np.r_[np.array(head + at, dtype=np.int64), packs["ints"]]
+        return KernelLayout(**packs, gate=self.gate)
 
     def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
         """Unit boundaries of about equal work (links + units) for the threads, or one chunk."""
@@ -795,20 +825,33 @@ class KernelNetwork:
     def parallel(self) -> bool:
         return self.chunks.size > 2
 
-    def scratch(self) -> tuple[np.ndarray, np.ndarray]:
-        """An engine's scratch for ``run``: what is left to do per unit (uint8), and the sparse steps' lists."""
-        n = self.kind.size
-        return np.zeros(n, dtype=np.uint8), np.zeros(_VALID * n + 4, dtype=np.int64)
+    def buffers(self, words: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A new engine's buffers (``KernelState``), zeros: floats, words, ints and ``todo``."""
+        n, g, u = self.kind.size, int(self.layout.ints[_GATED]), int(self.layout.ints[_USED])
+        return (np.zeros(5 * n + u), np.zeros((3, words, n), dtype=np.uint64),
+                np.zeros(_VALID * n + 4 + g + 1 + n, dtype=np.int64), np.zeros(n, dtype=np.uint8))
+
+    def views(self, half: int, F: np.ndarray, W: np.ndarray, I: np.ndarray) -> KernelState:
+        """The arrays of an engine's buffers, the state in ``half`` (``todo`` and the clamps' views left empty: the
+        engine keeps them)."""
+        n, g, u = self.kind.size, int(self.layout.ints[_GATED]), int(self.layout.ints[_USED])
+        now, spare, w0 = 2 * n * half, 2 * n * (1 - half), _VALID * n + 4
+        none = np.zeros(0)
+        return KernelState(F[now:now + n], F[now + n:now + 2 * n], W[half], F[spare:spare + n],
+                           F[spare + n:spare + 2 * n], W[1 - half], none, I[:w0], I[w0:w0 + g], F[4 * n:4 * n + u],
+                           W[2], none, none)
+
+    def clamp_slots(self, F: np.ndarray, I: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """Where an engine's buffers hold its clamps: the units' slots, the values' slots, and the place of their
+        count in ``I``."""
+        n, g, u = self.kind.size, int(self.layout.ints[_GATED]), int(self.layout.ints[_USED])
+        at = _VALID * n + 4 + g
+        return I[at + 1:at + 1 + n], F[4 * n + u:5 * n + u], at
 
     @staticmethod
     def forget(work: np.ndarray) -> None:
         """The state was written outside the kernel: the next step computes every unit."""
         work[-4] = 0
-
-    def run(self, steps: int, until_quiet: bool, live: int, done: int, state: tuple) -> tuple[int, int]:
-        """Run up to ``steps`` steps (``done`` run before) from ``state``, a ``KernelState``'s fields as a plain
-        tuple (``todo``, ``work``: an engine's ``scratch()``); returns (steps run, emitting)."""
-        return _run(steps, until_quiet, live, done, state, self._layout)
 
 
 @njit(cache=True)

@@ -258,7 +258,7 @@ class NetworkController:
         self.clipped_inputs += e.clipped_inputs
         e.clipped_inputs = 0
         self.ticks += 1
-        if e.steps > before and e.backend == "numpy":  # the compiled kernel does not note updates
+        if e.steps > before:
             self.updated_tick[e.updated_at > before] = self.ticks
 
     def episode_metrics(self) -> dict:
