@@ -107,6 +107,9 @@ def _ticks(engines: list[Engine], rng: np.random.Generator, ticks: int, ref: Ref
         if clamps and k in (2 * ticks // 3, 5 * ticks // 6):
             for e in engines:
                 e.release(held[1] if k == 2 * ticks // 3 else held[0])
+                e.step()  # without new inputs: a released compute unit is computed again all the same
+            for e in engines[1:]:
+                assert_same(engines[0], e, f"released before tick {k}")
         idx = inputs[rng.random(inputs.size) < 0.4]
         vals = rng.uniform(-1.2, 1.2, idx.size)
         how, steps = k % 4, int(rng.integers(1, 4))
