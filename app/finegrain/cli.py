@@ -463,8 +463,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     use_engine(args)
     from finegrain.runtime.runtime import live_backend
 
-    print(f"finegrain: engine backend {live_backend()} (--engine {args.engine}; the live server runs numpy unless "
-          "--engine compiled: clamps and explanations need it)", flush=True)
+    print(f"finegrain: engine backend {live_backend()} (--engine {args.engine})", flush=True)
     access = Access.for_host(args.host, tuple(args.allowed_host), int(args.max_body_mb * 1024 * 1024))
     try:
         serve(network, seed=args.seed, scenario=args.scenario, difficulty=args.difficulty, host=args.host,

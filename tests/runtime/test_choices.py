@@ -55,6 +55,6 @@ def test_the_state_names_the_engine_backend_in_use():
 
     rt = Runtime(load_network(default_network()), playing=False)
     state = rt.snapshot().as_dict()
-    # The live runtime runs numpy's engine (clamps and explanations need it) unless told otherwise.
-    assert state["engine_backend"] == "numpy"
+    # The live runtime runs the compiled kernel (explanations, clamps and breakpoints on it) unless told otherwise.
+    assert state["engine_backend"] == "compiled"
     assert Engine(rt.snapshot().network, backend="numpy").backend == "numpy"

@@ -139,7 +139,7 @@ class Engine:
         if kernel is not None:
             # Laid out once per compiled network, shared by the engines made from it.
             self._kernel = c.kernel_cache.get("kernel") or c.kernel_cache.setdefault("kernel", kernel.KernelNetwork(c))
-            self._set_inputs, self._run, self._layout = kernel.set_inputs, kernel._run, self._kernel._layout
+            self._set_inputs, self._run, self._layout = kernel.set_inputs, kernel.run_steps, self._kernel.plain_layout
             self._input_tags = self._kernel.input_tags
         self._dense_share = {"auto": _SPARSE_TAG_SHARE, "sparse": np.inf, "dense": -1.0}[tag_pass]
         n = c.n_units

@@ -373,7 +373,7 @@ class _Record(NamedTuple):
 
 
 class KernelLayout(NamedTuple):
-    """A network laid out for ``_run`` (``KernelNetwork``): the arrays of ``_Net`` in four packs by type, in
+    """A network laid out for ``run_steps`` (``KernelNetwork``): the arrays of ``_Net`` in four packs by type, in
     ``_Net``'s order (numba unboxes each array of a call: 31 arrays would cost more than a step of the vehicle's
     network), and the gate masks (2-D). ``ints`` begins with a header (``_HEAD``): the priority arbitration's
     center choice, whether steps are sparse, how many units are gated and how many links go into them, then
@@ -488,7 +488,7 @@ def _hold(dA, dO, clamp_idx, clamp_val):
 
 
 @njit(cache=True)
-def _run(steps, until_quiet, live, done, half, F, W, I, todo, layout):  # long: split, a sparse step took 0.3 us more
+def run_steps(steps, until_quiet, live, done, half, F, W, I, todo, layout):  # long: split, 0.3 us more a step
     """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag) of the network ``layout`` (a
     ``KernelLayout``'s fields as a plain tuple: numba types a NamedTuple argument in Python, about 1.5 us a call;
     named again here) from an engine's buffers (``KernelState``, the state in ``half``). ``live``: how many units
@@ -607,7 +607,7 @@ def set_inputs(idx, values, half, F, W, I, tags):
     input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its activation and output, and emits its tag
     alone (``tags``: each unit's tag's word and bit, ``KernelNetwork.input_tags``). Returns (how many values were
     clipped, the change in the number of units emitting), or (``-1 - k``, 0) for the first value ``k`` that is
-    not finite (then nothing is set). While ``work`` holds the sparse steps' lists (``_run``), each input set is
+    not finite (then nothing is set). While ``work`` holds the sparse steps' lists (``run_steps``), each input set is
     listed as moved, changed and to compute."""
     for k in range(idx.size):
         if not np.isfinite(values[k]):
@@ -687,7 +687,7 @@ class KernelNetwork:
                  sparse_links: int = SPARSE_LINKS):
         """``threads``: how many threads share a step (default: numba's, the cores present); the pass
         runs on them when the network has at least ``parallel_links`` links. ``sparse``: a step computes
-        only the units whose sources changed (``_run``; serial networks under fusion with at most
+        only the units whose sources changed (``run_steps``; serial networks under fusion with at most
         ``sparse_links`` links)."""
         n = c.n_units
         self._links(c)
@@ -717,7 +717,7 @@ class KernelNetwork:
         self.input_tags = np.array([tag // 64, np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))],
                                    dtype=np.uint64)
         self.layout = self._pack()
-        self._layout = tuple(self.layout)
+        self.plain_layout = tuple(self.layout)  # what run_steps takes
 
     def _links(self, c) -> None:
         """Every link by target (file order within), and the forward links by target, for the tag pass."""
@@ -791,7 +791,7 @@ class KernelNetwork:
         self.center = 0 if p is None else int(p.center)
 
     def _pack(self) -> KernelLayout:
-        """``_run``'s network, gathered once (``run`` is called every control tick): ``_Net``'s arrays in four packs
+        """``run_steps``'s network, gathered once (it runs every control tick): ``_Net``'s arrays in four packs
         by type, the ints after their header."""
         arrays = {name: getattr(self, name).ravel() for _, _, names in _PACKS for name in names}
         arrays["gated"], arrays["enabled"] = self.gated.view(np.uint8), self.enabled.view(np.uint8)

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from finegrain.engine import BACKEND_VARIABLE, CompiledNetwork, Engine, compile_network
+from finegrain.engine import BACKEND_VARIABLE, CompiledNetwork, Engine, compile_network, resolve_backend
 from finegrain.model import Network
 from finegrain.sim.controller import NetworkController
 from finegrain.sim.env import VehicleEnv
@@ -24,12 +24,10 @@ from finegrain.sim.episode import EpisodeSettings
 MAX_CATCH_UP = 10  # ticks run at once when the loop falls behind; beyond that, time is dropped
 
 
-# The live engine is numpy's unless `serve --engine compiled` asks otherwise: clamps, what each unit's last
-# update used (explain, the inspector) and tags that arrived (breakpoints) are there and not yet in the compiled
-# kernel; a paper-sized network steps in ~45 us, far inside the 50 ms tick. Headless runs and sweeps take the
-# compiled kernel.
+# The live engine is the one `serve --engine` names (default auto: the compiled kernel, which notes what each
+# unit's last update used, the tags that arrived and holds clamps as the numpy engine does: test_parity).
 def live_backend() -> str:
-    return "compiled" if os.environ.get(BACKEND_VARIABLE) == "compiled" else "numpy"
+    return resolve_backend(os.environ.get(BACKEND_VARIABLE) or None)
 
 
 def carry_over(env: VehicleEnv, ctl: NetworkController, network: Network,

@@ -505,7 +505,6 @@ class Runtime:
         """The decision at ``tick`` (default: now) by its votes (``explain.explain``). A past tick is explained
         from the exact state after it, re-derived from the recording (``Recorder.decision``): the same answer
         as live at that tick. ``RecordingError`` (a ``LookupError``) for a tick that is not recorded."""
-        self._needs_numpy("explaining a decision")
         snap = self._snapshot
         if tick is None or tick == snap.tick:
             return explain_decision(snap)
@@ -513,7 +512,6 @@ class Runtime:
 
     def clamp(self, unit_id: str, value: float) -> None:
         """Hold ``unit_id`` at ``value`` (in [-1, 1]) until released, across recompiles and resets."""
-        self._needs_numpy("a clamp")
 
         def run() -> None:
             self.instruments.clamp(unit_id, value)
@@ -543,8 +541,6 @@ class Runtime:
 
     def add_breakpoint(self, bp) -> int:
         """Pause the run at the first tick after which ``bp`` (a ``breakpoints.Breakpoint``) holds; its id."""
-        if getattr(bp, "kind", None) == "tag_arrives":
-            self._needs_numpy("a tag_arrives breakpoint")
 
         def run() -> int:
             bp_id = self.instruments.add_breakpoint(bp, self._live_state)
@@ -560,11 +556,6 @@ class Runtime:
             self.instruments.remove_breakpoint(bp_id)
             self._publish()
         self._call(run)
-
-    def _needs_numpy(self, what: str) -> None:
-        backend = self.episode.controller.engine.backend
-        if backend != "numpy":
-            raise SettingsError(f"{what} needs the numpy engine (serve --engine numpy); this server runs {backend}")
 
 
 def _check_settings(speed_factor=None, arbitration=None, scenario=None, difficulty=None) -> None:
