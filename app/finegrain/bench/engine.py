@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 from typing import Any
@@ -42,11 +43,14 @@ from finegrain.engine import Engine, compile_network
 from finegrain.model import Network, parse_network
 
 SIZES = ((400, 2_000), (10_000, 100_000), (100_000, 1_000_000))
+# Issue 24's targets, through the public API: the paper network's Engine.step() after fresh inputs, a
+# 100,000-unit, 860,000-link network's parse_network (of its text) + compile, and its step over the CSR product.
+PAPER_STEP_TARGET_US, BIG_LOAD_TARGET_S, BIG_RATIO_TARGET, BIG = 6.0, 1.0, 1.5, (100_000, 860_000)
 # Issue 13's targets for a 100,000-unit network (about a million links): load (parse and validate) and compile.
 LOAD_TARGET_S, COMPILE_TARGET_S, TARGET_UNITS = 1.5, 0.3, 100_000
 
 
-def time_load(raw: bytes, repeats: int = 3) -> tuple[Network, dict[str, float]]:
+def time_load(raw: str | bytes, repeats: int = 3) -> tuple[Network, dict[str, float]]:
     """The network in ``raw``, and the medians over ``repeats`` of loading it (``parse_network``: read and
     validate) and compiling it, in wall time and in this process's CPU time (less moved by a busy machine)."""
     load, compile_, load_cpu, compile_cpu = [], [], [], []
@@ -177,6 +181,53 @@ def run(sizes=SIZES, seed: int = 0, steps_per_tick: int = 7, progress=None, back
     return {"sizes": rows, "loads": loads}
 
 
+def one_engine(backends=BACKENDS, seed: int = 7) -> list[dict[str, Any]]:
+    """Issue 24's figures per backend: the paper network's ``Engine.step()`` after new values on every input (public
+    API, median of 5,000), and on a ``BIG`` random network (not one of ``SIZES``) ``parse_network`` of its text +
+    compile (median of 3) and one step over the CSR product of its links (median of 20, worst tag load)."""
+    from finegrain.model import load_network
+    from finegrain.resources import default_network
+
+    paper = compile_network(load_network(default_network()))
+    text = json.dumps(random_network_data(*BIG, seed=seed))
+    big, times = time_load(text)
+    big_c = compile_network(big)
+    rows = [{"what": "load", "load_compile_s": times["load_s"] + times["compile_s"], **times}]
+    for engine, _ in _engines(paper, backends):
+        rng = np.random.default_rng(seed)
+        inputs = np.flatnonzero(paper.is_input)
+        step = []
+        for _ in range(5000):
+            engine.set_input_array(inputs, rng.uniform(-1, 1, inputs.size))
+            t0 = time.perf_counter_ns()
+            engine.step()
+            step.append(time.perf_counter_ns() - t0)
+        rows.append({"what": "paper", "backend": engine.backend, "step_us": _median_ns(step) * 1e6})
+    groups = [np.flatnonzero(big_c.is_input)]
+    for engine, _ in _engines(big_c, backends):
+        step_s, csr_s, _ = _measure(engine, groups, "worst", 20, np.random.default_rng(seed), 1)
+        rows.append({"what": "big", "backend": engine.backend, "step_s": step_s, "csr_s": csr_s,
+                     "ratio": step_s / csr_s if csr_s else None})
+    return rows
+
+
+def format_one_engine(row: dict[str, Any]) -> str:
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "not met"
+    if row["what"] == "load":
+        return (f"issue 24: {BIG[0]:,} units / {BIG[1]:,} links: parse_network(text) + compile "
+                f"{row['load_compile_s']:.2f} s (parse {row['load_s']:.2f}, compile {row['compile_s']:.2f}); "
+                f"target <= {BIG_LOAD_TARGET_S} s: {verdict(row['load_compile_s'] <= BIG_LOAD_TARGET_S)}")
+    if row["what"] == "paper":
+        return (f"issue 24: paper network, Engine.step() after fresh inputs, {row['backend']:<8} "
+                f"{row['step_us']:6.2f} us; target <= {PAPER_STEP_TARGET_US} us (compiled): "
+                f"{verdict(row['step_us'] <= PAPER_STEP_TARGET_US) if row['backend'] == 'compiled' else '-'}")
+    ratio = f"{row['ratio']:.2f}x" if row["ratio"] else "(no scipy)"
+    met = verdict(bool(row["ratio"]) and row["ratio"] <= BIG_RATIO_TARGET) if row["backend"] == "compiled" else "-"
+    return (f"issue 24: that network, one step / CSR, {row['backend']:<8} {row['step_s'] * 1e3:7.2f} ms / "
+            f"{(row['csr_s'] or 0) * 1e3:.2f} ms = {ratio}; target <= {BIG_RATIO_TARGET}x (compiled): {met}")
+
+
 def _median_ns(times: list[int]) -> float:
     return statistics.median(times) * 1e-9
 
@@ -270,10 +321,15 @@ def main(args: argparse.Namespace) -> int:
         result = run_file(args.network, seed=args.seed, backends=backends, progress=show)
     else:
         sizes = SIZES if args.sizes is None else tuple(_parse_size(s) for s in args.sizes.split(","))
+        targets = one_engine(backends) if args.sizes is None else []
         if not args.json:
+            print(f"load average {os.getloadavg()[0]:.2f}")
+            for row in targets:
+                print(format_one_engine(row), flush=True)
             print("engine step vs. CSR weighted sum on the same links (medians)")
         result = run(sizes=sizes, seed=args.seed, backends=backends,
                      progress=None if args.json else (lambda row: print(format_row(row), flush=True)))
+        result["one_engine"] = targets
     if args.json:
         print(json.dumps(result, indent=2))
     return 0

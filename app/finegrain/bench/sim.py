@@ -36,6 +36,7 @@ PAPER = default_network()
 MAPS = ("static", "learn")
 BACKENDS = ("compiled", "numpy")
 TARGETS = {"static": 500.0, "learn": 300.0}  # issue 13, x real time
+ONE_ENGINE = {"static": 1000.0, "learn": 800.0}  # issue 24, compiled
 LEARN_FLOOR = 150.0  # issue 17: the learning map
 SHARES = ("vmt", "physics", "planner", "network")
 
@@ -47,7 +48,8 @@ def run(seeds: list[int], network: Path = PAPER, backends: tuple[str, ...] = BAC
     rows = [_measure(net, map_, backend, seeds, repeat) for map_ in MAPS for backend in backends]
     return {"network": str(network), "units": len(net.units), "seeds": seeds, "repeat": repeat,
             "load_average": os.getloadavg()[0], "rows": rows,
-            "targets": {"static": TARGETS["static"], "learn": TARGETS["learn"], "learn_floor": LEARN_FLOOR}}
+            "targets": {"static": TARGETS["static"], "learn": TARGETS["learn"], "learn_floor": LEARN_FLOOR,
+                        "compiled_static": ONE_ENGINE["static"], "compiled_learn": ONE_ENGINE["learn"]}}
 
 
 def _measure(net, map_: str, backend: str, seeds: list[int], repeat: int) -> dict[str, Any]:
@@ -154,6 +156,9 @@ def format(result: dict[str, Any]) -> str:
     for r in result["rows"]:
         target = TARGETS[r["map"]]
         verdict = f">= {target:.0f}x: {'met' if r['speedup'] >= target else 'not met'}"
+        if r["backend"] == "compiled":
+            goal = ONE_ENGINE[r["map"]]
+            verdict += f"; issue 24 >= {goal:.0f}x: {'met' if r['speedup'] >= goal else 'not met'}"
         if r["map"] == "learn":
             verdict += f"; >= {LEARN_FLOOR:.0f}x: {'met' if r['speedup'] >= LEARN_FLOOR else 'not met'}"
         recomputes = f"{r['recomputes']} x {r['recompute_ms']:.1f} ms" if r["map"] == "learn" else "-"
