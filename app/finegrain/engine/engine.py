@@ -608,6 +608,8 @@ class Engine:
         self._T[:, i] = _ZERO
         self._T[self._tag_word[i], i] = self._tag_bit[i]
         self._emitting = np.concatenate((self._emitters(), np.array([i], dtype=np.intp)))
+        if self._kernel is not None:  # the kernel moves tags only while it counts emitters
+            self._live = int(np.count_nonzero(self._T.any(axis=0)))
 
     # --- state: a value to go back to (the recorder's keyframes) ----------------------------------
 
