@@ -111,10 +111,20 @@ def _outputs(lo, hi, units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y):
 
 
 @njit(cache=True)
+def _note_update(j, step, O, in_ptr, in_src, gslot, uptr, gated_at, used):
+    """Gated unit ``j`` updates in step ``step``: the step, and per link into it the output it reads."""
+    gated_at[gslot[j]] = step
+    k0 = in_ptr[j]
+    u0 = uptr[j]
+    for k in range(k0, in_ptr[j + 1]):
+        used[u0 + k - k0] = O[in_src[k]]
+
+
+@njit(cache=True)
 def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src, in_w,
-           fwd_ptr, fwd_src, par):
+           fwd_ptr, fwd_src, par, rec):
     """Units ``units[lo:hi]`` of one step (piecewise outputs left in ``todo``); returns how many of the plain ones
-    emit a tag."""
+    emit a tag. ``rec``: what the step notes for explaining it (``_Record``)."""
     words = T.shape[0]
     emitting = 0
     for q in range(lo, hi):
@@ -135,6 +145,7 @@ def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, g
                 for k in range(f0, f1):
                     r |= T[w, fwd_src[k]]
                 nT[w, j] = r
+                rec.arrived[w, j] |= r
                 live = live or r != 0
         else:
             for w in range(words):
@@ -152,6 +163,8 @@ def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, g
             for w in range(words):
                 nT[w, j] = 0
             continue
+        if kd == _PLAIN and gated[j]:
+            _note_update(j, rec.step, O, in_ptr, in_src, rec.gslot, rec.uptr, rec.gated_at, rec.used)
         # The activation over O_i * W_ij in file order, one loop per class.
         k0, k1 = in_ptr[j], in_ptr[j + 1]
         a = 0.0
@@ -190,12 +203,12 @@ def _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, g
 
 @njit(cache=True, parallel=True)
 def _units_parallel(chunks, units, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr, in_src,
-                    in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y):
+                    in_w, fwd_ptr, fwd_src, par, pw_units, pw_ptr, pw_x, pw_y, rec):
     emitting = 0
     for c in prange(chunks.size - 1):
         lo, hi = chunks[c], chunks[c + 1]
         emitting += _units(units, lo, hi, tags_live, A, O, T, nA, nO, nT, todo, kind, act, fn, gated, gate, in_ptr,
-                           in_src, in_w, fwd_ptr, fwd_src, par)
+                           in_src, in_w, fwd_ptr, fwd_src, par, rec)
         q0, q1 = np.searchsorted(pw_units, lo), np.searchsorted(pw_units, hi)
         _outputs(q0, q1, pw_units, todo, nA, nO, fn, par, pw_ptr, pw_x, pw_y)
     return emitting
@@ -232,30 +245,34 @@ def _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below,
 
 
 @njit(cache=True)
-def _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units):
-    """wta group ``g`` after the pass (its members' outputs left in ``todo``); returns how many of them emit."""
+def _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units, in_ptr, in_src, gated, rec):
+    """wta group ``g`` after the pass (its members' outputs left in ``todo``); returns how many of them emit.
+    Its members pass on, and are noted to have received, the union of what they received."""
     words = nT.shape[0]
     g0, g1 = wta_ptr[g], wta_ptr[g + 1]
     update = False
     for m in range(g0, g1):
         update = update or todo[wta_units[m]] == _DEFER_UPDATE
+    live = False
+    for w in range(words):
+        union = np.uint64(0)
+        for m in range(g0, g1):
+            union |= nT[w, wta_units[m]]
+        for m in range(g0, g1):
+            nT[w, wta_units[m]] = union
+            rec.arrived[w, wta_units[m]] |= union
+        live = live or union != 0
     if update:  # ties go to the lowest group index
         win = wta_units[g0]
         for m in range(g0 + 1, g1):
             if nA[wta_units[m]] > nA[win]:
                 win = wta_units[m]
-        live = False
-        for w in range(words):
-            union = np.uint64(0)
-            for m in range(g0, g1):
-                union |= nT[w, wta_units[m]]
-            for m in range(g0, g1):
-                nT[w, wta_units[m]] = union
-            live = live or union != 0
         for m in range(g0, g1):
             j = wta_units[m]
             nA[j] = 1.0 if j == win else 0.0
             todo[j] = _OUTPUT
+            if gated[j]:
+                _note_update(j, rec.step, O, in_ptr, in_src, rec.gslot, rec.uptr, rec.gated_at, rec.used)
         if live:
             return g1 - g0
     else:
@@ -271,18 +288,20 @@ def _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units):
 
 @njit(cache=True)
 def _finish(A, O, nA, nO, nT, todo, fn, par, pw_ptr, pw_x, pw_y, wta_ptr, wta_units, rest,
-            fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center):
+            fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center, in_ptr, in_src, gated, rec):
     """Priority arbitration, then wta groups, then the other deferred units; returns how many emit."""
     words = nT.shape[0]
     if fusion.size:
         _priority(O, nA, fusion, p_src, p_w, p_row, p_col, best_above, center_below, enabled, center)
     emitting = 0
     for g in range(wta_ptr.size - 1):
-        emitting += _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units)
+        emitting += _finish_group(g, A, O, nA, nO, nT, todo, wta_ptr, wta_units, in_ptr, in_src, gated, rec)
     for j in rest:
         if todo[j] == _DEFER_UPDATE:
             nA[j] = _clip(nA[j])
             todo[j] = _OUTPUT
+            if gated[j]:
+                _note_update(j, rec.step, O, in_ptr, in_src, rec.gslot, rec.uptr, rec.gated_at, rec.used)
             live = False
             for w in range(words):
                 live = live or nT[w, j] != 0
@@ -313,9 +332,14 @@ _SET_LISTS = ((_TODO_F, _TODO_L), (_MOVED_F, _MOVED_L), (_CHANGED_F, _CHANGED_L)
 
 
 class KernelState(NamedTuple):
-    """One engine's arrays for ``_run``: the state ``A, O, T``, the spares ``nA, nO, nT`` that a step is computed
-    into (after an odd number of steps the state is in the spares), what is left to do per unit (``todo``) and
-    the sparse steps' lists (``work``); ``KernelNetwork.scratch`` makes the last two."""
+    """One engine's arrays, as ``_state`` cuts them from its four buffers (``KernelNetwork.buffers``: numba unboxes
+    each array of a call, about 70-100 ns each, so a call takes four, not thirteen): the state ``A, O, T``, the
+    spares ``nA, nO, nT`` that a step is computed into (after an odd number of steps the state is in the spares:
+    ``half`` says which), what is left to do per unit (``todo``), the sparse steps' lists (``work``), then what the
+    steps note and hold (``_Record``).
+
+    The buffers: floats ``[A0 O0 A1 O1 | used | clamp values]``, words ``[T0, T1, arrived]`` (3, words, n), ints
+    ``[work | gated_at | clamp count, clamped units]``."""
 
     A: np.ndarray
     O: np.ndarray
@@ -325,24 +349,41 @@ class KernelState(NamedTuple):
     nT: np.ndarray
     todo: np.ndarray
     work: np.ndarray
+    gated_at: np.ndarray
+    used: np.ndarray
+    arrived: np.ndarray
+    clamp_idx: np.ndarray
+    clamp_val: np.ndarray
+
+
+class _Record(NamedTuple):
+    """What a step notes for explaining it, and the clamps it holds: the step's number (the engine's ``steps``
+    after it); per gated unit the step of its last update (``gated_at``, by ``gslot``) and, per link into it
+    (from ``uptr``, links by target in file order), the output that update read (``used``); per unit the tags
+    that arrived (ORed in); the clamped units and their values."""
+
+    step: int
+    gslot: np.ndarray
+    uptr: np.ndarray
+    gated_at: np.ndarray
+    used: np.ndarray
+    arrived: np.ndarray
+    clamp_idx: np.ndarray
+    clamp_val: np.ndarray
 
 
 class KernelLayout(NamedTuple):
-    """A network laid out for ``_run`` (``KernelNetwork``): the arrays of ``_Net`` in four packs by type, in
-    ``_Net``'s order, ``at[2k], at[2k + 1]`` where array k begins and ends in its pack (numba unboxes each array
-    of a call, about 70 ns each: 29 arrays would cost more than a step of the vehicle's network), then the
-    output parameters and gate masks (2-D), the priority arbitration's center choice, and whether steps are
-    sparse."""
+    """A network laid out for ``run_steps`` (``KernelNetwork``): the arrays of ``_Net`` in four packs by type, in
+    ``_Net``'s order (numba unboxes each array of a call: 31 arrays would cost more than a step of the vehicle's
+    network), and the gate masks (2-D). ``ints`` begins with a header (``_HEAD``): the priority arbitration's
+    center choice, whether steps are sparse, how many units are gated and how many links go into them, then
+    ``at[2k], at[2k + 1]``, where array k begins and ends in its pack."""
 
     ints: np.ndarray  # int64
     floats: np.ndarray  # float64
     codes: np.ndarray  # uint8
     srcs: np.ndarray  # uint32: numba checks no negative index
-    at: np.ndarray
-    par: np.ndarray
     gate: np.ndarray
-    center: int
-    sparse: bool
 
 
 class _Net(NamedTuple):
@@ -364,6 +405,8 @@ class _Net(NamedTuple):
     p_src: np.ndarray
     p_row: np.ndarray
     p_col: np.ndarray
+    gslot: np.ndarray
+    uptr: np.ndarray
     in_w: np.ndarray  # floats
     pw_x: np.ndarray
     pw_y: np.ndarray
@@ -377,74 +420,104 @@ class _Net(NamedTuple):
     enabled: np.ndarray
     in_src: np.ndarray  # srcs
     fwd_src: np.ndarray
-    par: np.ndarray
+    par: np.ndarray  # floats, (units, 3) as cut
     gate: np.ndarray
     center: int
 
 
-# Which pack each of _Net's arrays is in (the rest come from KernelLayout's own fields).
-_PACKS = (("ints", np.int64, _Net._fields[:16]), ("floats", np.float64, _Net._fields[16:22]),
-          ("codes", np.uint8, _Net._fields[22:27]), ("srcs", np.uint32, _Net._fields[27:29]))
+# Which pack each of _Net's arrays is in (gate comes from KernelLayout's own field), and the ints' header.
+_PACKS = (("ints", np.int64, _Net._fields[:18]), ("floats", np.float64, (*_Net._fields[18:24], "par")),
+          ("codes", np.uint8, _Net._fields[24:29]), ("srcs", np.uint32, _Net._fields[29:31]))
+_CENTER, _SPARSE, _GATED, _USED, _HEAD = range(5)
 
 
 @njit(cache=True, inline="always")
-def _cut(pack, at, k):
-    return pack[at[2 * k]:at[2 * k + 1]]
+def _cut(pack, ints, k):
+    return pack[ints[_HEAD + 2 * k]:ints[_HEAD + 2 * k + 1]]
 
 
 @njit(cache=True, inline="always")
 def _network(lay):
-    i, f, c, s, at = lay.ints, lay.floats, lay.codes, lay.srcs, lay.at
-    return _Net(_cut(i, at, 0), _cut(i, at, 1), _cut(i, at, 2), _cut(i, at, 3), _cut(i, at, 4), _cut(i, at, 5),
-                _cut(i, at, 6), _cut(i, at, 7), _cut(i, at, 8), _cut(i, at, 9), _cut(i, at, 10), _cut(i, at, 11),
-                _cut(i, at, 12), _cut(i, at, 13), _cut(i, at, 14), _cut(i, at, 15), _cut(f, at, 16),
-                _cut(f, at, 17), _cut(f, at, 18), _cut(f, at, 19), _cut(f, at, 20), _cut(f, at, 21),
-                _cut(c, at, 22), _cut(c, at, 23), _cut(c, at, 24), _cut(c, at, 25), _cut(c, at, 26),
-                _cut(s, at, 27), _cut(s, at, 28), lay.par, lay.gate, lay.center)
+    i, f, c, s = lay.ints, lay.floats, lay.codes, lay.srcs
+    kind = _cut(c, i, 25)
+    return _Net(_cut(i, i, 0), _cut(i, i, 1), _cut(i, i, 2), _cut(i, i, 3), _cut(i, i, 4), _cut(i, i, 5),
+                _cut(i, i, 6), _cut(i, i, 7), _cut(i, i, 8), _cut(i, i, 9), _cut(i, i, 10), _cut(i, i, 11),
+                _cut(i, i, 12), _cut(i, i, 13), _cut(i, i, 14), _cut(i, i, 15), _cut(i, i, 16),
+                _cut(i, i, 17), _cut(f, i, 18), _cut(f, i, 19), _cut(f, i, 20), _cut(f, i, 21),
+                _cut(f, i, 22), _cut(f, i, 23), kind, _cut(c, i, 26), _cut(c, i, 27),
+                _cut(c, i, 28), _cut(c, i, 29), _cut(s, i, 30), _cut(s, i, 31),
+                _cut(f, i, 24).reshape((kind.size, 3)), lay.gate, i[_CENTER])
+
+
+@njit(cache=True, inline="always")
+def _state(half, F, W, I, todo, ints):
+    """An engine's four buffers cut into its arrays (``KernelState``)."""
+    n, g, u = todo.size, ints[_GATED], ints[_USED]
+    now, spare = 2 * n * half, 2 * n * (1 - half)
+    w0 = _VALID * n + 4
+    m = I[w0 + g]
+    return KernelState(F[now:now + n], F[now + n:now + 2 * n], W[half], F[spare:spare + n],
+                       F[spare + n:spare + 2 * n], W[1 - half], todo, I[:w0], I[w0:w0 + g], F[4 * n:4 * n + u],
+                       W[2], I[w0 + g + 1:w0 + g + 1 + m], F[4 * n + u:4 * n + u + m])
 
 
 @njit(cache=True)
-def _full_step(net, live, sA, sO, sT, dA, dO, dT, todo):
+def _full_step(net, live, sA, sO, sT, dA, dO, dT, todo, rec):
     """One step computing every unit, from ``sA, sO, sT`` into ``dA, dO, dT``; returns how many units emit."""
     if net.chunks.size > 2:
         live = _units_parallel(net.chunks, net.units, live > 0, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act,
                                net.fn, net.gated, net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr,
-                               net.fwd_src, net.par, net.pw_units, net.pw_ptr, net.pw_x, net.pw_y)
+                               net.fwd_src, net.par, net.pw_units, net.pw_ptr, net.pw_x, net.pw_y, rec)
     else:
         live = _units(net.units, 0, net.kind.size, live > 0, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act,
                       net.fn, net.gated, net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr, net.fwd_src,
-                      net.par)
+                      net.par, rec)
         _outputs(0, net.pw_units.size, net.pw_units, todo, dA, dO, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y)
     return live + _finish(sA, sO, dA, dO, dT, todo, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y, net.wta_ptr,
                           net.wta_units, net.rest, net.fusion, net.p_src, net.p_w, net.p_row, net.p_col,
-                          net.best_above, net.center_below, net.enabled, net.center)
+                          net.best_above, net.center_below, net.enabled, net.center, net.in_ptr, net.in_src,
+                          net.gated, rec)
 
 
 @njit(cache=True)
-def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse step took 0.3 us more (README)
-    """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag) of the network ``layout`` from
-    ``state``: the fields of a ``KernelLayout`` and a ``KernelState`` as plain tuples (numba types a NamedTuple
-    argument in Python, about 1.5 us a call; named again here). ``live``: how many units emit a tag, exactly.
-    Returns (steps, emitting).
+def _hold(dA, dO, clamp_idx, clamp_val):
+    """Clamped units at their values, whatever the step computed."""
+    for q in range(clamp_idx.size):
+        dA[clamp_idx[q]] = clamp_val[q]
+        dO[clamp_idx[q]] = clamp_val[q]
+
+
+@njit(cache=True)
+def run_steps(steps, until_quiet, live, done, half, F, W, I, todo, layout):  # long: split, 0.3 us more a step
+    """Up to ``steps`` steps (with ``until_quiet``: stop once no unit emits a tag) of the network ``layout`` (a
+    ``KernelLayout``'s fields as a plain tuple: numba types a NamedTuple argument in Python, about 1.5 us a call;
+    named again here) from an engine's buffers (``KernelState``, the state in ``half``). ``live``: how many units
+    emit a tag, exactly; ``done``: the steps run before (the first step is number ``done + 1``). Returns (steps,
+    emitting).
 
     With ``layout.sparse`` (serial networks without priority arbitration), a step computes only the units that
     read a unit whose output or tags changed in the step before (or that ``set_inputs`` set since), when
     ``state.work`` holds those lists (after a step of this kernel, with nothing written since but by
     ``set_inputs``); otherwise every unit. Every other unit's new state is its present one, which is what
     computing it would give: a unit's new state depends only on its sources' outputs and tags and on its own
-    state, and none of them changed. A wta group is computed as one."""
-    state, layout = KernelState(*state), KernelLayout(*layout)
+    state, and none of them changed. A wta group is computed as one. The readers of a unit that emits are
+    computed too (they receive its tags again: a gated one updates again, as the numpy engine notes)."""
+    layout = KernelLayout(*layout)
+    state = _state(half, F, W, I, todo, layout.ints)
     net = _network(layout)
     work = state.work
+    sparse = layout.ints[_SPARSE] == 1
     n, words = net.kind.size, state.T.shape[0]
     tail = _VALID * n
-    listed = layout.sparse and work[tail] == 1
+    listed = sparse and work[tail] == 1
     nd, nm, nc = work[tail + 1], work[tail + 2], work[tail + 3]
     k = 0
     while k < steps and (live > 0 or not until_quiet):
         sA, sO, sT = (state.A, state.O, state.T) if k % 2 == 0 else (state.nA, state.nO, state.nT)
         dA, dO, dT = (state.nA, state.nO, state.nT) if k % 2 == 0 else (state.A, state.O, state.T)
         todo = state.todo
+        rec = _Record(done + k + 1, net.gslot, net.uptr, state.gated_at, state.used, state.arrived, state.clamp_idx,
+                      state.clamp_val)
         if listed:
             # The readers of what changed are computed, and with a wta member its whole group.
             for q in range(nc):
@@ -483,20 +556,22 @@ def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse
                 work[_TODO_F * n + work[_DOING * n + q]] = 0
             lo = _DOING * n
             _units(work, lo, lo + count, True, sA, sO, sT, dA, dO, dT, todo, net.kind, net.act, net.fn, net.gated,
-                   net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr, net.fwd_src, net.par)
+                   net.gate, net.in_ptr, net.in_src, net.in_w, net.fwd_ptr, net.fwd_src, net.par, rec)
             _outputs(lo, lo + count, work, todo, dA, dO, net.fn, net.par, net.pw_ptr, net.pw_x, net.pw_y)
             for g in range(net.wta_ptr.size - 1):
                 if work[_GROUP_F * n + g]:
                     work[_GROUP_F * n + g] = 0
-                    _finish_group(g, sA, sO, dA, dO, dT, todo, net.wta_ptr, net.wta_units)
+                    _finish_group(g, sA, sO, dA, dO, dT, todo, net.wta_ptr, net.wta_units, net.in_ptr, net.in_src,
+                                  net.gated, rec)
                     _outputs(net.wta_ptr[g], net.wta_ptr[g + 1], net.wta_units, todo, dA, dO, net.fn, net.par,
                              net.pw_ptr, net.pw_x, net.pw_y)
         else:
-            live = _full_step(net, live, sA, sO, sT, dA, dO, dT, todo)
+            live = _full_step(net, live, sA, sO, sT, dA, dO, dT, todo, rec)
             count = n
-            if layout.sparse:
+            if sparse:
                 work[:tail] = 0
-        if layout.sparse:  # what moved and what changed in this step, and (sparse) who emits now
+        _hold(dA, dO, state.clamp_idx, state.clamp_val)
+        if sparse:  # what moved and what changed in this step, and (sparse) who emits now
             nd, nm, nc = 0, 0, 0
             change = 0
             for q in range(count):
@@ -513,7 +588,7 @@ def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse
                     work[_MOVED_F * n + j] = 1
                     work[_MOVED_L * n + nm] = j
                     nm += 1
-                if read_changed:
+                if read_changed or now:
                     work[_CHANGED_F * n + j] = 1
                     work[_CHANGED_L * n + nc] = j
                     nc += 1
@@ -527,16 +602,20 @@ def _run(steps, until_quiet, live, state, layout):  # long: in helpers, a sparse
 
 
 @njit(cache=True)
-def set_inputs(idx, values, A, O, T, tag_word, tag_bit, work):
-    """``Engine.set_input_array`` in one call: input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its
-    activation and output, and emits its tag alone. Returns (how many values were clipped, the change in the
-    number of units emitting), or (``-1 - k``, 0) for the first value ``k`` that is not finite (then nothing is
-    set). While ``work`` holds the sparse steps' lists (``_run``), each input set is listed as moved, changed
-    and to compute."""
+def set_inputs(idx, values, half, F, W, I, tags):
+    """``Engine.set_input_array`` in one call, on an engine's buffers (``KernelState``, the state in ``half``):
+    input ``idx[k]`` takes ``values[k]`` clipped to [-1, 1] as its activation and output, and emits its tag
+    alone (``tags``: each unit's tag's word and bit, ``KernelNetwork.input_tags``). Returns (how many values were
+    clipped, the change in the number of units emitting), or (``-1 - k``, 0) for the first value ``k`` that is
+    not finite (then nothing is set). While ``work`` holds the sparse steps' lists (``run_steps``), each input set is
+    listed as moved, changed and to compute."""
     for k in range(idx.size):
         if not np.isfinite(values[k]):
             return -1 - k, 0
-    n = A.size
+    n = tags.shape[1]
+    at = 2 * n * half
+    A, O, T, work = F[at:at + n], F[at + n:at + 2 * n], W[half], I[:_VALID * n + 4]
+    tag_word, tag_bit = tags[0], tags[1]
     tail = _VALID * n
     listing = work[tail] == 1
     clipped, live = 0, 0
@@ -608,7 +687,7 @@ class KernelNetwork:
                  sparse_links: int = SPARSE_LINKS):
         """``threads``: how many threads share a step (default: numba's, the cores present); the pass
         runs on them when the network has at least ``parallel_links`` links. ``sparse``: a step computes
-        only the units whose sources changed (``_run``; serial networks under fusion with at most
+        only the units whose sources changed (``run_steps``; serial networks under fusion with at most
         ``sparse_links`` links)."""
         n = c.n_units
         self._links(c)
@@ -618,6 +697,11 @@ class KernelNetwork:
         self.gated[c.gated_units] = True
         self.gate = np.zeros((c.n_words, n), dtype=np.uint64)
         self.gate[:, c.gated_units] = c.gate_of_gated
+        # Where a gated unit's last update is noted: its slot among the gated units, its links' first place.
+        self.gslot = np.full(n, -1, dtype=np.int64)
+        self.gslot[c.gated_units] = np.arange(c.gated_units.size)
+        degree = np.where(self.gated, np.diff(self.in_ptr), 0)
+        self.uptr = np.r_[0, np.cumsum(degree)[:-1]].astype(np.int64) if n else np.zeros(0, np.int64)
         self.chunks = self._chunks(numba.get_num_threads() if threads is None else threads, parallel_links)
         self.units = np.arange(n, dtype=np.int64)  # the full pass's units, in order
         # For the sparse steps: each unit's wta group (-1: none), and who reads each unit (its links by source).
@@ -628,8 +712,12 @@ class KernelNetwork:
         self.out_tgt = np.repeat(np.arange(n, dtype=np.int64), np.diff(self.in_ptr))[by_source]
         self._sparse = bool(sparse and int(self.in_ptr[-1]) <= sparse_links and not self.parallel
                             and not self.fusion.size and not self.rest.size)
+        # Each unit's tag (an input's): its word and bit, for ``set_inputs``.
+        tag = np.maximum(c.input_tag, 0)
+        self.input_tags = np.array([tag // 64, np.left_shift(np.uint64(1), (tag % 64).astype(np.uint64))],
+                                   dtype=np.uint64)
         self.layout = self._pack()
-        self._layout = tuple(self.layout)
+        self.plain_layout = tuple(self.layout)  # what run_steps takes
 
     def _links(self, c) -> None:
         """Every link by target (file order within), and the forward links by target, for the tag pass."""
@@ -703,17 +791,21 @@ class KernelNetwork:
         self.center = 0 if p is None else int(p.center)
 
     def _pack(self) -> KernelLayout:
-        """``_run``'s network, gathered once (``run`` is called every control tick): ``_Net``'s arrays in four packs
-        by type."""
-        arrays = {name: getattr(self, name) for name in _Net._fields}
+        """``run_steps``'s network, gathered once (it runs every control tick): ``_Net``'s arrays in four packs
+        by type, the ints after their header."""
+        arrays = {name: getattr(self, name).ravel() for _, _, names in _PACKS for name in names}
         arrays["gated"], arrays["enabled"] = self.gated.view(np.uint8), self.enabled.view(np.uint8)
-        packs, at = {}, []
-        for pack, dtype, names in _PACKS:
+        head = [self.center, int(self._sparse), int((self.gslot >= 0).sum()),
+                int(np.diff(self.in_ptr)[self.gated].sum())]
+        at: list[int] = []
+        for _, _, names in _PACKS:
             ends = np.cumsum([0] + [arrays[name].size for name in names])
             at += [x for lo, hi in zip(ends[:-1], ends[1:], strict=True) for x in (lo, hi)]
-            packs[pack] = np.concatenate([arrays[name] for name in names]).astype(dtype)
-        return KernelLayout(**packs, at=np.array(at, dtype=np.int64), par=self.par, gate=self.gate,
-                            center=self.center, sparse=self._sparse)
+        at = [x + _HEAD + len(at) if k < 2 * len(_PACKS[0][2]) else x for k, x in enumerate(at)]
+        packs = {pack: np.concatenate([arrays[name] for name in names]).astype(dtype)
+                 for pack, dtype, names in _PACKS}
+        packs["ints"] = np.r_[np.array(head + at, dtype=np.int64), packs["ints"]]
+        return KernelLayout(**packs, gate=self.gate)
 
     def _chunks(self, threads: int, parallel_links: int) -> np.ndarray:
         """Unit boundaries of about equal work (links + units) for the threads, or one chunk."""
@@ -733,20 +825,33 @@ class KernelNetwork:
     def parallel(self) -> bool:
         return self.chunks.size > 2
 
-    def scratch(self) -> tuple[np.ndarray, np.ndarray]:
-        """An engine's scratch for ``run``: what is left to do per unit (uint8), and the sparse steps' lists."""
-        n = self.kind.size
-        return np.zeros(n, dtype=np.uint8), np.zeros(_VALID * n + 4, dtype=np.int64)
+    def buffers(self, words: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A new engine's buffers (``KernelState``), zeros: floats, words, ints and ``todo``."""
+        n, g, u = self.kind.size, int(self.layout.ints[_GATED]), int(self.layout.ints[_USED])
+        return (np.zeros(5 * n + u), np.zeros((3, words, n), dtype=np.uint64),
+                np.zeros(_VALID * n + 4 + g + 1 + n, dtype=np.int64), np.zeros(n, dtype=np.uint8))
+
+    def views(self, half: int, F: np.ndarray, W: np.ndarray, I: np.ndarray) -> KernelState:
+        """The arrays of an engine's buffers, the state in ``half`` (``todo`` and the clamps' views left empty: the
+        engine keeps them)."""
+        n, g, u = self.kind.size, int(self.layout.ints[_GATED]), int(self.layout.ints[_USED])
+        now, spare, w0 = 2 * n * half, 2 * n * (1 - half), _VALID * n + 4
+        none = np.zeros(0)
+        return KernelState(F[now:now + n], F[now + n:now + 2 * n], W[half], F[spare:spare + n],
+                           F[spare + n:spare + 2 * n], W[1 - half], none, I[:w0], I[w0:w0 + g], F[4 * n:4 * n + u],
+                           W[2], none, none)
+
+    def clamp_slots(self, F: np.ndarray, I: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """Where an engine's buffers hold its clamps: the units' slots, the values' slots, and the place of their
+        count in ``I``."""
+        n, g, u = self.kind.size, int(self.layout.ints[_GATED]), int(self.layout.ints[_USED])
+        at = _VALID * n + 4 + g
+        return I[at + 1:at + 1 + n], F[4 * n + u:5 * n + u], at
 
     @staticmethod
     def forget(work: np.ndarray) -> None:
         """The state was written outside the kernel: the next step computes every unit."""
         work[-4] = 0
-
-    def run(self, steps: int, until_quiet: bool, live: int, A, O, T, nA, nO, nT, todo, work) -> tuple[int, int]:
-        """Run up to ``steps`` steps from ``A, O, T`` (spares ``nA, nO, nT``; ``todo``, ``work``: an engine's
-        ``scratch()``); returns (steps run, emitting)."""
-        return _run(steps, until_quiet, live, (A, O, T, nA, nO, nT, todo, work), self._layout)
 
 
 @njit(cache=True)
