@@ -10,8 +10,9 @@ heading, leaning toward the goal" rule: a monolithic behavior of the kind the
 paper argues against, next to the network on the same terrain.
 """
 
-import finegrain as fg
 import numpy as np
+
+import finegrain as fg
 
 
 class LongestFreeHeading:

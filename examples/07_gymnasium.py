@@ -7,11 +7,12 @@ observations and the same rewards. Here a random policy, seeded, for a few
 hundred steps, and gymnasium's own checker on the env.
 """
 
-import finegrain as fg
-import finegrain.sim  # noqa: F401  (registers finegrain/Vehicle-v0)
 import gymnasium
 import numpy as np
 from gymnasium.utils.env_checker import check_env
+
+import finegrain as fg
+import finegrain.sim  # noqa: F401  (registers finegrain/Vehicle-v0)
 
 
 def main() -> None:

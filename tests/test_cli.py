@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from finegrain.model import load_network
 
 from .model.test_rules import RULES, SPEC_EXAMPLE, mutate

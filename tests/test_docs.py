@@ -8,6 +8,7 @@ import shlex
 from pathlib import Path
 
 import pytest
+
 from finegrain.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,12 +7,12 @@ import ast
 from pathlib import Path
 
 import numpy as np
-from finegrain.engine import Engine
-from finegrain.model import load_network, merge_fragment, validate_network
-from finegrain.runtime import Runtime
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from finegrain.engine import Engine
+from finegrain.model import load_network, merge_fragment, validate_network
+from finegrain.runtime import Runtime
 from tests.waiting import until
 
 from .strategies import examples, networks

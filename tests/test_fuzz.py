@@ -12,6 +12,11 @@ from pathlib import Path
 import pytest
 import schemathesis
 from fastapi.testclient import TestClient
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis_jsonschema import from_schema
+from schemathesis.specs.openapi.checks import positive_data_acceptance
+
 from finegrain import cli
 from finegrain.api.app import create_app
 from finegrain.api.security import Access
@@ -26,10 +31,6 @@ from finegrain.model import (
     validate_network,
 )
 from finegrain.runtime import Runtime
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-from hypothesis_jsonschema import from_schema
-from schemathesis.specs.openapi.checks import positive_data_acceptance
 
 from .strategies import examples
 

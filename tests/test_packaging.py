@@ -11,8 +11,8 @@ import urllib.request
 from pathlib import Path
 
 import pytest
-from finegrain.bench.clients import free_port
 
+from finegrain.bench.clients import free_port
 from tests.waiting import answers, until
 
 ROOT = Path(__file__).resolve().parents[1]

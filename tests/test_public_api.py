@@ -10,8 +10,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-import finegrain as fg
 import pytest
+
+import finegrain as fg
 
 ROOT = Path(__file__).resolve().parents[1]
 

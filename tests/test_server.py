@@ -16,10 +16,10 @@ import urllib.request
 from pathlib import Path
 
 import pytest
+
 from finegrain.bench import soak
 from finegrain.bench.clients import free_port
 from finegrain.ui.network_view import SHADES
-
 from tests.waiting import answers, until
 
 ROOT = Path(__file__).resolve().parents[1]

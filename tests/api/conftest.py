@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+
 from finegrain.api.app import create_app
 from finegrain.model import load_network
 from finegrain.runtime import Runtime

@@ -7,6 +7,7 @@ import re
 
 import pytest
 from fastapi.testclient import TestClient
+
 from finegrain.api.app import create_app
 from finegrain.model import NetworkStore, backup_of, load_network
 from finegrain.resources import networks_dir

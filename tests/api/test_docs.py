@@ -9,12 +9,12 @@ from urllib.parse import urlsplit
 
 import pytest
 import uvicorn
+
 from finegrain.api.app import create_app
 from finegrain.api.docs import assets_dir
 from finegrain.bench.clients import free_port
 from finegrain.model import NetworkStore, load_network
 from finegrain.runtime import Runtime
-
 from tests.waiting import until
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"

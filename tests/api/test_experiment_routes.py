@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from fastapi.testclient import TestClient
+
 from finegrain.api.app import create_app
 from finegrain.model import load_network
 from finegrain.runtime import Runtime

@@ -11,10 +11,10 @@ import pytest
 import uvicorn
 import viser
 import websockets
+
 from finegrain.api.gate import viser_gate
 from finegrain.api.security import Access
 from finegrain.bench.clients import free_port, viser_browser
-
 from tests.waiting import until
 
 

@@ -9,6 +9,7 @@ from urllib.parse import urljoin, urlsplit
 
 import pytest
 from fastapi.testclient import TestClient
+
 from finegrain.api.app import create_app
 from finegrain.api.routes.guide import page_names, page_title
 from finegrain.model import NetworkStore, load_network

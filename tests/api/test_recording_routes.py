@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+
 from finegrain.api.app import create_app
 from finegrain.model import load_network
 from finegrain.runtime import Runtime

@@ -15,6 +15,7 @@ import pytest
 import uvicorn
 import viser
 from fastapi.testclient import TestClient
+
 from finegrain.api.app import create_app
 from finegrain.api.gate import viser_gate
 from finegrain.api.security import DRAIN_BOUND, Access
@@ -22,7 +23,6 @@ from finegrain.bench.clients import free_port
 from finegrain.model import NetworkStore, load_network
 from finegrain.resources import default_network
 from finegrain.runtime import Runtime
-
 from tests.waiting import until
 
 PAPER = default_network()

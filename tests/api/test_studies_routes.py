@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
+
 from finegrain.api.app import create_app
 from finegrain.model import load_network
 from finegrain.runtime import Runtime
 from finegrain.studies import Store
 from finegrain.studies.report import ROW_FIELDS
 from finegrain.studies.service import StudyService
-
 from tests.waiting import until
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from finegrain.bench import sim as bench_sim
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from finegrain.bench import ui
 from finegrain.build.random_network import random_network
 from finegrain.model import load_network

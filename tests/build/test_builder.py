@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from finegrain.build import NetworkBuilder, random_network
 from finegrain.engine import Engine
 from finegrain.model import NetworkError

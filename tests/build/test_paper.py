@@ -8,13 +8,14 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from finegrain.build.paper import headings, level1_builder, paper, paper_level1, pursue_goal_fragment
 from finegrain.build.shipped import shipped_files, stale_files
 from finegrain.engine import CompileError, Engine
 from finegrain.model import load_fragment, load_network, merge_fragment, network_to_data
 from finegrain.resources import networks_dir
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from ..strategies import examples
 

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from finegrain.build.paper import escape_fragment, headings, paper, paper_level1, paper_level3, pursue_goal_fragment
 from finegrain.engine import Engine
 from finegrain.model import Network, load_fragment, load_network, merge_fragment, network_to_data, validate_network

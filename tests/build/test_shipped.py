@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import pytest
+
 from finegrain.engine import Engine
 from finegrain.engine.evaluate import evaluate
 from finegrain.model import Frames, dump_fragment, dump_network, load_fragment, load_network, merge_fragment

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from finegrain.engine import Engine, EngineError
 from finegrain.model import validate_network
 

@@ -6,13 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from finegrain.build.random_network import random_network_data
 from finegrain.engine import compile_network
 from finegrain.engine.kernel import column_layout
 from finegrain.engine.segments import plan_by_target, stable_order
 from finegrain.model import validate_network
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from ..reference import back_links
 from ..strategies import examples, networks, wta_loop_networks

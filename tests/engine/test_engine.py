@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from finegrain.build import NetworkBuilder, random_network
 from finegrain.engine import Engine, EngineError, compile_network
 from finegrain.engine.kernel import KernelNetwork

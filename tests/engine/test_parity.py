@@ -15,6 +15,7 @@ import inspect
 
 import numpy as np
 import pytest
+
 from finegrain.build import random_network
 from finegrain.build.random_network import random_network_data
 from finegrain.engine import Engine, EngineError, compile_network

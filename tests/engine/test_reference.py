@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
 from finegrain.engine import Engine, compile_network
 from finegrain.engine.kernel import KernelNetwork
 from finegrain.model import validate_network
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
 
 from ..reference import Reference, back_links
 from ..strategies import examples, frames, networks, wta_loop_networks

@@ -10,14 +10,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from finegrain.build.random_network import random_network_data
 from finegrain.engine import compile_network
 from finegrain.model import Network, NetworkError, dump_network, link_ends, parse_network, plain_parse_network
 from finegrain.model.fastload import SCAN_FROM_BYTES, fast_parse_network, unit_indices
 from finegrain.model.links import LinkList
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from tests.strategies import examples, networks
 
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"

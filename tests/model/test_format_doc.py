@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from fastapi.testclient import TestClient
+
 from finegrain.model import Fragment, network_json_schema
 from finegrain.resources import static_dir
 

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from finegrain.model import NetworkError, parse_json
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"

@@ -11,6 +11,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from finegrain.build.random_network import random_network_data
 from finegrain.engine import Engine
 from finegrain.model import Link, Network, dump_network, network_to_data, plain_parse_network
@@ -19,9 +22,6 @@ from finegrain.model.links import LinkList
 from finegrain.model.linkscan import _number, scan_links
 from finegrain.runtime import Runtime
 from finegrain.runtime.edits import AddLink, DeleteUnit, PatchLink, apply_edits
-from hypothesis import given, settings
-from hypothesis import strategies as st
-
 from tests.strategies import examples
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 
 import pytest
+
 from finegrain.model import NetworkError, validate_network
 
 SPEC_EXAMPLE = {

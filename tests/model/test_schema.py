@@ -6,9 +6,10 @@ import json
 import subprocess
 import sys
 
+from hypothesis import given, settings
+
 from finegrain.model import dump_json_schema, dump_network, network_to_data, parse_network, validate_network
 from finegrain.resources import static_dir
-from hypothesis import given, settings
 
 from ..strategies import examples, networks
 from .test_rules import SPEC_EXAMPLE, mutate

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import pytest
+
 from finegrain.model import NetworkStore, Unit, load_network
 from finegrain.resources import default_network
 from finegrain.runtime import Runtime
 from finegrain.runtime.autosave import Autosaver
 from finegrain.runtime.edits import AddUnit
-
 from tests.waiting import until
 
 

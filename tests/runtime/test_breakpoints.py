@@ -7,9 +7,10 @@ import math
 from pathlib import Path
 
 import pytest
+from pydantic import TypeAdapter
+
 from finegrain.model import load_network
 from finegrain.runtime import Breakpoint, Faults, Runtime, explain
-from pydantic import TypeAdapter
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 ALL_BLOCKED = {"dead_blocked": list(range(15))}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+
 from finegrain.model import load_network
 from finegrain.resources import default_network
 from finegrain.runtime import RunChoices, Runtime, SettingsError

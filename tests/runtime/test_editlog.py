@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from finegrain.engine import compile_network
 from finegrain.model import Network, load_network, network_to_data
 from finegrain.runtime import Runtime, edits

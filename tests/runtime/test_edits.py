@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from finegrain.model import NetworkError, load_network, network_to_data
 from finegrain.runtime.edits import (
     EDIT_ADAPTER,

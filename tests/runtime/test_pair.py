@@ -7,6 +7,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
+
 from finegrain.model import load_network
 from finegrain.runtime import Runtime, SettingsError
 from finegrain.sim.episode import EpisodeSettings

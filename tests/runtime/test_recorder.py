@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from finegrain.cli import main as cli_main
 from finegrain.model import load_network
 from finegrain.runtime import RecordingError, Runtime, edits

@@ -7,6 +7,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from finegrain.model import load_network, network_to_data
 from finegrain.runtime import Runtime
 from finegrain.sim.sweep import shortest_path_m

@@ -10,11 +10,11 @@ import threading
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+
 from finegrain.api.app import create_app
 from finegrain.model import Unit, load_network
 from finegrain.resources import default_network
 from finegrain.runtime import Runtime, edits
-
 from tests.waiting import until
 
 

@@ -8,12 +8,13 @@ import tracemalloc
 from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from finegrain.model import load_network, network_to_data
 from finegrain.runtime import Runtime
 from finegrain.runtime import edits as E
 from finegrain.runtime.undo import Entry, UndoLog, difference
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from ..strategies import examples
 

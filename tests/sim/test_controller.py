@@ -11,6 +11,7 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 import pytest
+
 from finegrain.engine import Engine, compile_network
 from finegrain.model import load_network
 from finegrain.resources import default_network, networks_dir

@@ -6,15 +6,16 @@ import math
 import warnings
 from dataclasses import fields
 
-import finegrain.sim  # noqa: F401  registers finegrain/Vehicle-v0
 import gymnasium
 import numpy as np
 import pytest
+from gymnasium.utils.env_checker import check_env
+
+import finegrain.sim  # noqa: F401  registers finegrain/Vehicle-v0
 from finegrain.model import load_network
 from finegrain.resources import default_network
 from finegrain.sim.env import ENV_ID, PAPER_HEADINGS_DEG, VehicleEnv
 from finegrain.sim.episode import EpisodeSettings, Metrics
-from gymnasium.utils.env_checker import check_env
 
 
 def _checked(settings: EpisodeSettings | None = None) -> list[str]:

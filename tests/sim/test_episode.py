@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from finegrain.model import load_network
 from finegrain.resources import networks_dir
 from finegrain.sim.controller import NetworkController, NetworkMismatch, network_episode

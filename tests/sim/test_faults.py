@@ -8,12 +8,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydantic import ValidationError
+
 from finegrain.model import load_network
 from finegrain.sim.controller import network_episode
 from finegrain.sim.env import VehicleEnv
 from finegrain.sim.episode import EpisodeSettings, run_episode
 from finegrain.sim.faults import Faults
-from pydantic import ValidationError
 
 PAPER = Path(__file__).resolve().parents[2] / "networks" / "paper.json"
 STRAIGHT = np.array([0.0, 1.0])  # keep the heading, full speed

@@ -5,6 +5,7 @@ The README's figures run the same check on seeds 0-99."""
 from __future__ import annotations
 
 import pytest
+
 from finegrain.resources import networks_dir
 from finegrain.sim.episode import EpisodeSettings
 from finegrain.sim.sweep import sweep

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from finegrain.sim.planner import GradientField, Grid, LearningMap, field_slope_numpy
 from finegrain.sim.planner import _gridpath as gridpath
 from finegrain.sim.scenarios import make_terrain

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pymunk
+
 from finegrain.sim import pymunk_adapter as fast
 from finegrain.sim.scenarios import make_terrain
 from finegrain.sim.world import World

@@ -10,6 +10,7 @@ import gc
 
 import numpy as np
 import pytest
+
 from finegrain.build.random_network import random_network
 from finegrain.engine import Engine, EngineError, compile_network
 from finegrain.model import load_network

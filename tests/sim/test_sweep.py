@@ -13,10 +13,10 @@ import time
 from pathlib import Path
 
 import pytest
+
 from finegrain.sim import sweep as sw
 from finegrain.sim.episode import EpisodeSettings
 from finegrain.sim.sweep import run_one, sweep
-
 from tests.waiting import until
 
 NETWORKS = Path(__file__).resolve().parents[2] / "networks"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from finegrain.sim.scenarios import SCENARIOS, make_terrain
 from finegrain.sim.terrain import DIFFICULTIES, generate
 

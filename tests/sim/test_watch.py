@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from finegrain.sim.env import VehicleEnv
 from finegrain.sim.episode import EpisodeSettings, run_episode
 from finegrain.sim.scenarios import make_terrain

@@ -11,6 +11,7 @@ import math
 import numpy as np
 import pymunk
 import pytest
+
 from finegrain.resources import networks_dir
 from finegrain.sim.env import VehicleEnv
 from finegrain.sim.episode import EpisodeSettings

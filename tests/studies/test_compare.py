@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from finegrain.model import Network, load_network, network_to_data, validate_network
 from finegrain.sim.controller import network_episode
 from finegrain.sim.episode import EpisodeSettings

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
 from finegrain.engine import Engine, compile_network
 from finegrain.model import load_network, network_to_data, validate_network
 from finegrain.runtime import Runtime, explain, function_text, update_state

@@ -8,6 +8,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 import pytest
+
 from finegrain.model import load_network, network_to_data, validate_network
 from finegrain.sim.sweep import run_one
 from finegrain.studies import Store, StoreError, resolve, run_study, settings_of, summarize, validate_spec

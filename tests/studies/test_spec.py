@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from finegrain.studies.spec import SpecError, load_spec, parse_seeds, validate_spec
 
 GOOD = {"name": "fusion vs priority", "networks": ["networks/paper.json"], "arbitrations": ["fusion", "priority"],

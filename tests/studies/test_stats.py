@@ -37,6 +37,7 @@ def test_cells_and_the_paired_comparison():
 
 def test_the_study_plot_is_a_png_of_every_cell(tmp_path):
     import matplotlib.image
+
     from finegrain.studies.plot import plot
 
     rows = [row(i, "a", i, True, "goal") for i in range(3)] + [row(3 + i, "b", i, False, "stuck") for i in range(3)]

@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 import pytest
+
 from finegrain.model import load_network, network_to_data, validate_network
 from finegrain.studies.store import Store, StoreError
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+
 from finegrain.model import load_network, network_to_data, validate_network
 from finegrain.sim.controller import network_episode
 from finegrain.sim.episode import run_episode

@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 
 import pytest
+
 from finegrain.model import load_network
 from finegrain.studies import Store
 from finegrain.studies.spec import SpecError

@@ -12,7 +12,6 @@ import urllib.request
 from pathlib import Path
 
 from finegrain.bench.clients import free_port
-
 from tests.waiting import answers, until
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -44,8 +44,9 @@ def shoot(page, name: str, wait_s: float) -> None:
 
 
 def main() -> int:
-    from finegrain.bench.clients import free_port
     from playwright.sync_api import sync_playwright
+
+    from finegrain.bench.clients import free_port
 
     api, ui = free_port(), free_port()
     saves = tempfile.mkdtemp(prefix="finegrain-shots-")

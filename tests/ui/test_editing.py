@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+
 from finegrain.model import load_network, network_to_data, parse_network
 from finegrain.resources import default_network
 from finegrain.ui.editor import next_free_id

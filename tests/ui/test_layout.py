@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+
 from finegrain.model import load_network, network_to_data, parse_network
 from finegrain.resources import default_network, networks_dir
 from finegrain.ui.camera import REF_ASPECT, REF_PX, content_bounds, fitted_view, top_view

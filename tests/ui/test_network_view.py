@@ -12,6 +12,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 import viser
+
 from finegrain.bench.clients import free_port
 from finegrain.model import load_network
 from finegrain.resources import default_network

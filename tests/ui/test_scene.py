@@ -13,12 +13,12 @@ from pathlib import Path
 import pytest
 import viser
 import zstandard
+
 from finegrain.bench.clients import free_port, viser_browser, viser_messages
 from finegrain.model import Link, Unit, load_network
 from finegrain.resources import default_network
 from finegrain.runtime import Runtime, edits
 from finegrain.ui.scene import LiveView
-
 from tests.waiting import until
 
 UI = Path(__file__).resolve().parents[2] / "app" / "finegrain" / "ui"

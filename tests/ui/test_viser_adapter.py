@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import viser
+
 from finegrain.bench.clients import free_port
 from finegrain.ui.viser_adapter import CHECKED_ON, scene_nodes
 
