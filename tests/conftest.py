@@ -31,5 +31,15 @@ def runs_slow_tests(markexpr: str) -> bool:
     return not markexpr.strip() or bool(eval(markexpr, {"__builtins__": {}}, _Marks()))
 
 
+def pytest_sessionstart(session):
+    """Before any worker starts (in the one process without xdist): numba's kernels compiled or loaded once, so
+    that the workers load them from the cache rather than compile them all at once on a fresh clone (a cold
+    first step took 18 s; two workers compiling together can outlast a runtime call's 30 s)."""
+    if not hasattr(session.config, "workerinput"):
+        from finegrain.sim.warm import warm_kernels
+
+        warm_kernels()
+
+
 def pytest_configure(config):
     settings.load_profile("full" if runs_slow_tests(config.getoption("markexpr") or "") else "fast")

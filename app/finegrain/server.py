@@ -92,6 +92,11 @@ class LiveServer:
 
 
 def serve(network: Network, autosave_every: int = 5, **kw) -> None:
+    from finegrain.sim.warm import warm_kernels
+
+    print("finegrain: loading the engine's compiled kernels (compiling them the first time: about 20 s)...",
+          flush=True)
+    print(f"  ready in {warm_kernels():.1f} s", flush=True)
     live = LiveServer(network, autosave_every=autosave_every, **kw).start()
     print(f"finegrain UI:  {live.ui_url}", flush=True)
     print(f"finegrain API: {live.api_url}  (docs at /docs)", flush=True)
