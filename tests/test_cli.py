@@ -314,7 +314,6 @@ def test_serve_resumes_from_an_autosave_newer_than_its_network_file(tmp_path):
     from finegrain.model import Unit, load_network
     from finegrain.model.store import NetworkStore
     from finegrain.runtime import edits
-    from finegrain.runtime.edits import apply_edits
 
     source = tmp_path / "mine.json"
     from finegrain.resources import default_network
@@ -323,7 +322,7 @@ def test_serve_resumes_from_an_autosave_newer_than_its_network_file(tmp_path):
     net = load_network(source)
     autosave = tmp_path / "autosave" / "mine.json"
     assert _resume(str(source), autosave, net) is None  # no autosave yet
-    edited, _ = apply_edits(net, [edits.AddUnit(unit=Unit(id="kept"))])
+    edited, _ = edits.apply_edits(net, [edits.AddUnit(unit=Unit(id="kept"))])
     NetworkStore(tmp_path).save("autosave/mine.json", edited)
     os.utime(source, (1_000_000, 1_000_000))  # the network file is older than its autosave
     note, original, resumed = _resume(str(source), autosave, net)
