@@ -92,7 +92,7 @@ class LiveServer:
 
 
 def serve(network: Network, autosave_every: int = 5, **kw) -> None:
-    from finegrain.sim.warm import warm_kernels
+    from finegrain.runtime import warm_kernels
 
     print("finegrain: loading the engine's compiled kernels (compiling them the first time: about 20 s)...",
           flush=True)

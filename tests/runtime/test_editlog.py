@@ -74,6 +74,8 @@ def _records(rt: Runtime, first: int, last: int) -> dict:
 
 
 def test_hundreds_of_revisions_while_playing_cost_no_network_each_and_rewind_bit_for_bit(paper):
+    gc.collect()
+    before = sum(isinstance(o, Network) for o in gc.get_objects())  # other tests' (this worker's caches, modules)
     rt = Runtime(paper, seed=0, playing=False)
     rt.single_step(20)
     live = {}
@@ -99,7 +101,7 @@ def test_hundreds_of_revisions_while_playing_cost_no_network_each_and_rewind_bit
     assert set(again) == set(first) and all(np.array_equal(first[k], again[k], equal_nan=first[k].dtype.kind == "f")
                                             for k in first)
     gc.collect()
-    networks = sum(isinstance(o, Network) for o in gc.get_objects())
+    networks = sum(isinstance(o, Network) for o in gc.get_objects()) - before
     rec = rt.recorder.recording
     assert len(rec.switches) == 122 and len({id(r.config) for r in rt.recorder.records(0, 100)}) > 40
     # The run's, its undo log's, the few rebuilt, one per keyframe at most: none per revision.
