@@ -135,7 +135,8 @@ def _ticks(engines: list[Engine], rng: np.random.Generator, ticks: int, ref: Ref
             _follow_reference(ref, engines[0], f"tick {k}")
 
 
-@pytest.mark.parametrize("seed", range(6))
+# The fast tier checks two random networks and two shipped ones; the full run every one.
+@pytest.mark.parametrize("seed", [pytest.param(s, marks=() if s < 2 else pytest.mark.slow) for s in range(6)])
 def test_the_backends_agree_on_random_networks_on_every_read_out(seed):
     data = random_network_data(90 + 40 * seed, 500 + 200 * seed, seed=seed, group_size=6, input_every=5, window=6,
                                depth=4, n_tags=3 + seed, gated_share=0.3, back_share=0.05)
@@ -147,8 +148,9 @@ def test_the_backends_agree_on_random_networks_on_every_read_out(seed):
     _ticks(engines, np.random.default_rng(seed), 60, Reference(data))
 
 
-@pytest.mark.parametrize("name", SHIPPED)
-@pytest.mark.parametrize("arbitration", ["fusion", "priority"])
+@pytest.mark.parametrize("name, arbitration", [
+    pytest.param(n, a, marks=() if (n, a) in (("paper_level3.json", "fusion"), ("paper.json", "priority"))
+                 else pytest.mark.slow) for n in SHIPPED for a in ("fusion", "priority")])
 def test_the_backends_agree_on_the_shipped_networks_on_every_read_out(name, arbitration):
     net = load_network(networks_dir() / name)
     if arbitration == "priority" and not (net.meta or {}).get("arbitration"):
