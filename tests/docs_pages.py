@@ -25,7 +25,7 @@ def _cell(text: str) -> str:
 def _actions(parser: argparse.ArgumentParser) -> list[argparse.Action]:
     if hasattr(parser, "filled"):  # a bench's flags are added on first use
         parser.filled()
-    return list(parser._actions)  # noqa: SLF001  argparse has no public list of a parser's arguments
+    return list(parser._actions)  # argparse has no public list of a parser's arguments (tests may read it)
 
 
 def _flag_row(action: argparse.Action) -> str:
@@ -43,8 +43,8 @@ def _flag_row(action: argparse.Action) -> str:
 def _command_sections(parser: argparse.ArgumentParser, path: list[str]) -> list[str]:
     out: list[str] = []
     actions = _actions(parser)
-    subparsers = [a for a in actions if isinstance(a, argparse._SubParsersAction)]  # noqa: SLF001  see _actions
-    rows = [_flag_row(a) for a in actions if not isinstance(a, (argparse._HelpAction, argparse._SubParsersAction))]  # noqa: SLF001
+    subparsers = [a for a in actions if isinstance(a, argparse._SubParsersAction)]
+    rows = [_flag_row(a) for a in actions if not isinstance(a, (argparse._HelpAction, argparse._SubParsersAction))]
     if path:
         out += [f"{'#' * min(len(path) + 1, 4)} `finegrain {' '.join(path)}`", ""]
         description = (parser.description or "").strip().split("\n\n", 1)[0]

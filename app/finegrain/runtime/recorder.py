@@ -325,7 +325,10 @@ class Recorder:
     """Records every tick of the running episode (written by the runtime's thread; read from any thread)."""
 
     def __init__(self, horizon_ticks: int, keyframe_every: int = KEYFRAME_EVERY,
-                 near_contact_every: int = NEAR_CONTACT_EVERY):
+                 near_contact_every: int = NEAR_CONTACT_EVERY, recording: Recording | None = None,
+                 derive_lock: threading.RLock | None = None):
+        """``recording`` and ``derive_lock``: a fork's (``fork``): the recording it starts with, and the lock
+        its replays share with the recorder it was forked from."""
         if horizon_ticks < 1:
             raise ValueError(f"Recorder.horizon_ticks: expected at least 1, got {horizon_ticks}")
         # At least two keyframes within the horizon: the oldest ticks go a keyframe's interval at a time.
@@ -335,8 +338,8 @@ class Recorder:
         self._lock = threading.Lock()  # short: appends and reads of the ring, the keyframes and the marks
         # One replay at a time (a rewind, a re-derivation of steps): copying a keyframe queries its pymunk space,
         # and pymunk objects are not thread-safe.
-        self._derive_lock = threading.RLock()
-        self._rec: Recording | None = None
+        self._derive_lock = derive_lock if derive_lock is not None else threading.RLock()
+        self._rec: Recording | None = recording
         self._force_keyframe = False
         self._steps_cache: tuple[int, int, list, list] | None = None  # (recording id, tick, steps, decisions)
         self._decisions: dict[int, tuple[TickRecord, RecordedDecision]] = {}  # by tick, with the record it is of
@@ -435,14 +438,13 @@ class Recorder:
     def fork(self) -> Recorder:
         """A recorder holding a copy of the recording as it is (a branch's future, kept when a rewind drops it
         here): its records and keyframes are shared (immutable), its replays go one at a time with ours."""
-        other = Recorder(self.horizon_ticks, self.keyframe_every, self.near_contact_every)
-        other._derive_lock = self._derive_lock  # noqa: SLF001  one replay at a time across both (pymunk)
         with self._lock:
             rec = self._rec
-            if rec is not None:
-                other._rec = replace(rec, ring=list(rec.ring), keyframes=list(rec.keyframes),  # noqa: SLF001
-                                     marks=list(rec.marks), switches=list(rec.switches))
-        return other
+            copy = None if rec is None else replace(rec, ring=list(rec.ring), keyframes=list(rec.keyframes),
+                                                    marks=list(rec.marks), switches=list(rec.switches))
+        # One replay at a time across both (pymunk objects are not thread-safe).
+        return Recorder(self.horizon_ticks, self.keyframe_every, self.near_contact_every, recording=copy,
+                        derive_lock=self._derive_lock)
 
     def truncate(self, tick: int) -> None:
         """Drop every tick, keyframe and mark after ``tick`` (a rewind)."""
