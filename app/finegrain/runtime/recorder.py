@@ -65,6 +65,7 @@ from finegrain.sim.state import frozen
 from finegrain.sim.terrain import Terrain
 from finegrain.sim.trace import trace_bytes
 from finegrain.sim.world import SpaceCopy, VehicleSpec, VmtReading
+from finegrain.studies.explain import Decision
 
 from .episode import carry_over
 
@@ -143,22 +144,9 @@ class Switch:
     config: RunConfig
 
 
-@dataclass(frozen=True, eq=False)
-class RecordedDecision:
-    """What ``explain`` reads (``explain.DecisionState``) of the exact state after a recorded tick, or after a
-    network step inside it: re-derived from a keyframe, so equal to what the live snapshot held then."""
-
-    tick: int
-    step: int
-    arbitration: str
-    network: Network
-    unit_ids: tuple[str, ...]
-    activations: np.ndarray
-    outputs: np.ndarray
-    updated_at: np.ndarray
-    updated_tick: np.ndarray
-    last_contributions: np.ndarray
-    clamps: dict[str, float]
+# What ``explain`` reads of the exact state after a recorded tick, or after a network step inside it: re-derived
+# from a keyframe, so equal to what the live snapshot held then.
+RecordedDecision = Decision
 
 
 def _decision_of(tick: int, config: RunConfig, ctl: NetworkController,

@@ -11,7 +11,7 @@ cannot have caused the parting).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -21,7 +21,7 @@ from finegrain.sim.controller import NetworkController, network_episode
 from finegrain.sim.env import VehicleEnv
 from finegrain.sim.episode import EpisodeSettings
 
-from .explain import explain
+from .explain import Decision, explain
 from .versions import diff
 
 POSE_TOLERANCE_M = 0.05  # poses this far apart (or headings 0.5 degrees) differ
@@ -41,28 +41,12 @@ def level_off(network: Network, level: int) -> Network:
     return validate_network(data)
 
 
-@dataclass(frozen=True)
-class _Decision:
-    """A ``DecisionState`` read off a controller after it acted (what ``explain`` reads)."""
-
-    tick: int
-    step: int
-    arbitration: str
-    network: Network
-    unit_ids: tuple[str, ...]
-    activations: np.ndarray
-    outputs: np.ndarray
-    updated_at: np.ndarray
-    updated_tick: np.ndarray
-    last_contributions: np.ndarray
-    clamps: dict[str, float]
-
-    @classmethod
-    def of(cls, env: VehicleEnv, ctl: NetworkController) -> _Decision:
-        e = ctl.engine
-        return cls(env.tick, e.steps, ctl.settings.arbitration, ctl.network, tuple(ctl.compiled.unit_ids),
-                   e.activations.copy(), e.outputs.copy(), e.updated_at.copy(), ctl.updated_tick.copy(),
-                   e.last_contributions().copy(), {})
+def _decision(env: VehicleEnv, ctl: NetworkController) -> Decision:
+    """What ``explain`` reads, off a controller after it acted (copies: the run goes on)."""
+    e = ctl.engine
+    return Decision(env.tick, e.steps, ctl.settings.arbitration, ctl.network, tuple(ctl.compiled.unit_ids),
+                    e.activations.copy(), e.outputs.copy(), e.updated_at.copy(), ctl.updated_tick.copy(),
+                    e.last_contributions().copy(), {})
 
 
 def flipped_by(a: dict[str, Any], b: dict[str, Any]) -> tuple[str | None, float | None]:
@@ -134,7 +118,7 @@ def compare(a: Network, b: Network, seed: int, settings: EpisodeSettings | None 
             signals_b.see(ctl_b.engine.outputs)
             if not np.array_equal(act_a, act_b):
                 first_cmd = env_a.tick
-                decisions = (explain(_Decision.of(env_a, ctl_a)), explain(_Decision.of(env_b, ctl_b)))
+                decisions = (explain(_decision(env_a, ctl_a)), explain(_decision(env_b, ctl_b)))
         if act_a is not None:
             obs_a, _, term, trunc, info_a = env_a.step(act_a)
             done_a = term or trunc

@@ -51,6 +51,24 @@ class DecisionState(Protocol):
     def clamps(self) -> dict[str, float]: ...
 
 
+@dataclass(frozen=True, eq=False)
+class Decision:
+    """A ``DecisionState`` held by value: the state after a tick (or a network step inside it), as a recording
+    re-derives it or a comparison reads it off a controller."""
+
+    tick: int
+    step: int
+    arbitration: str
+    network: Network
+    unit_ids: tuple[str, ...]
+    activations: np.ndarray
+    outputs: np.ndarray
+    updated_at: np.ndarray
+    updated_tick: np.ndarray
+    last_contributions: np.ndarray
+    clamps: dict[str, float]
+
+
 @dataclass(frozen=True)
 class _Structure:
     """What the explanation needs of a network, computed once per network object."""
